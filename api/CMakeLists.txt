@@ -1,0 +1,10 @@
+# idmat_api: REST resources and the route table; no SQL, no pixels, no HTTP library.
+idmat_embed(${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.c MODE blob SYMBOL api_openapi_yaml
+  INPUTS ${PROJECT_SOURCE_DIR}/openapi/openapi.yaml)
+
+add_library(idmat_api STATIC)
+target_sources(idmat_api PRIVATE routes.c handle.c problem.c system.c
+  ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.c)
+target_include_directories(idmat_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(idmat_api PUBLIC idmat_flags idmat_db idmat_model idmat_imaging
+  PkgConfig::CJSON)

@@ -1,0 +1,169 @@
+/*
+ * api: idmatd's REST resources, independent of the HTTP library. The server turns each HTTP
+ * request into a struct api_request, asks api_route_match() which route it is (before the body
+ * is read, so that limits apply first), and once the body is in calls api_handle(), which runs
+ * the route's handler and leaves the answer in a struct api_response for the server to send.
+ *
+ * The route table, the access level of every route and the problem (RFC 9457) answers live
+ * here. Handlers run on the server's threads, concurrently: they keep their state in the
+ * request and the response, and share only the struct api_ctx, which is read-only once built.
+ */
+#ifndef API_H
+#define API_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <sys/types.h>
+
+struct db;
+
+#define API_MAX_PARAMS 4
+#define API_MAX_HEADERS 16
+
+enum api_method {
+    API_GET = 0,
+    API_HEAD,
+    API_POST,
+    API_PUT,
+    API_PATCH,
+    API_DELETE,
+    API_OPTIONS,
+    API_METHOD_COUNT,
+    API_METHOD_OTHER = API_METHOD_COUNT, /* TRACE, CONNECT, anything unknown */
+};
+
+/* Who may call a route; one place (api_handle) enforces it. */
+enum api_access {
+    API_ACCESS_PUBLIC = 0, /* anyone, no project involved */
+    API_ACCESS_READ,       /* read the {project} of the path */
+    API_ACCESS_WRITE,      /* change the {project} of the path */
+    API_ACCESS_ADMIN,      /* server-wide administration */
+};
+
+/* How a route takes its request body; decides the size limit the server applies. */
+enum api_body {
+    API_BODY_NONE = 0, /* no body: any content is refused with 413 */
+    API_BODY_JSON,     /* buffered in memory, at most max_json_bytes */
+};
+
+/* What every handler may read: built once at start-up, read-only afterwards. */
+struct api_ctx {
+    struct db *db;
+    size_t max_json_bytes; /* request body limit of JSON routes */
+    int max_json_depth;    /* nesting limit of JSON bodies */
+    const char *version;   /* idmatd's version string */
+};
+
+struct api_request;
+struct api_response;
+typedef void api_handler_fn(struct api_request *req, struct api_response *res);
+
+struct api_route {
+    enum api_method method;
+    const char *pattern; /* "/v1/projects/{project}": a {name} segment binds a parameter */
+    enum api_access access;
+    enum api_body body;
+    api_handler_fn *handler;
+};
+
+/* The server's side of a request: how handlers read headers and the query string. */
+struct api_transport {
+    /* Value of the request header name (case-insensitive), NULL when absent; valid until the
+     * request completes. */
+    const char *(*header)(void *conn, const char *name);
+    /* Value of query argument key, decoded; NULL when absent, "" for "?key". */
+    const char *(*query)(void *conn, const char *key);
+};
+
+struct api_request {
+    const struct api_ctx *ctx;
+    enum api_method method;
+    const char *path;       /* decoded path without the query string */
+    const char *request_id; /* also sent as X-Request-Id */
+    const struct api_route *route;
+    const char *params[API_MAX_PARAMS]; /* bound {name} segments, in pattern order */
+    size_t n_params;
+    const char *body; /* the body for API_BODY_JSON routes (NUL-terminated), else NULL */
+    size_t body_len;
+    const struct api_transport *transport;
+    void *conn; /* the transport's handle */
+};
+
+struct api_header {
+    const char *name;
+    char *value; /* owned by the response */
+};
+
+struct api_response {
+    const char *request_id; /* set by the server; problem bodies carry it */
+    const char *instance;   /* the request path; problem bodies carry it */
+    int status;
+    const char *content_type;
+    char *body; /* owned by the response (malloc); NULL when empty or static */
+    size_t body_len;
+    const unsigned char *static_body; /* alternatively a body that outlives the response */
+    struct api_header headers[API_MAX_HEADERS];
+    size_t n_headers;
+};
+
+/* --- routing ------------------------------------------------------------------------- */
+
+enum api_match_result {
+    API_MATCH_OK = 0,
+    API_MATCH_NOT_FOUND,  /* no route has this path */
+    API_MATCH_BAD_METHOD, /* the path exists, not with this method: see allow */
+};
+
+struct api_match {
+    const struct api_route *route;
+    const char *params[API_MAX_PARAMS]; /* point into the path buffer given */
+    size_t n_params;
+    char allow[96]; /* "GET, HEAD, PUT" for 405 and OPTIONS */
+};
+
+/* Finds the route for method and path. path is modified (segments are NUL-terminated in place)
+ * and must outlive the match. HEAD matches GET routes. */
+enum api_match_result api_route_match(enum api_method method, char *path, struct api_match *m);
+
+/* The method for an HTTP method token. */
+enum api_method api_method_of(const char *token);
+
+/* The table itself, for the tests and the OpenAPI check. */
+const struct api_route *api_routes(size_t *count);
+
+/* --- handling ------------------------------------------------------------------------- */
+
+/* Runs the request's route (access check, handler) and fills res. Never fails: every fault
+ * becomes a problem answer. */
+void api_handle(struct api_request *req, struct api_response *res);
+
+/* Answers a request that matched no route (r is not API_MATCH_OK): 404, or 405 with Allow,
+ * or 204 with Allow for OPTIONS. method is the request's method token. */
+void api_answer_unmatched(enum api_match_result r, const struct api_match *m, const char *method,
+                          struct api_response *res);
+
+/* Answers the request before its handler runs, e.g. 404, 405 or 413 found by the server. */
+void api_problem(struct api_response *res, int status, const char *rule, const char *detail);
+
+/* Like api_problem() with one error entry naming where the fault is: location is "header",
+ * "query", "path" or "pointer" (a JSON pointer into the body), name is the field. */
+void api_problem_at(struct api_response *res, int status, const char *rule, const char *location,
+                    const char *name, const char *detail);
+
+/* Answers a problem with a list of error entries (each {pointer|header|query|path, rule,
+ * message}); takes ownership of errors (a cJSON array, may be NULL). */
+struct cJSON;
+void api_problem_errors(struct api_response *res, int status, const char *detail,
+                        struct cJSON *errors);
+
+/* Answers status with doc printed as application/json; takes ownership of doc. */
+void api_json(struct api_response *res, int status, struct cJSON *doc);
+
+/* Adds a response header; value is copied. Returns false when the response is full. */
+bool api_header_add(struct api_response *res, const char *name, const char *value);
+
+/* Frees what res owns and zeroes it. */
+void api_response_cleanup(struct api_response *res);
+
+#endif

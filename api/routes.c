@@ -1,0 +1,115 @@
+/*
+ * The route table and its matcher. Every route of idmatd is one line below with its access
+ * level and body kind; openapi/openapi.yaml documents the same list (a test compares them).
+ */
+#include "api.h"
+#include "handlers.h"
+
+#include <stdio.h>
+#include <string.h>
+
+static const struct api_route routes[] = {
+    {API_GET, "/healthz", API_ACCESS_PUBLIC, API_BODY_NONE, api_healthz},
+    {API_GET, "/openapi.yaml", API_ACCESS_PUBLIC, API_BODY_NONE, api_openapi},
+    {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root},
+};
+
+static const char *const method_names[API_METHOD_COUNT] = {
+    [API_GET] = "GET",     [API_HEAD] = "HEAD",     [API_POST] = "POST",       [API_PUT] = "PUT",
+    [API_PATCH] = "PATCH", [API_DELETE] = "DELETE", [API_OPTIONS] = "OPTIONS",
+};
+
+const struct api_route *
+api_routes(size_t *count)
+{
+    *count = sizeof routes / sizeof routes[0];
+    return routes;
+}
+
+enum api_method
+api_method_of(const char *token)
+{
+    for (int m = 0; m < API_METHOD_COUNT; m++)
+        if (strcmp(token, method_names[m]) == 0)
+            return (enum api_method)m;
+    return API_METHOD_OTHER;
+}
+
+/* Matches pattern against the segments of a path; binds {params} on success. */
+static bool
+pattern_matches(const char *pattern, char *const *segs, size_t nsegs, const char **params,
+                size_t *nparams)
+{
+    size_t n = 0, np = 0;
+    const char *p = pattern;
+    while (*p == '/') {
+        p++;
+        const char *end = strchr(p, '/');
+        size_t len = end ? (size_t)(end - p) : strlen(p);
+        if (n >= nsegs)
+            return false;
+        if (len >= 2 && p[0] == '{' && p[len - 1] == '}') {
+            if (segs[n][0] == '\0' || np >= API_MAX_PARAMS)
+                return false;
+            params[np++] = segs[n];
+        } else if (strlen(segs[n]) != len || strncmp(segs[n], p, len) != 0) {
+            return false;
+        }
+        n++;
+        p += len;
+    }
+    if (n != nsegs)
+        return false;
+    *nparams = np;
+    return true;
+}
+
+static void
+allow_add(char *allow, size_t size, const char *method)
+{
+    if (strstr(allow, method) != NULL) /* no method name is a substring of another */
+        return;
+    size_t used = strlen(allow);
+    snprintf(allow + used, size - used, "%s%s", used ? ", " : "", method);
+}
+
+enum api_match_result
+api_route_match(enum api_method method, char *path, struct api_match *m)
+{
+    memset(m, 0, sizeof *m);
+    char *segs[16];
+    size_t nsegs = 0;
+    if (path[0] != '/')
+        return API_MATCH_NOT_FOUND;
+    for (char *s = path; s != NULL && *s == '/';) {
+        if (nsegs == sizeof segs / sizeof segs[0])
+            return API_MATCH_NOT_FOUND;
+        *s++ = '\0';
+        segs[nsegs++] = s;
+        s = strchr(s, '/');
+    }
+    enum api_method want = method == API_HEAD ? API_GET : method;
+    bool path_known = false;
+    for (size_t i = 0; i < sizeof routes / sizeof routes[0]; i++) {
+        const char *params[API_MAX_PARAMS];
+        size_t np = 0;
+        if (!pattern_matches(routes[i].pattern, segs, nsegs, params, &np))
+            continue;
+        if (!path_known) {
+            path_known = true;
+            m->allow[0] = '\0';
+        }
+        allow_add(m->allow, sizeof m->allow, method_names[routes[i].method]);
+        if (routes[i].method == API_GET)
+            allow_add(m->allow, sizeof m->allow, "HEAD");
+        if (routes[i].method == want && m->route == NULL) {
+            m->route = &routes[i];
+            memcpy(m->params, params, sizeof params);
+            m->n_params = np;
+        }
+    }
+    if (!path_known)
+        return API_MATCH_NOT_FOUND;
+    allow_add(m->allow, sizeof m->allow, "OPTIONS");
+    return m->route ? API_MATCH_OK : API_MATCH_BAD_METHOD;
+}

@@ -1,0 +1,58 @@
+/*
+ * db: idmatd's persistence. Opens <data-dir>/idmat.db (SQLite, WAL, synchronous=FULL,
+ * foreign_keys=ON, busy timeout), brings its schema up to date with the migrations compiled
+ * into the binary, and hands out connections: one writer, serialised by a mutex, and a pool of
+ * readers so that every thread that reads has a connection of its own while it works.
+ *
+ * This header exposes no SQLite type, so that another backend can sit behind it. A struct db
+ * is thread-safe once opened; db_close() must not race with other calls.
+ */
+#ifndef DB_H
+#define DB_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "db_migrations.h"
+
+struct db;
+
+enum db_result {
+    DB_OK = 0,
+    DB_NOT_FOUND, /* no such row */
+    DB_CONFLICT,  /* a uniqueness or reference constraint */
+    DB_BUSY,      /* the database stayed locked past the busy timeout */
+    DB_TOO_NEW,   /* the schema was written by a newer idmatd */
+    DB_NOMEM,     /* out of memory */
+    DB_IO,        /* the file system failed (disk full, permissions, ...) */
+    DB_CORRUPT,   /* the file is not a database or is damaged */
+    DB_ERROR,     /* anything else (a bug: SQL error, misuse) */
+};
+
+struct db_options {
+    int busy_timeout_ms; /* how long a statement waits for a lock; 0 = 5000 */
+    size_t max_readers;  /* reader connections kept open at most; 0 = 16 */
+    /* The migrations to apply, in version order; NULL = db_embedded_migrations. */
+    const struct db_migration *migrations;
+    size_t n_migrations;
+};
+
+/* Opens (creating if needed) <data_dir>/idmat.db and applies pending migrations, each in a
+ * transaction of its own. On failure returns the cause, writes a sentence for an operator
+ * into err and leaves *out NULL. The caller frees the handle with db_close(). */
+enum db_result db_open(const char *data_dir, const struct db_options *options, struct db **out,
+                       char *err, size_t errlen);
+
+/* Closes every connection (checkpointing the WAL) and sets *db to NULL. NULL-safe. */
+void db_close(struct db **db);
+
+/* DB_OK when a reader connection answers a query. */
+enum db_result db_ping(struct db *db);
+
+/* The schema version in force (PRAGMA user_version). */
+int db_schema_version(const struct db *db);
+
+/* A stable lower-case name for r ("ok", "busy", ...); static storage. */
+const char *db_result_name(enum db_result r);
+
+#endif

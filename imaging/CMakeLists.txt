@@ -1,0 +1,6 @@
+# idmat_imaging: pixels (sniff, probe, decode, conformance, ICC, resample, encode). No HTTP, no SQL.
+add_library(idmat_imaging STATIC)
+target_sources(idmat_imaging PRIVATE sniff.c)
+target_include_directories(idmat_imaging PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(idmat_imaging PUBLIC idmat_flags
+  PRIVATE PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)

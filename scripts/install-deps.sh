@@ -1,0 +1,39 @@
+#!/bin/sh
+# Installs the Debian packages idmatd needs and nothing else; does nothing when all are present.
+# The single source of the package lists: docker/Dockerfile runs this same script.
+#
+#   scripts/install-deps.sh            build + test dependencies (what `make run`/`make test` need)
+#   scripts/install-deps.sh --runtime  only the shared libraries the idmatd binary links
+set -eu
+
+BUILD_PKGS="build-essential cmake pkg-config
+libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev libjpeg62-turbo-dev libwebp-dev
+liblcms2-dev libcurl4-openssl-dev libcmocka-dev"
+RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 libjpeg62-turbo libwebp7
+libwebpdemux2 libwebpmux3 liblcms2-2"
+
+case "${1:-}" in
+  --runtime) want="$RUNTIME_PKGS" ;;
+  "") want="$BUILD_PKGS" ;;
+  *) echo "usage: $0 [--runtime]" >&2; exit 2 ;;
+esac
+
+missing=""
+for p in $want; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing="$missing $p"
+  fi
+done
+# The test suite's validators (OpenAPI lint, JSON Schema) run on Node.js; any Node >= 18 will do.
+if [ -z "${1:-}" ] && ! command -v npm >/dev/null 2>&1; then
+  missing="$missing nodejs npm"
+fi
+[ -z "$missing" ] && exit 0
+
+echo "install-deps: installing:$missing" >&2
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+# shellcheck disable=SC2086
+$SUDO apt-get install -y -q --no-install-recommends $missing

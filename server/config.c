@@ -1,0 +1,199 @@
+/* The settings table and its parser; see srv_config.h. */
+#include "srv_config.h"
+
+#include <errno.h>
+#include <limits.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+enum opt_type { OPT_LONG, OPT_STRING, OPT_LOG_FORMAT };
+
+struct option_def {
+    const char *flag; /* without the leading "--" */
+    const char *env;
+    enum opt_type type;
+    size_t offset;
+    size_t size; /* of a string field */
+    const char *def;
+    long min, max;
+    const char *help;
+};
+
+#define LONG_OPT(f, e, field, d, lo, hi, h)                                                        \
+    {                                                                                              \
+        f, e, OPT_LONG, offsetof(struct srv_config, field), 0, d, lo, hi, h                        \
+    }
+#define STR_OPT(f, e, field, d, h)                                                                 \
+    {                                                                                              \
+        f, e, OPT_STRING, offsetof(struct srv_config, field),                                      \
+            sizeof(((struct srv_config *)0)->field), d, 0, 0, h                                    \
+    }
+
+static const struct option_def options[] = {
+    STR_OPT("listen", "IDMATD_LISTEN", listen, "127.0.0.1",
+            "address to listen on (IPv4 or IPv6 literal; 0.0.0.0 or :: for all)"),
+    LONG_OPT("port", "IDMATD_PORT", port, "8080", 0, 65535, "TCP port; 0 = any free port"),
+    STR_OPT("port-file", "IDMATD_PORT_FILE", port_file, "",
+            "write the bound port to this file once listening"),
+    STR_OPT("data-dir", "IDMATD_DATA_DIR", data_dir, "./var",
+            "directory of the database and the blobs (created if missing)"),
+    LONG_OPT("threads", "IDMATD_THREADS", threads, "0", 0, 1024,
+             "HTTP worker threads; 0 = one per CPU core"),
+    {"log-format", "IDMATD_LOG_FORMAT", OPT_LOG_FORMAT, offsetof(struct srv_config, log_format), 0,
+     "text", 0, 0, "log lines as text or json"},
+    LONG_OPT("max-connections", "IDMATD_MAX_CONNECTIONS", max_connections, "1024", 1, 1000000,
+             "open connections at most"),
+    LONG_OPT("max-connections-per-ip", "IDMATD_MAX_CONNECTIONS_PER_IP", max_connections_per_ip,
+             "64", 1, 1000000, "open connections per client address at most"),
+    LONG_OPT("connection-timeout", "IDMATD_CONNECTION_TIMEOUT", connection_timeout, "30", 1, 86400,
+             "seconds an idle connection is kept (never 0)"),
+    LONG_OPT("connection-memory", "IDMATD_CONNECTION_MEMORY", connection_memory, "131072", 16384,
+             16777216, "bytes per connection for the request line, headers and buffers"),
+    LONG_OPT("max-json-bytes", "IDMATD_MAX_JSON_BYTES", max_json_bytes, "33554432", 1024,
+             1073741824, "largest JSON request body in bytes (413 beyond)"),
+    LONG_OPT("max-json-depth", "IDMATD_MAX_JSON_DEPTH", max_json_depth, "32", 4, 1000,
+             "deepest nesting of a JSON request body"),
+    LONG_OPT("shutdown-timeout", "IDMATD_SHUTDOWN_TIMEOUT", shutdown_timeout, "30", 0, 3600,
+             "seconds in-flight requests may take to finish on SIGTERM/SIGINT"),
+    LONG_OPT("busy-timeout", "IDMATD_BUSY_TIMEOUT", busy_timeout_ms, "5000", 1, 600000,
+             "milliseconds a database statement waits for a lock"),
+};
+#define N_OPTIONS (sizeof options / sizeof options[0])
+
+static void
+set_err(char *err, size_t errlen, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(err, errlen, fmt, ap);
+    va_end(ap);
+}
+
+/* Stores value into the field of opt; source names where it came from, for the message. */
+static bool
+apply(struct srv_config *cfg, const struct option_def *opt, const char *value, const char *source,
+      char *err, size_t errlen)
+{
+    char *field = (char *)cfg + opt->offset;
+    switch (opt->type) {
+    case OPT_LONG: {
+        char *end = NULL;
+        errno = 0;
+        long v = strtol(value, &end, 10);
+        if (errno != 0 || end == value || *end != '\0') {
+            set_err(err, errlen, "%s: \"%s\" is not a whole number", source, value);
+            return false;
+        }
+        if (v < opt->min || v > opt->max) {
+            set_err(err, errlen, "%s: %ld is out of range (%ld to %ld)", source, v, opt->min,
+                    opt->max);
+            return false;
+        }
+        memcpy(field, &v, sizeof v);
+        return true;
+    }
+    case OPT_STRING:
+        if (strlen(value) >= opt->size) {
+            set_err(err, errlen, "%s: value is longer than %zu bytes", source, opt->size - 1);
+            return false;
+        }
+        strcpy(field, value);
+        return true;
+    case OPT_LOG_FORMAT: {
+        enum srv_log_format f;
+        if (strcmp(value, "text") == 0) {
+            f = SRV_LOG_TEXT;
+        } else if (strcmp(value, "json") == 0) {
+            f = SRV_LOG_JSON;
+        } else {
+            set_err(err, errlen, "%s: \"%s\" is not text or json", source, value);
+            return false;
+        }
+        memcpy(field, &f, sizeof f);
+        return true;
+    }
+    }
+    return false;
+}
+
+static const struct option_def *
+find_flag(const char *name, size_t len)
+{
+    for (size_t i = 0; i < N_OPTIONS; i++)
+        if (strlen(options[i].flag) == len && strncmp(options[i].flag, name, len) == 0)
+            return &options[i];
+    return NULL;
+}
+
+enum srv_config_result
+srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *getenv_fn, char *err,
+                 size_t errlen)
+{
+    memset(cfg, 0, sizeof *cfg);
+    bool given[N_OPTIONS] = {false};
+    char source[96];
+
+    for (int i = 0; i < argc; i++) {
+        const char *arg = argv[i];
+        if (strcmp(arg, "--help") == 0 || strcmp(arg, "-h") == 0)
+            return SRV_CONFIG_HELP;
+        if (strncmp(arg, "--", 2) != 0) {
+            set_err(err, errlen, "unexpected argument \"%s\" (see idmatd serve --help)", arg);
+            return SRV_CONFIG_ERROR;
+        }
+        const char *name = arg + 2;
+        const char *eq = strchr(name, '=');
+        size_t len = eq ? (size_t)(eq - name) : strlen(name);
+        const struct option_def *opt = find_flag(name, len);
+        if (opt == NULL) {
+            set_err(err, errlen, "unknown flag --%.*s (see idmatd serve --help)", (int)len, name);
+            return SRV_CONFIG_ERROR;
+        }
+        const char *value = eq ? eq + 1 : NULL;
+        if (value == NULL) {
+            if (i + 1 >= argc) {
+                set_err(err, errlen, "--%s needs a value", opt->flag);
+                return SRV_CONFIG_ERROR;
+            }
+            value = argv[++i];
+        }
+        snprintf(source, sizeof source, "--%s", opt->flag);
+        if (!apply(cfg, opt, value, source, err, errlen))
+            return SRV_CONFIG_ERROR;
+        given[opt - options] = true;
+    }
+    for (size_t i = 0; i < N_OPTIONS; i++) {
+        if (given[i])
+            continue;
+        const char *value = getenv_fn ? getenv_fn(options[i].env) : NULL;
+        const char *src = options[i].env;
+        if (value == NULL || value[0] == '\0') {
+            value = options[i].def;
+            snprintf(source, sizeof source, "default of --%s", options[i].flag);
+            src = source;
+        }
+        if (!apply(cfg, &options[i], value, src, err, errlen))
+            return SRV_CONFIG_ERROR;
+    }
+    if (cfg->threads == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        cfg->threads = n > 0 ? n : 1;
+    }
+    return SRV_CONFIG_OK;
+}
+
+void
+srv_config_help(FILE *out)
+{
+    fputs("usage: idmatd serve [--flag VALUE | --flag=VALUE]...\n\n"
+          "Serves the IDM-3D material database over HTTP. Every flag can also be set through\n"
+          "the environment variable shown; a flag beats the variable, which beats the default.\n\n",
+          out);
+    for (size_t i = 0; i < N_OPTIONS; i++) {
+        const struct option_def *o = &options[i];
+        fprintf(out, "  --%-24s %s\n  %-26s %s (default: %s)\n", o->flag, o->help, "", o->env,
+                o->def[0] ? o->def : "none");
+    }
+}

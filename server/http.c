@@ -1,0 +1,458 @@
+/* libmicrohttpd glue; see srv_http.h. */
+#include "srv_http.h"
+
+#include "srv_log.h"
+
+#include <arpa/inet.h>
+#include <microhttpd.h>
+#include <netinet/in.h>
+#include <stdatomic.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/random.h>
+#include <time.h>
+#include <unistd.h>
+
+#define REQUEST_MAGIC 0x1d4a7e91u
+#define REQUEST_ID_MAX 64
+
+struct srv_http {
+    struct MHD_Daemon *daemon;
+    const struct api_ctx *ctx;
+    const struct srv_config *cfg;
+    atomic_long in_flight; /* requests begun and not yet completed */
+    atomic_bool stopping;  /* SIGTERM seen: answer with Connection: close */
+    atomic_uint_fast64_t next_id;
+    uint32_t id_prefix; /* random per process, so ids stay unique across restarts */
+    uint16_t port;
+};
+
+/* One HTTP request, from its request line to the completion callback. */
+struct srv_request {
+    unsigned magic;
+    struct srv_http *http;
+    char request_id[REQUEST_ID_MAX + 1];
+    char *target;    /* the request target as sent, for the log */
+    const char *url; /* the decoded path; libmicrohttpd keeps it until completion */
+    char *path;      /* a copy of url, cut into segments by the router */
+    struct timespec start;
+    const char *method;
+    bool routed; /* the first call (headers complete) has been handled */
+    bool queued; /* a response is queued */
+    struct api_match match;
+    size_t body_limit;
+    char *body;
+    size_t body_len, body_cap;
+    bool overflow;             /* more body arrived than body_limit */
+    struct api_response early; /* an answer decided from the headers alone */
+    bool has_early;
+    uint64_t bytes_in;
+    int status;
+    uint64_t bytes_out;
+};
+
+static const char *
+transport_header(void *conn, const char *name)
+{
+    return MHD_lookup_connection_value(conn, MHD_HEADER_KIND, name);
+}
+
+static const char *
+transport_query(void *conn, const char *key)
+{
+    return MHD_lookup_connection_value(conn, MHD_GET_ARGUMENT_KIND, key);
+}
+
+static const struct api_transport transport = {transport_header, transport_query};
+
+static double
+ms_since(const struct timespec *t0)
+{
+    struct timespec t1;
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    return (double)(t1.tv_sec - t0->tv_sec) * 1e3 + (double)(t1.tv_nsec - t0->tv_nsec) / 1e6;
+}
+
+/* A client's X-Request-Id is kept when it is a short token; anything else is replaced, so that
+ * log lines stay parseable. */
+static bool
+request_id_acceptable(const char *s)
+{
+    size_t n = 0;
+    for (; s[n] != '\0'; n++) {
+        char c = s[n];
+        bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
+                  c == '-' || c == '_' || c == '.';
+        if (!ok || n >= REQUEST_ID_MAX)
+            return false;
+    }
+    return n > 0;
+}
+
+/* First callback of a request: called by libmicrohttpd with the raw request target, before
+ * headers are parsed. What it returns becomes the request's *req_cls. */
+static void *
+on_request_line(void *cls, const char *uri, struct MHD_Connection *conn)
+{
+    struct srv_http *http = cls;
+    struct srv_request *r = calloc(1, sizeof *r);
+    if (r == NULL)
+        return NULL;
+    r->magic = REQUEST_MAGIC;
+    r->http = http;
+    r->target = strdup(uri ? uri : "");
+    clock_gettime(CLOCK_MONOTONIC, &r->start);
+    atomic_fetch_add(&http->in_flight, 1);
+    return r;
+}
+
+static void
+request_free(struct srv_request *r)
+{
+    atomic_fetch_sub(&r->http->in_flight, 1);
+    r->magic = 0;
+    free(r->target);
+    free(r->path);
+    free(r->body);
+    api_response_cleanup(&r->early);
+    free(r);
+}
+
+static void
+client_address(struct MHD_Connection *conn, char *out, size_t outlen)
+{
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(conn, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
+    snprintf(out, outlen, "-");
+    if (ci == NULL || ci->client_addr == NULL)
+        return;
+    const struct sockaddr *sa = ci->client_addr;
+    if (sa->sa_family == AF_INET)
+        inet_ntop(AF_INET, &((const struct sockaddr_in *)sa)->sin_addr, out, (socklen_t)outlen);
+    else if (sa->sa_family == AF_INET6)
+        inet_ntop(AF_INET6, &((const struct sockaddr_in6 *)sa)->sin6_addr, out, (socklen_t)outlen);
+}
+
+static void
+on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
+             enum MHD_RequestTerminationCode toe)
+{
+    struct srv_request *r = *req_cls;
+    if (r == NULL || r->magic != REQUEST_MAGIC)
+        return;
+    *req_cls = NULL;
+    static const char *const outcomes[] = {
+        [MHD_REQUEST_TERMINATED_COMPLETED_OK] = "ok",
+        [MHD_REQUEST_TERMINATED_WITH_ERROR] = "error",
+        [MHD_REQUEST_TERMINATED_TIMEOUT_REACHED] = "timeout",
+        [MHD_REQUEST_TERMINATED_DAEMON_SHUTDOWN] = "shutdown",
+        [MHD_REQUEST_TERMINATED_READ_ERROR] = "read-error",
+        [MHD_REQUEST_TERMINATED_CLIENT_ABORT] = "client-abort",
+    };
+    char remote[INET6_ADDRSTRLEN];
+    client_address(conn, remote, sizeof remote);
+    struct srv_access a = {
+        .request_id = r->request_id[0] ? r->request_id : "-",
+        .remote = remote,
+        .method = r->method ? r->method : "-",
+        .target = r->target,
+        .status = r->status,
+        .bytes_in = r->bytes_in,
+        .bytes_out = r->bytes_out,
+        .duration_ms = ms_since(&r->start),
+        .user_agent = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "User-Agent"),
+        .outcome = (size_t)toe < sizeof outcomes / sizeof outcomes[0] ? outcomes[toe] : "?",
+    };
+    srv_log_access(&a);
+    request_free(r);
+}
+
+/* Hands res to libmicrohttpd. Takes over res->body. */
+static enum MHD_Result
+send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_response *res)
+{
+    struct MHD_Response *resp;
+    if (res->body != NULL) {
+        resp = MHD_create_response_from_buffer_with_free_callback(res->body_len, res->body, free);
+        if (resp != NULL)
+            res->body = NULL;
+    } else {
+        resp = MHD_create_response_from_buffer(
+            res->static_body ? res->body_len : 0,
+            (void *)(res->static_body ? res->static_body : (const void *)""),
+            MHD_RESPMEM_PERSISTENT);
+    }
+    if (resp == NULL)
+        return MHD_NO; /* out of memory: libmicrohttpd closes the connection */
+    if (res->content_type != NULL && res->status != 204 && res->status != 304)
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, res->content_type);
+    MHD_add_response_header(resp, "X-Request-Id", r->request_id);
+    for (size_t i = 0; i < res->n_headers; i++)
+        MHD_add_response_header(resp, res->headers[i].name, res->headers[i].value);
+    if (atomic_load(&r->http->stopping))
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
+    r->status = res->status;
+    r->bytes_out = res->body_len;
+    enum MHD_Result ret = MHD_queue_response(conn, (unsigned)res->status, resp);
+    MHD_destroy_response(resp);
+    r->queued = ret == MHD_YES;
+    return ret;
+}
+
+static void
+response_init(struct srv_request *r, struct api_response *res)
+{
+    memset(res, 0, sizeof *res);
+    res->request_id = r->request_id;
+    res->instance = r->url;
+}
+
+/* Answers from the headers alone. A request without a body is answered on the next call,
+ * which keeps the connection alive; one with a body is answered now, so that libmicrohttpd
+ * never reads it and closes the connection after the answer. */
+static enum MHD_Result
+answer_early(struct srv_request *r, struct MHD_Connection *conn, bool has_body)
+{
+    r->has_early = true;
+    if (!has_body)
+        return MHD_YES;
+    return send_response(r, conn, &r->early);
+}
+
+static enum MHD_Result
+problem_early(struct srv_request *r, struct MHD_Connection *conn, bool has_body, int status,
+              const char *rule, const char *location, const char *name, const char *detail)
+{
+    api_problem_at(&r->early, status, rule, location, name, detail);
+    return answer_early(r, conn, has_body);
+}
+
+/* Headers are in, the body is not: route, check the declared size against the route's limit,
+ * answer now if the request cannot succeed. */
+static enum MHD_Result
+begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const char *method)
+{
+    struct srv_http *http = r->http;
+    r->routed = true;
+    r->method = method;
+    r->url = url;
+    const char *rid = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "X-Request-Id");
+    if (rid != NULL && request_id_acceptable(rid))
+        snprintf(r->request_id, sizeof r->request_id, "%s", rid);
+    else
+        snprintf(r->request_id, sizeof r->request_id, "%08x%08llx", http->id_prefix,
+                 (unsigned long long)atomic_fetch_add(&http->next_id, 1));
+
+    response_init(r, &r->early);
+    const char *cl = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Content-Length");
+    const char *te = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Transfer-Encoding");
+    unsigned long long declared = cl ? strtoull(cl, NULL, 10) : 0;
+    bool has_body = declared > 0 || te != NULL;
+
+    r->path = strdup(url);
+    if (r->path == NULL)
+        return problem_early(r, conn, has_body, 503, NULL, NULL, NULL, "out of memory");
+    enum api_match_result mr = api_route_match(api_method_of(method), r->path, &r->match);
+    if (mr != API_MATCH_OK) {
+        api_answer_unmatched(mr, &r->match, method, &r->early);
+        return answer_early(r, conn, has_body);
+    }
+
+    const struct api_route *route = r->match.route;
+    r->body_limit = route->body == API_BODY_JSON ? http->ctx->max_json_bytes : 0;
+    char detail[160];
+    if (route->body == API_BODY_NONE && has_body) {
+        snprintf(detail, sizeof detail, "%s %s takes no request body", method, url);
+        return problem_early(r, conn, true, 413, "R-API-BODY-SIZE", "header",
+                             cl ? "Content-Length" : "Transfer-Encoding", detail);
+    }
+    if (declared > r->body_limit) {
+        snprintf(detail, sizeof detail,
+                 "the request body of %llu bytes is larger than the limit of %zu bytes", declared,
+                 r->body_limit);
+        return problem_early(r, conn, true, 413, "R-API-BODY-SIZE", "header", "Content-Length",
+                             detail);
+    }
+    return MHD_YES;
+}
+
+static void
+take_body(struct srv_request *r, const char *data, size_t size)
+{
+    r->bytes_in += size;
+    if (r->overflow || r->body_len + size > r->body_limit) {
+        r->overflow = true;
+        return;
+    }
+    if (r->body_len + size + 1 > r->body_cap) {
+        size_t cap = r->body_cap ? r->body_cap : 16384;
+        while (cap < r->body_len + size + 1)
+            cap *= 2;
+        char *grown = realloc(r->body, cap);
+        if (grown == NULL) {
+            r->overflow = true; /* answered as too large: the server cannot take it now */
+            return;
+        }
+        r->body = grown;
+        r->body_cap = cap;
+    }
+    memcpy(r->body + r->body_len, data, size);
+    r->body_len += size;
+    r->body[r->body_len] = '\0';
+}
+
+static enum MHD_Result
+on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *method,
+           const char *version, const char *upload_data, size_t *upload_data_size, void **req_cls)
+{
+    struct srv_request *r = *req_cls;
+    if (r == NULL || r->magic != REQUEST_MAGIC) {
+        static const char body[] = "{\"type\":\"urn:idmatd:problem:unavailable\","
+                                   "\"title\":\"Service Unavailable\",\"status\":503}";
+        struct MHD_Response *resp =
+            MHD_create_response_from_buffer(sizeof body - 1, (void *)body, MHD_RESPMEM_PERSISTENT);
+        if (resp == NULL)
+            return MHD_NO;
+        MHD_add_response_header(resp, MHD_HTTP_HEADER_CONTENT_TYPE, "application/problem+json");
+        enum MHD_Result ret = MHD_queue_response(conn, 503, resp);
+        MHD_destroy_response(resp);
+        return ret;
+    }
+    if (!r->routed)
+        return begin(r, conn, url, method);
+    if (*upload_data_size > 0) {
+        if (!r->queued)
+            take_body(r, upload_data, *upload_data_size);
+        *upload_data_size = 0;
+        return MHD_YES;
+    }
+    if (r->queued)
+        return MHD_YES;
+    if (r->has_early)
+        return send_response(r, conn, &r->early);
+    if (r->overflow) {
+        char detail[128];
+        snprintf(detail, sizeof detail, "the request body is larger than the limit of %zu bytes",
+                 r->body_limit);
+        api_problem_at(&r->early, 413, "R-API-BODY-SIZE", "header", "Transfer-Encoding", detail);
+        return send_response(r, conn, &r->early);
+    }
+
+    struct api_request req = {
+        .ctx = r->http->ctx,
+        .method = api_method_of(method),
+        .path = url,
+        .request_id = r->request_id,
+        .route = r->match.route,
+        .n_params = r->match.n_params,
+        .body = r->body,
+        .body_len = r->body_len,
+        .transport = &transport,
+        .conn = conn,
+    };
+    memcpy(req.params, r->match.params, sizeof req.params);
+    struct api_response res;
+    response_init(r, &res);
+    api_handle(&req, &res);
+    enum MHD_Result ret = send_response(r, conn, &res);
+    api_response_cleanup(&res);
+    return ret;
+}
+
+static void
+on_mhd_log(void *cls, const char *fmt, va_list ap)
+{
+    char msg[512];
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    size_t n = strlen(msg);
+    while (n > 0 && (msg[n - 1] == '\n' || msg[n - 1] == '\r'))
+        msg[--n] = '\0';
+    srv_log(SRV_LOG_WARN, "http: %s", msg);
+}
+
+int
+srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct srv_http **out,
+               char *err, size_t errlen)
+{
+    *out = NULL;
+    struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)cfg->port)};
+    struct sockaddr_in6 sin6 = {.sin6_family = AF_INET6, .sin6_port = htons((uint16_t)cfg->port)};
+    const struct sockaddr *addr;
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ITC |
+                     MHD_USE_ERROR_LOG | MHD_USE_TURBO;
+    if (inet_pton(AF_INET, cfg->listen, &sin.sin_addr) == 1) {
+        addr = (const struct sockaddr *)&sin;
+    } else if (inet_pton(AF_INET6, cfg->listen, &sin6.sin6_addr) == 1) {
+        addr = (const struct sockaddr *)&sin6;
+        flags |= MHD_USE_IPv6;
+    } else {
+        snprintf(err, errlen, "--listen: \"%s\" is not an IPv4 or IPv6 address", cfg->listen);
+        return -1;
+    }
+
+    struct srv_http *http = calloc(1, sizeof *http);
+    if (http == NULL) {
+        snprintf(err, errlen, "out of memory");
+        return -1;
+    }
+    http->ctx = ctx;
+    http->cfg = cfg;
+    if (getrandom(&http->id_prefix, sizeof http->id_prefix, 0) != sizeof http->id_prefix)
+        http->id_prefix = (uint32_t)getpid() ^ (uint32_t)time(NULL);
+
+    http->daemon = MHD_start_daemon(
+        flags, 0, NULL, NULL, on_request, http, MHD_OPTION_EXTERNAL_LOGGER, on_mhd_log, http,
+        MHD_OPTION_SOCK_ADDR, addr, MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->threads,
+        MHD_OPTION_CONNECTION_LIMIT, (unsigned)cfg->max_connections,
+        MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)cfg->max_connections_per_ip,
+        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->connection_timeout,
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)cfg->connection_memory,
+        MHD_OPTION_URI_LOG_CALLBACK, on_request_line, http, MHD_OPTION_NOTIFY_COMPLETED,
+        on_completed, http, MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_END);
+    if (http->daemon == NULL) {
+        snprintf(err, errlen, "cannot listen on %s port %ld (in use, or not permitted)",
+                 cfg->listen, cfg->port);
+        free(http);
+        return -1;
+    }
+    const union MHD_DaemonInfo *info = MHD_get_daemon_info(http->daemon, MHD_DAEMON_INFO_BIND_PORT);
+    http->port = info ? info->port : (uint16_t)cfg->port;
+    *out = http;
+    return 0;
+}
+
+uint16_t
+srv_http_port(const struct srv_http *http)
+{
+    return http->port;
+}
+
+void
+srv_http_stop(struct srv_http **hp, long timeout_s)
+{
+    struct srv_http *http = *hp;
+    if (http == NULL)
+        return;
+    atomic_store(&http->stopping, true);
+    MHD_socket listen_fd = MHD_quiesce_daemon(http->daemon);
+    if (listen_fd != MHD_INVALID_SOCKET)
+        close(listen_fd);
+    struct timespec t0;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    long waiting = atomic_load(&http->in_flight);
+    if (waiting > 0)
+        srv_log(SRV_LOG_INFO, "waiting up to %lds for %ld request(s) in flight", timeout_s,
+                waiting);
+    while (atomic_load(&http->in_flight) > 0 && ms_since(&t0) < (double)timeout_s * 1e3) {
+        struct timespec tick = {0, 10 * 1000 * 1000};
+        nanosleep(&tick, NULL);
+    }
+    if (atomic_load(&http->in_flight) > 0)
+        srv_log(SRV_LOG_WARN, "closing %ld request(s) still in flight after %lds",
+                atomic_load(&http->in_flight), timeout_s);
+    MHD_stop_daemon(http->daemon);
+    free(http);
+    *hp = NULL;
+}

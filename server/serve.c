@@ -1,0 +1,152 @@
+/*
+ * `idmatd serve`: configuration, data directory, database, HTTP, then wait for SIGTERM or
+ * SIGINT and shut down in order: stop accepting, let requests in flight finish, stop HTTP,
+ * close the database (checkpointing its WAL).
+ */
+#include "srv_commands.h"
+
+#include "db.h"
+#include "srv_config.h"
+#include "srv_http.h"
+#include "srv_log.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#ifndef IDMAT_VERSION
+#define IDMAT_VERSION "0.0.0"
+#endif
+
+static const char *
+env_lookup(const char *name)
+{
+    return getenv(name);
+}
+
+/* Creates dir and its parents as needed (mode 0750); 0 on success. */
+static int
+make_dirs(const char *dir)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s", dir);
+    for (char *p = path + 1; *p; p++) {
+        if (*p != '/')
+            continue;
+        *p = '\0';
+        if (mkdir(path, 0750) != 0 && errno != EEXIST)
+            return -1;
+        *p = '/';
+    }
+    if (mkdir(path, 0750) != 0 && errno != EEXIST)
+        return -1;
+    struct stat sb;
+    if (stat(path, &sb) != 0)
+        return -1;
+    if (!S_ISDIR(sb.st_mode)) {
+        errno = ENOTDIR;
+        return -1;
+    }
+    return access(path, W_OK | X_OK);
+}
+
+/* Writes the port atomically (temp file + rename), so a reader never sees a partial number. */
+static int
+write_port_file(const char *file, unsigned port)
+{
+    char tmp[4200];
+    snprintf(tmp, sizeof tmp, "%s.tmp.%ld", file, (long)getpid());
+    FILE *f = fopen(tmp, "w");
+    if (f == NULL)
+        return -1;
+    int ok = fprintf(f, "%u\n", port) > 0;
+    ok = (fclose(f) == 0) && ok;
+    if (!ok || rename(tmp, file) != 0) {
+        unlink(tmp);
+        return -1;
+    }
+    return 0;
+}
+
+int
+srv_cmd_serve(int argc, char **argv)
+{
+    struct srv_config cfg;
+    char err[512];
+    switch (srv_config_parse(&cfg, argc, argv, env_lookup, err, sizeof err)) {
+    case SRV_CONFIG_HELP:
+        srv_config_help(stdout);
+        return 0;
+    case SRV_CONFIG_ERROR:
+        fprintf(stderr, "idmatd serve: %s\n", err);
+        return 2;
+    case SRV_CONFIG_OK:
+        break;
+    }
+    srv_log_init(cfg.log_format);
+
+    if (make_dirs(cfg.data_dir) != 0) {
+        fprintf(stderr, "idmatd serve: data directory %s is not usable: %s\n", cfg.data_dir,
+                strerror(errno));
+        return 2;
+    }
+
+    /* Signals are taken by sigwait() in this thread only; every thread started from here on
+     * inherits the mask. */
+    sigset_t stop_signals;
+    sigemptyset(&stop_signals);
+    sigaddset(&stop_signals, SIGTERM);
+    sigaddset(&stop_signals, SIGINT);
+    pthread_sigmask(SIG_BLOCK, &stop_signals, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    struct db_options dbo = {
+        .busy_timeout_ms = (int)cfg.busy_timeout_ms,
+        .max_readers = (size_t)cfg.threads * 2,
+    };
+    struct db *db = NULL;
+    enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);
+    if (dr != DB_OK) {
+        fprintf(stderr, "idmatd serve: %s\n", err);
+        return 2;
+    }
+
+    struct api_ctx ctx = {
+        .db = db,
+        .max_json_bytes = (size_t)cfg.max_json_bytes,
+        .max_json_depth = (int)cfg.max_json_depth,
+        .version = IDMAT_VERSION,
+    };
+    struct srv_http *http = NULL;
+    if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
+        fprintf(stderr, "idmatd serve: %s\n", err);
+        db_close(&db);
+        return 2;
+    }
+    unsigned port = srv_http_port(http);
+    srv_log(SRV_LOG_INFO,
+            "idmatd %s listening on %s port %u, data in %s, schema version %d, %ld threads, "
+            "max %ld connections (%ld per IP), timeout %lds",
+            IDMAT_VERSION, cfg.listen, port, cfg.data_dir, db_schema_version(db), cfg.threads,
+            cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
+    if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
+        fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
+                strerror(errno));
+        srv_http_stop(&http, 0);
+        db_close(&db);
+        return 2;
+    }
+
+    int sig = 0;
+    sigwait(&stop_signals, &sig);
+    srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    srv_http_stop(&http, cfg.shutdown_timeout);
+    db_close(&db);
+    srv_log(SRV_LOG_INFO, "stopped cleanly");
+    return 0;
+}

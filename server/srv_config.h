@@ -1,0 +1,54 @@
+/*
+ * srv_config: the settings of `idmatd serve`, from flags, then IDMATD_* environment variables,
+ * then defaults (a flag beats the environment, which beats the default). One table in
+ * config.c lists every setting with its flag, variable, default, range and help line; the
+ * parser, the help text and the start-up log all read that table.
+ *
+ * Not thread-safe while parsing; the parsed struct is read-only afterwards.
+ */
+#ifndef SRV_CONFIG_H
+#define SRV_CONFIG_H
+
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdio.h>
+
+enum srv_log_format { SRV_LOG_TEXT = 0, SRV_LOG_JSON };
+
+struct srv_config {
+    char listen[64];
+    long port;
+    char port_file[4096];
+    char data_dir[4096];
+    long threads;
+    enum srv_log_format log_format;
+
+    /* limits */
+    long max_connections;
+    long max_connections_per_ip;
+    long connection_timeout; /* seconds, >= 1 */
+    long connection_memory;  /* bytes per connection for headers and buffers */
+    long max_json_bytes;
+    long max_json_depth;
+    long shutdown_timeout; /* seconds in-flight requests get on SIGTERM */
+    long busy_timeout_ms;
+};
+
+enum srv_config_result {
+    SRV_CONFIG_OK = 0,
+    SRV_CONFIG_HELP,  /* --help was asked for: print srv_config_help() and exit 0 */
+    SRV_CONFIG_ERROR, /* err says what; exit 2 */
+};
+
+/* Looks up an environment variable; getenv in the daemon, a table in tests. */
+typedef const char *srv_getenv_fn(const char *name);
+
+/* Fills cfg from argv (the arguments after "serve"), then env, then defaults. On error writes
+ * one sentence naming the flag or variable into err. */
+enum srv_config_result srv_config_parse(struct srv_config *cfg, int argc, char **argv,
+                                        srv_getenv_fn *getenv_fn, char *err, size_t errlen);
+
+/* Writes the usage of `idmatd serve`, one line per setting, to out. */
+void srv_config_help(FILE *out);
+
+#endif

@@ -1,0 +1,358 @@
+/* The HTTP test harness; see harness.h. */
+#define _GNU_SOURCE
+#include "harness.h"
+
+#include <curl/curl.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <ftw.h>
+#include <setjmp.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cmocka.h>
+
+static const char *
+idmatd_bin(void)
+{
+    const char *bin = getenv("IDMATD_BIN");
+    if (bin == NULL)
+        fail_msg("IDMATD_BIN is not set: run the HTTP tests through ctest");
+    return bin;
+}
+
+static void
+sleep_ms(long ms)
+{
+    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
+
+void
+th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
+{
+    memset(s, 0, sizeof *s);
+    if (data_dir == NULL) {
+        const char *tmp = getenv("TMPDIR");
+        snprintf(s->data_dir, sizeof s->data_dir, "%s/idmatd-test-XXXXXX", tmp ? tmp : "/tmp");
+        if (mkdtemp(s->data_dir) == NULL)
+            fail_msg("mkdtemp: %s", strerror(errno));
+        s->own_dir = true;
+    } else {
+        snprintf(s->data_dir, sizeof s->data_dir, "%s", data_dir);
+    }
+    char port_file[300];
+    snprintf(port_file, sizeof port_file, "%s.port", s->data_dir);
+    unlink(port_file);
+    snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
+
+    const char *argv[64] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
+                            port_file,    "--data-dir", s->data_dir, "--threads", "2"};
+    size_t n = 10;
+    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 62; i++)
+        argv[n++] = extra[i];
+    argv[n] = NULL;
+
+    pid_t pid = fork();
+    if (pid < 0)
+        fail_msg("fork: %s", strerror(errno));
+    if (pid == 0) {
+        int log = open(s->log_path, O_WRONLY | O_CREAT | O_APPEND, 0644);
+        if (log >= 0) {
+            dup2(log, STDERR_FILENO);
+            dup2(log, STDOUT_FILENO);
+        }
+        execv(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    s->pid = pid;
+    for (int waited = 0; waited < 10000; waited += 10) {
+        FILE *f = fopen(port_file, "r");
+        if (f != NULL) {
+            int port = 0;
+            int got = fscanf(f, "%d", &port);
+            fclose(f);
+            if (got == 1 && port > 0) {
+                s->port = port;
+                unlink(port_file);
+                return;
+            }
+        }
+        int status;
+        if (waitpid(pid, &status, WNOHANG) == pid) {
+            s->pid = 0;
+            th_dump_log(s);
+            fail_msg("idmatd exited during start-up (status %d)", WEXITSTATUS(status));
+        }
+        sleep_ms(10);
+    }
+    th_dump_log(s);
+    fail_msg("idmatd did not write its port file within 10 s");
+}
+
+int
+th_server_stop(struct th_server *s)
+{
+    if (s->pid <= 0)
+        return -1;
+    kill(s->pid, SIGTERM);
+    int status = 0;
+    for (int waited = 0; waited < 30000; waited += 10) {
+        if (waitpid(s->pid, &status, WNOHANG) == s->pid) {
+            s->pid = 0;
+            return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+        }
+        sleep_ms(10);
+    }
+    kill(s->pid, SIGKILL);
+    waitpid(s->pid, &status, 0);
+    s->pid = 0;
+    fail_msg("idmatd did not stop within 30 s of SIGTERM");
+    return -1;
+}
+
+int
+th_run(const char *const *args, char **out)
+{
+    char path[] = "/tmp/idmatd-run-XXXXXX";
+    int fd = mkstemp(path);
+    if (fd < 0)
+        fail_msg("mkstemp: %s", strerror(errno));
+    const char *argv[64] = {idmatd_bin()};
+    size_t n = 1;
+    for (size_t i = 0; args[i] != NULL && n < 63; i++)
+        argv[n++] = args[i];
+    argv[n] = NULL;
+    pid_t pid = fork();
+    if (pid == 0) {
+        dup2(fd, STDOUT_FILENO);
+        dup2(fd, STDERR_FILENO);
+        execv(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    if (out != NULL) {
+        off_t len = lseek(fd, 0, SEEK_END);
+        *out = calloc(1, (size_t)len + 1);
+        if (pread(fd, *out, (size_t)len, 0) != len)
+            fail_msg("cannot read the output of idmatd");
+    }
+    close(fd);
+    unlink(path);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+static int
+remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    return remove(path);
+}
+
+void
+th_server_cleanup(struct th_server *s)
+{
+    if (s->pid > 0)
+        th_server_stop(s);
+    if (s->own_dir) {
+        nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+        unlink(s->log_path);
+    }
+}
+
+static bool
+log_has(const char *path, const char *needle, const char *also)
+{
+    FILE *f = fopen(path, "r");
+    if (f == NULL)
+        return false;
+    char line[4096];
+    bool found = false;
+    while (!found && fgets(line, sizeof line, f) != NULL)
+        found = strstr(line, needle) != NULL && (also == NULL || strstr(line, also) != NULL);
+    fclose(f);
+    return found;
+}
+
+bool
+th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms)
+{
+    for (int waited = 0;; waited += 10) {
+        if (log_has(s->log_path, needle, also))
+            return true;
+        if (waited >= timeout_ms)
+            return false;
+        sleep_ms(10);
+    }
+}
+
+void
+th_dump_log(const struct th_server *s)
+{
+    FILE *f = fopen(s->log_path, "r");
+    if (f == NULL)
+        return;
+    char line[2048];
+    fprintf(stderr, "---- idmatd log (%s) ----\n", s->log_path);
+    while (fgets(line, sizeof line, f) != NULL)
+        fputs(line, stderr);
+    fprintf(stderr, "---- end of log ----\n");
+    fclose(f);
+}
+
+struct buffer {
+    char *data;
+    size_t len;
+};
+
+static size_t
+collect(char *ptr, size_t size, size_t nmemb, void *userdata)
+{
+    struct buffer *b = userdata;
+    size_t n = size * nmemb;
+    char *grown = realloc(b->data, b->len + n + 1);
+    if (grown == NULL)
+        return 0;
+    memcpy(grown + b->len, ptr, n);
+    b->data = grown;
+    b->len += n;
+    b->data[b->len] = '\0';
+    return n;
+}
+
+/* Keeps only the header block of the last response (after a 100 Continue, say). */
+static size_t
+collect_headers(char *ptr, size_t size, size_t nmemb, void *userdata)
+{
+    struct buffer *b = userdata;
+    size_t n = size * nmemb;
+    if (n >= 5 && strncmp(ptr, "HTTP/", 5) == 0)
+        b->len = 0;
+    return collect(ptr, size, nmemb, userdata);
+}
+
+int
+th_request(const struct th_server *s, const char *method, const char *path,
+           const char *const *headers, const char *body, size_t body_len, struct th_response *out)
+{
+    memset(out, 0, sizeof *out);
+    CURL *c = curl_easy_init();
+    if (c == NULL)
+        fail_msg("curl_easy_init failed");
+    char url[2048];
+    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
+    struct buffer hb = {0}, bb = {0};
+    struct curl_slist *hl = NULL;
+    for (size_t i = 0; headers != NULL && headers[i] != NULL; i++)
+        hl = curl_slist_append(hl, headers[i]);
+    hl = curl_slist_append(hl, "Expect:");
+    curl_easy_setopt(c, CURLOPT_URL, url);
+    curl_easy_setopt(c, CURLOPT_CUSTOMREQUEST, method);
+    if (strcmp(method, "HEAD") == 0)
+        curl_easy_setopt(c, CURLOPT_NOBODY, 1L);
+    if (body != NULL) {
+        curl_easy_setopt(c, CURLOPT_POSTFIELDS, body);
+        curl_easy_setopt(c, CURLOPT_POSTFIELDSIZE_LARGE, (curl_off_t)body_len);
+    }
+    curl_easy_setopt(c, CURLOPT_HTTPHEADER, hl);
+    curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, collect);
+    curl_easy_setopt(c, CURLOPT_WRITEDATA, &bb);
+    curl_easy_setopt(c, CURLOPT_HEADERFUNCTION, collect_headers);
+    curl_easy_setopt(c, CURLOPT_HEADERDATA, &hb);
+    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L);
+    curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
+    CURLcode rc = curl_easy_perform(c);
+    if (rc == CURLE_OK)
+        curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &out->status);
+    curl_slist_free_all(hl);
+    curl_easy_cleanup(c);
+    out->headers = hb.data ? hb.data : strdup("");
+    out->body = bb.data ? bb.data : strdup("");
+    out->body_len = bb.len;
+    return rc == CURLE_OK ? 0 : -1;
+}
+
+const char *
+th_header(const struct th_response *r, const char *name, char *buf, size_t n)
+{
+    size_t nl = strlen(name);
+    for (const char *line = r->headers; line && *line;) {
+        const char *eol = strstr(line, "\r\n");
+        size_t len = eol ? (size_t)(eol - line) : strlen(line);
+        if (len > nl && line[nl] == ':' && strncasecmp(line, name, nl) == 0) {
+            const char *v = line + nl + 1;
+            while (*v == ' ')
+                v++;
+            size_t vl = len - (size_t)(v - line);
+            snprintf(buf, n, "%.*s", (int)vl, v);
+            return buf;
+        }
+        line = eol ? eol + 2 : NULL;
+    }
+    return NULL;
+}
+
+cJSON *
+th_json(const struct th_response *r)
+{
+    cJSON *doc = cJSON_Parse(r->body);
+    if (doc == NULL)
+        fail_msg("response body is not JSON: %.300s", r->body);
+    return doc;
+}
+
+void
+th_response_free(struct th_response *r)
+{
+    free(r->headers);
+    free(r->body);
+    memset(r, 0, sizeof *r);
+}
+
+void
+th_assert_problem(const struct th_response *r, long status, const char *rule, const char *location,
+                  const char *where)
+{
+    char ct[128];
+    if (r->status != status)
+        fail_msg("status %ld, want %ld; body: %.500s", r->status, status, r->body);
+    if (th_header(r, "Content-Type", ct, sizeof ct) == NULL ||
+        strcmp(ct, "application/problem+json") != 0)
+        fail_msg("Content-Type is %s, want application/problem+json",
+                 th_header(r, "Content-Type", ct, sizeof ct) ? ct : "(none)");
+    cJSON *doc = th_json(r);
+    cJSON *st = cJSON_GetObjectItemCaseSensitive(doc, "status");
+    if (!cJSON_IsNumber(st) || st->valuedouble != (double)status)
+        fail_msg("problem status member is not %ld: %.300s", status, r->body);
+    if (!cJSON_IsString(cJSON_GetObjectItemCaseSensitive(doc, "type")) ||
+        !cJSON_IsString(cJSON_GetObjectItemCaseSensitive(doc, "title")))
+        fail_msg("problem lacks type or title: %.300s", r->body);
+    if (rule != NULL) {
+        bool found = false;
+        const cJSON *e;
+        cJSON_ArrayForEach(e, cJSON_GetObjectItemCaseSensitive(doc, "errors"))
+        {
+            const cJSON *ru = cJSON_GetObjectItemCaseSensitive(e, "rule");
+            if (!cJSON_IsString(ru) || strcmp(ru->valuestring, rule) != 0)
+                continue;
+            if (location != NULL) {
+                const cJSON *w = cJSON_GetObjectItemCaseSensitive(e, location);
+                if (!cJSON_IsString(w) || strcmp(w->valuestring, where) != 0)
+                    continue;
+            }
+            found = true;
+        }
+        if (!found)
+            fail_msg("no error with rule %s%s%s%s%s in: %.800s", rule, location ? " and " : "",
+                     location ? location : "", location ? " = " : "", where ? where : "", r->body);
+    }
+    cJSON_Delete(doc);
+}

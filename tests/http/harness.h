@@ -1,0 +1,70 @@
+/*
+ * harness: what the HTTP tests share. Starts the real idmatd binary (path in $IDMATD_BIN) as
+ * `idmatd serve --port 0 --port-file ... --data-dir ...` on a temporary data directory, waits
+ * until it listens, and talks to it with libcurl. Not thread-safe: one test thread per process,
+ * except th_request(), which may run from several threads at once.
+ */
+#ifndef TESTS_HARNESS_H
+#define TESTS_HARNESS_H
+
+#include <cjson/cJSON.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <sys/types.h>
+
+struct th_server {
+    pid_t pid;
+    int port;
+    char data_dir[256]; /* removed by th_server_cleanup() when the harness made it */
+    char log_path[300]; /* the server's stderr */
+    bool own_dir;
+};
+
+/* Starts idmatd. data_dir NULL makes a fresh temporary one. extra is a NULL-terminated list of
+ * further arguments (may be NULL). Fails the test (cmocka) when the server does not come up. */
+void th_server_start(struct th_server *s, const char *data_dir, const char *const *extra);
+
+/* Sends SIGTERM and waits; returns the exit status (or 128+signal). */
+int th_server_stop(struct th_server *s);
+
+/* Runs `idmatd ARGS...` to completion; returns the exit status; the output (stdout and stderr
+ * together) goes into out (malloc'd, caller frees) when out is not NULL. */
+int th_run(const char *const *args, char **out);
+
+/* Removes the data directory if the harness made it. */
+void th_server_cleanup(struct th_server *s);
+
+/* True when a line of the server's log contains needle (and also, when not NULL, also);
+ * waits up to timeout_ms for it, since the access line is written after the answer. */
+bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);
+
+/* Appends the server's log to the test output, for a failing test. */
+void th_dump_log(const struct th_server *s);
+
+struct th_response {
+    long status;
+    char *headers; /* the raw header block of the final response */
+    char *body;    /* NUL-terminated */
+    size_t body_len;
+};
+
+/* One request. headers is a NULL-terminated list of "Name: value" strings (may be NULL);
+ * body may be NULL. Returns 0, or -1 when no HTTP answer came (connection refused, reset). */
+int th_request(const struct th_server *s, const char *method, const char *path,
+               const char *const *headers, const char *body, size_t body_len,
+               struct th_response *out);
+
+/* The value of response header name (case-insensitive) copied into buf; NULL when absent. */
+const char *th_header(const struct th_response *r, const char *name, char *buf, size_t n);
+
+/* The body parsed as JSON; fails the test when it is not JSON. Caller frees with cJSON_Delete. */
+cJSON *th_json(const struct th_response *r);
+
+void th_response_free(struct th_response *r);
+
+/* Asserts that r is an RFC 9457 problem with this status whose errors[] name rule (and, when
+ * where is not NULL, carry a member location == where, e.g. "pointer" = "/Shininess"). */
+void th_assert_problem(const struct th_response *r, long status, const char *rule,
+                       const char *location, const char *where);
+
+#endif

@@ -1,0 +1,5 @@
+add_subdirectory(model)
+add_subdirectory(imaging)
+add_subdirectory(db)
+add_subdirectory(api)
+add_subdirectory(server)
