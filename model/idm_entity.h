@@ -1,0 +1,195 @@
+/*
+ * idm_entity: the four entity kinds of IDM-3D.Material 1.2 (material, metamaterial, mapping,
+ * texture) as JSON documents in the spec's own vocabulary (PascalCase members), their
+ * validation, the references they make, the taxonomy table and the metamaterial merge. The
+ * problem report (struct idm_report) shared by all validators lives here too.
+ *
+ * Documents are cJSON trees owned by the caller; nothing here keeps a pointer into one beyond
+ * the call, except idm_ref.target (see there). A report owns its issues, a ref list its
+ * pointers. No I/O, no mutable globals: every function is thread-safe as long as two threads
+ * do not share one report or ref list. Messages format numbers with printf's %g and so assume
+ * LC_NUMERIC is "C", as cJSON itself does.
+ *
+ * Rule ids are those of shared/spec/requirements.md. Shape faults (unknown member, wrong JSON
+ * type, missing member) cite R-IDX-1, the schema; value faults cite the field's rule (R-PAR-1,
+ * R-MAP-1, R-SIZE-1, R-TEX-2/6/7, R-NAME-1); inside Taxonomy every fault cites R-TAX-1,
+ * since the taxonomy table itself says which members may appear.
+ */
+#ifndef IDM_ENTITY_H
+#define IDM_ENTITY_H
+
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stddef.h>
+
+#include <cjson/cJSON.h>
+
+#if defined(__GNUC__)
+#define IDM_PRINTF(fmt, args) __attribute__((format(printf, fmt, args)))
+#else
+#define IDM_PRINTF(fmt, args)
+#endif
+
+enum idm_result {
+    IDM_OK = 0,  /* done; a report may still hold warnings */
+    IDM_INVALID, /* the input breaks a must-rule; the report says where and why */
+    IDM_NOMEM,   /* out of memory: outputs are not set, a report may lack issues */
+    IDM_BADARG,  /* a NULL or unusable argument: a bug in the caller */
+};
+
+enum idm_kind {
+    IDM_MATERIAL = 0,
+    IDM_METAMATERIAL,
+    IDM_MAPPING,
+    IDM_TEXTURE,
+};
+#define IDM_KIND_COUNT 4
+
+/* "material", "metamaterial", "mapping", "texture"; static storage. */
+const char *idm_kind_name(enum idm_kind kind);
+
+/* The index member that holds the kind: "Materials", "Metamaterials", ...; static storage. */
+const char *idm_kind_key(enum idm_kind kind);
+
+/* ---- problem report ------------------------------------------------------------------- */
+
+enum idm_severity {
+    IDM_ERROR,   /* a must-rule is broken: the document is refused */
+    IDM_WARNING, /* a should-rule is broken: the document is kept, the client is told */
+};
+
+/* Default for idm_report_init: issues listed per severity before the list is cut. */
+#define IDM_REPORT_MAX 1000
+/* Rule of the one entry that says a severity's list was cut. */
+#define IDM_RULE_LIMIT "limit"
+
+struct idm_issue {
+    enum idm_severity severity;
+    const char *rule; /* "R-PAR-1", static storage */
+    char *pointer;    /* RFC 6901 pointer into the validated document; "" = the whole */
+    char *message;    /* English; names the field, the allowed values and what was found */
+};
+
+/* Issues in the order found. Errors and warnings are capped separately (max each), so that a
+ * flood of warnings never hides an error; the first issue past the cap of a severity is
+ * replaced by one entry of that severity with rule IDM_RULE_LIMIT, and the rest are only
+ * counted. Storage the caller owns: idm_report_init, then idm_report_cleanup. */
+struct idm_report {
+    struct idm_issue *issues; /* count entries, owned by the report */
+    size_t count;
+    size_t capacity;
+    size_t errors;   /* errors found, also those not listed */
+    size_t warnings; /* warnings found, also those not listed */
+    size_t max;      /* cap per severity */
+    bool nomem;      /* at least one issue was lost to out of memory */
+};
+
+/* Makes an empty report; max_per_severity 0 means IDM_REPORT_MAX. */
+void idm_report_init(struct idm_report *report, size_t max_per_severity);
+
+/* Frees every issue and leaves the report empty (init again to reuse it). */
+void idm_report_cleanup(struct idm_report *report);
+
+/* Adds one issue. rule: static storage. pointer: copied; NULL means "". The message is
+ * printf-formatted and copied. Returns IDM_OK, or IDM_NOMEM (the issue is counted, not
+ * listed, and report->nomem is set). */
+enum idm_result idm_report_add(struct idm_report *report, enum idm_severity severity,
+                               const char *rule, const char *pointer, const char *fmt, ...)
+    IDM_PRINTF(5, 6);
+
+/* idm_report_add with a va_list, for callers that format their own way. */
+enum idm_result idm_report_vadd(struct idm_report *report, enum idm_severity severity,
+                                const char *rule, const char *pointer, const char *fmt, va_list ap)
+    IDM_PRINTF(5, 0);
+
+/* ---- validation ----------------------------------------------------------------------- */
+
+/* Absolute tolerance of the should-rule "Ambient = 0.3 R + 0.59 G + 0.11 B of Diffuse". */
+#define IDM_AMBIENT_TOLERANCE 0.1
+
+/*
+ * Validates doc as an entity of kind and adds every problem found to report (all of them,
+ * not the first). name_required: the index form, where each entity must carry its Name; in a
+ * document of its own the URL gives the name and Name is optional. prefix: the RFC 6901
+ * pointer of doc inside a larger document ("/Materials/3"), or NULL/"" when doc is the root;
+ * it is used as given, so escape it. Returns IDM_OK when this call found no error (it may
+ * have added warnings), IDM_INVALID when it found at least one, IDM_NOMEM, IDM_BADARG.
+ *
+ * Decided where the spec is silent or loose:
+ * - Should-rules are warnings citing R-PAR-1: Ambient further than IDM_AMBIENT_TOLERANCE from
+ *   0.3 R + 0.59 G + 0.11 B of Diffuse; Diffuse absent (the spec wants it always, also with
+ *   a DiffuseMap); Emission not black (a must for non-lights, but light sources are allowed
+ *   and the data cannot tell). StdEdge other than 1024/2048 warns with R-TEX-6. Hints are
+ *   only given on values that are themselves valid.
+ * - ScaleS, ScaleT > 0 (a factor; 0 is meaningless, negative mirroring is refused too);
+ *   translations and Rotation are any finite number. Size and PatchSize need both Width and
+ *   Height, > 0 metres. StdEdge (ours, not the spec's) is an integer power of two in
+ *   [256, 8192]. An inline Mapping has no Name. A member given twice is an error.
+ * - Taxonomy: mat and coa codes match exactly (lower case); numeric properties take JSON
+ *   numbers or numeric strings ("0.5": plain decimals, no exponent), as real data carries
+ *   both; col only the string "r, g, b"; an unknown mat stops the check of the other members.
+ */
+enum idm_result idm_entity_validate(enum idm_kind kind, const cJSON *doc, bool name_required,
+                                    const char *prefix, struct idm_report *report);
+
+/* The document's Name if it is a string, else NULL. Points into doc. */
+const char *idm_entity_name(const cJSON *doc);
+
+/* True when doc carries no Name, or one equal to url_name under ASCII case folding: the
+ * check a PUT to .../textures/<url_name> needs. */
+bool idm_entity_name_agrees(const cJSON *doc, const char *url_name);
+
+/* ---- references (R-ENT-2) ------------------------------------------------------------- */
+
+struct idm_ref {
+    const char *role;   /* the member that refers: "DiffuseMap"; static storage */
+    const char *target; /* the name referred to as written; points into the document, valid
+                           while it lives and is not modified */
+    enum idm_kind kind; /* the kind the target must have */
+    char *pointer;      /* RFC 6901 pointer of the member; owned by the list */
+};
+
+struct idm_refs {
+    struct idm_ref *items; /* count entries, in the order of the kind's field table */
+    size_t count;
+};
+
+/*
+ * Lists what doc refers to: a material's texture maps, Mapping (when a name) and
+ * Metamaterial; a metamaterial's maps, DeltaMapping and SheenMapping; a texture's Mapping
+ * (when a name). Inline mappings are not references; values that are not valid names
+ * (already errors of idm_entity_validate) are left out. prefix as for idm_entity_validate.
+ * *out is set to an empty list first; free it with idm_refs_cleanup. IDM_BADARG when doc is
+ * not an object.
+ */
+enum idm_result idm_entity_refs(enum idm_kind kind, const cJSON *doc, const char *prefix,
+                                struct idm_refs *out);
+
+/* Frees the list's pointers and array, leaves it empty. */
+void idm_refs_cleanup(struct idm_refs *refs);
+
+/* ---- taxonomy (R-TAX-1) and metamaterial merge (R-ENT-3, R-META-1) --------------------- */
+
+/*
+ * The taxonomy with every property of its class present: given values as JSON numbers
+ * (numeric strings converted), missing ones set to their default (rou, bri, con 0.5; col
+ * "0.5, 0.5, 0.6"; fre 1; ref 1); mat and coa as given, coa absent when not given (it has no
+ * default). This is how defaults are reported: validation does not list them as issues.
+ * Returns IDM_INVALID (and no object) when idm_entity_validate would refuse the taxonomy.
+ * *out: new object, the caller frees it with cJSON_Delete.
+ */
+enum idm_result idm_taxonomy_resolve(const cJSON *taxonomy, cJSON **out);
+
+/*
+ * The resolved view of a material: a copy of material in which every metamaterial member
+ * other than Name and Extensions (AlphaMap, DiffuseDeltaMap, NormalMap, RoughnessDeltaMap,
+ * RoughnessMap, SheenMap, DeltaMapping, SheenMapping, DoNotRescale, Overlay, Taxonomy) is
+ * added where the material lacks it; on overlap the material's value wins (R-META-1). Values
+ * are copied as they are (Taxonomy without defaults, mapping names not resolved), so the view
+ * is for reading: it is no longer a valid material document. metamaterial NULL: a plain copy.
+ * The caller passes the metamaterial the material names. *out: new object, the caller frees
+ * it with cJSON_Delete.
+ */
+enum idm_result idm_material_resolve(const cJSON *material, const cJSON *metamaterial, cJSON **out);
+
+#endif

@@ -1,0 +1,295 @@
+/*
+ * Out of memory, injected: every allocation of each model operation is made to fail in turn
+ * (malloc, calloc and realloc are wrapped at link time, cJSON's through its hooks). Each run
+ * must return IDM_NOMEM or the very result of a run without faults, never crash and never
+ * leak (run under ASan or valgrind for the last).
+ */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "model_test.h"
+#include "idm_index.h"
+#include "idm_patch.h"
+
+void *__real_malloc(size_t size);
+void *__real_calloc(size_t n, size_t size);
+void *__real_realloc(void *p, size_t size);
+void *__wrap_malloc(size_t size);
+void *__wrap_calloc(size_t n, size_t size);
+void *__wrap_realloc(void *p, size_t size);
+
+static long countdown = -1; /* allocations left before the one that fails; -1: none fails */
+static bool injected;
+
+static bool
+fail_now(void)
+{
+    if (countdown < 0)
+        return false;
+    if (countdown-- > 0)
+        return false;
+    injected = true;
+    return true;
+}
+
+void *
+__wrap_malloc(size_t size)
+{
+    return fail_now() ? NULL : __real_malloc(size);
+}
+
+void *
+__wrap_calloc(size_t n, size_t size)
+{
+    return fail_now() ? NULL : __real_calloc(n, size);
+}
+
+void *
+__wrap_realloc(void *p, size_t size)
+{
+    return fail_now() ? NULL : __real_realloc(p, size);
+}
+
+/* Faults are injected only into the operation under test, not into setting it up. */
+static long
+pause_faults(void)
+{
+    long left = countdown;
+    countdown = -1;
+    return left;
+}
+
+/* One operation: runs on fixed input, describes its outcome as text for comparison. */
+typedef enum idm_result (*op_fn)(char **outcome);
+
+static char *
+describe(enum idm_result res, const struct idm_report *r, const cJSON *doc, const char *extra)
+{
+    char *json = doc ? cJSON_PrintUnformatted(doc) : NULL;
+    size_t len = 64 + (json ? strlen(json) : 0) + strlen(extra);
+    for (size_t i = 0; r && i < r->count; i++)
+        len += strlen(r->issues[i].pointer) + strlen(r->issues[i].message) + 24;
+    char *s = __real_malloc(len);
+    assert_non_null(s);
+    int n = snprintf(s, len, "%d %s %s|", res, json ? json : "", extra);
+    for (size_t i = 0; r && i < r->count; i++)
+        n += snprintf(s + n, len - (size_t)n, "%s %s %s;", r->issues[i].rule, r->issues[i].pointer,
+                      r->issues[i].message);
+    cJSON_free(json);
+    return s;
+}
+
+static const char *const material =
+    "{'Name': 'a b', 'Shininess': 0, 'Foo/~': 1, 'Mapping': {'ScaleS': 0}, "
+    "'Emission': {'Red': 1, 'Green': 0, 'Blue': 0}, 'DiffuseMap': 'T', 'NormalMap': 'N'}";
+static const char *const index_text =
+    "{'Version': '1.1', 'Bar': 1, 'Materials': [{'Name': 'Oak', 'DiffuseMap': 'oak', "
+    "'Metamaterial': 'W', 'Alpha': 2}], 'Metamaterials': [{'Name': 'W', 'Taxonomy': "
+    "{'mat': 'oak', 'fre': 1}, 'DeltaMapping': 'none'}], 'Textures': [{'Name': 'oak'}]}";
+
+/* Runs check on text parsed without faults and describes the report it fills. */
+static enum idm_result
+run_report_op(char **outcome, const char *text,
+              enum idm_result (*check)(const cJSON *doc, struct idm_report *r))
+{
+    long left = pause_faults();
+    cJSON *doc = parse_q(text);
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    countdown = left;
+    enum idm_result res = check(doc, &r);
+    pause_faults();
+    *outcome = describe(res, &r, NULL, "");
+    idm_report_cleanup(&r);
+    cJSON_Delete(doc);
+    return res;
+}
+
+static enum idm_result
+check_material(const cJSON *doc, struct idm_report *r)
+{
+    return idm_entity_validate(IDM_MATERIAL, doc, true, "/Materials/0", r);
+}
+
+static enum idm_result
+op_validate(char **outcome)
+{
+    return run_report_op(outcome, material, check_material);
+}
+
+static enum idm_result
+op_index(char **outcome)
+{
+    return run_report_op(outcome, index_text, idm_index_validate);
+}
+
+static enum idm_result
+op_refs(char **outcome)
+{
+    long left = pause_faults();
+    cJSON *doc = parse_q(material);
+    countdown = left;
+    struct idm_refs refs;
+    enum idm_result res = idm_entity_refs(IDM_MATERIAL, doc, "/Materials/0", &refs);
+    pause_faults();
+    char text[256] = "";
+    for (size_t i = 0; i < refs.count; i++)
+        snprintf(text + strlen(text), sizeof text - strlen(text), "%s %s %s;", refs.items[i].role,
+                 refs.items[i].target, refs.items[i].pointer);
+    if (res != IDM_OK)
+        assert_int_equal(refs.count, 0);
+    *outcome = describe(res, NULL, NULL, text);
+    idm_refs_cleanup(&refs);
+    cJSON_Delete(doc);
+    return res;
+}
+
+/* Runs make on inputs parsed without faults; only make itself sees them. */
+static enum idm_result
+run_doc_op(char **outcome, const char *a_text, const char *b_text,
+           enum idm_result (*make)(const cJSON *a, const cJSON *b, cJSON **out))
+{
+    long left = pause_faults();
+    cJSON *a = a_text ? parse_q(a_text) : NULL, *b = b_text ? parse_q(b_text) : NULL;
+    cJSON *out = NULL;
+    countdown = left;
+    enum idm_result res = make(a, b, &out);
+    pause_faults();
+    if (res != IDM_OK)
+        assert_null(out);
+    *outcome = describe(res, NULL, out, "");
+    cJSON_Delete(out);
+    cJSON_Delete(a);
+    cJSON_Delete(b);
+    return res;
+}
+
+static enum idm_result
+make_patch(const cJSON *a, const cJSON *b, cJSON **out)
+{
+    return idm_merge_patch(a, b, out);
+}
+
+static enum idm_result
+op_patch(char **outcome)
+{
+    return run_doc_op(outcome, "{'a': {'b': 1, 'c': [1, 2]}, 'd': 'x', 'e': null}",
+                      "{'a': {'b': null, 'n': {'m': {'k': null, 'j': 1}}}, 'd': [1], 'f': 'y'}",
+                      make_patch);
+}
+
+static enum idm_result
+op_resolve(char **outcome)
+{
+    return run_doc_op(outcome, "{'Name': 'Oak', 'NormalMap': 'N', 'Metamaterial': 'W'}",
+                      "{'Name': 'W', 'RoughnessMap': 'R', 'Overlay': true, 'Taxonomy': "
+                      "{'mat': 'oak', 'rou': 0.2}, 'NormalMap': 'X'}",
+                      idm_material_resolve);
+}
+
+static enum idm_result
+make_taxonomy(const cJSON *a, const cJSON *b, cJSON **out)
+{
+    return idm_taxonomy_resolve(a, out);
+}
+
+static enum idm_result
+op_taxonomy(char **outcome)
+{
+    return run_doc_op(outcome, "{'mat': 'alu', 'coa': 'an', 'rou': '0.25'}", NULL, make_taxonomy);
+}
+
+static enum idm_result
+make_build(const cJSON *a, const cJSON *b, cJSON **out)
+{
+    const struct idm_index_entry entries[] = {
+        {IDM_MATERIAL, "Zeta", a}, {IDM_TEXTURE, "b", b}, {IDM_MATERIAL, "alpha", b}};
+    return idm_index_build("Demo", entries, 3, out);
+}
+
+static enum idm_result
+op_build(char **outcome)
+{
+    return run_doc_op(outcome, "{'Name': 'x', 'Shininess': 4, 'Mapping': {'ScaleS': 2}}",
+                      "{'Extensions': {'v': [1, {'w': 2}]}}", make_build);
+}
+
+static void
+check_op(op_fn op)
+{
+    char *reference = NULL;
+    countdown = -1;
+    enum idm_result want = op(&reference);
+    assert_true(want == IDM_OK || want == IDM_INVALID);
+    long nomem = 0;
+    for (long n = 0; n < 100000; n++) {
+        char *outcome = NULL;
+        injected = false;
+        countdown = n;
+        enum idm_result res = op(&outcome);
+        countdown = -1;
+        nomem += res == IDM_NOMEM;
+        if (res != IDM_NOMEM && strcmp(outcome, reference) != 0)
+            fail_msg("allocation %ld failed: got\n  %s\nwant\n  %s", n, outcome, reference);
+        free(outcome);
+        if (!injected)
+            break;
+    }
+    free(reference);
+    assert_true(nomem > 0); /* the operation allocates, and says so when it cannot */
+}
+
+static void
+test_oom_validate(void **state)
+{
+    check_op(op_validate);
+}
+
+static void
+test_oom_index(void **state)
+{
+    check_op(op_index);
+}
+
+static void
+test_oom_patch(void **state)
+{
+    check_op(op_patch);
+}
+
+static void
+test_oom_resolve(void **state)
+{
+    check_op(op_resolve);
+    check_op(op_taxonomy);
+}
+
+static void
+test_oom_build(void **state)
+{
+    check_op(op_build);
+}
+
+static void
+test_oom_refs(void **state)
+{
+    check_op(op_refs);
+}
+
+int
+main(void)
+{
+    cJSON_Hooks hooks = {__wrap_malloc, free};
+    cJSON_InitHooks(&hooks);
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_oom_validate), cmocka_unit_test(test_oom_index),
+        cmocka_unit_test(test_oom_patch),    cmocka_unit_test(test_oom_resolve),
+        cmocka_unit_test(test_oom_build),    cmocka_unit_test(test_oom_refs),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
