@@ -1,0 +1,9 @@
+# imaging/ unit tests: every input is generated at run time by gen.c (libpng, libjpeg, libwebp,
+# lcms2); no binary fixtures.
+foreach(t probe decode check icc)
+  idmat_unit_test(test_imaging_${t} SOURCES test_${t}.c gen.c
+    LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS
+    Threads::Threads)
+  # Table rows name only the fields they need; the rest are zero on purpose.
+  target_compile_options(test_imaging_${t} PRIVATE -Wno-missing-field-initializers)
+endforeach()

@@ -1,0 +1,262 @@
+/* Texture conformance, statistics and spec file names; see img_check.h. */
+#include "img_check.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+/* What each map needs from its pixels (R-PAR-1). */
+enum need {
+    NEED_NONE,
+    NEED_GREY,  /* "grey texture": R = G = B */
+    NEED_ALPHA, /* "alpha texture": an alpha channel */
+};
+
+static const struct {
+    const char *name;
+    enum need need;
+} map_table[] = {
+    [IMG_MAP_DIFFUSE] = {"diffuse", NEED_NONE},
+    [IMG_MAP_DIFFUSE_DELTA] = {"diffuse_delta", NEED_NONE},
+    [IMG_MAP_METALNESS] = {"metalness", NEED_GREY},
+    [IMG_MAP_NORMALS] = {"normals", NEED_NONE},
+    [IMG_MAP_ROUGHNESS] = {"roughness", NEED_GREY},
+    [IMG_MAP_ROUGHNESS_DELTA] = {"roughness_delta", NEED_GREY},
+    [IMG_MAP_SHEEN] = {"sheen", NEED_ALPHA},
+    [IMG_MAP_ALPHA] = {"alpha", NEED_GREY},
+};
+#define NMAPS (sizeof map_table / sizeof map_table[0])
+
+/* R-TEX-6 targets for the longer edge, by resolution (0 ends a list). */
+static const struct {
+    const char *name;
+    uint32_t edge[2];
+} res_table[] = {
+    [IMG_RES_LOW] = {"low", {512, 0}},
+    [IMG_RES_STD] = {"std", {1024, 2048}},
+    [IMG_RES_HIGH] = {"high", {2048, 4096}},
+};
+#define NRES (sizeof res_table / sizeof res_table[0])
+
+static const struct {
+    const char *ext;
+    enum img_format format;
+} ext_table[] = {
+    {"png", IMG_FORMAT_PNG},
+    {"jpg", IMG_FORMAT_JPEG},
+    {"jpeg", IMG_FORMAT_JPEG},
+    {"webp", IMG_FORMAT_WEBP},
+};
+
+const char *
+img_map_name(enum img_map map)
+{
+    return (unsigned)map < NMAPS ? map_table[map].name : NULL;
+}
+
+const char *
+img_res_name(enum img_res res)
+{
+    return (unsigned)res < NRES ? res_table[res].name : NULL;
+}
+
+static bool
+word_is(const char *s, size_t len, const char *word)
+{
+    return strlen(word) == len && strncasecmp(s, word, len) == 0;
+}
+
+enum img_name_fault
+img_name_parse(const char *name, size_t len, struct img_name *out)
+{
+    const char *dot = NULL, *us = NULL;
+    for (size_t i = 0; i < len; i++) {
+        if (name[i] == '/' || name[i] == '\\' || name[i] == '\0')
+            return IMG_NAME_BAD_SHAPE;
+        if (name[i] == '.')
+            dot = name + i;
+    }
+    if (dot == NULL)
+        return IMG_NAME_BAD_SHAPE;
+    for (const char *p = name; p < dot; p++)
+        if (*p == '_')
+            us = p;
+    if (us == NULL || us == name)
+        return IMG_NAME_BAD_SHAPE;
+
+    struct img_name n;
+    size_t m = 0, r = 0, e = 0;
+    while (m < NMAPS && !word_is(name, (size_t)(us - name), map_table[m].name))
+        m++;
+    if (m == NMAPS)
+        return IMG_NAME_BAD_MAP;
+    while (r < NRES && !word_is(us + 1, (size_t)(dot - us - 1), res_table[r].name))
+        r++;
+    if (r == NRES)
+        return IMG_NAME_BAD_RES;
+    while (e < sizeof ext_table / sizeof ext_table[0] &&
+           !word_is(dot + 1, (size_t)(name + len - dot - 1), ext_table[e].ext))
+        e++;
+    if (e == sizeof ext_table / sizeof ext_table[0])
+        return IMG_NAME_BAD_EXT;
+    n.map = (enum img_map)m;
+    n.res = (enum img_res)r;
+    n.format = ext_table[e].format;
+    *out = n;
+    return IMG_NAME_OK;
+}
+
+const char *
+img_name_fault_message(enum img_name_fault fault)
+{
+    switch (fault) {
+    case IMG_NAME_OK:
+        return "ok";
+    case IMG_NAME_BAD_SHAPE:
+        return "image file names are <map>_<res>.<ext>";
+    case IMG_NAME_BAD_MAP:
+        return "unknown map: use diffuse, diffuse_delta, metalness, normals, roughness, "
+               "roughness_delta, sheen or alpha";
+    case IMG_NAME_BAD_RES:
+        return "unknown resolution: use low, std or high";
+    case IMG_NAME_BAD_EXT:
+        return "unknown extension: use png, jpg, jpeg or webp";
+    }
+    return "unknown fault";
+}
+
+const char *
+img_name_fault_rule(enum img_name_fault fault)
+{
+    return fault == IMG_NAME_OK ? NULL : "R-TEX-5";
+}
+
+static void add_finding(struct img_report *rep, enum img_severity sev, const char *rule,
+                        const char *fmt, ...) __attribute__((format(printf, 4, 5)));
+
+static void
+add_finding(struct img_report *rep, enum img_severity sev, const char *rule, const char *fmt, ...)
+{
+    if (rep->nfindings == IMG_FINDINGS_MAX)
+        return;
+    struct img_finding *f = &rep->findings[rep->nfindings++];
+    f->severity = sev;
+    f->rule = rule;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(f->message, sizeof f->message, fmt, ap);
+    va_end(ap);
+    if (sev == IMG_SEVERITY_ERROR)
+        rep->errors++;
+}
+
+/* Means per channel and the largest R/G and G/B difference, in one pass. */
+static void
+measure(const struct img_pixels *px, struct img_report *rep)
+{
+    uint64_t sum[4] = {0};
+    unsigned diff = 0;
+    const unsigned ch = px->channels;
+    const size_t n = (size_t)px->width * px->height;
+    const unsigned char *p = px->data;
+    for (size_t i = 0; i < n; i++, p += ch) {
+        for (unsigned c = 0; c < ch; c++)
+            sum[c] += p[c];
+        if (ch >= 3) {
+            unsigned rg = (unsigned)abs(p[0] - p[1]), gb = (unsigned)abs(p[1] - p[2]);
+            if (rg > diff)
+                diff = rg;
+            if (gb > diff)
+                diff = gb;
+        }
+    }
+    rep->channels = ch;
+    rep->grey_diff = diff;
+    for (unsigned c = 0; c < ch; c++) {
+        rep->mean[c] = (double)sum[c] / (double)n;
+        rep->mean_unit[c] = rep->mean[c] / 255.0;
+    }
+}
+
+static bool
+is_pow2(uint32_t v)
+{
+    return v != 0 && (v & (v - 1)) == 0;
+}
+
+static void
+check_size(const struct img_pixels *px, enum img_res res, struct img_report *rep)
+{
+    if (!is_pow2(px->width))
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "width %u is not a power of two",
+                    (unsigned)px->width);
+    if (!is_pow2(px->height))
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "height %u is not a power of two",
+                    (unsigned)px->height);
+    if (px->width != px->height)
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "%ux%u is not square",
+                    (unsigned)px->width, (unsigned)px->height);
+
+    uint32_t edge = px->width > px->height ? px->width : px->height;
+    const uint32_t *t = res_table[res].edge;
+    for (int i = 0; i < 2 && t[i] != 0; i++)
+        if (edge >= t[i] - t[i] / 4 && edge <= t[i] + t[i] / 4)
+            return;
+    if (t[1] != 0)
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-6",
+                    "%s image edge %u is not near %u or %u pixels", res_table[res].name,
+                    (unsigned)edge, (unsigned)t[0], (unsigned)t[1]);
+    else
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-6", "%s image edge %u is not near %u pixels",
+                    res_table[res].name, (unsigned)edge, (unsigned)t[0]);
+}
+
+enum img_result
+img_check(const struct img_info *info, const struct img_pixels *px, const struct img_name *name,
+          struct img_report *report)
+{
+    if (info == NULL || px == NULL || name == NULL || report == NULL || px->data == NULL ||
+        px->width == 0 || px->height == 0 || px->channels < 1 || px->channels > 4 ||
+        (unsigned)name->map >= NMAPS || (unsigned)name->res >= NRES)
+        return IMG_INVALID;
+    memset(report, 0, sizeof *report);
+    measure(px, report);
+    const char *map = map_table[name->map].name;
+
+    if (name->format != IMG_FORMAT_UNKNOWN && name->format != info->format)
+        add_finding(report, IMG_SEVERITY_ERROR, "R-TEX-1", "file content is %s, the name says %s",
+                    img_format_name(info->format), img_format_name(name->format));
+
+    unsigned tolerance = info->lossy ? IMG_GREY_TOLERANCE_LOSSY : 0;
+    if (map_table[name->map].need == NEED_GREY && report->grey_diff > tolerance)
+        add_finding(report, IMG_SEVERITY_ERROR, "R-PAR-1",
+                    "%s must be a grey texture (R = G = B): channels differ by up to %u%s", map,
+                    report->grey_diff, info->lossy ? " (8 allowed for lossy formats)" : "");
+    if (map_table[name->map].need == NEED_ALPHA && px->channels != 2 && px->channels != 4)
+        add_finding(report, IMG_SEVERITY_ERROR, "R-PAR-1",
+                    "%s must be an alpha texture (RGBA), the image has no alpha channel", map);
+
+    if (name->map == IMG_MAP_NORMALS) {
+        if (!info->lossy)
+            add_finding(report, IMG_SEVERITY_WARNING, "R-TEX-4",
+                        "material normal maps should be JPEG or lossy WebP, not %s%s",
+                        info->format == IMG_FORMAT_WEBP ? "lossless " : "",
+                        img_format_name(info->format));
+        double m[3], dist = 0; /* grey images: R = G = B = mean[0] */
+        for (int c = 0; c < 3; c++) {
+            m[c] = report->mean[px->channels >= 3 ? c : 0];
+            double d = m[c] - (c == 2 ? 255.0 : 128.0);
+            dist += d * d;
+        }
+        if (sqrt(dist) > IMG_NORMAL_TOLERANCE)
+            add_finding(report, IMG_SEVERITY_WARNING, "R-PAR-1",
+                        "normal map mean (%.0f, %.0f, %.0f) is far from tangent-space blue "
+                        "(128, 128, 255)",
+                        m[0], m[1], m[2]);
+    }
+    check_size(px, name->res, report);
+    return IMG_OK;
+}

@@ -1,0 +1,274 @@
+/*
+ * JPEG decode and encode with libjpeg(-turbo). Every libjpeg error and every warning that can
+ * mean damaged pixels (premature end of file, bad Huffman code, ...) longjmps back to the setjmp
+ * of this call: a file decodes completely or not at all. A progress monitor counts scans and
+ * stops past the cap (libjpeg-turbo 2.1 has no scan limit of its own). All state lives in a
+ * heap job struct; libjpeg's message output is silenced.
+ */
+#include "img_internal.h"
+
+#include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <jerror.h>
+#include <jpeglib.h>
+
+struct jpeg_job {
+    struct jpeg_error_mgr err;
+    struct jpeg_progress_mgr progress;
+    jmp_buf jmp;
+    enum img_result fail; /* set before the longjmp */
+    unsigned max_scans;
+    union {
+        struct jpeg_decompress_struct d;
+        struct jpeg_compress_struct c;
+    } ci;
+    union {
+        struct jpeg_source_mgr src;
+        struct jpeg_destination_mgr dst;
+    } io;
+    int out_fd;
+    struct img_reader rd; /* decode: input window; encode: rd.buf is the output buffer */
+};
+
+static void
+job_fail(j_common_ptr ci, enum img_result why)
+{
+    struct jpeg_job *job = ci->client_data;
+    if (job->fail == IMG_OK)
+        job->fail = why;
+    longjmp(job->jmp, 1);
+}
+
+static void
+job_error_exit(j_common_ptr ci)
+{
+    job_fail(ci, ci->err->msg_code == JERR_OUT_OF_MEMORY ? IMG_NOMEM : IMG_CORRUPT);
+}
+
+static void
+job_emit_message(j_common_ptr ci, int level)
+{
+    /* Negative levels are warnings. These three concern metadata only; every other warning
+     * (JWRN_JPEG_EOF, JWRN_HIT_MARKER, JWRN_HUFF_BAD_CODE, ...) means damaged pixels. */
+    int code = ci->err->msg_code;
+    if (level < 0 && code != JWRN_JFIF_MAJOR && code != JWRN_ADOBE_XFORM && code != JWRN_BOGUS_ICC)
+        job_fail(ci, IMG_CORRUPT);
+}
+
+static void
+job_output_message(j_common_ptr ci)
+{
+}
+
+static void
+job_progress(j_common_ptr ci)
+{
+    struct jpeg_job *job = ci->client_data;
+    if (ci->is_decompressor && (unsigned)((j_decompress_ptr)ci)->input_scan_number > job->max_scans)
+        job_fail(ci, IMG_TOO_COMPLEX);
+}
+
+static void
+src_init(j_decompress_ptr ci)
+{
+}
+
+static boolean
+src_fill(j_decompress_ptr ci)
+{
+    static const JOCTET eoi[2] = {0xff, JPEG_EOI};
+    struct jpeg_job *job = ci->client_data;
+    size_t n = img_reader_fill(&job->rd);
+    if (n == 0) {
+        if (job->rd.io != IMG_OK)
+            job->fail = IMG_IO;
+        WARNMS(ci, JWRN_JPEG_EOF); /* longjmps via job_emit_message */
+        ci->src->next_input_byte = eoi;
+        ci->src->bytes_in_buffer = 2;
+        return TRUE;
+    }
+    ci->src->next_input_byte = job->rd.buf;
+    ci->src->bytes_in_buffer = n;
+    return TRUE;
+}
+
+static void
+src_skip(j_decompress_ptr ci, long count)
+{
+    struct jpeg_job *job = ci->client_data;
+    if (count <= 0)
+        return;
+    if ((size_t)count <= ci->src->bytes_in_buffer) {
+        ci->src->next_input_byte += count;
+        ci->src->bytes_in_buffer -= (size_t)count;
+        return;
+    }
+    job->rd.next += (size_t)count - ci->src->bytes_in_buffer; /* seek: the next fill reads there */
+    ci->src->bytes_in_buffer = 0;
+}
+
+static void
+src_term(j_decompress_ptr ci)
+{
+}
+
+/* libjpeg's error manager and our callbacks, shared by decode and encode. */
+static struct jpeg_error_mgr *
+job_errors(struct jpeg_job *job)
+{
+    jpeg_std_error(&job->err);
+    job->err.error_exit = job_error_exit;
+    job->err.emit_message = job_emit_message;
+    job->err.output_message = job_output_message;
+    return &job->err;
+}
+
+static enum img_result
+jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom,
+                struct img_pixels *px)
+{
+    j_decompress_ptr ci = &job->ci.d;
+    ci->err = job_errors(job);
+    if (setjmp(job->jmp)) {
+        jpeg_destroy_decompress(ci);
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    ci->client_data = job; /* kept by jpeg_create_decompress, needed if it fails */
+    jpeg_create_decompress(ci);
+    job->io.src = (struct jpeg_source_mgr){.init_source = src_init,
+                                           .fill_input_buffer = src_fill,
+                                           .skip_input_data = src_skip,
+                                           .resync_to_restart = jpeg_resync_to_restart,
+                                           .term_source = src_term};
+    ci->src = &job->io.src;
+    job->progress.progress_monitor = job_progress;
+    ci->progress = &job->progress;
+    jpeg_save_markers(ci, JPEG_APP0 + 2, 0xffff);
+
+    if (jpeg_read_header(ci, TRUE) != JPEG_HEADER_OK || ci->image_width != info->width ||
+        ci->image_height != info->height)
+        job_fail((j_common_ptr)ci, IMG_CORRUPT);
+    if (ci->num_components == 4 || ci->jpeg_color_space == JCS_CMYK ||
+        ci->jpeg_color_space == JCS_YCCK)
+        job_fail((j_common_ptr)ci, IMG_CMYK);
+    ci->out_color_space = ci->num_components == 1 ? JCS_GRAYSCALE : JCS_RGB;
+    ci->scale_num = 1;
+    ci->scale_denom = scale_denom;
+
+    JOCTET *icc = NULL;
+    unsigned icc_len = 0;
+    if (jpeg_read_icc_profile(ci, &icc, &icc_len)) { /* malloc'd by libjpeg */
+        px->icc = icc;
+        px->icc_len = icc_len;
+    }
+
+    jpeg_start_decompress(ci); /* a progressive file is read whole here, scans counted */
+    px->width = ci->output_width;
+    px->height = ci->output_height;
+    px->channels = (unsigned)ci->output_components;
+    if (px->channels != info->channels)
+        job_fail((j_common_ptr)ci, IMG_CORRUPT);
+    size_t stride = (size_t)px->width * px->channels;
+    if ((px->data = malloc(stride * px->height)) == NULL)
+        job_fail((j_common_ptr)ci, IMG_NOMEM);
+    while (ci->output_scanline < ci->output_height) {
+        JSAMPROW row = px->data + stride * ci->output_scanline;
+        jpeg_read_scanlines(ci, &row, 1);
+    }
+    jpeg_finish_decompress(ci); /* reads to EOI: a cut tail is a warning, hence an error */
+    jpeg_destroy_decompress(ci);
+    return IMG_OK;
+}
+
+enum img_result
+img_jpeg_decode(const struct img_in *in, const struct img_info *info,
+                const struct img_limits *limits, unsigned scale_denom, struct img_pixels *px)
+{
+    struct jpeg_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
+        return IMG_NOMEM;
+    job->max_scans = limits->max_scans;
+    img_reader_init(&job->rd, in, 0);
+    enum img_result r = jpeg_decode_job(job, info, scale_denom, px);
+    free(job);
+    return r;
+}
+
+static void
+dst_init(j_compress_ptr ci)
+{
+    struct jpeg_job *job = ci->client_data;
+    ci->dest->next_output_byte = job->rd.buf;
+    ci->dest->free_in_buffer = sizeof job->rd.buf;
+}
+
+static boolean
+dst_empty(j_compress_ptr ci)
+{
+    struct jpeg_job *job = ci->client_data;
+    if (img_write_all(job->out_fd, job->rd.buf, sizeof job->rd.buf) != IMG_OK)
+        job_fail((j_common_ptr)ci, IMG_IO);
+    dst_init(ci);
+    return TRUE;
+}
+
+static void
+dst_term(j_compress_ptr ci)
+{
+    struct jpeg_job *job = ci->client_data;
+    size_t n = sizeof job->rd.buf - ci->dest->free_in_buffer;
+    if (img_write_all(job->out_fd, job->rd.buf, n) != IMG_OK)
+        job_fail((j_common_ptr)ci, IMG_IO);
+}
+
+static enum img_result
+jpeg_encode_job(struct jpeg_job *job, const struct img_pixels *px,
+                const struct img_encode_opts *opts)
+{
+    j_compress_ptr ci = &job->ci.c;
+    ci->err = job_errors(job);
+    if (setjmp(job->jmp)) {
+        jpeg_destroy_compress(ci);
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    ci->client_data = job;
+    jpeg_create_compress(ci);
+    job->io.dst = (struct jpeg_destination_mgr){.init_destination = dst_init,
+                                                .empty_output_buffer = dst_empty,
+                                                .term_destination = dst_term};
+    ci->dest = &job->io.dst;
+    ci->image_width = px->width;
+    ci->image_height = px->height;
+    ci->input_components = (int)px->channels;
+    ci->in_color_space = px->channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
+    jpeg_set_defaults(ci);
+    jpeg_set_quality(ci, opts->quality != 0 ? opts->quality : 95, TRUE);
+    ci->optimize_coding = TRUE;
+    if (opts->no_subsampling)
+        for (int i = 0; i < ci->num_components; i++)
+            ci->comp_info[i].h_samp_factor = ci->comp_info[i].v_samp_factor = 1;
+    jpeg_start_compress(ci, TRUE);
+    size_t stride = (size_t)px->width * px->channels;
+    while (ci->next_scanline < ci->image_height) {
+        JSAMPROW row = px->data + stride * ci->next_scanline;
+        jpeg_write_scanlines(ci, &row, 1);
+    }
+    jpeg_finish_compress(ci);
+    jpeg_destroy_compress(ci);
+    return IMG_OK;
+}
+
+enum img_result
+img_jpeg_encode(const struct img_pixels *px, const struct img_encode_opts *opts, int out_fd)
+{
+    struct jpeg_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
+        return IMG_NOMEM;
+    job->out_fd = out_fd;
+    enum img_result r = jpeg_encode_job(job, px, opts);
+    free(job);
+    return r;
+}
