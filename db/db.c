@@ -25,7 +25,12 @@ struct db {
     sqlite3 **idle; /* reader connections not in use */
     size_t n_idle;
     size_t max_readers;
+
+    struct db_blobstore blobs;
 };
+
+static void set_err(char *err, size_t errlen, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
 
 static void
 set_err(char *err, size_t errlen, const char *fmt, ...)
@@ -73,13 +78,27 @@ const char *
 db_result_name(enum db_result r)
 {
     static const char *const names[] = {
-        [DB_OK] = "ok",        [DB_NOT_FOUND] = "not found", [DB_CONFLICT] = "conflict",
-        [DB_BUSY] = "busy",    [DB_TOO_NEW] = "too new",     [DB_NOMEM] = "out of memory",
-        [DB_IO] = "i/o error", [DB_CORRUPT] = "corrupt",     [DB_ERROR] = "error",
+        [DB_OK] = "ok",
+        [DB_NOT_FOUND] = "not found",
+        [DB_CONFLICT] = "conflict",
+        [DB_BUSY] = "busy",
+        [DB_TOO_NEW] = "too new",
+        [DB_NOMEM] = "out of memory",
+        [DB_IO] = "i/o error",
+        [DB_CORRUPT] = "corrupt",
+        [DB_PRECONDITION] = "precondition failed",
+        [DB_DANGLING] = "dangling reference",
+        [DB_ERROR] = "error",
     };
     if ((size_t)r < sizeof names / sizeof names[0] && names[r] != NULL)
         return names[r];
     return "unknown";
+}
+
+enum db_result
+db_row_result(int rc)
+{
+    return rc == SQLITE_ROW ? DB_OK : rc == SQLITE_DONE ? DB_NOT_FOUND : db_result_of(rc);
 }
 
 enum db_result
@@ -232,7 +251,9 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     }
     snprintf(db->path, plen, "%s/%s", data_dir, DB_FILE);
 
-    enum db_result r = open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
+    enum db_result r = db_blobstore_open(&db->blobs, data_dir, err, errlen);
+    if (r == DB_OK)
+        r = open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
     if (r == DB_OK)
         r = migrate(db->writer, opt.migrations, opt.n_migrations, &db->schema_version, err, errlen);
     if (r != DB_OK) {
@@ -256,6 +277,7 @@ db_close(struct db **dbp)
         sqlite3_close(db->writer);
     pthread_mutex_destroy(&db->writer_lock);
     pthread_mutex_destroy(&db->pool_lock);
+    db_blobstore_close(&db->blobs);
     free(db->idle);
     free(db->path);
     free(db);
@@ -303,6 +325,40 @@ void
 db_writer_unlock(struct db *db)
 {
     pthread_mutex_unlock(&db->writer_lock);
+}
+
+sqlite3 *
+db_write_begin(struct db *db, enum db_result *r)
+{
+    sqlite3 *w = db_writer_lock(db);
+    *r = db_exec(w, "BEGIN IMMEDIATE");
+    if (*r != DB_OK) {
+        db_writer_unlock(db);
+        return NULL;
+    }
+    return w;
+}
+
+enum db_result
+db_write_end(struct db *db, sqlite3 *w, enum db_result r)
+{
+    if (r == DB_OK) {
+        int rc = sqlite3_exec(w, "COMMIT", NULL, NULL, NULL);
+        r = db_result_of(rc);
+        /* a deferred foreign key fails only now: a reference would dangle */
+        if ((rc & 0xff) == SQLITE_CONSTRAINT)
+            r = DB_DANGLING;
+    }
+    if (r != DB_OK && !sqlite3_get_autocommit(w))
+        sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+    db_writer_unlock(db);
+    return r;
+}
+
+struct db_blobstore *
+db_blobstore(struct db *db)
+{
+    return &db->blobs;
 }
 
 enum db_result

@@ -19,14 +19,16 @@ struct db;
 
 enum db_result {
     DB_OK = 0,
-    DB_NOT_FOUND, /* no such row */
-    DB_CONFLICT,  /* a uniqueness or reference constraint */
-    DB_BUSY,      /* the database stayed locked past the busy timeout */
-    DB_TOO_NEW,   /* the schema was written by a newer idmatd */
-    DB_NOMEM,     /* out of memory */
-    DB_IO,        /* the file system failed (disk full, permissions, ...) */
-    DB_CORRUPT,   /* the file is not a database or is damaged */
-    DB_ERROR,     /* anything else (a bug: SQL error, misuse) */
+    DB_NOT_FOUND,    /* no such row */
+    DB_CONFLICT,     /* a uniqueness or reference constraint */
+    DB_BUSY,         /* the database stayed locked past the busy timeout */
+    DB_TOO_NEW,      /* the schema was written by a newer idmatd */
+    DB_NOMEM,        /* out of memory */
+    DB_IO,           /* the file system failed (disk full, permissions, ...) */
+    DB_CORRUPT,      /* the file is not a database or is damaged */
+    DB_PRECONDITION, /* a conditional write's revision did not match */
+    DB_DANGLING,     /* a reference names nothing of the right kind */
+    DB_ERROR,        /* anything else (a bug: SQL error, misuse) */
 };
 
 struct db_options {

@@ -9,6 +9,7 @@
 #include <sqlite3.h>
 
 #include "db.h"
+#include "db_blobs.h"
 
 /* Borrows a reader connection for the calling thread; returns NULL (and *result set) when none
  * can be opened. Give it back with db_reader_release() on every path. */
@@ -22,7 +23,58 @@ void db_writer_unlock(struct db *db);
 /* The db_result for an SQLite result code (extended or primary). */
 enum db_result db_result_of(int sqlite_rc);
 
+/* The result of stepping a statement that should yield one row: DB_OK for a row, DB_NOT_FOUND
+ * for none, the error otherwise. */
+enum db_result db_row_result(int sqlite_rc);
+
 /* Runs BEGIN IMMEDIATE / COMMIT / ROLLBACK on the writer. */
 enum db_result db_exec(sqlite3 *conn, const char *sql);
+
+/* A write transaction on the writer connection: db_write_begin() takes the writer and runs BEGIN
+ * IMMEDIATE (NULL and *r set when it cannot); db_write_end() commits when r is DB_OK, rolls back
+ * otherwise, gives the writer back and returns the outcome (DB_DANGLING when a deferred foreign
+ * key fails at COMMIT). */
+sqlite3 *db_write_begin(struct db *db, enum db_result *r);
+enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
+
+/* The blob store's part of struct db (blobs.c). */
+struct db_blobstore {
+    char *root;           /* <data-dir>/blobs */
+    int lock_fd;          /* <data-dir>/blobs/.lock, flock()ed while a blob file is placed or
+                             removed, so that `idmatd gc` and a server exclude each other */
+    pthread_mutex_t lock; /* the same between the threads of this process */
+    bool ready;           /* opened: db_blobstore_close() has something to do */
+};
+
+/* Creates <data_dir>/blobs and blobs/tmp (mode 0750) as needed and opens the lock file. */
+enum db_result db_blobstore_open(struct db_blobstore *bs, const char *data_dir, char *err,
+                                 size_t errlen);
+void db_blobstore_close(struct db_blobstore *bs);
+struct db_blobstore *db_blobstore(struct db *db);
+
+/* The store lock: held around placing (rename) and removing (judge, then unlink) a blob file. */
+void db_blobstore_lock(struct db_blobstore *bs);
+void db_blobstore_unlock(struct db_blobstore *bs);
+
+/* The modification time of sb in nanoseconds since the epoch. */
+struct stat;
+int64_t db_mtime_ns(const struct stat *sb);
+
+/* fsync(2) of a directory, so that names made or removed in it are durable; 0 or -1 (errno). */
+int db_fsync_dir(const char *path);
+
+/* For tests only: when set, db_gc() calls it with the path of each blob file it is about to
+ * judge for removal (before it takes the store lock), so that a test can commit the same blob
+ * again exactly there. */
+extern void (*db_gc_before_remove)(void *arg, const char *path);
+extern void *db_gc_before_remove_arg;
+
+/* SHA-256 and length of everything in fd (read with pread from offset 0); DB_IO with *error set
+ * when a read fails. */
+enum db_result db_hash_fd(int fd, struct db_sha256 *hash, uint64_t *bytes, int *error);
+
+/* Inserts the row of a blob that db_blob_commit() made durable, unless it exists; inside the
+ * caller's write transaction on w. */
+enum db_result db_blob_row_insert(sqlite3 *w, const struct db_blob *blob);
 
 #endif

@@ -2,12 +2,15 @@
 -- Times are Unix seconds (UTC). Names are ASCII (R-NAME-1), so NOCASE is exactly the
 -- case-tolerant comparison of R-NAME-2.
 
+-- AUTOINCREMENT: a project id is never reused, so (project id, revision) identifies one
+-- version of anything in one project for good (ETags are made of it).
 CREATE TABLE projects (
-    id          INTEGER PRIMARY KEY,
+    id          INTEGER PRIMARY KEY AUTOINCREMENT,
     name        TEXT    NOT NULL UNIQUE COLLATE NOCASE,
     title       TEXT    NOT NULL DEFAULT '',
     visibility  TEXT    NOT NULL DEFAULT 'public' CHECK (visibility IN ('public', 'private')),
-    revision    INTEGER NOT NULL DEFAULT 1,
+    extensions  TEXT,                             -- the index's root Extensions, verbatim JSON
+    revision    INTEGER NOT NULL DEFAULT 1,      -- grows with every change in the project
     created_at  INTEGER NOT NULL,
     updated_at  INTEGER NOT NULL
 );
@@ -20,7 +23,7 @@ CREATE TABLE entities (
     name        TEXT    NOT NULL,
     doc         TEXT    NOT NULL,                 -- the client's document, canonical JSON
     warnings    TEXT    NOT NULL DEFAULT '[]',    -- JSON array of should-rule findings
-    revision    INTEGER NOT NULL DEFAULT 1,
+    revision    INTEGER NOT NULL DEFAULT 1,      -- the project's revision of its last change
     created_at  INTEGER NOT NULL,
     updated_at  INTEGER NOT NULL,
     UNIQUE (project_id, name COLLATE NOCASE),

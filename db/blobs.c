@@ -1,0 +1,391 @@
+/* The content-addressed blob store: temporary files, commit, look-up; see db_blobs.h. Garbage
+ * collection and the check are in blobs_gc.c. */
+#include "db_internal.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/file.h>
+#include <sys/random.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+/* The longest name below the root: "/ab/cd/" and 64 hex digits, "/tmp/" and 64. */
+#define LONGEST_BELOW_ROOT (sizeof "/ab/cd/" + DB_SHA256_HEX_LEN)
+
+static enum db_result
+set_io(char *err, size_t errlen, const char *what, const char *path)
+{
+    if (err != NULL && errlen > 0)
+        snprintf(err, errlen, "%s %s: %s", what, path, strerror(errno));
+    return DB_IO;
+}
+
+/* mkdir that accepts an existing directory; *created (may be NULL) says whether it made it. */
+static int
+make_dir(const char *path, bool *created)
+{
+    if (created != NULL)
+        *created = false;
+    if (mkdir(path, 0750) == 0) {
+        if (created != NULL)
+            *created = true;
+        return 0;
+    }
+    if (errno != EEXIST)
+        return -1;
+    struct stat sb;
+    if (stat(path, &sb) != 0)
+        return -1;
+    if (!S_ISDIR(sb.st_mode)) {
+        errno = ENOTDIR;
+        return -1;
+    }
+    return 0;
+}
+
+enum db_result
+db_blobstore_open(struct db_blobstore *bs, const char *data_dir, char *err, size_t errlen)
+{
+    memset(bs, 0, sizeof *bs);
+    bs->lock_fd = -1;
+    size_t len = strlen(data_dir) + sizeof "/blobs";
+    if (len + LONGEST_BELOW_ROOT > DB_BLOB_PATH_MAX) {
+        if (err != NULL && errlen > 0)
+            snprintf(err, errlen, "data directory %s: the path is too long", data_dir);
+        return DB_IO;
+    }
+    bs->root = malloc(len);
+    if (bs->root == NULL) {
+        if (err != NULL && errlen > 0)
+            snprintf(err, errlen, "out of memory");
+        return DB_NOMEM;
+    }
+    snprintf(bs->root, len, "%s/blobs", data_dir);
+    pthread_mutex_init(&bs->lock, NULL);
+    bs->ready = true;
+
+    char path[DB_BLOB_PATH_MAX];
+    if (make_dir(bs->root, NULL) != 0)
+        return set_io(err, errlen, "cannot create the blob directory", bs->root);
+    snprintf(path, sizeof path, "%s/tmp", bs->root);
+    if (make_dir(path, NULL) != 0)
+        return set_io(err, errlen, "cannot create the blob directory", path);
+    snprintf(path, sizeof path, "%s/.lock", bs->root);
+    bs->lock_fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0640);
+    if (bs->lock_fd < 0)
+        return set_io(err, errlen, "cannot open the blob lock file", path);
+    return DB_OK;
+}
+
+void
+db_blobstore_close(struct db_blobstore *bs)
+{
+    if (!bs->ready)
+        return;
+    if (bs->lock_fd >= 0)
+        close(bs->lock_fd);
+    pthread_mutex_destroy(&bs->lock);
+    free(bs->root);
+    memset(bs, 0, sizeof *bs);
+    bs->lock_fd = -1;
+}
+
+void
+db_blobstore_lock(struct db_blobstore *bs)
+{
+    pthread_mutex_lock(&bs->lock);
+    /* Without flock (some network file systems) the threads of this process still exclude
+     * each other; only a second process could then race. */
+    while (flock(bs->lock_fd, LOCK_EX) != 0 && errno == EINTR)
+        ;
+}
+
+void
+db_blobstore_unlock(struct db_blobstore *bs)
+{
+    flock(bs->lock_fd, LOCK_UN);
+    pthread_mutex_unlock(&bs->lock);
+}
+
+int64_t
+db_mtime_ns(const struct stat *sb)
+{
+    return (int64_t)sb->st_mtim.tv_sec * 1000000000 + sb->st_mtim.tv_nsec;
+}
+
+int
+db_fsync_dir(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0)
+        return -1;
+    int rc = fsync(fd);
+    int saved = errno;
+    close(fd);
+    errno = saved;
+    return rc;
+}
+
+bool
+db_blob_name_ok(const char *hex)
+{
+    if (hex == NULL)
+        return false;
+    for (size_t i = 0; i < DB_SHA256_HEX_LEN; i++)
+        if (!((hex[i] >= '0' && hex[i] <= '9') || (hex[i] >= 'a' && hex[i] <= 'f')))
+            return false;
+    return hex[DB_SHA256_HEX_LEN] == '\0';
+}
+
+/* <root>/ab/cd/<hex>; the name must be valid. */
+static void
+blob_path(const struct db_blobstore *bs, const char *hex, char buf[DB_BLOB_PATH_MAX])
+{
+    snprintf(buf, DB_BLOB_PATH_MAX, "%s/%.2s/%.2s/%s", bs->root, hex, hex + 2, hex);
+}
+
+enum db_result
+db_blob_path(struct db *db, const char *hex, char *buf, size_t len)
+{
+    if (!db_blob_name_ok(hex))
+        return DB_ERROR;
+    char path[DB_BLOB_PATH_MAX];
+    blob_path(db_blobstore(db), hex, path);
+    if (strlen(path) >= len)
+        return DB_ERROR;
+    memcpy(buf, path, strlen(path) + 1);
+    return DB_OK;
+}
+
+enum db_result
+db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *bytes)
+{
+    *fd = -1;
+    if (!db_blob_name_ok(hex))
+        return DB_ERROR;
+    char path[DB_BLOB_PATH_MAX];
+    blob_path(db_blobstore(db), hex, path);
+    int f = open(path, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+    if (f < 0)
+        return errno == ENOENT ? DB_NOT_FOUND : DB_IO;
+    struct stat sb;
+    if (fstat(f, &sb) != 0) {
+        close(f);
+        return DB_IO;
+    }
+    if (bytes != NULL)
+        *bytes = (uint64_t)sb.st_size;
+    *fd = f;
+    return DB_OK;
+}
+
+enum db_result
+db_hash_fd(int fd, struct db_sha256 *hash, uint64_t *bytes, int *error)
+{
+    unsigned char buf[64 * 1024];
+    db_sha256_init(hash);
+    *bytes = 0;
+    for (;;) {
+        ssize_t n = pread(fd, buf, sizeof buf, (off_t)*bytes);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n < 0) {
+            *error = errno;
+            return DB_IO;
+        }
+        if (n == 0)
+            return DB_OK;
+        db_sha256_update(hash, buf, (size_t)n);
+        *bytes += (uint64_t)n;
+    }
+}
+
+/* ---- temporary files ------------------------------------------------------------------------- */
+
+enum db_result
+db_blob_tmp_open(struct db *db, struct db_blob_tmp *tmp)
+{
+    memset(tmp, 0, sizeof *tmp);
+    tmp->fd = -1;
+    db_sha256_init(&tmp->hash);
+    const struct db_blobstore *bs = db_blobstore(db);
+    /* A random name, created exclusively: a collision (never, in practice) just tries again. */
+    for (int attempt = 0; attempt < 8; attempt++) {
+        unsigned char rnd[32];
+        if (getrandom(rnd, sizeof rnd, 0) != (ssize_t)sizeof rnd) {
+            tmp->error = errno;
+            return DB_IO;
+        }
+        char name[DB_SHA256_HEX_LEN + 1];
+        db_sha256_hex(rnd, name);
+        snprintf(tmp->path, sizeof tmp->path, "%s/tmp/%s", bs->root, name);
+        tmp->fd = open(tmp->path, O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0640);
+        if (tmp->fd >= 0)
+            return DB_OK;
+        if (errno != EEXIST)
+            break;
+    }
+    tmp->error = errno;
+    tmp->path[0] = '\0';
+    return DB_IO;
+}
+
+enum db_result
+db_blob_tmp_write(struct db_blob_tmp *tmp, const void *data, size_t len)
+{
+    if (tmp->fd < 0)
+        return DB_ERROR;
+    if (tmp->error != 0)
+        return DB_IO;
+    const unsigned char *p = data;
+    while (len > 0) {
+        ssize_t n = write(tmp->fd, p, len);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n <= 0) {
+            tmp->error = n < 0 ? errno : ENOSPC;
+            return DB_IO;
+        }
+        db_sha256_update(&tmp->hash, p, (size_t)n);
+        tmp->bytes += (uint64_t)n;
+        p += n;
+        len -= (size_t)n;
+    }
+    return DB_OK;
+}
+
+enum db_result
+db_blob_tmp_rehash(struct db_blob_tmp *tmp)
+{
+    if (tmp->fd < 0)
+        return DB_ERROR;
+    if (tmp->error != 0)
+        return DB_IO;
+    return db_hash_fd(tmp->fd, &tmp->hash, &tmp->bytes, &tmp->error);
+}
+
+void
+db_blob_tmp_digest(const struct db_blob_tmp *tmp, char hex[DB_SHA256_HEX_LEN + 1])
+{
+    struct db_sha256 copy = tmp->hash;
+    unsigned char digest[32];
+    db_sha256_final(&copy, digest);
+    db_sha256_hex(digest, hex);
+}
+
+void
+db_blob_tmp_discard(struct db_blob_tmp *tmp)
+{
+    if (tmp->fd >= 0)
+        close(tmp->fd);
+    if (tmp->path[0] != '\0')
+        unlink(tmp->path);
+    tmp->fd = -1;
+    tmp->path[0] = '\0';
+}
+
+/* Creates <root>/ab and <root>/ab/cd as needed, fsyncing the parent of a directory it made. */
+static int
+make_blob_dirs(const struct db_blobstore *bs, const char *hex)
+{
+    char path[DB_BLOB_PATH_MAX];
+    bool created;
+    snprintf(path, sizeof path, "%s/%.2s", bs->root, hex);
+    if (make_dir(path, &created) != 0 || (created && db_fsync_dir(bs->root) != 0))
+        return -1;
+    char parent[DB_BLOB_PATH_MAX];
+    memcpy(parent, path, strlen(path) + 1);
+    snprintf(path, sizeof path, "%s/%.2s/%.2s", bs->root, hex, hex + 2);
+    if (make_dir(path, &created) != 0 || (created && db_fsync_dir(parent) != 0))
+        return -1;
+    return 0;
+}
+
+enum db_result
+db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *existed)
+{
+    struct db_blobstore *bs = db_blobstore(db);
+    bool dummy;
+    if (existed == NULL)
+        existed = &dummy;
+    *existed = false;
+    if (tmp->fd < 0 || tmp->path[0] == '\0')
+        return DB_ERROR;
+    enum db_result r = DB_OK;
+    char hex[DB_SHA256_HEX_LEN + 1], final[DB_BLOB_PATH_MAX], dir[DB_BLOB_PATH_MAX];
+    struct stat sb;
+    if (tmp->error != 0) {
+        r = DB_IO;
+        goto fail;
+    }
+    if (fstat(tmp->fd, &sb) != 0) {
+        tmp->error = errno;
+        r = DB_IO;
+        goto fail;
+    }
+    if ((uint64_t)sb.st_size != tmp->bytes) { /* written behind our back, not rehashed */
+        r = DB_ERROR;
+        goto fail;
+    }
+    db_blob_tmp_digest(tmp, hex);
+    /* The modification time is the commit time: db_gc() keeps a file without a row while it is
+     * younger than the grace period, and the row follows the commit within seconds. */
+    if (futimens(tmp->fd, NULL) != 0 || fsync(tmp->fd) != 0 || make_blob_dirs(bs, hex) != 0) {
+        tmp->error = errno;
+        r = DB_IO;
+        goto fail;
+    }
+    blob_path(bs, hex, final);
+    /* Under the store lock, db_gc() either removed an old file before the rename or sees the
+     * fresh one after it: it never removes a file it did not judge. */
+    db_blobstore_lock(bs);
+    *existed = access(final, F_OK) == 0;
+    int rc = rename(tmp->path, final);
+    int saved = errno;
+    db_blobstore_unlock(bs);
+    if (rc != 0) {
+        tmp->error = saved;
+        r = DB_IO;
+        goto fail;
+    }
+    tmp->path[0] = '\0'; /* renamed: nothing left to remove */
+    snprintf(dir, sizeof dir, "%s/%.2s/%.2s", bs->root, hex, hex + 2);
+    if (db_fsync_dir(dir) != 0) {
+        /* In place but perhaps not durable: no row may name it. db_gc() collects it. */
+        tmp->error = errno;
+        r = DB_IO;
+        goto fail;
+    }
+    snprintf(dir, sizeof dir, "%s/tmp", bs->root);
+    db_fsync_dir(dir); /* the name that went away; losing it costs nothing but a stale file */
+    memcpy(out->sha256, hex, sizeof hex);
+    out->bytes = tmp->bytes;
+fail:
+    db_blob_tmp_discard(tmp);
+    return r;
+}
+
+enum db_result
+db_blob_row_insert(sqlite3 *w, const struct db_blob *blob)
+{
+    if (!db_blob_name_ok(blob->sha256) || blob->bytes > INT64_MAX)
+        return DB_ERROR;
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(
+        sqlite3_prepare_v2(w,
+                           "INSERT INTO blobs (sha256, bytes, created_at) VALUES (?1, ?2, ?3) "
+                           "ON CONFLICT (sha256) DO NOTHING",
+                           -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 1, blob->sha256, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 2, (int64_t)blob->bytes);
+        sqlite3_bind_int64(st, 3, (int64_t)time(NULL));
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    return r;
+}

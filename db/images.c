@@ -1,0 +1,302 @@
+/* Image rows of texture entities; see db_images.h. */
+#include "db_images.h"
+#include "db_internal.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+
+#define IMAGE_COLUMNS                                                                              \
+    "id, entity_id, map, res, file_name, format, sha256, bytes, width, height, channels, info, "   \
+    "created_at"
+
+/* Resolutions in their natural order, for ORDER BY. */
+#define RES_ORDER "CASE res WHEN 'low' THEN 0 WHEN 'std' THEN 1 ELSE 2 END"
+
+void
+db_image_cleanup(struct db_image *im)
+{
+    free(im->info);
+    memset(im, 0, sizeof *im);
+}
+
+static void
+copy_col(char *dst, size_t size, sqlite3_stmt *st, int col)
+{
+    const unsigned char *t = sqlite3_column_text(st, col);
+    snprintf(dst, size, "%s", t ? (const char *)t : "");
+}
+
+/* Fills *im from a row of IMAGE_COLUMNS; DB_NOMEM when the info cannot be copied. */
+static enum db_result
+image_from_row(sqlite3_stmt *st, struct db_image *im)
+{
+    memset(im, 0, sizeof *im);
+    im->id = sqlite3_column_int64(st, 0);
+    im->entity_id = sqlite3_column_int64(st, 1);
+    copy_col(im->map, sizeof im->map, st, 2);
+    copy_col(im->res, sizeof im->res, st, 3);
+    copy_col(im->file_name, sizeof im->file_name, st, 4);
+    copy_col(im->format, sizeof im->format, st, 5);
+    copy_col(im->sha256, sizeof im->sha256, st, 6);
+    im->bytes = (uint64_t)sqlite3_column_int64(st, 7);
+    im->width = sqlite3_column_int64(st, 8);
+    im->height = sqlite3_column_int64(st, 9);
+    im->channels = sqlite3_column_int(st, 10);
+    const unsigned char *info = sqlite3_column_text(st, 11);
+    im->info = strdup(info ? (const char *)info : "{}");
+    im->created_at = sqlite3_column_int64(st, 12);
+    return im->info ? DB_OK : DB_NOMEM;
+}
+
+/* Prepares sql with ?1 = entity_id, ?2 = map and ?3 = res (when not NULL). */
+static enum db_result
+prepare_image_query(sqlite3 *conn, const char *sql, int64_t entity_id, const char *map,
+                    const char *res, sqlite3_stmt **st)
+{
+    enum db_result r = db_result_of(sqlite3_prepare_v2(conn, sql, -1, st, NULL));
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(*st, 1, entity_id);
+    if (map != NULL)
+        sqlite3_bind_text(*st, 2, map, -1, SQLITE_STATIC);
+    if (res != NULL)
+        sqlite3_bind_text(*st, 3, res, -1, SQLITE_STATIC);
+    return DB_OK;
+}
+
+/* Reads the (map, res) image on conn into *out. */
+static enum db_result
+image_read(sqlite3 *conn, int64_t entity_id, const char *map, const char *res, struct db_image *out)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare_image_query(conn,
+                                           "SELECT " IMAGE_COLUMNS " FROM images WHERE "
+                                           "entity_id = ?1 AND map = ?2 AND res = ?3",
+                                           entity_id, map, res, &st);
+    if (r == DB_OK) {
+        int rc = sqlite3_step(st);
+        r = db_row_result(rc);
+        if (r == DB_OK)
+            r = image_from_row(st, out);
+    }
+    sqlite3_finalize(st);
+    return r;
+}
+
+/* Inside a write: the image's current blob into cur ("" when there is no image), checked
+ * against if_sha256 (see db_image_put). */
+static enum db_result
+image_precondition(sqlite3 *w, int64_t entity_id, const char *map, const char *res,
+                   const char *if_sha256, char cur[DB_SHA256_HEX_LEN + 1])
+{
+    sqlite3_stmt *st = NULL;
+    cur[0] = '\0';
+    enum db_result r = prepare_image_query(
+        w, "SELECT sha256 FROM images WHERE entity_id = ?1 AND map = ?2 AND res = ?3", entity_id,
+        map, res, &st);
+    if (r == DB_OK) {
+        int rc = sqlite3_step(st);
+        r = rc == SQLITE_DONE ? DB_OK : db_row_result(rc);
+        if (rc == SQLITE_ROW)
+            copy_col(cur, DB_SHA256_HEX_LEN + 1, st, 0);
+    }
+    sqlite3_finalize(st);
+    if (r == DB_OK && if_sha256 != NULL && strcmp(cur, if_sha256) != 0)
+        r = DB_PRECONDITION;
+    return r;
+}
+
+/* Every write to an image is a change of its texture: the project's revision grows and the
+ * texture takes it (as db_store's writes do). DB_NOT_FOUND unless entity_id is a texture. */
+static enum db_result
+touch_texture(sqlite3 *w, int64_t entity_id)
+{
+    sqlite3_stmt *st = NULL;
+    int64_t now = (int64_t)time(NULL), rev = 0;
+    enum db_result r = db_result_of(
+        sqlite3_prepare_v2(w,
+                           "UPDATE projects SET revision = revision + 1, updated_at = ?2 "
+                           "WHERE id = (SELECT project_id FROM entities WHERE id = ?1 AND "
+                           "kind = 'texture') RETURNING revision",
+                           -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, entity_id);
+        sqlite3_bind_int64(st, 2, now);
+        int rc = sqlite3_step(st);
+        r = db_row_result(rc);
+        if (r == DB_OK)
+            rev = sqlite3_column_int64(st, 0);
+    }
+    sqlite3_finalize(st);
+    st = NULL;
+    if (r == DB_OK)
+        r = db_result_of(sqlite3_prepare_v2(
+            w, "UPDATE entities SET revision = ?2, updated_at = ?3 WHERE id = ?1", -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, entity_id);
+        sqlite3_bind_int64(st, 2, rev);
+        sqlite3_bind_int64(st, 3, now);
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    return r;
+}
+
+static bool
+spec_ok(const struct db_image_spec *s)
+{
+    return s->map != NULL && s->res != NULL && s->file_name != NULL && s->format != NULL &&
+           s->map[0] != '\0' && strlen(s->map) <= DB_IMAGE_MAP_MAX &&
+           strlen(s->res) < sizeof((struct db_image *)0)->res &&
+           strlen(s->format) < sizeof((struct db_image *)0)->format &&
+           strlen(s->file_name) <= DB_IMAGE_FILE_NAME_MAX;
+}
+
+enum db_result
+db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
+             const struct db_blob *blob, const char *if_sha256, struct db_image *out,
+             bool *replaced)
+{
+    if (replaced != NULL)
+        *replaced = false;
+    if (out != NULL)
+        memset(out, 0, sizeof *out);
+    if (!spec_ok(spec) || !db_blob_name_ok(blob->sha256))
+        return DB_ERROR;
+    /* the file first, then its row: a blob that was never committed is a misuse */
+    char path[DB_BLOB_PATH_MAX];
+    struct stat sb;
+    if (db_blob_path(db, blob->sha256, path, sizeof path) != DB_OK || stat(path, &sb) != 0 ||
+        (uint64_t)sb.st_size != blob->bytes)
+        return DB_ERROR;
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    char cur[DB_SHA256_HEX_LEN + 1];
+    /* first, so that a missing texture is DB_NOT_FOUND before anything is inserted */
+    r = touch_texture(w, entity_id);
+    if (r == DB_OK)
+        r = image_precondition(w, entity_id, spec->map, spec->res, if_sha256, cur);
+    if (r == DB_OK)
+        r = db_blob_row_insert(w, blob);
+    sqlite3_stmt *st = NULL;
+    if (r == DB_OK)
+        r = prepare_image_query(
+            w,
+            "INSERT INTO images (entity_id, map, res, file_name, format, sha256, bytes, width, "
+            "height, channels, info, created_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
+            "?10, ?11, ?12) ON CONFLICT (entity_id, map, res) DO UPDATE SET "
+            "file_name = excluded.file_name, format = excluded.format, sha256 = excluded.sha256, "
+            "bytes = excluded.bytes, width = excluded.width, height = excluded.height, "
+            "channels = excluded.channels, info = excluded.info, created_at = excluded.created_at",
+            entity_id, spec->map, spec->res, &st);
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 4, spec->file_name, -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 5, spec->format, -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 6, blob->sha256, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 7, (int64_t)blob->bytes);
+        sqlite3_bind_int64(st, 8, spec->width);
+        sqlite3_bind_int64(st, 9, spec->height);
+        sqlite3_bind_int(st, 10, spec->channels);
+        sqlite3_bind_text(st, 11, spec->info ? spec->info : "{}", -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 12, (int64_t)time(NULL));
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    if (r == DB_OK && out != NULL)
+        r = image_read(w, entity_id, spec->map, spec->res, out);
+    r = db_write_end(db, w, r);
+    if (r != DB_OK && out != NULL)
+        db_image_cleanup(out);
+    if (r == DB_OK && replaced != NULL)
+        *replaced = cur[0] != '\0';
+    return r;
+}
+
+enum db_result
+db_image_get(struct db *db, int64_t entity_id, const char *map, const char *res,
+             struct db_image *out)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    r = image_read(c, entity_id, map, res, out);
+    db_reader_release(db, c);
+    return r;
+}
+
+/* Runs an image query (?1 entity, ?2 map when not NULL) and hands each row to fn. */
+static enum db_result
+each_image(struct db *db, const char *sql, int64_t entity_id, const char *map, db_image_fn *fn,
+           void *arg)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = prepare_image_query(c, sql, entity_id, map, NULL, &st);
+    int rc = SQLITE_DONE;
+    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+        struct db_image im;
+        r = image_from_row(st, &im);
+        if (r == DB_OK)
+            fn(arg, &im);
+        db_image_cleanup(&im);
+    }
+    if (r == DB_OK && rc != SQLITE_DONE)
+        r = db_result_of(rc);
+    sqlite3_finalize(st);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_image_list(struct db *db, int64_t entity_id, db_image_fn *fn, void *arg)
+{
+    return each_image(db,
+                      "SELECT " IMAGE_COLUMNS " FROM images WHERE entity_id = ?1 "
+                      "ORDER BY map, " RES_ORDER,
+                      entity_id, NULL, fn, arg);
+}
+
+enum db_result
+db_images_of_map(struct db *db, int64_t entity_id, const char *map, db_image_fn *fn, void *arg)
+{
+    return each_image(db,
+                      "SELECT " IMAGE_COLUMNS " FROM images WHERE entity_id = ?1 AND map = ?2 "
+                      "ORDER BY max(width, height), " RES_ORDER,
+                      entity_id, map, fn, arg);
+}
+
+enum db_result
+db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *res,
+                const char *if_sha256)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    char cur[DB_SHA256_HEX_LEN + 1];
+    r = image_precondition(w, entity_id, map, res, NULL, cur);
+    if (r == DB_OK && cur[0] == '\0')
+        r = DB_NOT_FOUND;
+    if (r == DB_OK && if_sha256 != NULL && strcmp(cur, if_sha256) != 0)
+        r = DB_PRECONDITION;
+    sqlite3_stmt *st = NULL;
+    if (r == DB_OK)
+        r = prepare_image_query(w,
+                                "DELETE FROM images WHERE entity_id = ?1 AND map = ?2 AND res = ?3",
+                                entity_id, map, res, &st);
+    if (r == DB_OK)
+        r = db_result_of(sqlite3_step(st));
+    sqlite3_finalize(st);
+    if (r == DB_OK)
+        r = touch_texture(w, entity_id);
+    return db_write_end(db, w, r);
+}

@@ -1,0 +1,858 @@
+/* Projects, entities and references; see db_store.h. */
+#include "db_internal.h"
+#include "db_store.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+static const char *const kind_names[DB_KIND_COUNT] = {"material", "metamaterial", "mapping",
+                                                      "texture"};
+
+const char *
+db_kind_name(enum db_kind kind)
+{
+    return (unsigned)kind < DB_KIND_COUNT ? kind_names[kind] : "entity";
+}
+
+static enum db_kind
+kind_of(const unsigned char *text)
+{
+    for (int k = 0; k < DB_KIND_COUNT; k++)
+        if (text != NULL && strcmp((const char *)text, kind_names[k]) == 0)
+            return (enum db_kind)k;
+    return DB_MATERIAL;
+}
+
+static char *
+dup_text(sqlite3_stmt *st, int col)
+{
+    const unsigned char *t = sqlite3_column_text(st, col);
+    return strdup(t ? (const char *)t : "");
+}
+
+static void
+copy_name(char *dst, sqlite3_stmt *st, int col)
+{
+    const unsigned char *t = sqlite3_column_text(st, col);
+    snprintf(dst, DB_NAME_MAX + 1, "%s", t ? (const char *)t : "");
+}
+
+/* Prepares sql on conn; on failure returns the result and leaves *st NULL. */
+static enum db_result
+prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+{
+    return db_result_of(sqlite3_prepare_v2(conn, sql, -1, st, NULL));
+}
+
+/* Runs one statement that returns no rows: binds int64s given as pairs (index, value). */
+static enum db_result
+exec_ids(sqlite3 *w, const char *sql, int64_t a, int64_t b)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w, sql, &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, a);
+        if (sqlite3_bind_parameter_count(st) >= 2)
+            sqlite3_bind_int64(st, 2, b);
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    return r;
+}
+
+/* Every write bumps its project's revision, and a written entity takes that revision as its
+ * own: the project's ETag and the index's change whenever anything in the project does, and
+ * an entity revision is never used twice in a project, even across delete and re-create. */
+static enum db_result
+touch_project(sqlite3 *w, int64_t project_id, int64_t *revision)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w,
+                               "UPDATE projects SET revision = revision + 1, updated_at = ?2 "
+                               "WHERE id = ?1 RETURNING revision",
+                               &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, project_id);
+    sqlite3_bind_int64(st, 2, (int64_t)time(NULL));
+    int rc = sqlite3_step(st);
+    if (rc == SQLITE_ROW && revision != NULL)
+        *revision = sqlite3_column_int64(st, 0);
+    r = db_row_result(rc);
+    sqlite3_finalize(st);
+    return r;
+}
+
+/* ---- projects --------------------------------------------------------------------------- */
+
+void
+db_project_cleanup(struct db_project *p)
+{
+    free(p->title);
+    memset(p, 0, sizeof *p);
+}
+
+#define PROJECT_COLUMNS "id, name, title, visibility, revision, created_at, updated_at"
+
+static void
+project_from_row(sqlite3_stmt *st, struct db_project *p)
+{
+    memset(p, 0, sizeof *p);
+    p->id = sqlite3_column_int64(st, 0);
+    copy_name(p->name, st, 1);
+    p->title = dup_text(st, 2);
+    p->is_private = strcmp((const char *)sqlite3_column_text(st, 3), "private") == 0;
+    p->revision = sqlite3_column_int64(st, 4);
+    p->created_at = sqlite3_column_int64(st, 5);
+    p->updated_at = sqlite3_column_int64(st, 6);
+}
+
+static enum db_result
+project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_counts)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r =
+        prepare(conn, "SELECT " PROJECT_COLUMNS " FROM projects WHERE name = ?1", &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+    int rc = sqlite3_step(st);
+    if (rc == SQLITE_ROW)
+        project_from_row(st, out);
+    r = db_row_result(rc);
+    sqlite3_finalize(st);
+    if (r != DB_OK || !with_counts)
+        return r;
+    r = prepare(conn, "SELECT kind, count(*) FROM entities WHERE project_id = ?1 GROUP BY kind",
+                &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, out->id);
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW)
+        out->counts[kind_of(sqlite3_column_text(st, 0))] = sqlite3_column_int64(st, 1);
+    sqlite3_finalize(st);
+    return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+}
+
+enum db_result
+db_project_lookup(struct db *db, const char *name, struct db_project *out)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    r = project_read(c, name, out, false);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_project_get(struct db *db, const char *name, struct db_project *out)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    /* one read transaction: the counts belong to the row read */
+    r = db_exec(c, "BEGIN");
+    if (r == DB_OK) {
+        r = project_read(c, name, out, true);
+        db_exec(c, "COMMIT");
+    }
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_project_create(struct db *db, const char *name, const char *title, bool is_private,
+                  struct db_project *out)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = prepare(w,
+                "INSERT INTO projects (name, title, visibility, created_at, updated_at) "
+                "VALUES (?1, ?2, ?3, ?4, ?4)",
+                &st);
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 2, title ? title : "", -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 3, is_private ? "private" : "public", -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
+        r = db_result_of(sqlite3_step(st));
+        sqlite3_finalize(st);
+    }
+    if (r == DB_OK)
+        r = project_read(w, name, out, false);
+    return db_write_end(db, w, r);
+}
+
+/* Reads the project's id and revision inside a write, and checks if_revision. */
+static enum db_result
+project_check(sqlite3 *w, const char *name, int64_t if_revision, struct db_project *p)
+{
+    enum db_result r = project_read(w, name, p, false);
+    if (r == DB_OK && if_revision > 0 && p->revision != if_revision)
+        r = DB_PRECONDITION;
+    return r;
+}
+
+enum db_result
+db_project_update(struct db *db, const char *name, int64_t if_revision, const char *title,
+                  const bool *set_private, struct db_project *out)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    struct db_project cur;
+    r = project_check(w, name, if_revision, &cur);
+    if (r == DB_OK) {
+        sqlite3_stmt *st = NULL;
+        r = prepare(w,
+                    "UPDATE projects SET title = coalesce(?2, title), visibility = coalesce(?3, "
+                    "visibility), revision = revision + 1, updated_at = ?4 WHERE id = ?1",
+                    &st);
+        if (r == DB_OK) {
+            sqlite3_bind_int64(st, 1, cur.id);
+            if (title != NULL)
+                sqlite3_bind_text(st, 2, title, -1, SQLITE_STATIC);
+            if (set_private != NULL)
+                sqlite3_bind_text(st, 3, *set_private ? "private" : "public", -1, SQLITE_STATIC);
+            sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
+            r = db_result_of(sqlite3_step(st));
+            sqlite3_finalize(st);
+        }
+        db_project_cleanup(&cur);
+    }
+    if (r == DB_OK)
+        r = project_read(w, name, out, true);
+    return db_write_end(db, w, r);
+}
+
+enum db_result
+db_project_delete(struct db *db, const char *name, int64_t if_revision)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    struct db_project cur;
+    r = project_check(w, name, if_revision, &cur);
+    if (r == DB_OK) {
+        /* references first: the deferred check on their targets then has nothing to see */
+        r = exec_ids(w, "DELETE FROM refs WHERE project_id = ?1", cur.id, 0);
+        if (r == DB_OK)
+            r = exec_ids(w, "DELETE FROM projects WHERE id = ?1", cur.id, 0);
+        db_project_cleanup(&cur);
+    }
+    return db_write_end(db, w, r);
+}
+
+enum db_result
+db_project_list(struct db *db, const char *after, size_t limit, bool all_private,
+                int64_t also_private, db_project_fn *fn, void *arg, bool *more)
+{
+    enum db_result r;
+    *more = false;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = prepare(c,
+                "SELECT " PROJECT_COLUMNS " FROM projects WHERE (?1 IS NULL OR name > ?1) "
+                "AND (visibility = 'public' OR ?3 OR id = ?4) ORDER BY name LIMIT ?2",
+                &st);
+    if (r == DB_OK) {
+        if (after != NULL)
+            sqlite3_bind_text(st, 1, after, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 2, (int64_t)limit + 1);
+        sqlite3_bind_int(st, 3, all_private);
+        sqlite3_bind_int64(st, 4, also_private);
+        size_t n = 0;
+        int rc;
+        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+            if (n++ == limit) {
+                *more = true;
+                break;
+            }
+            struct db_project p;
+            project_from_row(st, &p);
+            fn(arg, &p);
+            db_project_cleanup(&p);
+        }
+        r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+        sqlite3_finalize(st);
+    }
+    db_reader_release(db, c);
+    return r;
+}
+
+/* ---- entities --------------------------------------------------------------------------- */
+
+void
+db_entity_cleanup(struct db_entity *e)
+{
+    free(e->doc);
+    free(e->warnings);
+    memset(e, 0, sizeof *e);
+}
+
+#define ENTITY_COLUMNS "id, kind, name, doc, warnings, revision, created_at, updated_at"
+
+static void
+entity_from_row(sqlite3_stmt *st, struct db_entity *e)
+{
+    memset(e, 0, sizeof *e);
+    e->id = sqlite3_column_int64(st, 0);
+    e->kind = kind_of(sqlite3_column_text(st, 1));
+    copy_name(e->name, st, 2);
+    e->doc = dup_text(st, 3);
+    e->warnings = dup_text(st, 4);
+    e->revision = sqlite3_column_int64(st, 5);
+    e->created_at = sqlite3_column_int64(st, 6);
+    e->updated_at = sqlite3_column_int64(st, 7);
+}
+
+static enum db_result
+entity_read(sqlite3 *conn, int64_t project_id, const char *name, struct db_entity *out)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(conn,
+                               "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                               "AND name = ?2 COLLATE NOCASE",
+                               &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, project_id);
+    sqlite3_bind_text(st, 2, name, -1, SQLITE_STATIC);
+    int rc = sqlite3_step(st);
+    if (rc == SQLITE_ROW)
+        entity_from_row(st, out);
+    r = db_row_result(rc);
+    sqlite3_finalize(st);
+    return r;
+}
+
+enum db_result
+db_entity_get(struct db *db, int64_t project_id, const char *name, struct db_entity *out)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    r = entity_read(c, project_id, name, out);
+    db_reader_release(db, c);
+    return r;
+}
+
+/* Inserts the references of entity from_id, resolving each target by name. */
+static enum db_result
+insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref *refs, size_t n,
+            struct db_conflict *conflict)
+{
+    sqlite3_stmt *find = NULL, *ins = NULL;
+    enum db_result r = prepare(w,
+                               "SELECT id, kind FROM entities WHERE project_id = ?1 AND "
+                               "name = ?2 COLLATE NOCASE",
+                               &find);
+    if (r == DB_OK)
+        r = prepare(
+            w, "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (?1, ?2, ?3, ?4)", &ins);
+    for (size_t i = 0; r == DB_OK && i < n; i++) {
+        sqlite3_reset(find);
+        sqlite3_bind_int64(find, 1, project_id);
+        sqlite3_bind_text(find, 2, refs[i].target, -1, SQLITE_STATIC);
+        int rc = sqlite3_step(find);
+        if (rc != SQLITE_ROW) {
+            r = rc == SQLITE_DONE ? DB_DANGLING : db_result_of(rc);
+        } else if (kind_of(sqlite3_column_text(find, 1)) != refs[i].kind) {
+            r = DB_DANGLING;
+            conflict->wrong_kind = true;
+            conflict->found_kind = kind_of(sqlite3_column_text(find, 1));
+        }
+        if (r == DB_DANGLING) {
+            conflict->role = refs[i].role;
+            snprintf(conflict->name, sizeof conflict->name, "%s", refs[i].target);
+            conflict->kind = refs[i].kind;
+            break;
+        }
+        if (r != DB_OK)
+            break;
+        sqlite3_reset(ins);
+        sqlite3_bind_int64(ins, 1, project_id);
+        sqlite3_bind_int64(ins, 2, from_id);
+        sqlite3_bind_text(ins, 3, refs[i].role, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(ins, 4, sqlite3_column_int64(find, 0));
+        r = db_result_of(sqlite3_step(ins));
+    }
+    sqlite3_finalize(find);
+    sqlite3_finalize(ins);
+    return r;
+}
+
+enum db_result
+db_entity_put(struct db *db, int64_t project_id, enum db_kind kind, const char *name,
+              const char *doc, const char *warnings, const struct db_ref *refs, size_t n_refs,
+              int64_t if_revision, struct db_entity *out, bool *created,
+              struct db_conflict *conflict)
+{
+    memset(conflict, 0, sizeof *conflict);
+    *created = false;
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    struct db_entity cur;
+    r = entity_read(w, project_id, name, &cur);
+    bool exists = r == DB_OK;
+    if (r == DB_NOT_FOUND)
+        r = DB_OK;
+    if (exists) {
+        if (cur.kind != kind) {
+            r = DB_CONFLICT;
+            snprintf(conflict->name, sizeof conflict->name, "%s", cur.name);
+            conflict->kind = cur.kind;
+        } else if (if_revision < 0 || (if_revision > 0 && cur.revision != if_revision)) {
+            r = DB_PRECONDITION;
+        }
+    } else if (r == DB_OK && if_revision > 0) {
+        r = DB_PRECONDITION;
+    }
+    sqlite3_stmt *st = NULL;
+    int64_t now = (int64_t)time(NULL), id = exists ? cur.id : 0, rev = 0;
+    if (r == DB_OK)
+        r = touch_project(w, project_id, &rev);
+    if (r == DB_OK && exists) {
+        r = prepare(w,
+                    "UPDATE entities SET doc = ?2, warnings = ?3, revision = ?7, "
+                    "updated_at = ?4 WHERE id = ?1",
+                    &st);
+        if (r == DB_OK)
+            sqlite3_bind_int64(st, 1, id);
+    } else if (r == DB_OK) {
+        r = prepare(w,
+                    "INSERT INTO entities (project_id, kind, name, doc, warnings, revision, "
+                    "created_at, updated_at) VALUES (?1, ?5, ?6, ?2, ?3, ?7, ?4, ?4)",
+                    &st);
+        if (r == DB_OK) {
+            sqlite3_bind_int64(st, 1, project_id);
+            sqlite3_bind_text(st, 5, db_kind_name(kind), -1, SQLITE_STATIC);
+            sqlite3_bind_text(st, 6, name, -1, SQLITE_STATIC);
+        }
+    }
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 2, doc, -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 3, warnings ? warnings : "[]", -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 4, now);
+        sqlite3_bind_int64(st, 7, rev);
+        int rc = sqlite3_step(st);
+        r = db_result_of(rc);
+        if (r == DB_OK && !exists)
+            id = sqlite3_last_insert_rowid(w);
+    }
+    sqlite3_finalize(st);
+    if (exists)
+        db_entity_cleanup(&cur);
+    if (r == DB_OK)
+        r = exec_ids(w, "DELETE FROM refs WHERE from_id = ?1", id, 0);
+    if (r == DB_OK)
+        r = insert_refs(w, project_id, id, refs, n_refs, conflict);
+    if (r == DB_OK)
+        r = entity_read(w, project_id, name, out);
+    *created = r == DB_OK && !exists;
+    return db_write_end(db, w, r);
+}
+
+/* Lists who refers to entity id into conflict. Returns how many do. */
+static enum db_result
+referrers(sqlite3 *w, int64_t id, struct db_conflict *conflict)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w,
+                               "SELECT e.name, e.kind, r.role, count(*) OVER () FROM refs r "
+                               "JOIN entities e ON e.id = r.from_id WHERE r.to_id = ?1 "
+                               "ORDER BY e.name COLLATE NOCASE, r.role LIMIT 16",
+                               &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, id);
+    int rc;
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        size_t i = conflict->n_referrers++;
+        copy_name(conflict->referrers[i].name, st, 0);
+        conflict->referrers[i].kind = kind_of(sqlite3_column_text(st, 1));
+        snprintf(conflict->referrers[i].role, sizeof conflict->referrers[i].role, "%s",
+                 (const char *)sqlite3_column_text(st, 2));
+        conflict->total_referrers = (size_t)sqlite3_column_int64(st, 3);
+    }
+    sqlite3_finalize(st);
+    return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+}
+
+enum db_result
+db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind, const char *name,
+                 int64_t if_revision, struct db_conflict *conflict)
+{
+    memset(conflict, 0, sizeof *conflict);
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    struct db_entity cur;
+    r = entity_read(w, project_id, name, &cur);
+    if (r == DB_OK) {
+        if (cur.kind != kind)
+            r = DB_NOT_FOUND;
+        else if (if_revision > 0 && cur.revision != if_revision)
+            r = DB_PRECONDITION;
+        if (r == DB_OK)
+            r = referrers(w, cur.id, conflict);
+        if (r == DB_OK && conflict->n_referrers > 0) {
+            r = DB_CONFLICT;
+            snprintf(conflict->name, sizeof conflict->name, "%s", cur.name);
+            conflict->kind = cur.kind;
+        }
+        if (r == DB_OK)
+            r = exec_ids(w, "DELETE FROM entities WHERE id = ?1", cur.id, 0);
+        if (r == DB_OK)
+            r = touch_project(w, project_id, NULL);
+        db_entity_cleanup(&cur);
+    }
+    return db_write_end(db, w, r);
+}
+
+static enum db_result
+each_entity(sqlite3_stmt *st, size_t limit, db_entity_fn *fn, void *arg, bool *more)
+{
+    size_t n = 0;
+    int rc;
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        if (n++ == limit) {
+            if (more != NULL)
+                *more = true;
+            return DB_OK;
+        }
+        struct db_entity e;
+        entity_from_row(st, &e);
+        fn(arg, &e);
+        db_entity_cleanup(&e);
+    }
+    return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+}
+
+enum db_result
+db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char *after,
+               const char *q, size_t limit, db_entity_fn *fn, void *arg, bool *more)
+{
+    *more = false;
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = prepare(c,
+                "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 AND kind = ?2 "
+                "AND (?3 IS NULL OR name > ?3 COLLATE NOCASE) "
+                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
+                "ORDER BY name COLLATE NOCASE LIMIT ?5",
+                &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        sqlite3_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
+        if (after != NULL)
+            sqlite3_bind_text(st, 3, after, -1, SQLITE_STATIC);
+        if (q != NULL)
+            sqlite3_bind_text(st, 4, q, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 5, (int64_t)limit + 1);
+        r = each_entity(st, limit, fn, arg, more);
+    }
+    sqlite3_finalize(st);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
+              int64_t *project_revision, char **extensions)
+{
+    *extensions = NULL;
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_exec(c, "BEGIN");
+    if (r == DB_OK)
+        r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        int rc = sqlite3_step(st);
+        r = db_row_result(rc);
+        if (r == DB_OK) {
+            *project_revision = sqlite3_column_int64(st, 0);
+            if (sqlite3_column_type(st, 1) != SQLITE_NULL)
+                *extensions = dup_text(st, 1);
+        }
+        sqlite3_finalize(st);
+        st = NULL;
+    }
+    if (r == DB_OK)
+        r = prepare(c, "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1", &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        r = each_entity(st, SIZE_MAX, fn, arg, NULL);
+    }
+    sqlite3_finalize(st);
+    if (!sqlite3_get_autocommit(c))
+        db_exec(c, "COMMIT");
+    db_reader_release(db, c);
+    return r;
+}
+
+/* ---- whole-project replacement ------------------------------------------------------------ */
+
+struct named {
+    const char *name;
+    int64_t id;
+    enum db_kind kind;
+    size_t item; /* index into items, or SIZE_MAX for an existing row */
+    char *doc, *warnings;
+    bool keep;
+};
+
+static int
+named_cmp(const void *a, const void *b)
+{
+    return strcasecmp(((const struct named *)a)->name, ((const struct named *)b)->name);
+}
+
+static struct named *
+named_find(struct named *arr, size_t n, const char *name)
+{
+    struct named key = {.name = name};
+    return n > 0 ? bsearch(&key, arr, n, sizeof *arr, named_cmp) : NULL;
+}
+
+/* Loads (id, kind, name, doc, warnings) of every entity of the project, sorted by name. */
+static enum db_result
+load_existing(sqlite3 *w, int64_t project_id, struct named **out, size_t *n_out, char ***names)
+{
+    *out = NULL;
+    *n_out = 0;
+    *names = NULL;
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w,
+                               "SELECT id, kind, name, doc, warnings FROM entities WHERE "
+                               "project_id = ?1",
+                               &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, project_id);
+    size_t cap = 0, n = 0;
+    struct named *arr = NULL;
+    int rc;
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        if (n == cap) {
+            cap = cap ? cap * 2 : 64;
+            struct named *grown = realloc(arr, cap * sizeof *arr);
+            char **gnames = realloc(*names, cap * sizeof **names);
+            if (gnames != NULL)
+                *names = gnames;
+            if (grown == NULL || gnames == NULL) {
+                free(grown ? grown : arr);
+                arr = NULL;
+                r = DB_NOMEM;
+                break;
+            }
+            arr = grown;
+        }
+        (*names)[n] = dup_text(st, 2);
+        arr[n] = (struct named){.name = (*names)[n],
+                                .id = sqlite3_column_int64(st, 0),
+                                .kind = kind_of(sqlite3_column_text(st, 1)),
+                                .item = SIZE_MAX,
+                                .doc = dup_text(st, 3),
+                                .warnings = dup_text(st, 4)};
+        n++;
+    }
+    sqlite3_finalize(st);
+    if (r == DB_OK && rc != SQLITE_DONE)
+        r = db_result_of(rc);
+    if (arr != NULL)
+        qsort(arr, n, sizeof *arr, named_cmp);
+    *out = arr;
+    *n_out = arr ? n : 0;
+    return r;
+}
+
+/* The project's revision, inside a write. */
+static enum db_result
+project_revision(sqlite3 *w, int64_t project_id, int64_t *revision)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w, "SELECT revision FROM projects WHERE id = ?1", &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, project_id);
+    int rc = sqlite3_step(st);
+    if (rc == SQLITE_ROW)
+        *revision = sqlite3_column_int64(st, 0);
+    sqlite3_finalize(st);
+    return db_row_result(rc);
+}
+
+enum db_result
+db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const char *extensions,
+                 const struct db_index_item *items, size_t n_items, struct db_conflict *conflict,
+                 int64_t *new_revision)
+{
+    memset(conflict, 0, sizeof *conflict);
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    struct named *old = NULL, *fresh = calloc(n_items ? n_items : 1, sizeof *fresh);
+    size_t n_old = 0;
+    char **old_names = NULL;
+    sqlite3_stmt *upd = NULL, *ins = NULL, *del = NULL, *ref = NULL;
+    if (fresh == NULL)
+        r = DB_NOMEM;
+    if (r == DB_OK)
+        r = load_existing(w, project_id, &old, &n_old, &old_names);
+    if (r == DB_OK)
+        r = exec_ids(w, "DELETE FROM refs WHERE project_id = ?1", project_id, 0);
+    if (r == DB_OK)
+        r = prepare(w,
+                    "UPDATE entities SET doc = ?2, warnings = ?3, revision = ?5, "
+                    "updated_at = ?4 WHERE id = ?1",
+                    &upd);
+    if (r == DB_OK)
+        r = prepare(w,
+                    "INSERT INTO entities (project_id, kind, name, doc, warnings, revision, "
+                    "created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?7, ?6, ?6)",
+                    &ins);
+    if (r == DB_OK)
+        r = prepare(w, "DELETE FROM entities WHERE id = ?1", &del);
+    if (r == DB_OK)
+        r = prepare(
+            w, "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (?1, ?2, ?3, ?4)", &ref);
+    int64_t now = (int64_t)time(NULL), rev = 0;
+    if (r == DB_OK && if_revision > 0) {
+        r = project_revision(w, project_id, &rev);
+        if (r == DB_OK && rev != if_revision)
+            r = DB_PRECONDITION;
+    }
+    if (r == DB_OK)
+        r = touch_project(w, project_id, &rev);
+    *new_revision = rev;
+    if (r == DB_OK) {
+        sqlite3_stmt *st = NULL;
+        r = prepare(w, "UPDATE projects SET extensions = ?2 WHERE id = ?1", &st);
+        if (r == DB_OK) {
+            sqlite3_bind_int64(st, 1, project_id);
+            if (extensions != NULL)
+                sqlite3_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
+            r = db_result_of(sqlite3_step(st));
+        }
+        sqlite3_finalize(st);
+    }
+
+    /* 1. entities kept (same name and kind) are updated where their document changed */
+    for (size_t i = 0; r == DB_OK && i < n_items; i++) {
+        const struct db_index_item *it = &items[i];
+        fresh[i] = (struct named){.name = it->name, .kind = it->kind, .item = i};
+        struct named *o = named_find(old, n_old, it->name);
+        if (o == NULL || o->kind != it->kind)
+            continue;
+        if (o->keep) { /* two items with one name: the caller's validation missed it */
+            r = DB_CONFLICT;
+            snprintf(conflict->name, sizeof conflict->name, "%s", it->name);
+            conflict->kind = it->kind;
+            break;
+        }
+        o->keep = true;
+        fresh[i].id = o->id;
+        const char *warn = it->warnings ? it->warnings : "[]";
+        if (strcmp(o->doc, it->doc) == 0 && strcmp(o->warnings, warn) == 0)
+            continue;
+        sqlite3_reset(upd);
+        sqlite3_bind_int64(upd, 1, o->id);
+        sqlite3_bind_text(upd, 2, it->doc, -1, SQLITE_STATIC);
+        sqlite3_bind_text(upd, 3, warn, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(upd, 4, now);
+        sqlite3_bind_int64(upd, 5, rev);
+        r = db_result_of(sqlite3_step(upd));
+    }
+    /* 2. entities not kept go (their images with them) */
+    for (size_t i = 0; r == DB_OK && i < n_old; i++) {
+        if (old[i].keep)
+            continue;
+        sqlite3_reset(del);
+        sqlite3_bind_int64(del, 1, old[i].id);
+        r = db_result_of(sqlite3_step(del));
+    }
+    /* 3. new entities */
+    for (size_t i = 0; r == DB_OK && i < n_items; i++) {
+        if (fresh[i].id != 0)
+            continue;
+        const struct db_index_item *it = &items[i];
+        sqlite3_reset(ins);
+        sqlite3_bind_int64(ins, 1, project_id);
+        sqlite3_bind_text(ins, 2, db_kind_name(it->kind), -1, SQLITE_STATIC);
+        sqlite3_bind_text(ins, 3, it->name, -1, SQLITE_STATIC);
+        sqlite3_bind_text(ins, 4, it->doc, -1, SQLITE_STATIC);
+        sqlite3_bind_text(ins, 5, it->warnings ? it->warnings : "[]", -1, SQLITE_STATIC);
+        sqlite3_bind_int64(ins, 6, now);
+        sqlite3_bind_int64(ins, 7, rev);
+        int rc = sqlite3_step(ins);
+        r = db_result_of(rc);
+        if (r == DB_CONFLICT) {
+            snprintf(conflict->name, sizeof conflict->name, "%s", it->name);
+            conflict->kind = it->kind;
+        }
+        fresh[i].id = sqlite3_last_insert_rowid(w);
+    }
+    /* 4. every reference, resolved against the new set */
+    if (r == DB_OK)
+        qsort(fresh, n_items, sizeof *fresh, named_cmp);
+    for (size_t i = 0; r == DB_OK && i < n_items; i++) {
+        const struct db_index_item *it = &items[fresh[i].item];
+        for (size_t k = 0; r == DB_OK && k < it->n_refs; k++) {
+            const struct named *t = named_find(fresh, n_items, it->refs[k].target);
+            if (t == NULL || t->kind != it->refs[k].kind) {
+                r = DB_DANGLING;
+                conflict->role = it->refs[k].role;
+                snprintf(conflict->name, sizeof conflict->name, "%s", it->refs[k].target);
+                conflict->kind = it->refs[k].kind;
+                conflict->wrong_kind = t != NULL;
+                conflict->found_kind = t ? t->kind : it->refs[k].kind;
+                break;
+            }
+            sqlite3_reset(ref);
+            sqlite3_bind_int64(ref, 1, project_id);
+            sqlite3_bind_int64(ref, 2, fresh[i].id);
+            sqlite3_bind_text(ref, 3, it->refs[k].role, -1, SQLITE_STATIC);
+            sqlite3_bind_int64(ref, 4, t->id);
+            r = db_result_of(sqlite3_step(ref));
+        }
+    }
+    sqlite3_finalize(upd);
+    sqlite3_finalize(ins);
+    sqlite3_finalize(del);
+    sqlite3_finalize(ref);
+    for (size_t i = 0; i < n_old; i++) {
+        free(old[i].doc);
+        free(old[i].warnings);
+        free(old_names[i]);
+    }
+    free(old);
+    free(old_names);
+    free(fresh);
+    return db_write_end(db, w, r);
+}

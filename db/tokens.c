@@ -1,0 +1,207 @@
+/* Bearer tokens; see db_tokens.h. */
+#include "db_internal.h"
+#include "db_sha256.h"
+#include "db_tokens.h"
+
+#include <stdio.h>
+#include <string.h>
+#include <sys/random.h>
+#include <time.h>
+
+static const char *const scope_names[] = {
+    [DB_SCOPE_READ] = "read", [DB_SCOPE_WRITE] = "write", [DB_SCOPE_ADMIN] = "admin"};
+
+const char *
+db_scope_name(enum db_scope scope)
+{
+    return scope >= DB_SCOPE_READ && scope <= DB_SCOPE_ADMIN ? scope_names[scope] : "none";
+}
+
+bool
+db_scope_of(const char *name, enum db_scope *out)
+{
+    for (int s = DB_SCOPE_READ; s <= DB_SCOPE_ADMIN; s++)
+        if (name != NULL && strcmp(name, scope_names[s]) == 0) {
+            *out = (enum db_scope)s;
+            return true;
+        }
+    return false;
+}
+
+#define TOKEN_COLUMNS                                                                              \
+    "t.id, t.label, t.scope, coalesce(t.project_id, 0), coalesce(p.name, ''), t.created_at, "      \
+    "coalesce(t.expires_at, 0), coalesce(t.revoked_at, 0)"
+#define TOKEN_FROM " FROM tokens t LEFT JOIN projects p ON p.id = t.project_id "
+
+static void
+token_from_row(sqlite3_stmt *st, struct db_token *t)
+{
+    memset(t, 0, sizeof *t);
+    t->id = sqlite3_column_int64(st, 0);
+    snprintf(t->label, sizeof t->label, "%s", (const char *)sqlite3_column_text(st, 1));
+    db_scope_of((const char *)sqlite3_column_text(st, 2), &t->scope);
+    t->project_id = sqlite3_column_int64(st, 3);
+    snprintf(t->project, sizeof t->project, "%s", (const char *)sqlite3_column_text(st, 4));
+    t->created_at = sqlite3_column_int64(st, 5);
+    t->expires_at = sqlite3_column_int64(st, 6);
+    t->revoked_at = sqlite3_column_int64(st, 7);
+}
+
+/* Reads one token row by the condition's single bound value. */
+static enum db_result
+token_read(sqlite3 *conn, const char *where, const void *blob, int64_t id, struct db_token *out)
+{
+    char sql[512];
+    snprintf(sql, sizeof sql, "SELECT " TOKEN_COLUMNS TOKEN_FROM "WHERE %s", where);
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(sqlite3_prepare_v2(conn, sql, -1, &st, NULL));
+    if (r != DB_OK)
+        return r;
+    if (blob != NULL)
+        sqlite3_bind_blob(st, 1, blob, 32, SQLITE_STATIC);
+    else
+        sqlite3_bind_int64(st, 1, id);
+    int rc = sqlite3_step(st);
+    if (rc == SQLITE_ROW)
+        token_from_row(st, out);
+    r = db_row_result(rc);
+    sqlite3_finalize(st);
+    return r;
+}
+
+static bool
+make_secret(char secret[DB_TOKEN_SECRET_MAX])
+{
+    static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+    unsigned char raw[24];
+    if (getrandom(raw, sizeof raw, 0) != (ssize_t)sizeof raw)
+        return false;
+    size_t o = strlen(DB_TOKEN_PREFIX);
+    memcpy(secret, DB_TOKEN_PREFIX, o);
+    for (size_t i = 0; i < sizeof raw; i += 3) {
+        uint32_t v = (uint32_t)raw[i] << 16 | (uint32_t)raw[i + 1] << 8 | raw[i + 2];
+        secret[o++] = b64[(v >> 18) & 63];
+        secret[o++] = b64[(v >> 12) & 63];
+        secret[o++] = b64[(v >> 6) & 63];
+        secret[o++] = b64[v & 63];
+    }
+    secret[o] = '\0';
+    return true;
+}
+
+enum db_result
+db_token_create(struct db *db, enum db_scope scope, const char *project, const char *label,
+                int64_t expires_at, char secret[DB_TOKEN_SECRET_MAX], struct db_token *out)
+{
+    unsigned char hash[32];
+    if (!make_secret(secret))
+        return DB_IO;
+    db_sha256(secret, strlen(secret), hash);
+    sqlite3 *w = db_writer_lock(db);
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(sqlite3_prepare_v2(
+        w,
+        "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
+        "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) "
+        "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL",
+        -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_blob(st, 1, hash, 32, SQLITE_STATIC);
+        sqlite3_bind_text(st, 2, label ? label : "", -1, SQLITE_STATIC);
+        sqlite3_bind_text(st, 3, db_scope_name(scope), -1, SQLITE_STATIC);
+        if (project != NULL)
+            sqlite3_bind_text(st, 4, project, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 5, (int64_t)time(NULL));
+        sqlite3_bind_int64(st, 6, expires_at);
+        r = db_result_of(sqlite3_step(st));
+        if (r == DB_OK && sqlite3_changes(w) == 0)
+            r = DB_NOT_FOUND; /* no such project */
+    }
+    sqlite3_finalize(st);
+    if (r == DB_OK)
+        r = token_read(w, "t.id = ?1", NULL, sqlite3_last_insert_rowid(w), out);
+    db_writer_unlock(db);
+    if (r != DB_OK)
+        memset(secret, 0, DB_TOKEN_SECRET_MAX);
+    return r;
+}
+
+enum db_result
+db_token_lookup(struct db *db, const char *secret, struct db_token *out)
+{
+    unsigned char hash[32];
+    db_sha256(secret, strlen(secret), hash);
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    /* The look-up goes through the index on the hash: what an attacker controls is the secret,
+     * whose hash they cannot steer, so the search leaks nothing useful about stored hashes. */
+    r = token_read(c, "t.hash = ?1", hash, 0, out);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_token_list(struct db *db, int64_t project_id, db_token_fn *fn, void *arg)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_result_of(sqlite3_prepare_v2(c,
+                                        "SELECT " TOKEN_COLUMNS TOKEN_FROM
+                                        "WHERE ?1 = 0 OR t.project_id = ?1 ORDER BY t.id DESC",
+                                        -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        int rc;
+        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+            struct db_token t;
+            token_from_row(st, &t);
+            fn(arg, &t);
+        }
+        r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+    }
+    sqlite3_finalize(st);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
+db_token_revoke(struct db *db, int64_t id, struct db_token *out)
+{
+    sqlite3 *w = db_writer_lock(db);
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(sqlite3_prepare_v2(
+        w, "UPDATE tokens SET revoked_at = coalesce(revoked_at, ?2) WHERE id = ?1", -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, id);
+        sqlite3_bind_int64(st, 2, (int64_t)time(NULL));
+        r = db_result_of(sqlite3_step(st));
+        if (r == DB_OK && sqlite3_changes(w) == 0)
+            r = DB_NOT_FOUND;
+    }
+    sqlite3_finalize(st);
+    if (r == DB_OK)
+        r = token_read(w, "t.id = ?1", NULL, id, out);
+    db_writer_unlock(db);
+    return r;
+}
+
+enum db_result
+db_token_count(struct db *db, int64_t *count)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_result_of(sqlite3_prepare_v2(c, "SELECT count(*) FROM tokens", -1, &st, NULL));
+    if (r == DB_OK && sqlite3_step(st) == SQLITE_ROW)
+        *count = sqlite3_column_int64(st, 0);
+    sqlite3_finalize(st);
+    db_reader_release(db, c);
+    return r;
+}
