@@ -45,14 +45,19 @@ enum api_access {
 enum api_body {
     API_BODY_NONE = 0, /* no body: any content is refused with 413 */
     API_BODY_JSON,     /* buffered in memory, at most max_json_bytes */
+    API_BODY_STREAM,   /* streamed to a temporary file as it arrives, at most max_upload_bytes */
 };
 
 /* What every handler may read: built once at start-up, read-only afterwards. */
 struct api_ctx {
     struct db *db;
-    size_t max_json_bytes; /* request body limit of JSON routes */
-    int max_json_depth;    /* nesting limit of JSON bodies */
-    const char *version;   /* idmatd's version string */
+    size_t max_json_bytes;     /* request body limit of JSON routes */
+    int max_json_depth;        /* nesting limit of JSON bodies */
+    uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
+    uint64_t max_image_pixels; /* checked from an image's header, before decoding */
+    uint32_t max_image_edge;
+    int icc_mode;        /* enum img_icc_mode: what to do with embedded colour profiles */
+    const char *version; /* idmatd's version string */
 };
 
 struct api_request;
@@ -65,6 +70,7 @@ struct api_route {
     enum api_access access;
     enum api_body body;
     api_handler_fn *handler;
+    int arg; /* handed to the handler: the entity kind of the entity routes */
 };
 
 /* The server's side of a request: how handlers read headers and the query string. */
@@ -76,8 +82,21 @@ struct api_transport {
     const char *(*query)(void *conn, const char *key);
 };
 
+/* Who is asking, as api_handle() found out from the Authorization header. */
+struct api_caller {
+    bool authenticated; /* a valid bearer token was presented */
+    int64_t token_id;
+    int scope;          /* enum db_scope: 1 read, 2 write, 3 admin; 0 anonymous */
+    int64_t project_id; /* the token's project; 0 = every project */
+};
+
+struct db_project;
+
 struct api_request {
     const struct api_ctx *ctx;
+    struct api_caller caller;   /* filled by api_handle() before the handler runs */
+    struct db_project *project; /* the {project} of the path, when the access check read it */
+    bool admitted;              /* api_admit() let it through */
     enum api_method method;
     const char *path;       /* decoded path without the query string */
     const char *request_id; /* also sent as X-Request-Id */
@@ -86,6 +105,9 @@ struct api_request {
     size_t n_params;
     const char *body; /* the body for API_BODY_JSON routes (NUL-terminated), else NULL */
     size_t body_len;
+    /* The body of API_BODY_STREAM routes, complete. The handler may take it (and set this
+     * NULL); what is left is discarded after the handler. */
+    struct api_upload *upload;
     const struct api_transport *transport;
     void *conn; /* the transport's handle */
 };
@@ -103,6 +125,11 @@ struct api_response {
     char *body; /* owned by the response (malloc); NULL when empty or static */
     size_t body_len;
     const unsigned char *static_body; /* alternatively a body that outlives the response */
+    /* alternatively fd_length bytes of the open file fd from fd_offset (sent with sendfile);
+     * the response owns fd while fd_set */
+    bool fd_set;
+    int fd;
+    uint64_t fd_offset, fd_length;
     struct api_header headers[API_MAX_HEADERS];
     size_t n_headers;
 };
@@ -132,11 +159,33 @@ enum api_method api_method_of(const char *token);
 /* The table itself, for the tests and the OpenAPI check. */
 const struct api_route *api_routes(size_t *count);
 
+/* --- streamed bodies --------------------------------------------------------------------- */
+
+struct api_upload;
+
+/* Opens the sink of a streamed body: a temporary file in the blob store, hashed as it is
+ * written. NULL when it cannot be made (disk full, permissions). */
+struct api_upload *api_upload_begin(const struct api_ctx *ctx);
+
+/* Appends len bytes; false when the disk refuses them. */
+bool api_upload_write(struct api_upload *u, const void *data, size_t len);
+
+/* Removes the temporary file and frees u; sets *u NULL. NULL-safe. */
+void api_upload_abort(struct api_upload **u);
+
 /* --- handling ------------------------------------------------------------------------- */
 
-/* Runs the request's route (access check, handler) and fills res. Never fails: every fault
- * becomes a problem answer. */
+/* Authenticates the caller and checks the route's access level, from the headers alone: the
+ * server calls it before it reads a body. Fills req->caller (and may set req->project); on
+ * refusal answers in res (400, 401, 403, or 404 for a private project) and returns false. */
+bool api_admit(struct api_request *req, struct api_response *res);
+
+/* Runs the request's route on an admitted request (api_admit) and fills res. Never fails:
+ * every fault becomes a problem answer. */
 void api_handle(struct api_request *req, struct api_response *res);
+
+/* Frees what api_admit() attached to req. */
+void api_request_cleanup(struct api_request *req);
 
 /* Answers a request that matched no route (r is not API_MATCH_OK): 404, or 405 with Allow,
  * or 204 with Allow for OPTIONS. method is the request's method token. */
@@ -157,11 +206,19 @@ struct cJSON;
 void api_problem_errors(struct api_response *res, int status, const char *detail,
                         struct cJSON *errors);
 
+/* api_problem_errors with one more member, extra_name: extra (taken; may be NULL). */
+void api_problem_extra(struct api_response *res, int status, const char *detail,
+                       struct cJSON *errors, const char *extra_name, struct cJSON *extra);
+
 /* Answers status with doc printed as application/json; takes ownership of doc. */
 void api_json(struct api_response *res, int status, struct cJSON *doc);
 
 /* Adds a response header; value is copied. Returns false when the response is full. */
 bool api_header_add(struct api_response *res, const char *name, const char *value);
+
+/* Answers with fd_length bytes of the open file fd from offset; takes ownership of fd. */
+void api_file(struct api_response *res, int status, const char *content_type, int fd,
+              uint64_t offset, uint64_t length);
 
 /* Frees what res owns and zeroes it. */
 void api_response_cleanup(struct api_response *res);

@@ -1,20 +1,26 @@
 /* Running a matched route, and the answers for requests that match none; see api.h. */
 #include "api.h"
+#include "handlers.h"
 
 #include <stdio.h>
 
 void
 api_handle(struct api_request *req, struct api_response *res)
 {
-    /* Access levels other than public take effect with the token store; until then a route
-     * above API_ACCESS_PUBLIC must not exist. */
-    if (req->route->access != API_ACCESS_PUBLIC) {
-        api_problem(res, 501, NULL, "this route needs access control, which is not built yet");
+    if (!req->admitted) {
+        api_problem(res, 500, NULL, "the request was not admitted");
         return;
     }
     req->route->handler(req, res);
     if (res->status == 0)
         api_problem(res, 500, NULL, "the handler gave no answer");
+}
+
+bool
+api_admit(struct api_request *req, struct api_response *res)
+{
+    req->admitted = api_authorize(req, res);
+    return req->admitted;
 }
 
 void

@@ -1,15 +1,70 @@
 /*
  * handlers: the handler functions of api/, one file per resource, declared here for the
- * route table (routes.c). Internal to api/.
+ * route table (routes.c), and what the resource files share. Internal to api/.
  */
 #ifndef API_HANDLERS_H
 #define API_HANDLERS_H
 
+#include <cjson/cJSON.h>
+
 #include "api.h"
+#include "api_util.h"
+#include "db_store.h"
 
 /* system.c */
 api_handler_fn api_healthz;
 api_handler_fn api_root;
 api_handler_fn api_openapi;
+
+/* projects.c */
+api_handler_fn api_project_create;
+api_handler_fn api_project_list;
+api_handler_fn api_project_get;
+api_handler_fn api_project_patch;
+api_handler_fn api_project_delete;
+
+/* entities.c: route arg is the enum db_kind */
+api_handler_fn api_entity_list;
+api_handler_fn api_entity_get;
+api_handler_fn api_entity_put;
+api_handler_fn api_entity_patch;
+api_handler_fn api_entity_delete;
+
+/* tokens.c */
+api_handler_fn api_token_list;
+api_handler_fn api_token_create;
+api_handler_fn api_token_get;
+api_handler_fn api_token_revoke;
+
+/* images.c */
+api_handler_fn api_image_list;
+api_handler_fn api_image_get;
+api_handler_fn api_image_put;
+api_handler_fn api_image_delete;
+
+/* index.c */
+api_handler_fn api_index_get;
+api_handler_fn api_index_put;
+
+/* auth.c: fills req->caller and checks the route's access level; answers (400, 401, 403, or
+ * 404 for a private project the caller may not read) and returns false when the request may
+ * not go on. May set req->project, which api_request_cleanup() frees. */
+bool api_authorize(struct api_request *req, struct api_response *res);
+
+/* True when the caller may read project p (public, or a token for it). */
+bool api_caller_may_read(const struct api_caller *c, const struct db_project *p);
+
+/* Looks up the {project} of the path (parameter 0); answers 404 and returns false when it does
+ * not exist. On success the caller cleans up *p. */
+bool api_find_project(struct api_request *req, struct api_response *res, struct db_project *p);
+
+/* Reads the entity {name} (path parameter 1) of kind in project p; answers 404 when it is
+ * missing or of another kind. On success the caller cleans up *e. */
+bool api_find_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
+                     enum db_kind kind, struct db_entity *e);
+
+/* Answers a listing page: {"items": items (taken), "next": link or null}. */
+void api_answer_page(struct api_response *res, cJSON *items, bool more, const char *last,
+                     const char *base, const struct api_page *page, const char *q);
 
 #endif

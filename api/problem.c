@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 struct status_text {
     int status;
@@ -37,6 +38,7 @@ static const struct status_text statuses[] = {
     {500, "Internal Server Error", "internal-error"},
     {501, "Not Implemented", "not-implemented"},
     {503, "Service Unavailable", "unavailable"},
+    {507, "Insufficient Storage", "insufficient-storage"},
 };
 
 static const struct status_text *
@@ -89,12 +91,20 @@ api_json(struct api_response *res, int status, cJSON *doc)
 void
 api_problem_errors(struct api_response *res, int status, const char *detail, cJSON *errors)
 {
+    api_problem_extra(res, status, detail, errors, NULL, NULL);
+}
+
+void
+api_problem_extra(struct api_response *res, int status, const char *detail, cJSON *errors,
+                  const char *extra_name, cJSON *extra)
+{
     const struct status_text *st = status_text(status);
     char type[64];
     snprintf(type, sizeof type, "urn:idmatd:problem:%s", st ? st->slug : "error");
     cJSON *doc = cJSON_CreateObject();
     if (doc == NULL) {
         cJSON_Delete(errors);
+        cJSON_Delete(extra);
         out_of_memory(res);
         return;
     }
@@ -109,6 +119,8 @@ api_problem_errors(struct api_response *res, int status, const char *detail, cJS
         cJSON_AddStringToObject(doc, "request_id", res->request_id);
     if (errors != NULL)
         cJSON_AddItemToObject(doc, "errors", errors);
+    if (extra != NULL)
+        cJSON_AddItemToObject(doc, extra_name, extra);
     set_body(res, status, "application/problem+json", doc);
 }
 
@@ -150,8 +162,27 @@ api_header_add(struct api_response *res, const char *name, const char *value)
 }
 
 void
+api_file(struct api_response *res, int status, const char *content_type, int fd, uint64_t offset,
+         uint64_t length)
+{
+    free(res->body);
+    res->body = NULL;
+    res->static_body = NULL;
+    if (res->fd_set)
+        close(res->fd);
+    res->status = status;
+    res->content_type = content_type;
+    res->fd_set = true;
+    res->fd = fd;
+    res->fd_offset = offset;
+    res->fd_length = length;
+}
+
+void
 api_response_cleanup(struct api_response *res)
 {
+    if (res->fd_set)
+        close(res->fd);
     free(res->body);
     for (size_t i = 0; i < res->n_headers; i++)
         free(res->headers[i].value);

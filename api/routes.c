@@ -8,10 +8,41 @@
 #include <stdio.h>
 #include <string.h>
 
+#define P "/v1/projects/{project}"
+#define ENTITY_ROUTES(path, kind)                                                                   \
+    {API_GET, P "/" path, API_ACCESS_READ, API_BODY_NONE, api_entity_list, kind},                   \
+        {API_GET, P "/" path "/{name}", API_ACCESS_READ, API_BODY_NONE, api_entity_get, kind},      \
+        {API_PUT, P "/" path "/{name}", API_ACCESS_WRITE, API_BODY_JSON, api_entity_put, kind},     \
+        {API_PATCH, P "/" path "/{name}", API_ACCESS_WRITE, API_BODY_JSON, api_entity_patch, kind}, \
+    {                                                                                               \
+        API_DELETE, P "/" path "/{name}", API_ACCESS_WRITE, API_BODY_NONE, api_entity_delete, kind  \
+    }
+
 static const struct api_route routes[] = {
-    {API_GET, "/healthz", API_ACCESS_PUBLIC, API_BODY_NONE, api_healthz},
-    {API_GET, "/openapi.yaml", API_ACCESS_PUBLIC, API_BODY_NONE, api_openapi},
-    {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root},
+    {API_GET, "/healthz", API_ACCESS_PUBLIC, API_BODY_NONE, api_healthz, 0},
+    {API_GET, "/openapi.yaml", API_ACCESS_PUBLIC, API_BODY_NONE, api_openapi, 0},
+    {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root, 0},
+    {API_GET, "/v1/projects", API_ACCESS_PUBLIC, API_BODY_NONE, api_project_list, 0},
+    {API_POST, "/v1/projects", API_ACCESS_ADMIN, API_BODY_JSON, api_project_create, 0},
+    {API_GET, P, API_ACCESS_READ, API_BODY_NONE, api_project_get, 0},
+    {API_PATCH, P, API_ACCESS_WRITE, API_BODY_JSON, api_project_patch, 0},
+    {API_DELETE, P, API_ACCESS_ADMIN, API_BODY_NONE, api_project_delete, 0},
+    {API_GET, P "/index", API_ACCESS_READ, API_BODY_NONE, api_index_get, 0},
+    {API_PUT, P "/index", API_ACCESS_WRITE, API_BODY_JSON, api_index_put, 0},
+    {API_GET, "/v1/tokens", API_ACCESS_ADMIN, API_BODY_NONE, api_token_list, 0},
+    {API_POST, "/v1/tokens", API_ACCESS_ADMIN, API_BODY_JSON, api_token_create, 0},
+    {API_GET, "/v1/tokens/{id}", API_ACCESS_ADMIN, API_BODY_NONE, api_token_get, 0},
+    {API_DELETE, "/v1/tokens/{id}", API_ACCESS_ADMIN, API_BODY_NONE, api_token_revoke, 0},
+    {API_GET, P "/textures/{name}/images", API_ACCESS_READ, API_BODY_NONE, api_image_list, 0},
+    {API_GET, P "/textures/{name}/images/{file}", API_ACCESS_READ, API_BODY_NONE, api_image_get, 0},
+    {API_PUT, P "/textures/{name}/images/{file}", API_ACCESS_WRITE, API_BODY_STREAM, api_image_put,
+     0},
+    {API_DELETE, P "/textures/{name}/images/{file}", API_ACCESS_WRITE, API_BODY_NONE,
+     api_image_delete, 0},
+    ENTITY_ROUTES("materials", DB_MATERIAL),
+    ENTITY_ROUTES("metamaterials", DB_METAMATERIAL),
+    ENTITY_ROUTES("mappings", DB_MAPPING),
+    ENTITY_ROUTES("textures", DB_TEXTURE),
 };
 
 static const char *const method_names[API_METHOD_COUNT] = {

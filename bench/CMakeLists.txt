@@ -1,0 +1,9 @@
+# Benchmarks: programs that print figures, built with everything else so that they keep
+# compiling, never run as ctest tests (timings are not assertions). See bench/README.md.
+pkg_check_modules(BENCH_CURL IMPORTED_TARGET libcurl)
+if(BENCH_CURL_FOUND)
+  add_executable(idmat_bench idmat_bench.c)
+  target_link_libraries(idmat_bench PRIVATE idmat_flags PkgConfig::BENCH_CURL PkgConfig::CJSON)
+  # the idmatd of this build, started when no --url is given
+  target_compile_definitions(idmat_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
+endif()

@@ -5,19 +5,80 @@ info:
   summary: The central database of IDM-3D.Material 1.2 data sets.
   description: |
     idmatd stores IDM-3D.Material 1.2 material projects (materials, metamaterials, mappings,
-    textures) and serves them over REST/JSON.
+    textures) and serves them over REST/JSON. The server enforces the spec on everything it
+    stores: each must-rule a document breaks is an error, each should-rule a warning.
+
+    ## Resources
+    - `/v1/projects`: the projects, each a closed set of entities (R-ENT-1, R-ENT-2).
+    - `/v1/projects/{project}/{materials|metamaterials|mappings|textures}/{name}`: one entity;
+      its body is an entity document in the spec's vocabulary (PascalCase members, the
+      components `Material`, `Metamaterial`, `Mapping`, `Texture` of
+      `material-index.schema.json`), its answer an envelope (`MaterialEntity`, ...) with the
+      document as stored.
+    - `/v1/projects/{project}/index`: the whole project as one material index (R-IDX-1), read
+      and replaced atomically. Its JSON Schema 2020-12 is `material-index.schema.json`.
+
+    ## Names
+    Project and entity names are 1 to 128 characters of `A-Z a-z 0-9 _ -` (R-NAME-1). Within
+    a project no two entities, of any kind, may be equal ignoring case (R-NAME-2: the material
+    `Oak` and the texture `oak` collide). Look-ups are case-tolerant (`/materials/OAK` finds
+    `Oak`) and answers use the spelling the entity was created with; a replacement keeps it.
+    References (`DiffuseMap`, `Mapping`, `Metamaterial`, ...) name an entity of the same
+    project and of the right kind, also case-tolerantly, and are stored as written. An entity
+    that is referenced cannot be deleted (409 with its `referrers`).
 
     ## Errors
-    Every error is an RFC 9457 problem (`application/problem+json`). Where a field is at fault,
-    `errors` lists each fault with where it is (`pointer` into the JSON body, or `header`,
-    `query`, `path`, `method`), the `rule` it breaks and a `message`. Rule ids `R-…` of the
-    IDM-3D spec are those of its requirements digest; the server's own rules are:
+    Every error is an RFC 9457 problem (`application/problem+json`). Where something is at
+    fault, `errors` lists each fault with where it is (`pointer` into the JSON body, or
+    `header`, `query`, `path`, `method`), the `rule` it breaks and a `message`. A document is
+    checked completely: a 422 lists every rule it breaks at once (and the should-rules it
+    breaks under `warnings`). Rule ids `R-…` of the IDM-3D spec are those of its requirements
+    digest (`R-NAME-1`, `R-NAME-2`, `R-ENT-2`, `R-PAR-1`, `R-MAP-1`, `R-TAX-1`, `R-TEX-6`,
+    `R-IDX-1` for the shape of a document, ...); the server's own rules are:
 
-    | rule | meaning |
-    |---|---|
-    | R-API-ROUTE | no resource at this path |
-    | R-API-METHOD | the method is not allowed on this resource (see `Allow`) |
-    | R-API-BODY-SIZE | the request body is larger than the route allows (413) |
+    | rule | status | meaning |
+    |---|---|---|
+    | R-API-ROUTE | 404 | no resource at this path |
+    | R-API-METHOD | 405 | the method is not allowed on this resource (see `Allow`) |
+    | R-API-BODY-SIZE | 413 | the request body is larger than the route allows: `--max-json-bytes` on JSON routes, nothing on the others. A declared `Content-Length` is refused before the body is read; a chunked body as soon as it grows past the limit |
+    | R-API-JSON | 400 | the body is missing or is not JSON (the message gives line and column) |
+    | R-API-JSON-DEPTH | 422 | the body nests deeper than `--max-json-depth` |
+    | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
+    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name |
+    | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
+    | R-API-PRECONDITION | 412 | `If-Match` names no current ETag of the resource, or `If-None-Match: *` on a resource that exists |
+    | R-API-SCHEMA | 422 | a project or token description has an unknown member or a member of the wrong type |
+    | R-API-AUTH | 401, 400 | the route needs a token and none, an unknown, expired or revoked one was sent (401 with `WWW-Authenticate`); a token in the query string (400) |
+    | R-API-IMAGE-SIZE | 422 | an uploaded image has more pixels than `--max-image-pixels` or a longer side than `--max-image-edge` (refused before it is decoded) |
+    | R-API-RANGE | 416 | the `Range` of an image download lies outside the file |
+    | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
+
+    A name in the path that is not a valid name is answered 404 with rule R-NAME-1: nothing by
+    that name can exist. When the database is busy or the server is out of memory the answer
+    is 503 with `Retry-After`.
+
+    ## Versions: ETag, If-Match, If-None-Match
+    Every write in a project raises the project's revision, and the entity written takes that
+    revision as its own. GET answers carry a strong `ETag` (the project's, the index's, an
+    entity's); `If-None-Match` with it answers 304. `If-Match` on PUT, PATCH and DELETE makes
+    the write conditional (412 when the resource changed); `If-None-Match: *` on an entity PUT
+    makes it create-only. PUT is create-or-replace and idempotent, so bulk scripts can retry.
+
+    ## Lists
+    Lists are pages in name order (case-insensitive): `?limit=` (1 to 1000, default 100) and
+    the opaque `cursor` of the `next` link, which is `null` on the last page. Entity lists take
+    `?q=`, a case-insensitive part of the name.
+
+    ## Access
+    Every route has an access level (`security` below): public (the service routes and the
+    project list); read a project, which needs no token for a public project; write a
+    project; or server administration (creating and deleting projects, tokens). Tokens are
+    sent as `Authorization: Bearer idmat_…`, never in the query string (400 R-API-AUTH). A
+    token has a scope, `read`, `write` (includes read) or `admin`, and is bound to one project
+    or to all. A missing, unknown, expired or revoked token where one is needed is answered
+    401 with a Bearer challenge (R-API-AUTH), a token without the scope 403
+    `insufficient_scope` (R-API-SCOPE). A private project is answered 404 to whoever may not
+    read it, exactly like one that does not exist.
 
     ## Request ids
     Every response carries `X-Request-Id`; a client's own id (1 to 64 characters of
@@ -31,6 +92,20 @@ servers:
 tags:
   - name: service
     description: Health, the API root and this document.
+  - name: projects
+    description: Material projects (R-ENT-1), each a closed set of entities.
+  - name: index
+    description: A whole project as one material index (R-IDX-1).
+  - name: materials
+    description: Materials (R-PAR).
+  - name: metamaterials
+    description: Metamaterials (R-META), values shared by many materials.
+  - name: mappings
+    description: Mappings (R-MAP).
+  - name: textures
+    description: Textures (R-TEX).
+  - name: tokens
+    description: Bearer tokens, for administrators.
 paths:
   /healthz:
     get:
@@ -95,13 +170,1445 @@ paths:
                 type: string
         '4XX':
           $ref: '#/components/responses/Problem'
+  /v1/projects:
+    get:
+      tags: [projects]
+      operationId: listProjects
+      summary: List the projects
+      description: A page of projects in name order; follow `next` for the rest.
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of projects.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ProjectPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    post:
+      tags: [projects]
+      operationId: createProject
+      summary: Create a project
+      description: |
+        Creates an empty project. Its Name follows R-NAME-1 and must differ, ignoring case,
+        from every other project's (409 R-NAME-2); it cannot change later.
+      security:
+        - bearerAuth: [admin]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ProjectCreate'
+            examples:
+              demo:
+                value: {Name: Demo, Title: Demo fabrics, Visibility: public}
+      responses:
+        '201':
+          description: The project was created.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Location:
+              $ref: '#/components/headers/Location'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Project'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [projects]
+      operationId: getProject
+      summary: Read a project
+      description: The project with its entity counts and links.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The project.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Project'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    patch:
+      tags: [projects]
+      operationId: patchProject
+      summary: Change a project's Title or Visibility
+      description: |
+        A JSON merge patch (RFC 7396) of Title and Visibility; `null` removes a member, which
+        sets it to its default ("" and public). The Name cannot change (422 R-API-SCHEMA).
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        required: true
+        content:
+          application/merge-patch+json:
+            schema:
+              $ref: '#/components/schemas/ProjectPatch'
+          application/json:
+            schema:
+              $ref: '#/components/schemas/ProjectPatch'
+      responses:
+        '200':
+          description: The project as changed.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Project'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [projects]
+      operationId: deleteProject
+      summary: Delete a project and everything in it
+      description: Removes the project with all its entities, in one transaction.
+      security:
+        - bearerAuth: [admin]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/index:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [index]
+      operationId: getIndex
+      summary: Read the whole project as a material index
+      description: |
+        Version, Project and all four arrays (empty ones too), each sorted by name ignoring
+        case, every entity with its Name in the stored spelling; the index's Extensions when
+        the last PUT had them. The ETag is the project's revision: a GET of an unchanged
+        project with `If-None-Match` costs a 304.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The material index.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: './material-index.schema.json'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [index]
+      operationId: putIndex
+      summary: Replace every entity of the project
+      description: |
+        Replaces the project's entities with the index's, atomically. The whole document is
+        validated first: each entity (R-PAR, R-MAP, R-TAX, R-TEX, R-IDX-1), unique names
+        across all kinds (R-NAME-2) and closed references (R-ENT-2). On any error nothing
+        changes and every error is reported at once with its JSON pointer
+        (`/Materials/12/DiffuseMap`). `Project` is optional; when given it must be this
+        project's name. An entity whose name and kind stay is updated in place and keeps its
+        revision (and ETag) when its document did not change; entities not in the index are
+        deleted.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: './material-index.schema.json'
+            examples:
+              small:
+                value:
+                  Version: '1.2'
+                  Project: Demo
+                  Materials:
+                    - Name: Oak
+                      Diffuse: {Red: 0.5, Green: 0.35, Blue: 0.2}
+                      DiffuseMap: OakGrain
+                      Metamaterial: Wood
+                  Metamaterials:
+                    - Name: Wood
+                      Taxonomy: {mat: oak, coa: oi}
+                  Mappings:
+                    - Name: Plank
+                      ScaleS: 2
+                  Textures:
+                    - Name: OakGrain
+                      Mapping: Plank
+      responses:
+        '200':
+          description: The project's entities are now the index's.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/IndexResult'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/tokens:
+    get:
+      tags: [tokens]
+      operationId: listTokens
+      summary: List the bearer tokens
+      description: Every token, revoked and expired ones too, without its secret.
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: All tokens, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TokenPage'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    post:
+      tags: [tokens]
+      operationId: createToken
+      summary: Create a bearer token
+      description: |
+        Creates a token of a scope, for one project or for all (`project` null or absent). The
+        answer carries the secret in `token`: it is shown this once and stored only as its
+        SHA-256.
+      security:
+        - bearerAuth: [admin]
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: '#/components/schemas/TokenCreate'
+            examples:
+              upload:
+                value: {scope: write, project: acme, name: ACME upload, expires_days: 365}
+      responses:
+        '201':
+          description: The token was created; `token` is its secret.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Location:
+              $ref: '#/components/headers/Location'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/NewToken'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/tokens/{id}:
+    parameters:
+      - $ref: '#/components/parameters/TokenId'
+    get:
+      tags: [tokens]
+      operationId: getToken
+      summary: Read a token
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The token, without its secret.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/Token'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [tokens]
+      operationId: revokeToken
+      summary: Revoke a token
+      description: The token stops working at once; it stays listed as revoked.
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/materials:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [materials]
+      operationId: listMaterials
+      summary: List the materials
+      description: A page of the project's materials in name order; `q` keeps those whose name contains it, ignoring case.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of materials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MaterialPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/materials/{name}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [materials]
+      operationId: getMaterial
+      summary: Read a material
+      description: |
+        The material's envelope with its document as stored. With `resolved=true` the
+        envelope also carries `resolved`: the document with its metamaterial's members
+        added where the material lacks them (R-META-1); its ETag then changes with the
+        metamaterial too.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/Resolved'
+      responses:
+        '200':
+          description: The material.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MaterialEntity'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [materials]
+      operationId: putMaterial
+      summary: Create or replace a material
+      description: |
+        Creates the material (201 with Location) or replaces its document (200); idempotent.
+        A replacement keeps the name's stored spelling. A Name in the body is optional and
+        must equal the URL's ignoring case. References (its texture maps, Mapping (when a name) and Metamaterial) must name
+        entities of the right kind in the same project (422 R-ENT-2); a name that another
+        entity of any kind has, ignoring case, is 409 R-NAME-2.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+        - $ref: '#/components/parameters/IfNoneMatchStar'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: './material-index.schema.json#/$defs/Material'
+      responses:
+        '200':
+          $ref: '#/components/responses/MaterialStored'
+        '201':
+          $ref: '#/components/responses/MaterialCreated'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    patch:
+      tags: [materials]
+      operationId: patchMaterial
+      summary: Change a material by a merge patch
+      description: |
+        Applies a JSON merge patch (RFC 7396) to the stored document and validates the
+        result like a PUT. Without If-Match it applies to the revision read; a concurrent
+        change in between is answered 412 rather than lost.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        $ref: '#/components/requestBodies/MergePatch'
+      responses:
+        '200':
+          $ref: '#/components/responses/MaterialStored'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [materials]
+      operationId: deleteMaterial
+      summary: Delete a material
+      description: Deletes the material; 409 with its `referrers` while another entity refers to it (R-ENT-2).
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Referenced'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/metamaterials:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [metamaterials]
+      operationId: listMetamaterials
+      summary: List the metamaterials
+      description: A page of the project's metamaterials in name order; `q` keeps those whose name contains it, ignoring case.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of metamaterials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MetamaterialPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/metamaterials/{name}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [metamaterials]
+      operationId: getMetamaterial
+      summary: Read a metamaterial
+      description: The metamaterial's envelope with its document as stored.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The metamaterial.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MetamaterialEntity'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [metamaterials]
+      operationId: putMetamaterial
+      summary: Create or replace a metamaterial
+      description: |
+        Creates the metamaterial (201 with Location) or replaces its document (200); idempotent.
+        A replacement keeps the name's stored spelling. A Name in the body is optional and
+        must equal the URL's ignoring case. References (its texture maps, DeltaMapping and SheenMapping) must name
+        entities of the right kind in the same project (422 R-ENT-2); a name that another
+        entity of any kind has, ignoring case, is 409 R-NAME-2.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+        - $ref: '#/components/parameters/IfNoneMatchStar'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: './material-index.schema.json#/$defs/Metamaterial'
+      responses:
+        '200':
+          $ref: '#/components/responses/MetamaterialStored'
+        '201':
+          $ref: '#/components/responses/MetamaterialCreated'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    patch:
+      tags: [metamaterials]
+      operationId: patchMetamaterial
+      summary: Change a metamaterial by a merge patch
+      description: |
+        Applies a JSON merge patch (RFC 7396) to the stored document and validates the
+        result like a PUT. Without If-Match it applies to the revision read; a concurrent
+        change in between is answered 412 rather than lost.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        $ref: '#/components/requestBodies/MergePatch'
+      responses:
+        '200':
+          $ref: '#/components/responses/MetamaterialStored'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [metamaterials]
+      operationId: deleteMetamaterial
+      summary: Delete a metamaterial
+      description: Deletes the metamaterial; 409 with its `referrers` while another entity refers to it (R-ENT-2).
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Referenced'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/mappings:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [mappings]
+      operationId: listMappings
+      summary: List the mappings
+      description: A page of the project's mappings in name order; `q` keeps those whose name contains it, ignoring case.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of mappings.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MappingPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/mappings/{name}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [mappings]
+      operationId: getMapping
+      summary: Read a mapping
+      description: The mapping's envelope with its document as stored.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The mapping.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/MappingEntity'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [mappings]
+      operationId: putMapping
+      summary: Create or replace a mapping
+      description: |
+        Creates the mapping (201 with Location) or replaces its document (200); idempotent.
+        A replacement keeps the name's stored spelling. A Name in the body is optional and
+        must equal the URL's ignoring case. References (nothing (a mapping makes no references)) must name
+        entities of the right kind in the same project (422 R-ENT-2); a name that another
+        entity of any kind has, ignoring case, is 409 R-NAME-2.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+        - $ref: '#/components/parameters/IfNoneMatchStar'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: './material-index.schema.json#/$defs/Mapping'
+      responses:
+        '200':
+          $ref: '#/components/responses/MappingStored'
+        '201':
+          $ref: '#/components/responses/MappingCreated'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    patch:
+      tags: [mappings]
+      operationId: patchMapping
+      summary: Change a mapping by a merge patch
+      description: |
+        Applies a JSON merge patch (RFC 7396) to the stored document and validates the
+        result like a PUT. Without If-Match it applies to the revision read; a concurrent
+        change in between is answered 412 rather than lost.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        $ref: '#/components/requestBodies/MergePatch'
+      responses:
+        '200':
+          $ref: '#/components/responses/MappingStored'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [mappings]
+      operationId: deleteMapping
+      summary: Delete a mapping
+      description: Deletes the mapping; 409 with its `referrers` while another entity refers to it (R-ENT-2).
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Referenced'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/textures:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [textures]
+      operationId: listTextures
+      summary: List the textures
+      description: A page of the project's textures in name order; `q` keeps those whose name contains it, ignoring case.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of textures.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TexturePage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/textures/{name}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [textures]
+      operationId: getTexture
+      summary: Read a texture
+      description: The texture's envelope with its document as stored.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The texture.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/TextureEntity'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [textures]
+      operationId: putTexture
+      summary: Create or replace a texture
+      description: |
+        Creates the texture (201 with Location) or replaces its document (200); idempotent.
+        A replacement keeps the name's stored spelling. A Name in the body is optional and
+        must equal the URL's ignoring case. References (its Mapping (when a name)) must name
+        entities of the right kind in the same project (422 R-ENT-2); a name that another
+        entity of any kind has, ignoring case, is 409 R-NAME-2.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+        - $ref: '#/components/parameters/IfNoneMatchStar'
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: './material-index.schema.json#/$defs/Texture'
+      responses:
+        '200':
+          $ref: '#/components/responses/TextureStored'
+        '201':
+          $ref: '#/components/responses/TextureCreated'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    patch:
+      tags: [textures]
+      operationId: patchTexture
+      summary: Change a texture by a merge patch
+      description: |
+        Applies a JSON merge patch (RFC 7396) to the stored document and validates the
+        result like a PUT. Without If-Match it applies to the revision read; a concurrent
+        change in between is answered 412 rather than lost.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      requestBody:
+        $ref: '#/components/requestBodies/MergePatch'
+      responses:
+        '200':
+          $ref: '#/components/responses/TextureStored'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [textures]
+      operationId: deleteTexture
+      summary: Delete a texture
+      description: Deletes the texture; 409 with its `referrers` while another entity refers to it (R-ENT-2).
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - $ref: '#/components/parameters/IfMatch'
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '409':
+          $ref: '#/components/responses/Referenced'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/textures/{name}/images:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [textures]
+      operationId: listTextureImages
+      summary: List a texture's image files
+      description: Every image uploaded for the texture, with what its checks found.
+      security:
+        - {}
+        - bearerAuth: [read]
+      responses:
+        '200':
+          description: The texture's images, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImagePage'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/textures/{name}/images/{file}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+      - $ref: '#/components/parameters/ImageFile'
+    get:
+      tags: [textures]
+      operationId: getTextureImage
+      summary: Download an image file
+      description: |
+        The file as stored (after any colour profile was removed, R-TEX-3). The ETag is its
+        SHA-256; `Range` (one range) answers 206, a range outside the file 416 (R-API-RANGE).
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - name: Range
+          in: header
+          description: One byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`.
+          schema:
+            type: string
+            examples: [bytes=0-1023]
+      responses:
+        '200':
+          $ref: '#/components/responses/ImageFile'
+        '206':
+          $ref: '#/components/responses/ImageFile'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '416':
+          $ref: '#/components/responses/RangeNotSatisfiable'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [textures]
+      operationId: putTextureImage
+      summary: Upload an image file
+      description: |
+        The body is the file (`curl -T diffuse_std.jpg …/images/`), at most `--max-upload-bytes`.
+        Its format is decided by its content (R-TEX-1: JPEG, PNG or WebP, else 415), its size
+        limited before any pixel is decoded (`--max-image-pixels`, `--max-image-edge`: 422
+        R-API-IMAGE-SIZE); it is decoded in full, an embedded colour profile handled as
+        `--icc` says (R-TEX-3), and checked against the map it is for (grey maps grey, sheen
+        RGBA, ...: 422 with every fault, `warnings` for the should-rules such as R-TEX-2).
+        201 for a new file, 200 for a replacement.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - name: If-Match
+          in: header
+          description: The ETag (SHA-256) of the file being replaced; 412 otherwise.
+          schema:
+            type: string
+        - $ref: '#/components/parameters/IfNoneMatchStar'
+      requestBody:
+        required: true
+        content:
+          image/jpeg:
+            schema:
+              type: string
+              contentMediaType: image/jpeg
+          image/png:
+            schema:
+              type: string
+              contentMediaType: image/png
+          image/webp:
+            schema:
+              type: string
+              contentMediaType: image/webp
+          application/octet-stream:
+            schema:
+              type: string
+              contentMediaType: application/octet-stream
+      responses:
+        '200':
+          $ref: '#/components/responses/ImageStored'
+        '201':
+          $ref: '#/components/responses/ImageStored'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    delete:
+      tags: [textures]
+      operationId: deleteTextureImage
+      summary: Delete an image file
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - name: If-Match
+          in: header
+          description: The ETag (SHA-256) of the file; 412 otherwise.
+          schema:
+            type: string
+      responses:
+        '204':
+          $ref: '#/components/responses/Deleted'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '412':
+          $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '422':
+          $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
 components:
+  securitySchemes:
+    bearerAuth:
+      type: http
+      scheme: bearer
+      bearerFormat: idmat_…
+      description: |
+        A token of scope read, write or admin, bound to one project or to all. The roles an
+        operation lists are the scope it needs; write includes read, admin includes both.
+  parameters:
+    Project:
+      name: project
+      in: path
+      required: true
+      description: The project's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      schema:
+        $ref: './material-index.schema.json#/$defs/Name'
+    EntityName:
+      name: name
+      in: path
+      required: true
+      description: The entity's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      schema:
+        $ref: './material-index.schema.json#/$defs/Name'
+    ImageFile:
+      name: file
+      in: path
+      required: true
+      description: The spec's file name `<map>_<res>.<ext>` (R-TEX-5); another name is 422 R-TEX-5.
+      schema:
+        type: string
+        pattern: '^(diffuse|diffuse_delta|metalness|normals|roughness|roughness_delta|sheen|alpha)_(low|std|high)\.(png|jpg|jpeg|webp)$'
+        examples: [diffuse_std.jpg]
+    TokenId:
+      name: id
+      in: path
+      required: true
+      description: The token's id.
+      schema:
+        type: integer
+        minimum: 1
+    Limit:
+      name: limit
+      in: query
+      description: Items per page (400 R-API-QUERY outside 1..1000).
+      schema:
+        type: integer
+        minimum: 1
+        maximum: 1000
+        default: 100
+    Cursor:
+      name: cursor
+      in: query
+      description: Where to continue; take it from the `next` link of the previous page.
+      schema:
+        type: string
+        pattern: '^[A-Za-z0-9_-]+$'
+    Q:
+      name: q
+      in: query
+      description: Keeps the entities whose name contains q, ignoring case.
+      schema:
+        $ref: './material-index.schema.json#/$defs/Name'
+    Resolved:
+      name: resolved
+      in: query
+      description: '`true` (or `1`) adds `resolved`: the material with its metamaterial merged in.'
+      schema:
+        type: boolean
+        default: false
+    IfMatch:
+      name: If-Match
+      in: header
+      description: |
+        Write only if the resource is still at this version: one or more ETags from an
+        earlier answer, or `*` (it must exist). Otherwise 412 R-API-PRECONDITION.
+      schema:
+        type: string
+        examples: ['"1.42"']
+    IfNoneMatch:
+      name: If-None-Match
+      in: header
+      description: The ETags the client has; 304 when one is current.
+      schema:
+        type: string
+        examples: ['"1.42"']
+    IfNoneMatchStar:
+      name: If-None-Match
+      in: header
+      description: '`*`: create only; 412 R-API-PRECONDITION when the entity exists.'
+      schema:
+        type: string
+        const: '*'
   headers:
     X-Request-Id:
       description: The id of this request, as in the access log.
       schema:
         type: string
         pattern: '^[A-Za-z0-9._-]{1,64}$'
+    ETag:
+      description: |
+        The strong entity tag of the version answered (project and revision); send it in
+        If-Match to write conditionally, in If-None-Match to read conditionally.
+      schema:
+        type: string
+        examples: ['"1.42"']
+    Location:
+      description: The path of the resource created, in its stored spelling.
+      schema:
+        type: string
+        examples: [/v1/projects/Demo/materials/Oak]
+    Content-Range:
+      description: The range sent, `bytes a-b/size`; on 416 `bytes */size`.
+      schema:
+        type: string
+        examples: [bytes 0-1023/48213]
+    Retry-After:
+      description: Seconds after which to try again.
+      schema:
+        type: integer
+        minimum: 1
+    Allow:
+      description: The methods the resource allows.
+      schema:
+        type: string
+        examples: ['GET, HEAD, PUT, PATCH, DELETE, OPTIONS']
+    WWW-Authenticate:
+      description: A Bearer challenge (RFC 6750).
+      schema:
+        type: string
+        examples: ['Bearer realm="idmatd", error="invalid_token"']
+  requestBodies:
+    MergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the entity's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid document
+        of the kind; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            alpha:
+              value: {Alpha: 0.5, Specular: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
   schemas:
     Root:
       type: object
@@ -146,6 +1653,7 @@ components:
     ProblemError:
       type: object
       required: [rule, message]
+      description: One fault; exactly one of pointer, header, query, path, method says where.
       properties:
         rule:
           type: string
@@ -154,7 +1662,8 @@ components:
           type: string
         pointer:
           type: string
-          description: RFC 6901 JSON pointer into the request body.
+          description: RFC 6901 JSON pointer into the request body ("" = the whole body).
+          examples: [/Materials/12/DiffuseMap]
         header:
           type: string
         query:
@@ -163,7 +1672,521 @@ components:
           type: string
         method:
           type: string
+    Issue:
+      type: object
+      description: A finding about a document, a should-rule it breaks (a warning) or a must-rule (an error).
+      required: [pointer, rule, message]
+      properties:
+        pointer:
+          type: string
+          description: RFC 6901 JSON pointer into the document.
+          examples: [/Ambient]
+        rule:
+          type: string
+          examples: [R-PAR-1]
+        message:
+          type: string
+    ValidationProblem:
+      description: A 422 problem; `errors` lists every must-rule broken, `warnings` the should-rules.
+      allOf:
+        - $ref: '#/components/schemas/Problem'
+        - type: object
+          properties:
+            warnings:
+              type: array
+              items:
+                $ref: '#/components/schemas/Issue'
+    ReferencedProblem:
+      description: A 409 problem of a delete refused because other entities refer to the entity.
+      allOf:
+        - $ref: '#/components/schemas/Problem'
+        - type: object
+          properties:
+            referrers:
+              type: array
+              description: Up to 16 of the entities that refer to it.
+              items:
+                $ref: '#/components/schemas/Referrer'
+    Referrer:
+      type: object
+      required: [kind, name, role, href]
+      properties:
+        kind:
+          $ref: '#/components/schemas/Kind'
+        name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        role:
+          type: string
+          description: The member that refers.
+          examples: [DiffuseMap]
+        href:
+          type: string
+          examples: [/v1/projects/Demo/materials/Oak]
+    Kind:
+      type: string
+      enum: [material, metamaterial, mapping, texture]
+    Time:
+      type: string
+      format: date-time
+      description: RFC 3339, UTC, whole seconds.
+      examples: ['2026-12-12T06:30:00Z']
+    Counts:
+      type: object
+      description: Entities per kind.
+      required: [materials, metamaterials, mappings, textures]
+      properties:
+        materials:
+          type: integer
+          minimum: 0
+        metamaterials:
+          type: integer
+          minimum: 0
+        mappings:
+          type: integer
+          minimum: 0
+        textures:
+          type: integer
+          minimum: 0
+    Visibility:
+      type: string
+      enum: [public, private]
+      description: public projects can be read anonymously; private ones need a read token.
+    ProjectCreate:
+      type: object
+      required: [Name]
+      additionalProperties: false
+      properties:
+        Name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Title:
+          type: string
+          maxLength: 512
+          default: ''
+        Visibility:
+          $ref: '#/components/schemas/Visibility'
+    ProjectPatch:
+      type: object
+      additionalProperties: false
+      properties:
+        Title:
+          type: [string, 'null']
+          maxLength: 512
+        Visibility:
+          oneOf:
+            - $ref: '#/components/schemas/Visibility'
+            - type: 'null'
+    Project:
+      type: object
+      required: [Name, Title, Visibility, revision, created_at, updated_at, links]
+      description: A project; members in the spec's style are the client's, lower-case ones the server's.
+      properties:
+        Name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Title:
+          type: string
+        Visibility:
+          $ref: '#/components/schemas/Visibility'
+        revision:
+          type: integer
+          minimum: 1
+          description: Grows with every change in the project.
+        created_at:
+          $ref: '#/components/schemas/Time'
+        updated_at:
+          $ref: '#/components/schemas/Time'
+        counts:
+          $ref: '#/components/schemas/Counts'
+        links:
+          type: object
+          required: [self, index, materials, metamaterials, mappings, textures]
+          additionalProperties:
+            type: string
+    Page:
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+        next:
+          type: [string, 'null']
+          description: The next page's path with its cursor; null on the last page.
+          examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
+    ProjectPage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/Project'
+    MergePatch:
+      type: object
+      description: Members of the kind's document; null removes one.
+      examples:
+        - {Alpha: 0.5, Specular: null}
+    Entity:
+      type: object
+      description: |
+        The envelope of an entity: the server's members and the document as stored (`Name`
+        first, in the stored spelling), so that a GET's `document` can be PUT back unchanged.
+      required: [kind, name, revision, created_at, updated_at, document, warnings, links]
+      properties:
+        kind:
+          $ref: '#/components/schemas/Kind'
+        name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        revision:
+          type: integer
+          minimum: 1
+          description: The project's revision of the entity's last change.
+        created_at:
+          $ref: '#/components/schemas/Time'
+        updated_at:
+          $ref: '#/components/schemas/Time'
+        document:
+          type: object
+        warnings:
+          type: array
+          description: The should-rules the document breaks (kept from its last write).
+          items:
+            $ref: '#/components/schemas/Issue'
+        links:
+          type: object
+          required: [self]
+          properties:
+            self:
+              type: string
+    Scope:
+      type: string
+      enum: [read, write, admin]
+      description: read; write (includes read); admin (everything, projects and tokens too).
+    TokenCreate:
+      type: object
+      required: [scope]
+      additionalProperties: false
+      properties:
+        scope:
+          $ref: '#/components/schemas/Scope'
+        project:
+          description: The project the token is bound to (422 when there is none of that name); null or absent for all.
+          oneOf:
+            - $ref: './material-index.schema.json#/$defs/Name'
+            - type: 'null'
+        name:
+          type: string
+          maxLength: 128
+          description: A label for people.
+        expires_days:
+          type: integer
+          minimum: 1
+          maximum: 36500
+          description: Days until the token expires; absent for never.
+    Token:
+      type: object
+      required: [id, name, scope, project, created_at, expires_at, revoked, links]
+      properties:
+        id:
+          type: integer
+          minimum: 1
+        name:
+          type: string
+        scope:
+          $ref: '#/components/schemas/Scope'
+        project:
+          type: [string, 'null']
+          description: The project it is bound to; null for all.
+        created_at:
+          $ref: '#/components/schemas/Time'
+        expires_at:
+          oneOf:
+            - $ref: '#/components/schemas/Time'
+            - type: 'null'
+        revoked:
+          type: boolean
+        links:
+          type: object
+          required: [self]
+          properties:
+            self:
+              type: string
+    NewToken:
+      allOf:
+        - $ref: '#/components/schemas/Token'
+        - type: object
+          required: [token]
+          properties:
+            token:
+              type: string
+              description: The secret, shown only in this answer.
+              examples: [idmat_3q2-7wX…]
+    TokenPage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/Token'
+    Image:
+      type: object
+      required: [file, map, res, format, width, height, channels, bytes, sha256, links]
+      properties:
+        file:
+          type: string
+          examples: [diffuse_std.jpg]
+        map:
+          type: string
+          enum: [diffuse, diffuse_delta, metalness, normals, roughness, roughness_delta, sheen, alpha]
+        res:
+          type: string
+          enum: [low, std, high]
+        format:
+          type: string
+          enum: [jpeg, png, webp]
+        width:
+          type: integer
+          minimum: 1
+        height:
+          type: integer
+          minimum: 1
+        channels:
+          type: integer
+          minimum: 1
+          maximum: 4
+        bytes:
+          type: integer
+          minimum: 1
+        sha256:
+          type: string
+          pattern: '^[0-9a-f]{64}$'
+        mean:
+          type: object
+          description: The mean of each channel in [0, 1] (Red, Green, Blue or Grey; Alpha).
+          additionalProperties:
+            type: number
+        warnings:
+          type: array
+          description: The should-rules the image breaks, and what was done to a colour profile.
+          items:
+            $ref: '#/components/schemas/ProblemError'
+        icc:
+          type: string
+          enum: [none, stripped, stripped-non-srgb, stripped-unusable, converted, rejected]
+          description: What was done to an embedded colour profile (R-TEX-3).
+        links:
+          type: object
+          required: [self]
+          properties:
+            self:
+              type: string
+    ImagePage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/Image'
+    IndexResult:
+      type: object
+      required: [project, revision, counts, warnings]
+      properties:
+        project:
+          $ref: './material-index.schema.json#/$defs/Name'
+        revision:
+          type: integer
+          minimum: 1
+          description: The project's revision now (also the ETag of GET …/index).
+        counts:
+          $ref: '#/components/schemas/Counts'
+        warnings:
+          type: array
+          description: The should-rules broken, with pointers into the index.
+          items:
+            $ref: '#/components/schemas/Issue'
+    MaterialEntity:
+      allOf:
+        - $ref: '#/components/schemas/Entity'
+        - type: object
+          properties:
+            kind:
+              const: material
+            document:
+              $ref: './material-index.schema.json#/$defs/Material'
+            resolved:
+              type: object
+              description: |
+                With `resolved=true`: the document with every member of its metamaterial but
+                Name and Extensions added where the material lacks it (R-META-1). Values are
+                copied as they are, so it is a view for reading, not a document to PUT.
+    MaterialPage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/MaterialEntity'
+    MetamaterialEntity:
+      allOf:
+        - $ref: '#/components/schemas/Entity'
+        - type: object
+          properties:
+            kind:
+              const: metamaterial
+            document:
+              $ref: './material-index.schema.json#/$defs/Metamaterial'
+    MetamaterialPage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/MetamaterialEntity'
+    MappingEntity:
+      allOf:
+        - $ref: '#/components/schemas/Entity'
+        - type: object
+          properties:
+            kind:
+              const: mapping
+            document:
+              $ref: './material-index.schema.json#/$defs/Mapping'
+    MappingPage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/MappingEntity'
+    TextureEntity:
+      allOf:
+        - $ref: '#/components/schemas/Entity'
+        - type: object
+          properties:
+            kind:
+              const: texture
+            document:
+              $ref: './material-index.schema.json#/$defs/Texture'
+    TexturePage:
+      allOf:
+        - $ref: '#/components/schemas/Page'
+        - type: object
+          properties:
+            items:
+              items:
+                $ref: '#/components/schemas/TextureEntity'
   responses:
+    MaterialStored:
+      description: The material as stored now.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MaterialEntity'
+    MaterialCreated:
+      description: The material was created.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Location:
+          $ref: '#/components/headers/Location'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MaterialEntity'
+    MetamaterialStored:
+      description: The metamaterial as stored now.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MetamaterialEntity'
+    MetamaterialCreated:
+      description: The metamaterial was created.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Location:
+          $ref: '#/components/headers/Location'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MetamaterialEntity'
+    MappingStored:
+      description: The mapping as stored now.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MappingEntity'
+    MappingCreated:
+      description: The mapping was created.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Location:
+          $ref: '#/components/headers/Location'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MappingEntity'
+    TextureStored:
+      description: The texture as stored now.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/TextureEntity'
+    TextureCreated:
+      description: The texture was created.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Location:
+          $ref: '#/components/headers/Location'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/TextureEntity'
+    NotModified:
+      description: The version the client has (If-None-Match) is current; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+    Deleted:
+      description: Deleted; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
     Problem:
       description: |
         An error: 404 (R-API-ROUTE), 405 with `Allow` (R-API-METHOD), 413 (R-API-BODY-SIZE),
@@ -171,15 +2194,163 @@ components:
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
+        Allow:
+          $ref: '#/components/headers/Allow'
       content:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/Problem'
-    Unavailable:
-      description: The service cannot answer now (database unreachable, out of memory).
+    BadRequest:
+      description: The body is not JSON (R-API-JSON) or a query parameter is invalid (R-API-QUERY).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Unauthorized:
+      description: The route needs a token and none, or an unknown, expired or revoked one was sent (R-API-AUTH).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/WWW-Authenticate'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Forbidden:
+      description: The token lacks the scope, or is bound to another project (R-API-SCOPE, `insufficient_scope`).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    NotFound:
+      description: |
+        No such project or entity (R-API-NOT-FOUND; also an entity of another kind than the
+        path's; also a private project the caller may not read), or the name in the path is
+        not a valid name (R-NAME-1).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    NameTaken:
+      description: The name is taken, ignoring case, by another project, or in this project by an entity of another kind (R-NAME-2).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Referenced:
+      description: The entity is still referenced (R-ENT-2); `referrers` lists who refers to it.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/ReferencedProblem'
+    PreconditionFailed:
+      description: If-Match or If-None-Match does not hold (R-API-PRECONDITION); GET the resource again.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    TooLarge:
+      description: The body is larger than the route allows (R-API-BODY-SIZE); bodyless routes take none.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    UnsupportedMediaType:
+      description: The body is not declared as JSON (R-API-MEDIA-TYPE), or an uploaded image is not JPEG, PNG or WebP (R-TEX-1).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Invalid:
+      description: |
+        The document breaks must-rules: `errors` lists every one with its JSON pointer and rule
+        (R-PAR-1, R-ENT-2, R-IDX-1, R-API-SCHEMA, R-API-JSON-DEPTH, ...), `warnings` the
+        should-rules. Nothing was changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/ValidationProblem'
+    Unavailable:
+      description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    ImageStored:
+      description: The image was stored (201 new, 200 replaced; Location on 201).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Location:
+          $ref: '#/components/headers/Location'
+      content:
+        application/json:
+          schema:
+            $ref: '#/components/schemas/Image'
+    ImageFile:
+      description: The image file, or the range of it asked for (206, with Content-Range).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
+      content:
+        image/jpeg:
+          schema:
+            type: string
+            contentMediaType: image/jpeg
+        image/png:
+          schema:
+            type: string
+            contentMediaType: image/png
+        image/webp:
+          schema:
+            type: string
+            contentMediaType: image/webp
+    RangeNotSatisfiable:
+      description: The Range lies outside the file (R-API-RANGE); Content-Range gives its size.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
       content:
         application/problem+json:
           schema:

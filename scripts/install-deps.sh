@@ -8,7 +8,7 @@ set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev libjpeg62-turbo-dev libwebp-dev
-liblcms2-dev libcurl4-openssl-dev libcmocka-dev"
+liblcms2-dev libcurl4-openssl-dev libcmocka-dev openssl"
 RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 libjpeg62-turbo libwebp7
 libwebpdemux2 libwebpmux3 liblcms2-2"
 

@@ -8,7 +8,7 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_type { OPT_LONG, OPT_STRING, OPT_LOG_FORMAT };
+enum opt_type { OPT_LONG, OPT_STRING, OPT_LIST, OPT_LOG_FORMAT, OPT_ICC };
 
 struct option_def {
     const char *flag; /* without the leading "--" */
@@ -43,6 +43,12 @@ static const struct option_def options[] = {
              "HTTP worker threads; 0 = one per CPU core"),
     {"log-format", "IDMATD_LOG_FORMAT", OPT_LOG_FORMAT, offsetof(struct srv_config, log_format), 0,
      "text", 0, 0, "log lines as text or json"},
+    {"cors-origin", "IDMATD_CORS_ORIGIN", OPT_LIST, offsetof(struct srv_config, cors_origins),
+     sizeof(((struct srv_config *)0)->cors_origins), "", 0, 0,
+     "an origin browsers may call from (https://dealer.example); repeatable, or comma-separated"},
+    STR_OPT("tls-cert", "IDMATD_TLS_CERT", tls_cert, "",
+            "PEM certificate (chain) file: serve HTTPS (with --tls-key)"),
+    STR_OPT("tls-key", "IDMATD_TLS_KEY", tls_key, "", "PEM private key file of --tls-cert"),
     LONG_OPT("max-connections", "IDMATD_MAX_CONNECTIONS", max_connections, "1024", 1, 1000000,
              "open connections at most"),
     LONG_OPT("max-connections-per-ip", "IDMATD_MAX_CONNECTIONS_PER_IP", max_connections_per_ip,
@@ -55,12 +61,27 @@ static const struct option_def options[] = {
              1073741824, "largest JSON request body in bytes (413 beyond)"),
     LONG_OPT("max-json-depth", "IDMATD_MAX_JSON_DEPTH", max_json_depth, "32", 4, 1000,
              "deepest nesting of a JSON request body"),
+    LONG_OPT("max-upload-bytes", "IDMATD_MAX_UPLOAD_BYTES", max_upload_bytes, "536870912", 1024,
+             (long)1 << 40, "largest image upload in bytes (413 beyond, before it is read)"),
+    LONG_OPT("max-image-pixels", "IDMATD_MAX_IMAGE_PIXELS", max_image_pixels, "67108864", 1,
+             (long)1 << 32, "largest image in pixels (width x height), checked from the header"),
+    LONG_OPT("max-image-edge", "IDMATD_MAX_IMAGE_EDGE", max_image_edge, "16384", 1, 65535,
+             "largest image width or height, checked from the header"),
+    {"icc", "IDMATD_ICC", OPT_ICC, offsetof(struct srv_config, icc_mode), 0, "convert", 0, 0,
+     "embedded colour profiles: strip, convert (to sRGB) or reject (R-TEX-3)"},
     LONG_OPT("shutdown-timeout", "IDMATD_SHUTDOWN_TIMEOUT", shutdown_timeout, "30", 0, 3600,
              "seconds in-flight requests may take to finish on SIGTERM/SIGINT"),
     LONG_OPT("busy-timeout", "IDMATD_BUSY_TIMEOUT", busy_timeout_ms, "5000", 1, 600000,
              "milliseconds a database statement waits for a lock"),
+    LONG_OPT("gc-interval", "IDMATD_GC_INTERVAL", gc_interval, "3600", 0, 31536000,
+             "seconds between garbage collection passes over the blob store; 0 = off"),
+    LONG_OPT("gc-grace", "IDMATD_GC_GRACE", gc_grace, "86400", 60, 31536000,
+             "seconds an unreferenced blob or a stale temporary file is kept before gc"),
 };
 #define N_OPTIONS (sizeof options / sizeof options[0])
+
+static void set_err(char *err, size_t errlen, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
 
 static void
 set_err(char *err, size_t errlen, const char *fmt, ...)
@@ -101,6 +122,27 @@ apply(struct srv_config *cfg, const struct option_def *opt, const char *value, c
         }
         strcpy(field, value);
         return true;
+    case OPT_LIST: {
+        size_t used = strlen(field);
+        if (used + 1 + strlen(value) >= opt->size) {
+            set_err(err, errlen, "%s: the list is longer than %zu bytes", source, opt->size - 1);
+            return false;
+        }
+        if (used > 0 && value[0] != '\0')
+            field[used++] = ',';
+        strcpy(field + used, value);
+        return true;
+    }
+    case OPT_ICC: {
+        static const char *const modes[] = {"strip", "convert", "reject"};
+        for (int m = 0; m < 3; m++)
+            if (strcmp(value, modes[m]) == 0) {
+                memcpy(field, &m, sizeof m);
+                return true;
+            }
+        set_err(err, errlen, "%s: \"%s\" is not strip, convert or reject", source, value);
+        return false;
+    }
     case OPT_LOG_FORMAT: {
         enum srv_log_format f;
         if (strcmp(value, "text") == 0) {
@@ -176,6 +218,10 @@ srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *g
         }
         if (!apply(cfg, &options[i], value, src, err, errlen))
             return SRV_CONFIG_ERROR;
+    }
+    if ((cfg->tls_cert[0] == '\0') != (cfg->tls_key[0] == '\0')) {
+        set_err(err, errlen, "--tls-cert and --tls-key go together: give both or neither");
+        return SRV_CONFIG_ERROR;
     }
     if (cfg->threads == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);

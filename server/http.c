@@ -4,6 +4,7 @@
 #include "srv_log.h"
 
 #include <arpa/inet.h>
+#include <ctype.h>
 #include <microhttpd.h>
 #include <netinet/in.h>
 #include <stdatomic.h>
@@ -27,6 +28,7 @@ struct srv_http {
     atomic_uint_fast64_t next_id;
     uint32_t id_prefix; /* random per process, so ids stay unique across restarts */
     uint16_t port;
+    char *tls_cert, *tls_key; /* PEM texts, kept while the daemon runs */
 };
 
 /* One HTTP request, from its request line to the completion callback. */
@@ -46,12 +48,17 @@ struct srv_request {
     char *body;
     size_t body_len, body_cap;
     bool overflow;             /* more body arrived than body_limit */
+    struct api_upload *upload; /* the sink of an API_BODY_STREAM body */
+    bool upload_failed;        /* the sink refused bytes (disk full) */
     struct api_response early; /* an answer decided from the headers alone */
     bool has_early;
+    struct api_request areq; /* built when the headers are in: admitted before any body */
     uint64_t bytes_in;
     int status;
     uint64_t bytes_out;
 };
+
+static void redact_target(char **target);
 
 static const char *
 transport_header(void *conn, const char *name)
@@ -116,6 +123,8 @@ request_free(struct srv_request *r)
     free(r->target);
     free(r->path);
     free(r->body);
+    api_upload_abort(&r->upload); /* a body that never completed leaves no file behind */
+    api_request_cleanup(&r->areq);
     api_response_cleanup(&r->early);
     free(r);
 }
@@ -153,6 +162,7 @@ on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
     };
     char remote[INET6_ADDRSTRLEN];
     client_address(conn, remote, sizeof remote);
+    redact_target(&r->target);
     struct srv_access a = {
         .request_id = r->request_id[0] ? r->request_id : "-",
         .remote = remote,
@@ -169,12 +179,125 @@ on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
     request_free(r);
 }
 
+/* True when the query key k (len bytes, as sent) is what libmicrohttpd, and so the server,
+ * takes for access_token: its lookup ignores case, and keys are percent-decoded. */
+static bool
+is_token_key(const char *k, size_t len)
+{
+    static const char want[] = "access_token";
+    size_t w = 0;
+    for (size_t i = 0; i < len; i++, w++) {
+        int c = (unsigned char)k[i];
+        if (c == '%' && i + 2 < len && isxdigit((unsigned char)k[i + 1]) &&
+            isxdigit((unsigned char)k[i + 2])) {
+            char hex[3] = {k[i + 1], k[i + 2], '\0'};
+            c = (int)strtol(hex, NULL, 16);
+            i += 2;
+        }
+        if (w >= sizeof want - 1 || tolower(c) != want[w])
+            return false;
+    }
+    return w == sizeof want - 1;
+}
+
+/* Replaces the value of every access_token query argument, which idmatd refuses, with
+ * REDACTED, so that the log never carries one. *target may be replaced (freed and
+ * reallocated); when memory is short the whole query is cut off instead. */
+static void
+redact_target(char **target)
+{
+    char *t = *target, *q = t ? strchr(t, '?') : NULL;
+    if (q == NULL)
+        return;
+    size_t args = 1;
+    for (const char *p = q; (p = strchr(p + 1, '&')) != NULL;)
+        args++;
+    static const char mark[] = "REDACTED";
+    char *out = malloc(strlen(t) + args * (sizeof mark - 1) + 1);
+    if (out == NULL) {
+        *q = '\0';
+        return;
+    }
+    size_t o = (size_t)(q - t) + 1;
+    memcpy(out, t, o);
+    for (const char *arg = q + 1;;) {
+        size_t len = strcspn(arg, "&"), klen = strcspn(arg, "=&");
+        if (klen < len && is_token_key(arg, klen)) {
+            memcpy(out + o, arg, klen + 1);
+            memcpy(out + o + klen + 1, mark, sizeof mark - 1);
+            o += klen + 1 + sizeof mark - 1;
+        } else {
+            memcpy(out + o, arg, len);
+            o += len;
+        }
+        if (arg[len] == '\0')
+            break;
+        out[o++] = '&';
+        arg += len + 1;
+    }
+    out[o] = '\0';
+    free(t);
+    *target = out;
+}
+
+/* True when origin is one of the comma-separated --cors-origin values (blanks around a value
+ * do not count: "https://a.example, https://b.example" lists two). */
+static bool
+origin_allowed(const char *list, const char *origin)
+{
+    size_t n = strlen(origin);
+    for (const char *p = list; *p;) {
+        p += strspn(p, " \t");
+        size_t len = strcspn(p, ",");
+        size_t vlen = len;
+        while (vlen > 0 && (p[vlen - 1] == ' ' || p[vlen - 1] == '\t'))
+            vlen--;
+        if (vlen == n && n > 0 && strncmp(p, origin, n) == 0)
+            return true;
+        p += len;
+        if (*p == ',')
+            p++;
+    }
+    return false;
+}
+
+/* CORS for the browser clients of dealer software: only listed origins get the headers. */
+static void
+add_cors(struct srv_http *http, struct MHD_Connection *conn, struct MHD_Response *resp,
+         const struct api_response *res)
+{
+    const char *origins = http->cfg->cors_origins;
+    if (origins[0] == '\0')
+        return;
+    MHD_add_response_header(resp, "Vary", "Origin");
+    const char *origin = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Origin");
+    if (origin == NULL || !origin_allowed(origins, origin))
+        return;
+    MHD_add_response_header(resp, "Access-Control-Allow-Origin", origin);
+    MHD_add_response_header(resp, "Access-Control-Expose-Headers",
+                            "ETag, Location, Retry-After, WWW-Authenticate, X-Request-Id");
+    if (MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Access-Control-Request-Method") == NULL)
+        return;
+    for (size_t i = 0; i < res->n_headers; i++)
+        if (strcmp(res->headers[i].name, "Allow") == 0)
+            MHD_add_response_header(resp, "Access-Control-Allow-Methods", res->headers[i].value);
+    MHD_add_response_header(resp, "Access-Control-Allow-Headers",
+                            "Authorization, Content-Type, If-Match, If-None-Match, X-Request-Id");
+    MHD_add_response_header(resp, "Access-Control-Max-Age", "600");
+}
+
 /* Hands res to libmicrohttpd. Takes over res->body. */
 static enum MHD_Result
 send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_response *res)
 {
     struct MHD_Response *resp;
-    if (res->body != NULL) {
+    if (res->fd >= 0 && res->fd_set) { /* a stored file: sendfile(2) from its descriptor */
+        resp = MHD_create_response_from_fd_at_offset64(res->fd_length, res->fd,
+                                                       (uint64_t)res->fd_offset);
+        if (resp != NULL)
+            res->fd_set = false; /* libmicrohttpd closes it when done */
+        res->body_len = (size_t)res->fd_length;
+    } else if (res->body != NULL) {
         resp = MHD_create_response_from_buffer_with_free_callback(res->body_len, res->body, free);
         if (resp != NULL)
             res->body = NULL;
@@ -191,6 +314,7 @@ send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_res
     MHD_add_response_header(resp, "X-Request-Id", r->request_id);
     for (size_t i = 0; i < res->n_headers; i++)
         MHD_add_response_header(resp, res->headers[i].name, res->headers[i].value);
+    add_cors(r->http, conn, resp, res);
     if (atomic_load(&r->http->stopping))
         MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
     r->status = res->status;
@@ -261,7 +385,9 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     }
 
     const struct api_route *route = r->match.route;
-    r->body_limit = route->body == API_BODY_JSON ? http->ctx->max_json_bytes : 0;
+    r->body_limit = route->body == API_BODY_JSON     ? http->ctx->max_json_bytes
+                    : route->body == API_BODY_STREAM ? (size_t)http->ctx->max_upload_bytes
+                                                     : 0;
     char detail[160];
     if (route->body == API_BODY_NONE && has_body) {
         snprintf(detail, sizeof detail, "%s %s takes no request body", method, url);
@@ -275,6 +401,26 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
         return problem_early(r, conn, true, 413, "R-API-BODY-SIZE", "header", "Content-Length",
                              detail);
     }
+    /* Who may do this is decided now, before a byte of the body is read or stored (OWASP
+     * API4): an anonymous or unauthorised client cannot make the server take a body. */
+    r->areq = (struct api_request){
+        .ctx = http->ctx,
+        .method = api_method_of(method),
+        .path = url,
+        .request_id = r->request_id,
+        .route = route,
+        .n_params = r->match.n_params,
+        .transport = &transport,
+        .conn = conn,
+    };
+    memcpy(r->areq.params, r->match.params, sizeof r->areq.params);
+    if (!api_admit(&r->areq, &r->early))
+        return answer_early(r, conn, has_body);
+    if (route->body == API_BODY_STREAM && (r->upload = api_upload_begin(http->ctx)) == NULL) {
+        api_problem(&r->early, 503, NULL, "the server cannot store uploads right now");
+        api_header_add(&r->early, "Retry-After", "10");
+        return answer_early(r, conn, has_body);
+    }
     return MHD_YES;
 }
 
@@ -282,8 +428,17 @@ static void
 take_body(struct srv_request *r, const char *data, size_t size)
 {
     r->bytes_in += size;
-    if (r->overflow || r->body_len + size > r->body_limit) {
+    if (r->overflow || r->bytes_in > r->body_limit) {
         r->overflow = true;
+        api_upload_abort(&r->upload); /* stop writing; the file goes now */
+        return;
+    }
+    if (r->match.route != NULL &&
+        r->match.route->body == API_BODY_STREAM) { /* to the file, never held in memory */
+        if (r->upload != NULL && !api_upload_write(r->upload, data, size)) {
+            r->upload_failed = true;
+            api_upload_abort(&r->upload);
+        }
         return;
     }
     if (r->body_len + size + 1 > r->body_cap) {
@@ -332,6 +487,11 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         return MHD_YES;
     if (r->has_early)
         return send_response(r, conn, &r->early);
+    if (r->upload_failed) {
+        api_problem(&r->early, 507, NULL, "the server has no room for this upload now");
+        api_header_add(&r->early, "Retry-After", "60");
+        return send_response(r, conn, &r->early);
+    }
     if (r->overflow) {
         char detail[128];
         snprintf(detail, sizeof detail, "the request body is larger than the limit of %zu bytes",
@@ -340,22 +500,15 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         return send_response(r, conn, &r->early);
     }
 
-    struct api_request req = {
-        .ctx = r->http->ctx,
-        .method = api_method_of(method),
-        .path = url,
-        .request_id = r->request_id,
-        .route = r->match.route,
-        .n_params = r->match.n_params,
-        .body = r->body,
-        .body_len = r->body_len,
-        .transport = &transport,
-        .conn = conn,
-    };
-    memcpy(req.params, r->match.params, sizeof req.params);
+    struct api_request *req = &r->areq;
+    req->body = r->body;
+    req->body_len = r->body_len;
+    req->upload = r->upload;
+    r->upload = NULL; /* the request owns it now */
     struct api_response res;
     response_init(r, &res);
-    api_handle(&req, &res);
+    api_handle(req, &res);
+    api_upload_abort(&req->upload);
     enum MHD_Result ret = send_response(r, conn, &res);
     api_response_cleanup(&res);
     return ret;
@@ -370,6 +523,36 @@ on_mhd_log(void *cls, const char *fmt, va_list ap)
     while (n > 0 && (msg[n - 1] == '\n' || msg[n - 1] == '\r'))
         msg[--n] = '\0';
     srv_log(SRV_LOG_WARN, "http: %s", msg);
+}
+
+/* Reads a whole (small) file; NULL when it cannot. Caller frees. */
+static char *
+slurp(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (f == NULL)
+        return NULL;
+    char *text = NULL;
+    if (fseek(f, 0, SEEK_END) == 0) {
+        long len = ftell(f);
+        if (len > 0 && len < 1 << 20 && fseek(f, 0, SEEK_SET) == 0) {
+            text = calloc(1, (size_t)len + 1);
+            if (text != NULL && fread(text, 1, (size_t)len, f) != (size_t)len) {
+                free(text);
+                text = NULL;
+            }
+        }
+    }
+    fclose(f);
+    return text;
+}
+
+static void
+http_free(struct srv_http *http)
+{
+    free(http->tls_cert);
+    free(http->tls_key);
+    free(http);
 }
 
 int
@@ -402,6 +585,28 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
     if (getrandom(&http->id_prefix, sizeof http->id_prefix, 0) != sizeof http->id_prefix)
         http->id_prefix = (uint32_t)getpid() ^ (uint32_t)time(NULL);
 
+    struct MHD_OptionItem tls[] = {
+        {MHD_OPTION_END, 0, NULL}, {MHD_OPTION_END, 0, NULL}, {MHD_OPTION_END, 0, NULL}};
+    if (cfg->tls_cert[0] != '\0') {
+        if (MHD_is_feature_supported(MHD_FEATURE_TLS) != MHD_YES) {
+            snprintf(err, errlen,
+                     "this libmicrohttpd has no TLS support: serve plain HTTP "
+                     "behind a TLS reverse proxy (see README)");
+            http_free(http);
+            return -1;
+        }
+        http->tls_cert = slurp(cfg->tls_cert);
+        http->tls_key = slurp(cfg->tls_key);
+        if (http->tls_cert == NULL || http->tls_key == NULL) {
+            snprintf(err, errlen, "cannot read %s", http->tls_cert ? cfg->tls_key : cfg->tls_cert);
+            http_free(http);
+            return -1;
+        }
+        flags |= MHD_USE_TLS;
+        tls[0] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_CERT, 0, http->tls_cert};
+        tls[1] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_KEY, 0, http->tls_key};
+    }
+
     http->daemon = MHD_start_daemon(
         flags, 0, NULL, NULL, on_request, http, MHD_OPTION_EXTERNAL_LOGGER, on_mhd_log, http,
         MHD_OPTION_SOCK_ADDR, addr, MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->threads,
@@ -410,11 +615,18 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
         MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->connection_timeout,
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)cfg->connection_memory,
         MHD_OPTION_URI_LOG_CALLBACK, on_request_line, http, MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, http, MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_END);
+        on_completed, http, MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_ARRAY, tls,
+        MHD_OPTION_END);
     if (http->daemon == NULL) {
-        snprintf(err, errlen, "cannot listen on %s port %ld (in use, or not permitted)",
-                 cfg->listen, cfg->port);
-        free(http);
+        if (cfg->tls_cert[0] != '\0')
+            snprintf(err, errlen,
+                     "cannot start HTTPS on %s port %ld (is the port free, and are %s and %s a "
+                     "matching PEM certificate and key?)",
+                     cfg->listen, cfg->port, cfg->tls_cert, cfg->tls_key);
+        else
+            snprintf(err, errlen, "cannot listen on %s port %ld (in use, or not permitted)",
+                     cfg->listen, cfg->port);
+        http_free(http);
         return -1;
     }
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(http->daemon, MHD_DAEMON_INFO_BIND_PORT);
@@ -453,6 +665,6 @@ srv_http_stop(struct srv_http **hp, long timeout_s)
         srv_log(SRV_LOG_WARN, "closing %ld request(s) still in flight after %lds",
                 atomic_load(&http->in_flight), timeout_s);
     MHD_stop_daemon(http->daemon);
-    free(http);
+    http_free(http);
     *hp = NULL;
 }

@@ -16,7 +16,10 @@ struct command {
 
 static const struct command commands[] = {
     {"serve", srv_cmd_serve, "serve the database over HTTP (idmatd serve --help)"},
+    {"token", srv_cmd_token, "create, list and revoke bearer tokens (idmatd token --help)"},
     {"healthcheck", srv_cmd_healthcheck, "exit 0 when the local server answers /healthz"},
+    {"gc", srv_cmd_gc, "remove unreferenced blobs and stale temporary files (idmatd gc --help)"},
+    {"check", srv_cmd_check, "verify the database and every blob; exit 1 on any fault"},
 };
 
 static void

@@ -6,7 +6,9 @@
 #include "srv_commands.h"
 
 #include "db.h"
+#include "db_tokens.h"
 #include "srv_config.h"
+#include "srv_gc.h"
 #include "srv_http.h"
 #include "srv_log.h"
 
@@ -73,6 +75,45 @@ write_port_file(const char *file, unsigned port)
     return 0;
 }
 
+/* On the first start (no token was ever made) creates an admin token for every project and
+ * leaves it in <data-dir>/admin.token, readable by the owner only. */
+static int
+bootstrap_admin_token(struct db *db, const char *data_dir)
+{
+    int64_t count = 0;
+    if (db_token_count(db, &count) != DB_OK)
+        return -1;
+    if (count > 0)
+        return 0;
+    char secret[DB_TOKEN_SECRET_MAX], path[4200];
+    struct db_token t;
+    snprintf(path, sizeof path, "%s/admin.token", data_dir);
+    int fd = open(path, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW, 0600);
+    if (fd < 0)
+        return -1;
+    if (fchmod(fd, 0600) != 0) { /* a file left from before may have had a looser mode */
+        close(fd);
+        return -1;
+    }
+    int ok = db_token_create(db, DB_SCOPE_ADMIN, NULL, "initial admin", 0, secret, &t) == DB_OK;
+    if (ok) {
+        size_t len = strlen(secret);
+        secret[len] = '\n';
+        ok = write(fd, secret, len + 1) == (ssize_t)(len + 1) && fsync(fd) == 0;
+        memset(secret, 0, sizeof secret);
+    }
+    ok = close(fd) == 0 && ok;
+    if (!ok) {
+        unlink(path);
+        return -1;
+    }
+    srv_log(SRV_LOG_INFO,
+            "first start: created admin token %lld and wrote it to %s (mode 0600); keep it "
+            "safe, make tokens for suppliers with it, then remove the file",
+            (long long)t.id, path);
+    return 0;
+}
+
 int
 srv_cmd_serve(int argc, char **argv)
 {
@@ -116,10 +157,21 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    if (bootstrap_admin_token(db, cfg.data_dir) != 0) {
+        fprintf(stderr, "idmatd serve: cannot create the initial admin token in %s: %s\n",
+                cfg.data_dir, strerror(errno));
+        db_close(&db);
+        return 2;
+    }
+
     struct api_ctx ctx = {
         .db = db,
         .max_json_bytes = (size_t)cfg.max_json_bytes,
         .max_json_depth = (int)cfg.max_json_depth,
+        .max_upload_bytes = (uint64_t)cfg.max_upload_bytes,
+        .max_image_pixels = (uint64_t)cfg.max_image_pixels,
+        .max_image_edge = (uint32_t)cfg.max_image_edge,
+        .icc_mode = cfg.icc_mode,
         .version = IDMAT_VERSION,
     };
     struct srv_http *http = NULL;
@@ -142,9 +194,15 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    struct srv_gc *gc = NULL;
+    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, &gc) != 0)
+        srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
+                strerror(errno));
+
     int sig = 0;
     sigwait(&stop_signals, &sig);
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
+    srv_gc_stop(&gc);
     srv_http_stop(&http, cfg.shutdown_timeout);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");

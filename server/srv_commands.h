@@ -8,5 +8,8 @@
 
 int srv_cmd_serve(int argc, char **argv);
 int srv_cmd_healthcheck(int argc, char **argv);
+int srv_cmd_token(int argc, char **argv);
+int srv_cmd_gc(int argc, char **argv);
+int srv_cmd_check(int argc, char **argv);
 
 #endif

@@ -22,6 +22,9 @@ struct srv_config {
     char data_dir[4096];
     long threads;
     enum srv_log_format log_format;
+    char cors_origins[2048]; /* comma-separated; the flag is repeatable */
+    char tls_cert[4096];
+    char tls_key[4096];
 
     /* limits */
     long max_connections;
@@ -30,8 +33,14 @@ struct srv_config {
     long connection_memory;  /* bytes per connection for headers and buffers */
     long max_json_bytes;
     long max_json_depth;
+    long max_upload_bytes; /* image uploads (413 beyond, before the body is read) */
+    long max_image_pixels;
+    long max_image_edge;
+    int icc_mode;          /* 0 strip, 1 convert, 2 reject */
     long shutdown_timeout; /* seconds in-flight requests get on SIGTERM */
     long busy_timeout_ms;
+    long gc_interval; /* seconds between blob store gc passes; 0 = off */
+    long gc_grace;    /* seconds what gc removes must have been there */
 };
 
 enum srv_config_result {

@@ -15,6 +15,7 @@ endfunction()
 
 add_subdirectory(unit)
 add_subdirectory(http)
+add_subdirectory(fuzz)
 
 # The OpenAPI document must pass the linter (tests/tools, installed by `make tools`).
 set(IDMAT_TOOLS ${PROJECT_SOURCE_DIR}/tests/tools/node_modules/.bin)

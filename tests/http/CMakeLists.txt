@@ -18,3 +18,31 @@ endfunction()
 
 idmat_http_test(test_http_basics SOURCES test_basics.c)
 idmat_http_test(test_http_lifecycle SOURCES test_lifecycle.c LABELS fault)
+idmat_http_test(test_http_authz_matrix SOURCES test_authz_matrix.c)
+target_link_libraries(test_http_authz_matrix PRIVATE PkgConfig::SQLITE idmat_api)
+idmat_http_test(test_http_auth SOURCES test_auth.c)
+idmat_http_test(test_http_cors_tls SOURCES test_cors_tls.c)
+
+# The data model over REST: projects, the four kinds of entity, the index and its JSON Schema
+# (checked with ajv from tests/tools), and the JSON body and database limits.
+add_library(idmat_test_fixtures STATIC fixtures.c)
+target_link_libraries(idmat_test_fixtures PUBLIC idmat_test_harness)
+idmat_http_test(test_http_projects SOURCES test_projects.c)
+target_link_libraries(test_http_projects PRIVATE idmat_test_fixtures)
+idmat_http_test(test_http_entities SOURCES test_entities.c)
+target_link_libraries(test_http_entities PRIVATE idmat_test_fixtures)
+idmat_http_test(test_http_index SOURCES test_index.c)
+target_link_libraries(test_http_index PRIVATE idmat_test_fixtures)
+idmat_http_test(test_http_limits SOURCES test_limits.c LABELS fault)
+target_link_libraries(test_http_limits PRIVATE idmat_test_fixtures PkgConfig::SQLITE)
+idmat_http_test(test_http_store_cmds SOURCES test_store_cmds.c LABELS fault)
+target_link_libraries(test_http_store_cmds PRIVATE PkgConfig::SQLITE)
+
+# Texture images (uploads, refusals, serving, profiles, crash safety); the images are made at
+# run time by the imaging tests' generator.
+idmat_http_test(test_http_images SOURCES test_images.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c
+  LABELS fault)
+target_include_directories(test_http_images PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_images PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_http_images PRIVATE -Wno-missing-field-initializers)

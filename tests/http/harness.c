@@ -36,6 +36,21 @@ sleep_ms(long ms)
     nanosleep(&ts, NULL);
 }
 
+static void
+read_admin_token(struct th_server *s)
+{
+    char path[320];
+    snprintf(path, sizeof path, "%s/admin.token", s->data_dir);
+    FILE *f = fopen(path, "r");
+    s->token[0] = '\0';
+    if (f == NULL)
+        return;
+    if (fgets(s->token, sizeof s->token, f) == NULL)
+        s->token[0] = '\0';
+    s->token[strcspn(s->token, "\r\n")] = '\0';
+    fclose(f);
+}
+
 void
 th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
 {
@@ -83,6 +98,7 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
             if (got == 1 && port > 0) {
                 s->port = port;
                 unlink(port_file);
+                read_admin_token(s);
                 return;
             }
         }
@@ -148,6 +164,70 @@ th_run(const char *const *args, char **out)
     }
     close(fd);
     unlink(path);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+/* Reads all of fd into a malloc'd, NUL-terminated string. */
+static char *
+read_all(int fd)
+{
+    size_t len = 0, cap = 4096;
+    char *buf = malloc(cap);
+    if (buf == NULL)
+        fail_msg("out of memory");
+    for (;;) {
+        if (len + 1 == cap) {
+            char *grown = realloc(buf, cap *= 2);
+            if (grown == NULL)
+                fail_msg("out of memory");
+            buf = grown;
+        }
+        ssize_t n = read(fd, buf + len, cap - len - 1);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n <= 0)
+            break;
+        len += (size_t)n;
+    }
+    buf[len] = '\0';
+    return buf;
+}
+
+int
+th_run_split(const char *const *args, char **out, char **err)
+{
+    /* Files, not pipes: a child that fills one pipe while the parent reads the other would
+     * block for good. */
+    char opath[] = "/tmp/idmatd-out-XXXXXX", epath[] = "/tmp/idmatd-err-XXXXXX";
+    int ofd = mkstemp(opath), efd = mkstemp(epath);
+    if (ofd < 0 || efd < 0)
+        fail_msg("mkstemp: %s", strerror(errno));
+    unlink(opath);
+    unlink(epath);
+    const char *argv[64] = {idmatd_bin()};
+    size_t n = 1;
+    for (size_t i = 0; args[i] != NULL && n < 63; i++)
+        argv[n++] = args[i];
+    argv[n] = NULL;
+    pid_t pid = fork();
+    if (pid < 0)
+        fail_msg("fork: %s", strerror(errno));
+    if (pid == 0) {
+        dup2(ofd, STDOUT_FILENO);
+        dup2(efd, STDERR_FILENO);
+        execv(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    lseek(ofd, 0, SEEK_SET);
+    lseek(efd, 0, SEEK_SET);
+    if (out != NULL)
+        *out = read_all(ofd);
+    if (err != NULL)
+        *err = read_all(efd);
+    close(ofd);
+    close(efd);
     return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
@@ -243,17 +323,47 @@ int
 th_request(const struct th_server *s, const char *method, const char *path,
            const char *const *headers, const char *body, size_t body_len, struct th_response *out)
 {
+    return th_request_as(s, s->token[0] ? s->token : NULL, method, path, headers, body, body_len,
+                         out);
+}
+
+int
+th_json_request(const struct th_server *s, const char *method, const char *path, const char *json,
+                struct th_response *out)
+{
+    const char *hdrs[] = {"Content-Type: application/json", NULL};
+    return th_request(s, method, path, hdrs, json, json ? strlen(json) : 0, out);
+}
+
+int
+th_request_as(const struct th_server *s, const char *token, const char *method, const char *path,
+              const char *const *headers, const char *body, size_t body_len,
+              struct th_response *out)
+{
+    char url[2048];
+    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
+    return th_request_url(url, token, NULL, method, headers, body, body_len, out);
+}
+
+int
+th_request_url(const char *url, const char *token, const char *cainfo, const char *method,
+               const char *const *headers, const char *body, size_t body_len,
+               struct th_response *out)
+{
     memset(out, 0, sizeof *out);
     CURL *c = curl_easy_init();
     if (c == NULL)
         fail_msg("curl_easy_init failed");
-    char url[2048];
-    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
     struct buffer hb = {0}, bb = {0};
     struct curl_slist *hl = NULL;
     for (size_t i = 0; headers != NULL && headers[i] != NULL; i++)
         hl = curl_slist_append(hl, headers[i]);
     hl = curl_slist_append(hl, "Expect:");
+    if (token != NULL) {
+        char auth[200];
+        snprintf(auth, sizeof auth, "Authorization: Bearer %s", token);
+        hl = curl_slist_append(hl, auth);
+    }
     curl_easy_setopt(c, CURLOPT_URL, url);
     curl_easy_setopt(c, CURLOPT_CUSTOMREQUEST, method);
     if (strcmp(method, "HEAD") == 0)
@@ -269,6 +379,8 @@ th_request(const struct th_server *s, const char *method, const char *path,
     curl_easy_setopt(c, CURLOPT_HEADERDATA, &hb);
     curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L);
     curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
+    if (cainfo != NULL)
+        curl_easy_setopt(c, CURLOPT_CAINFO, cainfo);
     CURLcode rc = curl_easy_perform(c);
     if (rc == CURLE_OK)
         curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &out->status);

@@ -18,6 +18,8 @@ struct th_server {
     char data_dir[256]; /* removed by th_server_cleanup() when the harness made it */
     char log_path[300]; /* the server's stderr */
     bool own_dir;
+    char token[128]; /* the admin token the server wrote to <data-dir>/admin.token, if any:
+                        th_request() sends it */
 };
 
 /* Starts idmatd. data_dir NULL makes a fresh temporary one. extra is a NULL-terminated list of
@@ -30,6 +32,10 @@ int th_server_stop(struct th_server *s);
 /* Runs `idmatd ARGS...` to completion; returns the exit status; the output (stdout and stderr
  * together) goes into out (malloc'd, caller frees) when out is not NULL. */
 int th_run(const char *const *args, char **out);
+
+/* th_run with stdout and stderr apart: each (malloc'd, caller frees) goes to out and err when
+ * not NULL. */
+int th_run_split(const char *const *args, char **out, char **err);
 
 /* Removes the data directory if the harness made it. */
 void th_server_cleanup(struct th_server *s);
@@ -48,11 +54,28 @@ struct th_response {
     size_t body_len;
 };
 
-/* One request. headers is a NULL-terminated list of "Name: value" strings (may be NULL);
- * body may be NULL. Returns 0, or -1 when no HTTP answer came (connection refused, reset). */
+/* One request, as the server's admin (s->token) when there is one. headers is a
+ * NULL-terminated list of "Name: value" strings (may be NULL); body may be NULL. Returns 0,
+ * or -1 when no HTTP answer came (connection refused, reset). */
 int th_request(const struct th_server *s, const char *method, const char *path,
                const char *const *headers, const char *body, size_t body_len,
                struct th_response *out);
+
+/* th_request with the bearer token given (NULL: anonymous, no Authorization header). */
+int th_request_as(const struct th_server *s, const char *token, const char *method,
+                  const char *path, const char *const *headers, const char *body, size_t body_len,
+                  struct th_response *out);
+
+/* th_request_as against an absolute URL, http:// or https://. cainfo, when not NULL, is the PEM
+ * file of the certificates to trust (a self-signed server certificate, say); peer and host
+ * name are verified as libcurl does by default. */
+int th_request_url(const char *url, const char *token, const char *cainfo, const char *method,
+                   const char *const *headers, const char *body, size_t body_len,
+                   struct th_response *out);
+
+/* th_request with a NUL-terminated JSON body and Content-Type: application/json. */
+int th_json_request(const struct th_server *s, const char *method, const char *path,
+                    const char *json, struct th_response *out);
 
 /* The value of response header name (case-insensitive) copied into buf; NULL when absent. */
 const char *th_header(const struct th_response *r, const char *name, char *buf, size_t n);

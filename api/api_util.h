@@ -1,0 +1,84 @@
+/*
+ * api_util: what the resource handlers of api/ share: reading JSON bodies within the limits,
+ * query parameters, ETags and preconditions, cursors, timestamps, and the mapping of db and
+ * model results to problem answers. Internal to api/. Thread-safe (no state).
+ */
+#ifndef API_UTIL_H
+#define API_UTIL_H
+
+#include <cjson/cJSON.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "api.h"
+#include "db.h"
+#include "idm_entity.h"
+
+/* Request header / query argument; NULL when absent. */
+const char *api_header(const struct api_request *req, const char *name);
+const char *api_query(const struct api_request *req, const char *key);
+
+/* Parses the JSON body (Content-Type application/json or +json, within max_json_depth).
+ * On failure answers 415/400/422 and returns false. *out: caller frees with cJSON_Delete. */
+bool api_read_json(const struct api_request *req, struct api_response *res, cJSON **out);
+
+/* Validates a {name} path parameter (R-NAME-1); answers 404 and returns false when it is
+ * not a valid name (nothing by that name can exist). */
+bool api_name_param(const struct api_request *req, struct api_response *res, size_t index,
+                    const char **out);
+
+/* ?limit= (1..1000, default 100) and ?cursor= (opaque; decodes to the last name seen). On a
+ * bad value answers 400 naming the parameter and returns false. after: NULL at the start. */
+struct api_page {
+    size_t limit;
+    char after[160];
+    bool has_after;
+};
+bool api_page_params(const struct api_request *req, struct api_response *res,
+                     struct api_page *page);
+
+/* The cursor for continuing after name, base64url. */
+void api_cursor(const char *name, char *out, size_t outlen);
+
+/* A strong ETag for version `revision` of something in project project_id: "\"p.r\"". */
+void api_etag(char *out, size_t outlen, int64_t project_id, int64_t revision);
+
+/* What If-Match asks for, checked against the project the ETag must belong to. */
+enum api_precondition {
+    API_PRE_NONE = 0, /* no If-Match, no If-None-Match */
+    API_PRE_EXISTS,   /* If-Match: * */
+    API_PRE_ABSENT,   /* If-None-Match: * */
+    API_PRE_REVISION, /* If-Match names a revision: *revision */
+    API_PRE_FAILED,   /* no listed ETag can match: answer 412 */
+};
+enum api_precondition api_if_match(const struct api_request *req, int64_t project_id,
+                                   int64_t *revision);
+
+/* True when If-None-Match lists etag (or *): the caller answers 304. */
+bool api_not_modified(const struct api_request *req, const char *etag);
+
+/* Answers 304 with the ETag. */
+void api_answer_not_modified(struct api_response *res, const char *etag);
+
+/* RFC 3339 UTC time: "2026-12-12T06:30:00Z". */
+void api_time(char *out, size_t outlen, int64_t unix_seconds);
+
+/* Answers a db failure that is not the caller's to explain: 503 for busy or out of memory
+ * (with Retry-After), 500 otherwise. */
+void api_db_failure(struct api_response *res, enum db_result r);
+
+/* Answers 412 Precondition Failed (R-API-PRECONDITION) naming the If-Match header. */
+void api_precondition_failed(struct api_response *res);
+
+/* Answers 404 for a missing {what} named name (R-API-NOT-FOUND, at path). */
+void api_not_found(struct api_response *res, const char *what, const char *name);
+
+/* The issues of severity sev in report as a JSON array of {pointer, rule, message}; NULL
+ * when out of memory. */
+cJSON *api_issues_json(const struct idm_report *report, enum idm_severity sev);
+
+/* Answers 422 with every error of report (and its warnings under "warnings"). */
+void api_answer_invalid(struct api_response *res, const struct idm_report *report,
+                        const char *detail);
+
+#endif

@@ -1,0 +1,492 @@
+/*
+ * /v1/projects/{project}/{materials|metamaterials|mappings|textures}[/{name}]: the entities
+ * of a project. A body is an entity document in the spec's vocabulary (idm_entity.h); an
+ * answer is an envelope: {kind, name, revision, created_at, updated_at, document, warnings,
+ * links}, with the document as stored (Name in its stored spelling), so that GET then PUT of
+ * `document` round-trips. ?resolved=true on a material adds `resolved`, the view with its
+ * metamaterial merged in (R-META-1).
+ */
+#include "handlers.h"
+
+#include "idm_entity.h"
+#include "idm_name.h"
+#include "idm_patch.h"
+#include "db_images.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static const char *const kind_paths[DB_KIND_COUNT] = {"materials", "metamaterials", "mappings",
+                                                      "textures"};
+
+/* db and model number the kinds alike; this keeps it so. */
+_Static_assert((int)DB_MATERIAL == (int)IDM_MATERIAL && (int)DB_TEXTURE == (int)IDM_TEXTURE &&
+                   (int)DB_MAPPING == (int)IDM_MAPPING &&
+                   (int)DB_METAMATERIAL == (int)IDM_METAMATERIAL,
+               "db_kind and idm_kind must agree");
+
+static enum db_kind
+route_kind(const struct api_request *req)
+{
+    return (enum db_kind)req->route->arg;
+}
+
+/* The stored document with Name first. Caller frees. */
+static cJSON *
+document_of(const struct db_entity *e)
+{
+    cJSON *stored = cJSON_Parse(e->doc);
+    cJSON *doc = cJSON_CreateObject();
+    cJSON_AddStringToObject(doc, "Name", e->name);
+    while (stored != NULL && stored->child != NULL) {
+        cJSON *m = cJSON_DetachItemViaPointer(stored, stored->child);
+        cJSON_AddItemToObject(doc, m->string, m);
+    }
+    cJSON_Delete(stored);
+    return doc;
+}
+
+static cJSON *
+envelope(const char *project, const struct db_entity *e)
+{
+    char t[32], self[300];
+    cJSON *env = cJSON_CreateObject();
+    cJSON_AddStringToObject(env, "kind", db_kind_name(e->kind));
+    cJSON_AddStringToObject(env, "name", e->name);
+    cJSON_AddNumberToObject(env, "revision", (double)e->revision);
+    api_time(t, sizeof t, e->created_at);
+    cJSON_AddStringToObject(env, "created_at", t);
+    api_time(t, sizeof t, e->updated_at);
+    cJSON_AddStringToObject(env, "updated_at", t);
+    cJSON_AddItemToObject(env, "document", document_of(e));
+    cJSON *w = cJSON_Parse(e->warnings);
+    cJSON_AddItemToObject(env, "warnings", w ? w : cJSON_CreateArray());
+    cJSON *links = cJSON_AddObjectToObject(env, "links");
+    snprintf(self, sizeof self, "/v1/projects/%s/%s/%s", project, kind_paths[e->kind], e->name);
+    cJSON_AddStringToObject(links, "self", self);
+    return env;
+}
+
+static bool
+find_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
+            struct db_entity *e)
+{
+    return api_find_entity(req, res, p, route_kind(req), e);
+}
+
+bool
+api_find_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
+                enum db_kind kind, struct db_entity *e)
+{
+    const char *name;
+    if (!api_name_param(req, res, 1, &name))
+        return false;
+    enum db_result r = db_entity_get(req->ctx->db, p->id, name, e);
+    if (r == DB_OK && e->kind != kind) {
+        char detail[300];
+        snprintf(detail, sizeof detail, "no %s named '%s'; '%s' is a %s", db_kind_name(kind), name,
+                 e->name, db_kind_name(e->kind));
+        api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
+        db_entity_cleanup(e);
+        return false;
+    }
+    if (r == DB_NOT_FOUND)
+        api_not_found(res, db_kind_name(kind), name);
+    else if (r != DB_OK)
+        api_db_failure(res, r);
+    return r == DB_OK;
+}
+
+/* The metamaterial a material document names, or NULL. Caller frees with cJSON_Delete. */
+static cJSON *
+metamaterial_of(struct api_request *req, const struct db_project *p, const cJSON *doc,
+                int64_t *revision)
+{
+    const cJSON *m = cJSON_GetObjectItemCaseSensitive(doc, "Metamaterial");
+    struct db_entity meta;
+    if (!cJSON_IsString(m) || db_entity_get(req->ctx->db, p->id, m->valuestring, &meta) != DB_OK)
+        return NULL;
+    cJSON *out = meta.kind == DB_METAMATERIAL ? document_of(&meta) : NULL;
+    *revision = meta.revision;
+    db_entity_cleanup(&meta);
+    return out;
+}
+
+static void
+count_image(void *arg, const struct db_image *im)
+{
+    (*(int *)arg)++;
+}
+
+/* A material whose DiffuseMap names a texture that has no diffuse image yet is told so: not an
+ * error, since images may arrive after the index, but what a renderer would get is no map. */
+static void
+warn_missing_diffuse(struct api_request *req, const struct db_project *p, cJSON *env)
+{
+    const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
+    const cJSON *map = cJSON_GetObjectItemCaseSensitive(doc, "DiffuseMap");
+    struct db_entity tex;
+    if (!cJSON_IsString(map) || db_entity_get(req->ctx->db, p->id, map->valuestring, &tex) != DB_OK)
+        return;
+    int n = 0;
+    if (tex.kind == DB_TEXTURE &&
+        db_images_of_map(req->ctx->db, tex.id, "diffuse", count_image, &n) == DB_OK && n == 0) {
+        char msg[300];
+        snprintf(msg, sizeof msg,
+                 "texture '%s' has no diffuse image yet (upload diffuse_std.jpg "
+                 "or another diffuse_<res>.<ext> to it)",
+                 tex.name);
+        cJSON *w = cJSON_CreateObject();
+        cJSON_AddStringToObject(w, "pointer", "/DiffuseMap");
+        cJSON_AddStringToObject(w, "rule", "R-TEX-5");
+        cJSON_AddStringToObject(w, "message", msg);
+        cJSON_AddItemToArray(cJSON_GetObjectItemCaseSensitive(env, "warnings"), w);
+    }
+    db_entity_cleanup(&tex);
+}
+
+void
+api_entity_get(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity e;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!find_entity(req, res, &p, &e)) {
+        db_project_cleanup(&p);
+        return;
+    }
+    const char *resolved_q = api_query(req, "resolved");
+    bool resolved = resolved_q && (strcmp(resolved_q, "true") == 0 || strcmp(resolved_q, "1") == 0);
+    cJSON *env = envelope(p.name, &e);
+    char etag[64];
+    api_etag(etag, sizeof etag, p.id, e.revision);
+    if (e.kind == DB_MATERIAL)
+        warn_missing_diffuse(req, &p, env);
+    if (resolved && e.kind == DB_MATERIAL) {
+        const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
+        int64_t mrev = 0;
+        cJSON *meta = metamaterial_of(req, &p, doc, &mrev);
+        cJSON *view = NULL;
+        if (idm_material_resolve(doc, meta, &view) == IDM_OK)
+            cJSON_AddItemToObject(env, "resolved", view);
+        cJSON_Delete(meta);
+        /* the view changes with the metamaterial too */
+        size_t len = strlen(etag);
+        snprintf(etag + len - 1, sizeof etag - len + 1, ".m%lld\"", (long long)mrev);
+    }
+    if (api_not_modified(req, etag)) {
+        cJSON_Delete(env);
+        api_answer_not_modified(res, etag);
+    } else {
+        api_json(res, 200, env);
+        api_header_add(res, "ETag", etag);
+    }
+    db_entity_cleanup(&e);
+    db_project_cleanup(&p);
+}
+
+/* Validates doc as the entity `name` of the route's kind and stores it: the shared part of
+ * PUT and PATCH. if_revision as db_entity_put takes it. */
+static void
+store_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
+             const char *name, cJSON *doc, int64_t if_revision)
+{
+    enum db_kind kind = route_kind(req);
+    struct idm_report report;
+    struct idm_refs refs = {0};
+    struct db_ref *dbrefs = NULL;
+    char *text = NULL, *warn_text = NULL;
+    idm_report_init(&report, 0);
+    if (!cJSON_IsObject(doc)) {
+        idm_report_add(&report, IDM_ERROR, "R-IDX-1", "", "a %s must be a JSON object",
+                       db_kind_name(kind));
+        api_answer_invalid(res, &report, NULL);
+        goto out;
+    }
+    if (!idm_entity_name_agrees(doc, name)) {
+        idm_report_add(&report, IDM_ERROR, "R-NAME-1", "/Name",
+                       "Name '%.128s' does not match the name in the URL, '%s'",
+                       idm_entity_name(doc) ? idm_entity_name(doc) : "", name);
+    }
+    enum idm_result vr = idm_entity_validate((enum idm_kind)kind, doc, false, "", &report);
+    if (vr == IDM_NOMEM || idm_entity_refs((enum idm_kind)kind, doc, "", &refs) == IDM_NOMEM) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    if (report.errors > 0) {
+        api_answer_invalid(res, &report, NULL);
+        goto out;
+    }
+    dbrefs = calloc(refs.count ? refs.count : 1, sizeof *dbrefs);
+    for (size_t i = 0; dbrefs && i < refs.count; i++)
+        dbrefs[i] = (struct db_ref){refs.items[i].role, refs.items[i].target,
+                                    (enum db_kind)refs.items[i].kind};
+    cJSON_DeleteItemFromObjectCaseSensitive(doc, "Name");
+    text = cJSON_PrintUnformatted(doc);
+    cJSON *warnings = api_issues_json(&report, IDM_WARNING);
+    warn_text = warnings ? cJSON_PrintUnformatted(warnings) : NULL;
+    cJSON_Delete(warnings);
+    if (dbrefs == NULL || text == NULL || warn_text == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    struct db_entity e;
+    struct db_conflict c;
+    bool created = false;
+    enum db_result r = db_entity_put(req->ctx->db, p->id, kind, name, text, warn_text, dbrefs,
+                                     refs.count, if_revision, &e, &created, &c);
+    char detail[400];
+    switch (r) {
+    case DB_OK: {
+        char etag[48], location[300];
+        api_etag(etag, sizeof etag, p->id, e.revision);
+        api_json(res, created ? 201 : 200, envelope(p->name, &e));
+        api_header_add(res, "ETag", etag);
+        if (created) {
+            snprintf(location, sizeof location, "/v1/projects/%s/%s/%s", p->name, kind_paths[kind],
+                     e.name);
+            api_header_add(res, "Location", location);
+        }
+        db_entity_cleanup(&e);
+        break;
+    }
+    case DB_CONFLICT:
+        snprintf(detail, sizeof detail,
+                 "the name '%s' is taken in project '%s' by %s '%s': names are unique across all "
+                 "kinds, compared case-insensitively",
+                 name, p->name, db_kind_name(c.kind), c.name);
+        api_problem_at(res, 409, "R-NAME-2", "path", res->instance, detail);
+        break;
+    case DB_DANGLING: {
+        const char *ptr = "";
+        for (size_t i = 0; i < refs.count; i++)
+            if (c.role != NULL && strcmp(refs.items[i].role, c.role) == 0)
+                ptr = refs.items[i].pointer;
+        if (c.wrong_kind)
+            snprintf(detail, sizeof detail, "%s names '%s', which is a %s, not a %s",
+                     c.role ? c.role : "a reference", c.name, db_kind_name(c.found_kind),
+                     db_kind_name(c.kind));
+        else
+            snprintf(detail, sizeof detail,
+                     "%s names '%s', but project '%s' has no %s of that name",
+                     c.role ? c.role : "a reference", c.name, p->name, db_kind_name(c.kind));
+        api_problem_at(res, 422, "R-ENT-2", "pointer", ptr, detail);
+        break;
+    }
+    case DB_PRECONDITION:
+        if (if_revision < 0)
+            api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-None-Match",
+                           "the entity exists already (If-None-Match: *)");
+        else
+            api_precondition_failed(res);
+        break;
+    default:
+        api_db_failure(res, r);
+    }
+out:
+    free(text);
+    free(warn_text);
+    free(dbrefs);
+    idm_refs_cleanup(&refs);
+    idm_report_cleanup(&report);
+}
+
+/* The revision db_entity_put is to check, from If-Match / If-None-Match. */
+static bool
+entity_precondition(struct api_request *req, struct api_response *res, int64_t project_id,
+                    int64_t *if_revision)
+{
+    int64_t rev = 0;
+    switch (api_if_match(req, project_id, &rev)) {
+    case API_PRE_NONE:
+        *if_revision = 0;
+        return true;
+    case API_PRE_ABSENT:
+        *if_revision = -1;
+        return true;
+    case API_PRE_EXISTS:
+        *if_revision = 0; /* checked by the caller when it matters */
+        return true;
+    case API_PRE_REVISION:
+        *if_revision = rev > 0 ? rev : INT64_MAX;
+        return true;
+    case API_PRE_FAILED:
+        break;
+    }
+    api_precondition_failed(res);
+    return false;
+}
+
+void
+api_entity_put(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    cJSON *doc = NULL;
+    const char *name;
+    int64_t if_revision;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!api_name_param(req, res, 1, &name))
+        goto out;
+    if (!entity_precondition(req, res, p.id, &if_revision) || !api_read_json(req, res, &doc))
+        goto out;
+    if (api_if_match(req, p.id, &(int64_t){0}) == API_PRE_EXISTS) {
+        struct db_entity e;
+        if (!find_entity(req, res, &p, &e)) {
+            free(res->body);
+            res->body = NULL;
+            api_precondition_failed(res);
+            goto out;
+        }
+        if_revision = e.revision;
+        db_entity_cleanup(&e);
+    }
+    store_entity(req, res, &p, name, doc, if_revision);
+out:
+    cJSON_Delete(doc);
+    db_project_cleanup(&p);
+}
+
+void
+api_entity_patch(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity e;
+    cJSON *patch = NULL, *current = NULL, *merged = NULL;
+    int64_t if_revision;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!find_entity(req, res, &p, &e)) {
+        db_project_cleanup(&p);
+        return;
+    }
+    if (!entity_precondition(req, res, p.id, &if_revision) || !api_read_json(req, res, &patch))
+        goto out;
+    if (if_revision < 0) {
+        api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-None-Match",
+                       "the entity exists (If-None-Match: *)");
+        goto out;
+    }
+    if (if_revision > 0 && if_revision != e.revision) {
+        api_precondition_failed(res);
+        goto out;
+    }
+    current = document_of(&e);
+    if (idm_merge_patch(current, patch, &merged) != IDM_OK) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    /* Without If-Match the patch applies to the revision read here: a concurrent change in
+     * between is answered 412 rather than lost. */
+    store_entity(req, res, &p, e.name, merged, e.revision);
+out:
+    cJSON_Delete(patch);
+    cJSON_Delete(current);
+    cJSON_Delete(merged);
+    db_entity_cleanup(&e);
+    db_project_cleanup(&p);
+}
+
+void
+api_entity_delete(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    const char *name;
+    int64_t if_revision;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!api_name_param(req, res, 1, &name) || !entity_precondition(req, res, p.id, &if_revision))
+        goto out;
+    if (if_revision < 0) { /* If-None-Match: *: "only if it does not exist" cannot delete */
+        api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-None-Match",
+                       "If-None-Match: * on a DELETE cannot hold");
+        goto out;
+    }
+    struct db_conflict c;
+    enum db_result r = db_entity_delete(req->ctx->db, p.id, route_kind(req), name, if_revision, &c);
+    if (r == DB_OK) {
+        res->status = 204;
+    } else if (r == DB_NOT_FOUND) {
+        api_not_found(res, db_kind_name(route_kind(req)), name);
+    } else if (r == DB_PRECONDITION) {
+        api_precondition_failed(res);
+    } else if (r == DB_CONFLICT) {
+        cJSON *errors = cJSON_CreateArray(), *list = cJSON_CreateArray();
+        char msg[300], self[300];
+        for (size_t i = 0; i < c.n_referrers; i++) {
+            snprintf(msg, sizeof msg, "%s '%s' refers to it as %s",
+                     db_kind_name(c.referrers[i].kind), c.referrers[i].name, c.referrers[i].role);
+            cJSON *e = cJSON_CreateObject();
+            cJSON_AddStringToObject(e, "path", res->instance);
+            cJSON_AddStringToObject(e, "rule", "R-ENT-2");
+            cJSON_AddStringToObject(e, "message", msg);
+            cJSON_AddItemToArray(errors, e);
+            cJSON *ref = cJSON_CreateObject();
+            cJSON_AddStringToObject(ref, "kind", db_kind_name(c.referrers[i].kind));
+            cJSON_AddStringToObject(ref, "name", c.referrers[i].name);
+            cJSON_AddStringToObject(ref, "role", c.referrers[i].role);
+            snprintf(self, sizeof self, "/v1/projects/%s/%s/%s", p.name,
+                     kind_paths[c.referrers[i].kind], c.referrers[i].name);
+            cJSON_AddStringToObject(ref, "href", self);
+            cJSON_AddItemToArray(list, ref);
+        }
+        snprintf(msg, sizeof msg,
+                 "%s '%s' is still referenced by %zu entit%s; change or delete "
+                 "them first",
+                 db_kind_name(c.kind), c.name, c.total_referrers,
+                 c.total_referrers == 1 ? "y" : "ies");
+        api_problem_extra(res, 409, msg, errors, "referrers", list);
+    } else {
+        api_db_failure(res, r);
+    }
+out:
+    db_project_cleanup(&p);
+}
+
+struct list_ctx {
+    const char *project;
+    cJSON *items;
+    char last[DB_NAME_MAX + 1];
+};
+
+static void
+list_one(void *arg, const struct db_entity *e)
+{
+    struct list_ctx *c = arg;
+    cJSON_AddItemToArray(c->items, envelope(c->project, e));
+    snprintf(c->last, sizeof c->last, "%s", e->name);
+}
+
+void
+api_entity_list(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct api_page page;
+    if (!api_find_project(req, res, &p))
+        return;
+    const char *q = api_query(req, "q");
+    if (q != NULL && idm_name_check(q, strlen(q)) != IDM_NAME_OK) {
+        api_problem_at(res, 400, "R-API-QUERY", "query", "q",
+                       "q must be part of a name: 1 to 128 characters of A-Z, a-z, 0-9, '_', '-'");
+        goto out;
+    }
+    if (!api_page_params(req, res, &page))
+        goto out;
+    struct list_ctx c = {.project = p.name, .items = cJSON_CreateArray()};
+    bool more = false;
+    enum db_result r =
+        db_entity_list(req->ctx->db, p.id, route_kind(req), page.has_after ? page.after : NULL, q,
+                       page.limit, list_one, &c, &more);
+    if (r != DB_OK) {
+        cJSON_Delete(c.items);
+        api_db_failure(res, r);
+        goto out;
+    }
+    char base[300];
+    snprintf(base, sizeof base, "/v1/projects/%s/%s", p.name, kind_paths[route_kind(req)]);
+    api_answer_page(res, c.items, more, c.last, base, &page, q);
+out:
+    db_project_cleanup(&p);
+}

@@ -1,0 +1,501 @@
+/*
+ * /v1/projects/{project}/textures/{name}/images[/{file}]: the image files of a texture, named
+ * as the spec names them (R-TEX-5: <map>_<res>.<ext>), so that
+ *   curl -T diffuse_std.jpg -H "Authorization: Bearer ..." .../textures/Oak/images/
+ * uploads one. An upload arrives as a streamed, hashed temporary file; it is probed (format by
+ * content, size limits before any pixel is allocated), decoded in full (a corrupt file is
+ * refused, never half stored), freed of colour profiles (R-TEX-3, --icc), checked (R-PAR-1,
+ * R-TEX-2/4/6), made durable as a blob, and only then recorded.
+ */
+#include "handlers.h"
+
+#include "api_upload.h"
+#include "db_images.h"
+#include "img_check.h"
+#include "img_decode.h"
+#include "img_icc.h"
+#include "img_probe.h"
+
+#include <inttypes.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+static const char *
+content_type_of(const char *format)
+{
+    if (strcmp(format, "jpeg") == 0)
+        return "image/jpeg";
+    if (strcmp(format, "png") == 0)
+        return "image/png";
+    return "image/webp";
+}
+
+static cJSON *
+image_json(const char *project, const char *texture, const struct db_image *im)
+{
+    char self[400];
+    cJSON *doc = cJSON_CreateObject();
+    cJSON_AddStringToObject(doc, "file", im->file_name);
+    cJSON_AddStringToObject(doc, "map", im->map);
+    cJSON_AddStringToObject(doc, "res", im->res);
+    cJSON_AddStringToObject(doc, "format", im->format);
+    cJSON_AddNumberToObject(doc, "width", (double)im->width);
+    cJSON_AddNumberToObject(doc, "height", (double)im->height);
+    cJSON_AddNumberToObject(doc, "channels", im->channels);
+    cJSON_AddNumberToObject(doc, "bytes", (double)im->bytes);
+    cJSON_AddStringToObject(doc, "sha256", im->sha256);
+    /* mean colour, warnings and the ICC action, as recorded at upload */
+    cJSON *info = cJSON_Parse(im->info);
+    cJSON *m;
+    cJSON_ArrayForEach(m, info)
+    {
+        cJSON_AddItemToObject(doc, m->string, cJSON_Duplicate(m, true));
+    }
+    cJSON_Delete(info);
+    cJSON *links = cJSON_AddObjectToObject(doc, "links");
+    snprintf(self, sizeof self, "/v1/projects/%s/textures/%s/images/%s", project, texture,
+             im->file_name);
+    cJSON_AddStringToObject(links, "self", self);
+    return doc;
+}
+
+static void
+image_etag(char *out, size_t len, const char *sha256)
+{
+    snprintf(out, len, "\"%s\"", sha256);
+}
+
+/* What If-Match / If-None-Match ask of the image (db_image_put's if_sha256), or false after
+ * answering 412 for a malformed one. */
+static bool
+image_precondition(struct api_request *req, struct api_response *res, char *buf, size_t len,
+                   const char **if_sha256)
+{
+    *if_sha256 = NULL;
+    const char *im = api_header(req, "If-Match");
+    const char *inm = api_header(req, "If-None-Match");
+    if (inm != NULL && strcmp(inm, "*") == 0) {
+        *if_sha256 = "";
+        return true;
+    }
+    if (im == NULL || strcmp(im, "*") == 0)
+        return true;
+    size_t n = strlen(im);
+    if (n == DB_SHA256_HEX_LEN + 2 && im[0] == '"' && im[n - 1] == '"') {
+        snprintf(buf, len, "%.*s", DB_SHA256_HEX_LEN, im + 1);
+        if (db_blob_name_ok(buf)) {
+            *if_sha256 = buf;
+            return true;
+        }
+    }
+    api_precondition_failed(res);
+    return false;
+}
+
+/* The {file} of the path (parameter 2) as a spec file name; answers 422 when it is not one. */
+static bool
+file_param(struct api_request *req, struct api_response *res, struct img_name *name)
+{
+    const char *file = req->n_params > 2 ? req->params[2] : "";
+    enum img_name_fault f = img_name_parse(file, strlen(file), name);
+    if (f == IMG_NAME_OK)
+        return true;
+    char detail[300];
+    snprintf(detail, sizeof detail,
+             "'%.100s' is not a texture file name <map>_<res>.<ext>: %s (map: diffuse, "
+             "diffuse_delta, metalness, normals, roughness, roughness_delta, sheen, alpha; res: "
+             "low, std, high; ext: png, jpg, jpeg, webp)",
+             file, img_name_fault_message(f));
+    api_problem_at(res, 422, img_name_fault_rule(f), "path", res->instance, detail);
+    return false;
+}
+
+/* Answers an imaging failure with the status the issue gives it. */
+static void
+image_refused(struct api_response *res, enum img_result r, const struct img_info *info,
+              const struct api_ctx *ctx)
+{
+    char detail[300];
+    int status = 422;
+    const char *rule = img_result_rule(r);
+    switch (r) {
+    case IMG_UNSUPPORTED:
+        status = 415;
+        rule = "R-TEX-1";
+        snprintf(detail, sizeof detail, "%s: textures are JPEG, PNG or WebP",
+                 img_result_message(r));
+        break;
+    case IMG_TOO_LARGE:
+        rule = "R-API-IMAGE-SIZE";
+        snprintf(detail, sizeof detail,
+                 "the image is %" PRIu32 " x %" PRIu32 " pixels; this server takes at most %" PRIu64
+                 " pixels and %" PRIu32 " per side",
+                 info->width, info->height, ctx->max_image_pixels, ctx->max_image_edge);
+        break;
+    case IMG_NOMEM:
+        api_db_failure(res, DB_NOMEM);
+        return;
+    case IMG_IO:
+    case IMG_INVALID:
+        api_problem(res, 500, NULL, img_result_message(r));
+        return;
+    default:
+        snprintf(detail, sizeof detail, "%s", img_result_message(r));
+        break;
+    }
+    api_problem_at(res, status, rule ? rule : "R-TEX-1", "path", res->instance, detail);
+}
+
+/* The findings of the checks as JSON [{rule, message}] of one severity. */
+static cJSON *
+findings_json(const struct img_report *rep, enum img_severity sev, const char *path)
+{
+    cJSON *arr = cJSON_CreateArray();
+    for (unsigned i = 0; i < rep->nfindings; i++) {
+        if (rep->findings[i].severity != sev)
+            continue;
+        cJSON *e = cJSON_CreateObject();
+        if (path != NULL)
+            cJSON_AddStringToObject(e, "path", path);
+        cJSON_AddStringToObject(e, "rule", rep->findings[i].rule);
+        cJSON_AddStringToObject(e, "message", rep->findings[i].message);
+        cJSON_AddItemToArray(arr, e);
+    }
+    return arr;
+}
+
+/* The info JSON recorded with the image: mean colour, warnings, what was done to a profile. */
+static char *
+info_text(const struct img_report *rep, const struct img_icc_outcome *oc)
+{
+    cJSON *info = cJSON_CreateObject();
+    cJSON *mean = cJSON_AddObjectToObject(info, "mean");
+    if (rep->channels >= 3) {
+        cJSON_AddNumberToObject(mean, "Red", rep->mean_unit[0]);
+        cJSON_AddNumberToObject(mean, "Green", rep->mean_unit[1]);
+        cJSON_AddNumberToObject(mean, "Blue", rep->mean_unit[2]);
+    } else {
+        cJSON_AddNumberToObject(mean, "Grey", rep->mean_unit[0]);
+    }
+    if (rep->channels == 2 || rep->channels == 4)
+        cJSON_AddNumberToObject(mean, "Alpha", rep->mean_unit[rep->channels - 1]);
+    cJSON *warnings = findings_json(rep, IMG_SEVERITY_WARNING, NULL);
+    if (oc->action != IMG_ICC_NONE) {
+        cJSON *w = cJSON_CreateObject();
+        cJSON_AddStringToObject(w, "rule", "R-TEX-3");
+        cJSON_AddStringToObject(w, "message", oc->message);
+        cJSON_AddItemToArray(warnings, w);
+    }
+    cJSON_AddItemToObject(info, "warnings", warnings);
+    static const char *const actions[] = {
+        "none", "stripped", "stripped-non-srgb", "stripped-unusable", "converted", "rejected"};
+    cJSON_AddStringToObject(info, "icc", actions[oc->action]);
+    char *text = cJSON_PrintUnformatted(info);
+    cJSON_Delete(info);
+    return text;
+}
+
+void
+api_image_put(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity tex;
+    struct img_name name;
+    struct img_info info;
+    struct img_pixels px = {0};
+    struct img_report rep;
+    struct img_icc_outcome oc = {IMG_ICC_NONE, ""};
+    struct api_upload *up = req->upload, *converted = NULL;
+    char *info_json = NULL, if_buf[DB_SHA256_HEX_LEN + 1];
+    const char *if_sha256 = NULL;
+    req->upload = NULL; /* ours now: committed as a blob or discarded below */
+    if (!api_find_project(req, res, &p)) {
+        api_upload_abort(&up);
+        return;
+    }
+    if (!api_find_entity(req, res, &p, DB_TEXTURE, &tex)) {
+        db_project_cleanup(&p);
+        api_upload_abort(&up);
+        return;
+    }
+    if (!file_param(req, res, &name) ||
+        !image_precondition(req, res, if_buf, sizeof if_buf, &if_sha256))
+        goto out;
+    if (up == NULL || up->tmp.bytes == 0) {
+        api_problem_at(res, 400, "R-API-BODY-SIZE", "header", "Content-Length",
+                       "the request needs the image file as its body (curl -T file URL)");
+        goto out;
+    }
+    struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
+                                .max_edge = req->ctx->max_image_edge};
+    enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
+    if (ir != IMG_OK) {
+        image_refused(res, ir, &info, req->ctx);
+        goto out;
+    }
+    converted = api_upload_begin(req->ctx);
+    if (converted == NULL) {
+        api_db_failure(res, DB_BUSY);
+        goto out;
+    }
+    ir = img_icc_apply(up->tmp.fd, &info, &px, (enum img_icc_mode)req->ctx->icc_mode,
+                       converted->tmp.fd, &oc);
+    if (ir == IMG_PROFILE) {
+        api_problem_at(res, 422, "R-TEX-3", "path", res->instance,
+                       "the image carries a colour profile and this server refuses them "
+                       "(--icc reject): save it as sRGB without a profile");
+        goto out;
+    }
+    if (ir != IMG_OK) {
+        image_refused(res, ir, &info, req->ctx);
+        goto out;
+    }
+    if (img_check(&info, &px, &name, &rep) != IMG_OK) {
+        api_problem(res, 500, NULL, "the image checks failed to run");
+        goto out;
+    }
+    if (rep.errors > 0) {
+        char detail[200];
+        snprintf(detail, sizeof detail, "the image breaks %u rule%s of IDM-3D.Material 1.2",
+                 rep.errors, rep.errors == 1 ? "" : "s");
+        api_problem_extra(res, 422, detail, findings_json(&rep, IMG_SEVERITY_ERROR, res->instance),
+                          "warnings", findings_json(&rep, IMG_SEVERITY_WARNING, res->instance));
+        goto out;
+    }
+    /* The stored file: the upload as it came, or its profile-free rewrite. */
+    struct api_upload **keep = &up;
+    if (oc.action != IMG_ICC_NONE) {
+        if (db_blob_tmp_rehash(&converted->tmp) != DB_OK) {
+            api_problem(res, 500, NULL, "cannot read back the converted image");
+            goto out;
+        }
+        keep = &converted;
+    }
+    info_json = info_text(&rep, &oc);
+    struct db_blob blob;
+    enum db_result r = db_blob_commit(req->ctx->db, &(*keep)->tmp, &blob, NULL);
+    free(*keep); /* its temporary file is gone: renamed or discarded */
+    *keep = NULL;
+    if (r != DB_OK || info_json == NULL) {
+        api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
+        goto out;
+    }
+    const char *file = req->params[2];
+    char file_name[DB_IMAGE_FILE_NAME_MAX + 1];
+    snprintf(file_name, sizeof file_name, "%s", file);
+    struct db_image_spec spec = {
+        .map = img_map_name(name.map),
+        .res = img_res_name(name.res),
+        .file_name = file_name,
+        .format = img_format_name(info.format),
+        .width = info.width,
+        .height = info.height,
+        .channels = (int)px.channels,
+        .info = info_json,
+    };
+    struct db_image im;
+    bool replaced = false;
+    r = db_image_put(req->ctx->db, tex.id, &spec, &blob, if_sha256, &im, &replaced);
+    if (r == DB_PRECONDITION) {
+        api_precondition_failed(res);
+    } else if (r == DB_NOT_FOUND) {
+        api_not_found(res, "texture", tex.name); /* deleted meanwhile */
+    } else if (r != DB_OK) {
+        api_db_failure(res, r);
+    } else {
+        char etag[80], location[800];
+        image_etag(etag, sizeof etag, im.sha256);
+        api_json(res, replaced ? 200 : 201, image_json(p.name, tex.name, &im));
+        api_header_add(res, "ETag", etag);
+        if (!replaced) {
+            snprintf(location, sizeof location, "/v1/projects/%s/textures/%s/images/%s", p.name,
+                     tex.name, im.file_name);
+            api_header_add(res, "Location", location);
+        }
+        db_image_cleanup(&im);
+    }
+out:
+    free(info_json);
+    img_pixels_cleanup(&px);
+    api_upload_abort(&converted);
+    api_upload_abort(&up);
+    db_entity_cleanup(&tex);
+    db_project_cleanup(&p);
+}
+
+struct list_ctx {
+    const char *project, *texture;
+    cJSON *items;
+};
+
+static void
+list_one(void *arg, const struct db_image *im)
+{
+    struct list_ctx *c = arg;
+    cJSON_AddItemToArray(c->items, image_json(c->project, c->texture, im));
+}
+
+void
+api_image_list(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity tex;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (api_find_entity(req, res, &p, DB_TEXTURE, &tex)) {
+        struct list_ctx c = {p.name, tex.name, cJSON_CreateArray()};
+        enum db_result r = db_image_list(req->ctx->db, tex.id, list_one, &c);
+        if (r != DB_OK) {
+            cJSON_Delete(c.items);
+            api_db_failure(res, r);
+        } else {
+            cJSON *doc = cJSON_CreateObject();
+            cJSON_AddItemToObject(doc, "items", c.items);
+            cJSON_AddNullToObject(doc, "next");
+            api_json(res, 200, doc);
+        }
+        db_entity_cleanup(&tex);
+    }
+    db_project_cleanup(&p);
+}
+
+/* Parses a single byte range of a file of size bytes ("bytes=a-b", "bytes=a-", "bytes=-n").
+ * Returns 1 with the range, 0 to serve the whole file (absent, or a form not supported, such
+ * as several ranges), -1 when unsatisfiable. */
+static int
+parse_range(const char *h, uint64_t size, uint64_t *first, uint64_t *last)
+{
+    if (h == NULL || strncmp(h, "bytes=", 6) != 0 || strchr(h, ',') != NULL)
+        return 0;
+    const char *p = h + 6;
+    char *end;
+    if (*p == '-') {
+        unsigned long long n = strtoull(p + 1, &end, 10);
+        if (end == p + 1 || *end != '\0')
+            return 0;
+        if (n == 0 || size == 0)
+            return -1;
+        *first = n >= size ? 0 : size - n;
+        *last = size - 1;
+        return 1;
+    }
+    unsigned long long a = strtoull(p, &end, 10);
+    if (end == p || *end != '-')
+        return 0;
+    const char *q = end + 1;
+    unsigned long long b = size ? size - 1 : 0;
+    if (*q != '\0') {
+        b = strtoull(q, &end, 10);
+        if (end == q || *end != '\0' || b < a)
+            return 0;
+    }
+    if (a >= size)
+        return -1;
+    *first = a;
+    *last = b >= size ? size - 1 : b;
+    return 1;
+}
+
+void
+api_image_get(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity tex;
+    struct img_name name;
+    struct db_image im = {0};
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!api_find_entity(req, res, &p, DB_TEXTURE, &tex)) {
+        db_project_cleanup(&p);
+        return;
+    }
+    if (!file_param(req, res, &name))
+        goto out;
+    enum db_result r =
+        db_image_get(req->ctx->db, tex.id, img_map_name(name.map), img_res_name(name.res), &im);
+    if (r == DB_OK && strcmp(im.format, img_format_name(name.format)) != 0)
+        r = DB_NOT_FOUND; /* stored in another format */
+    if (r == DB_NOT_FOUND) {
+        api_not_found(res, "image", req->params[2]);
+        goto out;
+    }
+    if (r != DB_OK) {
+        api_db_failure(res, r);
+        goto out;
+    }
+    char etag[80];
+    image_etag(etag, sizeof etag, im.sha256);
+    const char *cache = p.is_private ? "private, max-age=60" : "public, max-age=3600";
+    if (api_not_modified(req, etag)) {
+        api_answer_not_modified(res, etag);
+        api_header_add(res, "Cache-Control", cache);
+        goto out;
+    }
+    int fd = -1;
+    uint64_t size = 0;
+    r = db_blob_open(req->ctx->db, im.sha256, &fd, &size);
+    if (r != DB_OK) {
+        api_db_failure(res, r == DB_NOT_FOUND ? DB_CORRUPT : r);
+        goto out;
+    }
+    uint64_t first = 0, last = size ? size - 1 : 0;
+    const char *if_range = api_header(req, "If-Range");
+    int ranged = if_range == NULL || strcmp(if_range, etag) == 0
+                     ? parse_range(api_header(req, "Range"), size, &first, &last)
+                     : 0;
+    char buf[96];
+    if (ranged < 0) {
+        close(fd);
+        api_problem_at(res, 416, "R-API-RANGE", "header", "Range",
+                       "the range lies outside the file");
+        snprintf(buf, sizeof buf, "bytes */%" PRIu64, size);
+        api_header_add(res, "Content-Range", buf);
+        goto out;
+    }
+    api_file(res, ranged ? 206 : 200, content_type_of(im.format), fd, first,
+             ranged ? last - first + 1 : size);
+    if (ranged) {
+        snprintf(buf, sizeof buf, "bytes %" PRIu64 "-%" PRIu64 "/%" PRIu64, first, last, size);
+        api_header_add(res, "Content-Range", buf);
+    }
+    api_header_add(res, "ETag", etag);
+    api_header_add(res, "Accept-Ranges", "bytes");
+    api_header_add(res, "Cache-Control", cache);
+out:
+    db_image_cleanup(&im);
+    db_entity_cleanup(&tex);
+    db_project_cleanup(&p);
+}
+
+void
+api_image_delete(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    struct db_entity tex;
+    struct img_name name;
+    char if_buf[DB_SHA256_HEX_LEN + 1];
+    const char *if_sha256 = NULL;
+    if (!api_find_project(req, res, &p))
+        return;
+    if (!api_find_entity(req, res, &p, DB_TEXTURE, &tex)) {
+        db_project_cleanup(&p);
+        return;
+    }
+    if (file_param(req, res, &name) &&
+        image_precondition(req, res, if_buf, sizeof if_buf, &if_sha256)) {
+        enum db_result r = db_image_delete(req->ctx->db, tex.id, img_map_name(name.map),
+                                           img_res_name(name.res), if_sha256);
+        if (r == DB_OK)
+            res->status = 204;
+        else if (r == DB_NOT_FOUND)
+            api_not_found(res, "image", req->params[2]);
+        else if (r == DB_PRECONDITION)
+            api_precondition_failed(res);
+        else
+            api_db_failure(res, r);
+    }
+    db_entity_cleanup(&tex);
+    db_project_cleanup(&p);
+}

@@ -1,0 +1,307 @@
+/*
+ * /v1/projects/{project}/index: the material index (R-IDX-1), the whole project as one
+ * document in the spec's vocabulary. GET builds it (each array sorted by name); PUT replaces
+ * every entity of the project with the document's, atomically: the whole document is
+ * validated first and on any error nothing changes and every error is reported at once.
+ */
+#include "handlers.h"
+
+#include "idm_index.h"
+#include "idm_name.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+struct collect {
+    struct idm_index_entry *entries;
+    cJSON **docs;
+    size_t n, cap;
+    bool nomem;
+};
+
+static void
+collect_one(void *arg, const struct db_entity *e)
+{
+    struct collect *c = arg;
+    if (c->n == c->cap) {
+        size_t cap = c->cap ? c->cap * 2 : 256;
+        struct idm_index_entry *ge = realloc(c->entries, cap * sizeof *ge);
+        if (ge != NULL)
+            c->entries = ge;
+        cJSON **gd = realloc(c->docs, cap * sizeof *gd);
+        if (gd != NULL)
+            c->docs = gd;
+        if (ge == NULL || gd == NULL) {
+            c->nomem = true;
+            return;
+        }
+        c->cap = cap;
+    }
+    cJSON *doc = cJSON_Parse(e->doc);
+    char *name = strdup(e->name);
+    if (doc == NULL || name == NULL) {
+        cJSON_Delete(doc);
+        free(name);
+        c->nomem = true;
+        return;
+    }
+    c->docs[c->n] = doc;
+    c->entries[c->n] = (struct idm_index_entry){(enum idm_kind)e->kind, name, doc};
+    c->n++;
+}
+
+void
+api_index_get(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    if (!api_find_project(req, res, &p))
+        return;
+    struct collect c = {0};
+    int64_t revision = 0;
+    char *extensions = NULL;
+    cJSON *index = NULL;
+    enum db_result r = db_entity_all(req->ctx->db, p.id, collect_one, &c, &revision, &extensions);
+    char etag[48];
+    api_etag(etag, sizeof etag, p.id, revision);
+    if (r != DB_OK || c.nomem) {
+        api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
+    } else if (api_not_modified(req, etag)) {
+        api_answer_not_modified(res, etag);
+    } else if (idm_index_build(p.name, c.entries, c.n, &index) != IDM_OK) {
+        api_db_failure(res, DB_NOMEM);
+    } else {
+        cJSON *ext = extensions ? cJSON_Parse(extensions) : NULL;
+        if (ext != NULL)
+            cJSON_AddItemToObject(index, "Extensions", ext);
+        api_json(res, 200, index);
+        api_header_add(res, "ETag", etag);
+    }
+    for (size_t i = 0; i < c.n; i++) {
+        cJSON_Delete(c.docs[i]);
+        free((char *)c.entries[i].name);
+    }
+    free(c.entries);
+    free(c.docs);
+    free(extensions);
+    db_project_cleanup(&p);
+}
+
+/* Where an issue's pointer belongs: "/Materials/12/..." is entity 12 of the materials. */
+static bool
+issue_owner(const char *pointer, enum idm_kind *kind, size_t *index, const char **rest)
+{
+    for (int k = 0; k < IDM_KIND_COUNT; k++) {
+        const char *key = idm_kind_key((enum idm_kind)k);
+        size_t kl = strlen(key);
+        if (pointer[0] != '/' || strncmp(pointer + 1, key, kl) != 0 || pointer[kl + 1] != '/')
+            continue;
+        char *end = NULL;
+        unsigned long i = strtoul(pointer + kl + 2, &end, 10);
+        if (end == pointer + kl + 2 || (*end != '\0' && *end != '/'))
+            return false;
+        *kind = (enum idm_kind)k;
+        *index = i;
+        *rest = end;
+        return true;
+    }
+    return false;
+}
+
+struct item_build {
+    struct db_index_item *items;
+    struct db_ref **refs;
+    struct idm_refs *idm_refs;
+    char **docs;
+    cJSON **warnings;
+    char **warning_texts;
+    size_t n;
+};
+
+static void
+item_build_free(struct item_build *b)
+{
+    for (size_t i = 0; i < b->n; i++) {
+        free(b->refs[i]);
+        idm_refs_cleanup(&b->idm_refs[i]);
+        free(b->docs[i]);
+        cJSON_Delete(b->warnings[i]);
+        free(b->warning_texts[i]);
+    }
+    free(b->items);
+    free(b->refs);
+    free(b->idm_refs);
+    free(b->docs);
+    free(b->warnings);
+    free(b->warning_texts);
+}
+
+/* Turns the validated index into db items: per entity its name, canonical document without
+ * Name, references and own warnings (pointers relative to the entity). */
+static bool
+build_items(cJSON *index, const struct idm_report *report, struct item_build *b)
+{
+    size_t total = 0, first[IDM_KIND_COUNT];
+    for (int k = 0; k < IDM_KIND_COUNT; k++) {
+        first[k] = total;
+        total += (size_t)cJSON_GetArraySize(
+            cJSON_GetObjectItemCaseSensitive(index, idm_kind_key((enum idm_kind)k)));
+    }
+    size_t slots = total ? total : 1;
+    b->items = calloc(slots, sizeof *b->items);
+    b->refs = calloc(slots, sizeof *b->refs);
+    b->idm_refs = calloc(slots, sizeof *b->idm_refs);
+    b->docs = calloc(slots, sizeof *b->docs);
+    b->warnings = calloc(slots, sizeof *b->warnings);
+    b->warning_texts = calloc(slots, sizeof *b->warning_texts);
+    if (!b->items || !b->refs || !b->idm_refs || !b->docs || !b->warnings || !b->warning_texts)
+        return false;
+    b->n = total;
+    for (size_t i = 0; i < total; i++)
+        if ((b->warnings[i] = cJSON_CreateArray()) == NULL)
+            return false;
+    for (size_t i = 0; i < report->count; i++) {
+        const struct idm_issue *is = &report->issues[i];
+        enum idm_kind kind;
+        size_t at;
+        const char *rest;
+        if (is->severity != IDM_WARNING || !issue_owner(is->pointer, &kind, &at, &rest))
+            continue;
+        size_t slot = first[kind] + at;
+        if (slot >= total)
+            continue;
+        cJSON *e = cJSON_CreateObject();
+        cJSON_AddStringToObject(e, "pointer", rest);
+        cJSON_AddStringToObject(e, "rule", is->rule);
+        cJSON_AddStringToObject(e, "message", is->message);
+        cJSON_AddItemToArray(b->warnings[slot], e);
+    }
+    for (int k = 0; k < IDM_KIND_COUNT; k++) {
+        cJSON *arr = cJSON_GetObjectItemCaseSensitive(index, idm_kind_key((enum idm_kind)k));
+        size_t i = 0;
+        cJSON *el;
+        cJSON_ArrayForEach(el, arr)
+        {
+            size_t slot = first[k] + i;
+            char prefix[64];
+            snprintf(prefix, sizeof prefix, "/%s/%zu", idm_kind_key((enum idm_kind)k), i++);
+            struct idm_refs *refs = &b->idm_refs[slot];
+            if (idm_entity_refs((enum idm_kind)k, el, prefix, refs) != IDM_OK)
+                return false;
+            b->refs[slot] = calloc(refs->count ? refs->count : 1, sizeof **b->refs);
+            if (b->refs[slot] == NULL)
+                return false;
+            for (size_t r = 0; r < refs->count; r++)
+                b->refs[slot][r] = (struct db_ref){refs->items[r].role, refs->items[r].target,
+                                                   (enum db_kind)refs->items[r].kind};
+            const char *name = idm_entity_name(el);
+            /* the document without Name; Name stays readable through `name` until the end */
+            cJSON *name_item = cJSON_DetachItemFromObjectCaseSensitive(el, "Name");
+            b->docs[slot] = cJSON_PrintUnformatted(el);
+            cJSON_AddItemToObject(el, "Name", name_item);
+            b->warning_texts[slot] = cJSON_PrintUnformatted(b->warnings[slot]);
+            if (b->docs[slot] == NULL || b->warning_texts[slot] == NULL)
+                return false;
+            b->items[slot] = (struct db_index_item){
+                .kind = (enum db_kind)k,
+                .name = cJSON_GetObjectItemCaseSensitive(el, "Name")->valuestring,
+                .doc = b->docs[slot],
+                .warnings = b->warning_texts[slot],
+                .refs = b->refs[slot],
+                .n_refs = refs->count,
+            };
+            (void)name;
+        }
+    }
+    return true;
+}
+
+void
+api_index_put(struct api_request *req, struct api_response *res)
+{
+    struct db_project p;
+    cJSON *index = NULL;
+    struct idm_report report;
+    struct item_build b = {0};
+    char *ext_text = NULL;
+    idm_report_init(&report, 0);
+    if (!api_find_project(req, res, &p)) {
+        idm_report_cleanup(&report);
+        return;
+    }
+    int64_t if_revision = 0;
+    switch (api_if_match(req, p.id, &if_revision)) {
+    case API_PRE_FAILED:
+    case API_PRE_ABSENT:
+        api_precondition_failed(res);
+        goto out;
+    default:
+        break;
+    }
+    if (!api_read_json(req, res, &index))
+        goto out;
+    if (cJSON_IsObject(index)) {
+        const cJSON *proj = cJSON_GetObjectItemCaseSensitive(index, "Project");
+        if (cJSON_IsString(proj) && !idm_name_equal(proj->valuestring, p.name))
+            idm_report_add(&report, IDM_ERROR, "R-IDX-1", "/Project",
+                           "Project is '%.128s', but this is the index of project '%s'",
+                           proj->valuestring, p.name);
+    }
+    if (idm_index_validate(index, &report) == IDM_NOMEM || report.nomem) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    if (report.errors > 0) {
+        char detail[200];
+        snprintf(detail, sizeof detail, "the index breaks %zu rule%s; nothing was changed",
+                 report.errors, report.errors == 1 ? "" : "s");
+        api_answer_invalid(res, &report, detail);
+        goto out;
+    }
+    if (!build_items(index, &report, &b)) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    const cJSON *ext = cJSON_GetObjectItemCaseSensitive(index, "Extensions");
+    ext_text = ext ? cJSON_PrintUnformatted(ext) : NULL;
+    struct db_conflict c;
+    int64_t revision = 0;
+    enum db_result r =
+        db_index_replace(req->ctx->db, p.id, if_revision, ext_text, b.items, b.n, &c, &revision);
+    if (r == DB_PRECONDITION) {
+        api_precondition_failed(res);
+    } else if (r == DB_CONFLICT || r == DB_DANGLING) {
+        char detail[300];
+        snprintf(detail, sizeof detail,
+                 "the index could not be stored (%s at '%s'); nothing was "
+                 "changed",
+                 db_result_name(r), c.name);
+        api_problem(res, 409, r == DB_CONFLICT ? "R-NAME-2" : "R-ENT-2", detail);
+    } else if (r != DB_OK) {
+        api_db_failure(res, r);
+    } else {
+        char etag[48];
+        api_etag(etag, sizeof etag, p.id, revision);
+        cJSON *doc = cJSON_CreateObject();
+        cJSON_AddStringToObject(doc, "project", p.name);
+        cJSON_AddNumberToObject(doc, "revision", (double)revision);
+        /* keyed like a project's counts: the server's own members are lower case */
+        static const char *const count_keys[IDM_KIND_COUNT] = {"materials", "metamaterials",
+                                                               "mappings", "textures"};
+        cJSON *counts = cJSON_AddObjectToObject(doc, "counts");
+        for (int k = 0; k < IDM_KIND_COUNT; k++)
+            cJSON_AddNumberToObject(counts, count_keys[k],
+                                    cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(
+                                        index, idm_kind_key((enum idm_kind)k))));
+        cJSON *warnings = api_issues_json(&report, IDM_WARNING);
+        cJSON_AddItemToObject(doc, "warnings", warnings ? warnings : cJSON_CreateArray());
+        api_json(res, 200, doc);
+        api_header_add(res, "ETag", etag);
+    }
+out:
+    free(ext_text);
+    item_build_free(&b);
+    cJSON_Delete(index);
+    idm_report_cleanup(&report);
+    db_project_cleanup(&p);
+}

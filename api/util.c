@@ -1,0 +1,385 @@
+/* Shared helpers of the resource handlers; see api_util.h. */
+#include "api_util.h"
+
+#include "idm_name.h"
+
+#include <inttypes.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+#define PAGE_DEFAULT 100
+#define PAGE_MAX 1000
+
+const char *
+api_header(const struct api_request *req, const char *name)
+{
+    return req->transport ? req->transport->header(req->conn, name) : NULL;
+}
+
+const char *
+api_query(const struct api_request *req, const char *key)
+{
+    return req->transport ? req->transport->query(req->conn, key) : NULL;
+}
+
+static int
+json_depth(const cJSON *item)
+{
+    int deepest = 0;
+    for (const cJSON *c = item ? item->child : NULL; c != NULL; c = c->next) {
+        int d = json_depth(c);
+        if (d > deepest)
+            deepest = d;
+    }
+    return deepest + 1;
+}
+
+static bool
+json_media_type(const char *ct)
+{
+    if (ct == NULL)
+        return true; /* no Content-Type at all: take it as JSON (curl -d sends a form type,
+                        which is refused with a hint to use --json) */
+    size_t len = strcspn(ct, ";");
+    while (len > 0 && ct[len - 1] == ' ')
+        len--;
+    if (len == 16 && strncasecmp(ct, "application/json", 16) == 0)
+        return true;
+    /* application/merge-patch+json and other +json types */
+    return len > 17 && strncasecmp(ct, "application/", 12) == 0 &&
+           strncasecmp(ct + len - 5, "+json", 5) == 0;
+}
+
+bool
+api_read_json(const struct api_request *req, struct api_response *res, cJSON **out)
+{
+    *out = NULL;
+    const char *ct = api_header(req, "Content-Type");
+    char detail[256];
+    if (!json_media_type(ct)) {
+        snprintf(detail, sizeof detail,
+                 "the body must be JSON (Content-Type: application/json; with curl: --json or "
+                 "-H 'Content-Type: application/json'), not %.100s",
+                 ct);
+        api_problem_at(res, 415, "R-API-MEDIA-TYPE", "header", "Content-Type", detail);
+        return false;
+    }
+    if (req->body == NULL || req->body_len == 0) {
+        api_problem_at(res, 400, "R-API-JSON", "pointer", "", "the request needs a JSON body");
+        return false;
+    }
+    const char *end = NULL;
+    cJSON *doc = cJSON_ParseWithLengthOpts(req->body, req->body_len, &end, false);
+    if (doc != NULL) { /* nothing but white space may follow the value */
+        while (end < req->body + req->body_len &&
+               (*end == ' ' || *end == '\t' || *end == '\r' || *end == '\n'))
+            end++;
+        if (end != req->body + req->body_len) {
+            cJSON_Delete(doc);
+            doc = NULL;
+        }
+    }
+    if (doc == NULL) {
+        size_t at = end && end >= req->body ? (size_t)(end - req->body) : 0;
+        size_t line = 1, col = 1;
+        for (size_t i = 0; i < at && i < req->body_len; i++) {
+            if (req->body[i] == '\n') {
+                line++;
+                col = 1;
+            } else {
+                col++;
+            }
+        }
+        snprintf(detail, sizeof detail, "the body is not valid JSON: error at line %zu, column %zu",
+                 line, col);
+        api_problem_at(res, 400, "R-API-JSON", "pointer", "", detail);
+        return false;
+    }
+    if (json_depth(doc) > req->ctx->max_json_depth) {
+        cJSON_Delete(doc);
+        snprintf(detail, sizeof detail, "the body nests deeper than %d levels",
+                 req->ctx->max_json_depth);
+        api_problem_at(res, 422, "R-API-JSON-DEPTH", "pointer", "", detail);
+        return false;
+    }
+    *out = doc;
+    return true;
+}
+
+void
+api_not_found(struct api_response *res, const char *what, const char *name)
+{
+    char detail[256];
+    snprintf(detail, sizeof detail, "no %s named '%.140s'", what, name);
+    api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
+}
+
+bool
+api_name_param(const struct api_request *req, struct api_response *res, size_t index,
+               const char **out)
+{
+    const char *name = index < req->n_params ? req->params[index] : NULL;
+    if (name == NULL || idm_name_check(name, strlen(name)) != IDM_NAME_OK) {
+        char detail[256];
+        snprintf(detail, sizeof detail, "'%.100s' is not a valid name: %s", name ? name : "",
+                 idm_name_fault_message(idm_name_check(name ? name : "", name ? strlen(name) : 0)));
+        api_problem_at(res, 404, "R-NAME-1", "path", res->instance, detail);
+        return false;
+    }
+    *out = name;
+    return true;
+}
+
+static const char b64url[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+
+void
+api_cursor(const char *name, char *out, size_t outlen)
+{
+    size_t n = strlen(name), o = 0;
+    for (size_t i = 0; i < n && o + 5 < outlen; i += 3) {
+        uint32_t v = (uint32_t)(unsigned char)name[i] << 16;
+        if (i + 1 < n)
+            v |= (uint32_t)(unsigned char)name[i + 1] << 8;
+        if (i + 2 < n)
+            v |= (unsigned char)name[i + 2];
+        out[o++] = b64url[(v >> 18) & 63];
+        out[o++] = b64url[(v >> 12) & 63];
+        if (i + 1 < n)
+            out[o++] = b64url[(v >> 6) & 63];
+        if (i + 2 < n)
+            out[o++] = b64url[v & 63];
+    }
+    out[o] = '\0';
+}
+
+static bool
+cursor_decode(const char *in, char *out, size_t outlen)
+{
+    size_t o = 0;
+    uint32_t acc = 0;
+    int bits = 0;
+    for (const char *p = in; *p; p++) {
+        const char *at = strchr(b64url, *p);
+        if (at == NULL)
+            return false;
+        acc = (acc << 6) | (uint32_t)(at - b64url);
+        bits += 6;
+        if (bits >= 8) {
+            bits -= 8;
+            if (o + 1 >= outlen)
+                return false;
+            out[o++] = (char)((acc >> bits) & 0xff);
+        }
+    }
+    out[o] = '\0';
+    return o > 0 && idm_name_check(out, o) == IDM_NAME_OK;
+}
+
+bool
+api_page_params(const struct api_request *req, struct api_response *res, struct api_page *page)
+{
+    memset(page, 0, sizeof *page);
+    page->limit = PAGE_DEFAULT;
+    const char *limit = api_query(req, "limit");
+    if (limit != NULL) {
+        char *end = NULL;
+        long v = strtol(limit, &end, 10);
+        if (end == limit || *end != '\0' || v < 1 || v > PAGE_MAX) {
+            api_problem_at(res, 400, "R-API-QUERY", "query", "limit",
+                           "limit must be a whole number from 1 to 1000");
+            return false;
+        }
+        page->limit = (size_t)v;
+    }
+    const char *cursor = api_query(req, "cursor");
+    if (cursor != NULL) {
+        if (!cursor_decode(cursor, page->after, sizeof page->after)) {
+            api_problem_at(res, 400, "R-API-QUERY", "query", "cursor",
+                           "cursor is not one this server gave out; start again without it");
+            return false;
+        }
+        page->has_after = true;
+    }
+    return true;
+}
+
+void
+api_etag(char *out, size_t outlen, int64_t project_id, int64_t revision)
+{
+    snprintf(out, outlen, "\"%" PRId64 ".%" PRId64 "\"", project_id, revision);
+}
+
+/* Calls fn for each entity-tag of a list header ("a", W/"b", *); stops when fn returns true. */
+static bool
+each_tag(const char *list, bool (*fn)(const char *tag, size_t len, void *arg), void *arg)
+{
+    for (const char *p = list; p && *p;) {
+        while (*p == ' ' || *p == ',' || *p == '\t')
+            p++;
+        if (*p == '\0')
+            break;
+        const char *start = p;
+        if (strncmp(p, "W/", 2) == 0)
+            p += 2;
+        if (*p == '"') {
+            const char *close = strchr(p + 1, '"');
+            p = close ? close + 1 : p + strlen(p);
+        } else {
+            p += strcspn(p, ", \t");
+        }
+        if (fn(start, (size_t)(p - start), arg))
+            return true;
+    }
+    return false;
+}
+
+struct match_arg {
+    int64_t project_id;
+    int64_t revision;
+    bool star, parsed;
+    const char *etag; /* for If-None-Match */
+};
+
+static bool
+parse_tag(const char *tag, size_t len, void *argp)
+{
+    struct match_arg *a = argp;
+    if (len == 1 && tag[0] == '*') {
+        a->star = true;
+        return true;
+    }
+    int64_t pid = 0, rev = 0;
+    char buf[64];
+    if (len >= sizeof buf)
+        return false;
+    memcpy(buf, tag, len);
+    buf[len] = '\0';
+    char tail;
+    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 && tail == '"' &&
+        pid == a->project_id) {
+        a->revision = rev;
+        a->parsed = true;
+        return true;
+    }
+    return false;
+}
+
+enum api_precondition
+api_if_match(const struct api_request *req, int64_t project_id, int64_t *revision)
+{
+    const char *im = api_header(req, "If-Match");
+    if (im == NULL) {
+        const char *inm = api_header(req, "If-None-Match");
+        return inm && strcmp(inm, "*") == 0 ? API_PRE_ABSENT : API_PRE_NONE;
+    }
+    struct match_arg a = {.project_id = project_id};
+    each_tag(im, parse_tag, &a);
+    if (a.star)
+        return API_PRE_EXISTS;
+    if (a.parsed) {
+        *revision = a.revision;
+        return API_PRE_REVISION;
+    }
+    return API_PRE_FAILED;
+}
+
+static bool
+same_tag(const char *tag, size_t len, void *argp)
+{
+    struct match_arg *a = argp;
+    if (len == 1 && tag[0] == '*')
+        return true;
+    if (len > 2 && strncmp(tag, "W/", 2) == 0) { /* weak comparison (RFC 9110 13.1.2) */
+        tag += 2;
+        len -= 2;
+    }
+    return strlen(a->etag) == len && strncmp(a->etag, tag, len) == 0;
+}
+
+bool
+api_not_modified(const struct api_request *req, const char *etag)
+{
+    const char *inm = api_header(req, "If-None-Match");
+    struct match_arg a = {.etag = etag};
+    return inm != NULL && each_tag(inm, same_tag, &a);
+}
+
+void
+api_answer_not_modified(struct api_response *res, const char *etag)
+{
+    free(res->body);
+    res->body = NULL;
+    res->static_body = NULL;
+    res->body_len = 0;
+    res->status = 304;
+    api_header_add(res, "ETag", etag);
+}
+
+void
+api_time(char *out, size_t outlen, int64_t t)
+{
+    time_t tt = (time_t)t;
+    struct tm tm;
+    gmtime_r(&tt, &tm);
+    strftime(out, outlen, "%Y-%m-%dT%H:%M:%SZ", &tm);
+}
+
+void
+api_db_failure(struct api_response *res, enum db_result r)
+{
+    if (r == DB_BUSY || r == DB_NOMEM) {
+        api_problem(res, 503, NULL,
+                    r == DB_BUSY ? "the database is busy; try again shortly"
+                                 : "the server is out of memory; try again shortly");
+        api_header_add(res, "Retry-After", "1");
+        return;
+    }
+    char detail[96];
+    snprintf(detail, sizeof detail, "the database failed (%s)", db_result_name(r));
+    api_problem(res, 500, NULL, detail);
+}
+
+void
+api_precondition_failed(struct api_response *res)
+{
+    api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-Match",
+                   "the resource has changed (or does not exist): its ETag does not match "
+                   "If-Match; GET it again");
+}
+
+cJSON *
+api_issues_json(const struct idm_report *report, enum idm_severity sev)
+{
+    cJSON *arr = cJSON_CreateArray();
+    for (size_t i = 0; arr != NULL && i < report->count; i++) {
+        const struct idm_issue *is = &report->issues[i];
+        if (is->severity != sev)
+            continue;
+        cJSON *e = cJSON_CreateObject();
+        if (e == NULL || !cJSON_AddItemToArray(arr, e)) {
+            cJSON_Delete(e);
+            cJSON_Delete(arr);
+            return NULL;
+        }
+        cJSON_AddStringToObject(e, "pointer", is->pointer ? is->pointer : "");
+        cJSON_AddStringToObject(e, "rule", is->rule);
+        cJSON_AddStringToObject(e, "message", is->message ? is->message : "");
+    }
+    return arr;
+}
+
+void
+api_answer_invalid(struct api_response *res, const struct idm_report *report, const char *detail)
+{
+    char text[160];
+    if (detail == NULL) {
+        snprintf(text, sizeof text, "the document breaks %zu rule%s of IDM-3D.Material 1.2",
+                 report->errors, report->errors == 1 ? "" : "s");
+        detail = text;
+    }
+    cJSON *warnings = report->warnings > 0 ? api_issues_json(report, IDM_WARNING) : NULL;
+    api_problem_extra(res, 422, detail, api_issues_json(report, IDM_ERROR), "warnings", warnings);
+}

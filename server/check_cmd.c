@@ -1,0 +1,66 @@
+/*
+ * `idmatd check`: verifies the database and the blob store (db_check()): SQLite's integrity and
+ * foreign keys, every blob's file present with the right size and SHA-256, every image's and
+ * derivative's blob row present. One line per fault on stdout, then a summary; exit 0 when all
+ * is sound, 1 on any fault, 2 on bad usage. Read-only; may run next to a server.
+ */
+#include "srv_commands.h"
+#include "srv_gc.h"
+
+#include "db.h"
+#include "db_blobs.h"
+
+#include <stdio.h>
+#include <string.h>
+
+static void
+usage(FILE *out)
+{
+    fputs("usage: idmatd check [--data-dir DIR]\n\n"
+          "Verifies the database (integrity, foreign keys) and every blob (present, right size,\n"
+          "right SHA-256: every file is read). Prints one line per fault and a summary; exits 0\n"
+          "when everything is sound, 1 on any fault. Files without a database row are not\n"
+          "faults: idmatd gc removes them. --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+          out);
+}
+
+static void
+print_fault(void *arg, const char *fault)
+{
+    printf("fault: %s\n", fault);
+    fflush(stdout);
+}
+
+int
+srv_cmd_check(int argc, char **argv)
+{
+    const char *data_dir = NULL;
+    for (int i = 0; i < argc; i++) {
+        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            usage(stdout);
+            return 0;
+        } else if (strcmp(argv[i], "--data-dir") == 0 && i + 1 < argc) {
+            data_dir = argv[++i];
+        } else {
+            fprintf(stderr, "idmatd check: unexpected argument \"%s\"\n\n", argv[i]);
+            usage(stderr);
+            return 2;
+        }
+    }
+    struct db *db = NULL;
+    int status = srv_open_existing("idmatd check", data_dir, &db);
+    if (status != 0)
+        return status;
+    struct db_check_stats st;
+    enum db_result r = db_check(db, print_fault, NULL, &st);
+    printf("checked %llu blobs (%llu bytes), %llu images, %llu derivatives: %llu faults; "
+           "%llu files without a row (%llu bytes) and %llu temporary files, for idmatd gc\n",
+           (unsigned long long)st.blobs, (unsigned long long)st.blob_bytes,
+           (unsigned long long)st.images, (unsigned long long)st.derivatives,
+           (unsigned long long)st.faults, (unsigned long long)st.orphans,
+           (unsigned long long)st.orphan_bytes, (unsigned long long)st.tmp_files);
+    if (r != DB_OK && r != DB_CORRUPT)
+        fprintf(stderr, "idmatd check: the check could not finish: %s\n", db_result_name(r));
+    db_close(&db);
+    return r == DB_OK ? 0 : 1;
+}

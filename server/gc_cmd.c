@@ -1,0 +1,230 @@
+/*
+ * Garbage collection of the blob store: `idmatd gc` for the operator, and the server's periodic
+ * pass (srv_gc.h). Both call db_gc(), which is safe next to a running server: what it removes
+ * is unreferenced and older than the grace period.
+ */
+#include "srv_commands.h"
+#include "srv_gc.h"
+
+#include "db.h"
+#include "db_blobs.h"
+#include "srv_log.h"
+
+#include <errno.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+
+#define DEFAULT_GRACE 86400
+
+/* One sentence of what a pass freed. */
+static void
+describe(const struct db_gc_stats *s, char *buf, size_t len)
+{
+    snprintf(buf, len,
+             "removed %llu blob files (%llu bytes), %llu blob rows and %llu temporary files "
+             "(%llu bytes)",
+             (unsigned long long)s->blobs, (unsigned long long)s->blob_bytes,
+             (unsigned long long)s->rows, (unsigned long long)s->tmp_files,
+             (unsigned long long)s->tmp_bytes);
+}
+
+int
+srv_open_existing(const char *cmd, const char *data_dir, struct db **out)
+{
+    *out = NULL;
+    if (data_dir == NULL || data_dir[0] == '\0')
+        data_dir = getenv("IDMATD_DATA_DIR");
+    if (data_dir == NULL || data_dir[0] == '\0')
+        data_dir = "./var";
+    char path[4200];
+    struct stat sb;
+    snprintf(path, sizeof path, "%s/idmat.db", data_dir);
+    if (stat(path, &sb) != 0) {
+        fprintf(stderr, "%s: no database in %s (%s): is --data-dir right?\n", cmd, data_dir,
+                strerror(errno));
+        return 2;
+    }
+    char err[512];
+    enum db_result r = db_open(data_dir, NULL, out, err, sizeof err);
+    if (r != DB_OK) {
+        fprintf(stderr, "%s: %s\n", cmd, err);
+        return r == DB_CORRUPT ? 1 : 2;
+    }
+    return 0;
+}
+
+/* ---- idmatd gc ------------------------------------------------------------------------------ */
+
+static void
+gc_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
+            "Removes blobs that no image or derivative references, blob files without a\n"
+            "database row and temporary files left by interrupted uploads, when older than\n"
+            "the grace period (default %d seconds). Safe while a server runs, as long as the\n"
+            "grace period is longer than an upload takes to commit (use 0 only with the server\n"
+            "stopped). --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+            DEFAULT_GRACE);
+}
+
+int
+srv_cmd_gc(int argc, char **argv)
+{
+    const char *data_dir = NULL;
+    long grace = DEFAULT_GRACE;
+    for (int i = 0; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            gc_usage(stdout);
+            return 0;
+        } else if (strcmp(a, "--data-dir") == 0 && v) {
+            data_dir = v;
+            i++;
+        } else if (strcmp(a, "--grace") == 0 && v) {
+            char *end = NULL;
+            errno = 0;
+            grace = strtol(v, &end, 10);
+            if (errno != 0 || end == v || *end != '\0' || grace < 0) {
+                fprintf(stderr, "idmatd gc: --grace takes a number of seconds, 0 or more\n");
+                return 2;
+            }
+            i++;
+        } else {
+            fprintf(stderr, "idmatd gc: unexpected argument \"%s\"\n\n", a);
+            gc_usage(stderr);
+            return 2;
+        }
+    }
+    struct db *db = NULL;
+    int status = srv_open_existing("idmatd gc", data_dir, &db);
+    if (status != 0)
+        return status;
+    struct db_gc_stats st;
+    enum db_result r = db_gc(db, grace, NULL, &st);
+    char what[256];
+    describe(&st, what, sizeof what);
+    printf("%s\n", what);
+    if (r != DB_OK) {
+        fprintf(stderr,
+                "idmatd gc: the pass did not finish cleanly: %s (%llu files could not "
+                "be removed)\n",
+                db_result_name(r), (unsigned long long)st.failures);
+        status = 1;
+    }
+    db_close(&db);
+    return status;
+}
+
+/* ---- the periodic pass ---------------------------------------------------------------------- */
+
+struct srv_gc {
+    struct db *db;
+    long interval_s, grace_s;
+    pthread_t thread;
+    pthread_mutex_t lock;
+    pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
+    bool stop;           /* under lock */
+    atomic_bool cancel;  /* read by db_gc between files */
+};
+
+static void
+run_pass(struct srv_gc *g)
+{
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    struct db_gc_stats st;
+    enum db_result r = db_gc(g->db, g->grace_s, &g->cancel, &st);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    double ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6;
+    char what[256];
+    describe(&st, what, sizeof what);
+    if (r != DB_OK)
+        srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
+                db_result_name(r), (unsigned long long)st.failures);
+    else if (st.blobs + st.rows + st.tmp_files > 0)
+        srv_log(SRV_LOG_INFO, "gc: %s in %.0f ms", what, ms);
+    else
+        srv_log(SRV_LOG_DEBUG, "gc: nothing to collect (%.0f ms)", ms);
+}
+
+static void *
+gc_main(void *arg)
+{
+    struct srv_gc *g = arg;
+    pthread_mutex_lock(&g->lock);
+    struct timespec next;
+    clock_gettime(CLOCK_MONOTONIC, &next);
+    next.tv_sec += g->interval_s;
+    while (!g->stop) {
+        pthread_cond_timedwait(&g->wake, &g->lock, &next);
+        struct timespec now;
+        clock_gettime(CLOCK_MONOTONIC, &now);
+        if (g->stop || now.tv_sec < next.tv_sec ||
+            (now.tv_sec == next.tv_sec && now.tv_nsec < next.tv_nsec))
+            continue; /* stopping, or woken early */
+        pthread_mutex_unlock(&g->lock);
+        run_pass(g);
+        pthread_mutex_lock(&g->lock);
+        clock_gettime(CLOCK_MONOTONIC, &next);
+        next.tv_sec += g->interval_s;
+    }
+    pthread_mutex_unlock(&g->lock);
+    return NULL;
+}
+
+int
+srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out)
+{
+    *out = NULL;
+    if (interval_s <= 0)
+        return 0;
+    struct srv_gc *g = calloc(1, sizeof *g);
+    if (g == NULL)
+        return -1;
+    g->db = db;
+    g->interval_s = interval_s;
+    g->grace_s = grace_s;
+    atomic_init(&g->cancel, false);
+    pthread_condattr_t attr;
+    pthread_condattr_init(&attr);
+    pthread_condattr_setclock(&attr, CLOCK_MONOTONIC);
+    pthread_cond_init(&g->wake, &attr);
+    pthread_condattr_destroy(&attr);
+    pthread_mutex_init(&g->lock, NULL);
+    int rc = pthread_create(&g->thread, NULL, gc_main, g);
+    if (rc != 0) {
+        pthread_cond_destroy(&g->wake);
+        pthread_mutex_destroy(&g->lock);
+        free(g);
+        errno = rc;
+        return -1;
+    }
+    srv_log(SRV_LOG_INFO, "gc: a pass every %ld s, grace period %ld s", interval_s, grace_s);
+    *out = g;
+    return 0;
+}
+
+void
+srv_gc_stop(struct srv_gc **gcp)
+{
+    struct srv_gc *g = gcp ? *gcp : NULL;
+    if (g == NULL)
+        return;
+    atomic_store(&g->cancel, true);
+    pthread_mutex_lock(&g->lock);
+    g->stop = true;
+    pthread_cond_signal(&g->wake);
+    pthread_mutex_unlock(&g->lock);
+    pthread_join(g->thread, NULL);
+    pthread_cond_destroy(&g->wake);
+    pthread_mutex_destroy(&g->lock);
+    free(g);
+    *gcp = NULL;
+}

@@ -1,0 +1,27 @@
+/*
+ * srv_gc: the server's periodic garbage collection of the blob store (db_gc() every interval, in
+ * a thread of its own, logging what it freed), and what `idmatd gc` and `idmatd check` share.
+ * srv_gc_start() and srv_gc_stop() are called from the serving thread only.
+ */
+#ifndef SRV_GC_H
+#define SRV_GC_H
+
+struct db;
+struct srv_gc;
+
+/* Starts the thread: a pass every interval_s seconds (the first one interval_s after the start),
+ * collecting what is older than grace_s. *out is NULL when interval_s is 0 (off). 0 on success,
+ * -1 (errno) when the thread cannot be started. */
+int srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out);
+
+/* Wakes the thread, cancels a pass in progress (it stops between two files), waits for it and
+ * frees everything; sets *gc to NULL. NULL-safe. */
+void srv_gc_stop(struct srv_gc **gc);
+
+/* For `idmatd gc` and `idmatd check`: opens the database of data_dir (NULL or "": then
+ * $IDMATD_DATA_DIR, then ./var), which must exist already (these commands never create one). On
+ * failure prints why, prefixed by cmd, and returns the exit status: 2 when there is no usable data
+ * directory, 1 when the database is damaged. */
+int srv_open_existing(const char *cmd, const char *data_dir, struct db **out);
+
+#endif

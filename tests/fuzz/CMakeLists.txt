@@ -1,0 +1,20 @@
+# Fuzz targets. With IDMAT_FUZZ (clang) each is a libFuzzer binary:
+#   cmake -S . -B build-fuzz -DCMAKE_C_COMPILER=clang -DIDMAT_FUZZ=ON && cmake --build build-fuzz
+#   build-fuzz/tests/fuzz/fuzz_index tests/fuzz/corpus/index -max_total_time=60
+# Without it each is linked with replay.c and run over its seed corpus as a ctest test, so
+# every build (the sanitizer build too) exercises the targets.
+function(idmat_fuzz_target name corpus)
+  add_executable(${name} ${name}.c)
+  target_link_libraries(${name} PRIVATE idmat_flags ${ARGN})
+  if(IDMAT_FUZZ)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  else()
+    target_sources(${name} PRIVATE replay.c)
+    file(GLOB seeds CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${corpus}/*)
+    add_test(NAME ${name} COMMAND ${name} ${seeds})
+    set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 60)
+  endif()
+endfunction()
+
+idmat_fuzz_target(fuzz_index index idmat_model PkgConfig::CJSON)
+idmat_fuzz_target(fuzz_route route idmat_api)

@@ -1,0 +1,478 @@
+/*
+ * Texture images over HTTP (issue 5): upload by spec file name, every refusal with its status
+ * and rule, the stored file served back byte for byte (ETag, 304, Range), colour profiles
+ * removed, and a server killed in the middle of an upload leaving nothing half stored.
+ */
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+#include <cmocka.h>
+
+#include "gen.h"
+#include "harness.h"
+#include "img_probe.h"
+
+#define TEX "/v1/projects/acme/textures/Oak"
+
+static struct th_server server;
+
+static void
+must(const struct th_server *s, const char *method, const char *path, const char *json, long want)
+{
+    struct th_response r;
+    assert_int_equal(th_json_request(s, method, path, json, &r), 0);
+    if (r.status != want)
+        fail_msg("%s %s: %ld, want %ld: %s", method, path, r.status, want, r.body);
+    th_response_free(&r);
+}
+
+static void
+fixture(const struct th_server *s)
+{
+    must(s, "POST", "/v1/projects", "{\"Name\":\"acme\"}", 201);
+    must(s, "PUT", TEX, "{\"PatchSize\":{\"Width\":0.5,\"Height\":0.5}}", 201);
+    must(s, "PUT", "/v1/projects/acme/materials/OakMat",
+         "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.5,\"Blue\":0.5},\"DiffuseMap\":\"Oak\"}", 201);
+}
+
+static int
+start(void **state)
+{
+    th_server_start(&server, NULL, NULL);
+    fixture(&server);
+    return 0;
+}
+
+static int
+stop(void **state)
+{
+    int rc = th_server_stop(&server);
+    th_server_cleanup(&server);
+    return rc == 0 ? 0 : -1;
+}
+
+static void
+make(struct gen_buf *out, enum img_format f, uint32_t w, uint32_t h, unsigned ch,
+     enum gen_pattern pat, enum gen_profile prof, long cut)
+{
+    struct gen_recipe r = {
+        .format = f, .w = w, .h = h, .ch = ch, .pattern = pat, .profile = prof, .cut = cut};
+    gen_make(&r, out, NULL);
+}
+
+static void
+put_image(const struct th_server *s, const char *file, const struct gen_buf *b,
+          struct th_response *r)
+{
+    char path[256];
+    snprintf(path, sizeof path, TEX "/images/%s", file);
+    assert_int_equal(th_request(s, "PUT", path, NULL, (const char *)b->data, b->len, r), 0);
+}
+
+static void
+test_upload_and_serve_back(void **state)
+{
+    struct gen_buf jpg;
+    make(&jpg, IMG_FORMAT_JPEG, 1024, 1024, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    struct th_response r;
+    put_image(&server, "diffuse_std.jpg", &jpg, &r);
+    if (r.status != 201)
+        fail_msg("upload: %ld %s", r.status, r.body);
+    char etag[100], loc[300];
+    assert_non_null(th_header(&r, "ETag", etag, sizeof etag));
+    assert_string_equal(th_header(&r, "Location", loc, sizeof loc), TEX "/images/diffuse_std.jpg");
+    cJSON *doc = th_json(&r);
+    assert_int_equal(cJSON_GetObjectItem(doc, "width")->valueint, 1024);
+    assert_int_equal(cJSON_GetObjectItem(doc, "channels")->valueint, 3);
+    assert_string_equal(cJSON_GetObjectItem(doc, "format")->valuestring, "jpeg");
+    assert_int_equal((size_t)cJSON_GetObjectItem(doc, "bytes")->valuedouble, jpg.len);
+    char quoted[80];
+    snprintf(quoted, sizeof quoted, "\"%s\"", cJSON_GetObjectItem(doc, "sha256")->valuestring);
+    assert_string_equal(etag, quoted); /* the strong ETag is the content's SHA-256 */
+    const cJSON *mean = cJSON_GetObjectItem(doc, "mean");
+    assert_true(cJSON_IsNumber(cJSON_GetObjectItem(mean, "Red")));
+    cJSON_Delete(doc);
+    th_response_free(&r);
+
+    /* byte for byte back, with the same ETag; HEAD agrees */
+    assert_int_equal(th_request(&server, "GET", TEX "/images/diffuse_std.jpg", NULL, NULL, 0, &r),
+                     0);
+    assert_int_equal(r.status, 200);
+    assert_int_equal(r.body_len, jpg.len);
+    assert_memory_equal(r.body, jpg.data, jpg.len);
+    char ct[64], got[100];
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "image/jpeg");
+    assert_string_equal(th_header(&r, "ETag", got, sizeof got), etag);
+    th_response_free(&r);
+
+    char inm[120];
+    snprintf(inm, sizeof inm, "If-None-Match: %s", etag);
+    const char *h304[] = {inm, NULL};
+    assert_int_equal(th_request(&server, "GET", TEX "/images/diffuse_std.jpg", h304, NULL, 0, &r),
+                     0);
+    assert_int_equal(r.status, 304);
+    assert_int_equal(r.body_len, 0);
+    th_response_free(&r);
+
+    const char *hr[] = {"Range: bytes=10-19", NULL};
+    assert_int_equal(th_request(&server, "GET", TEX "/images/diffuse_std.jpg", hr, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 206);
+    assert_int_equal(r.body_len, 10);
+    assert_memory_equal(r.body, jpg.data + 10, 10);
+    char cr[64], want_cr[64];
+    snprintf(want_cr, sizeof want_cr, "bytes 10-19/%zu", jpg.len);
+    assert_string_equal(th_header(&r, "Content-Range", cr, sizeof cr), want_cr);
+    th_response_free(&r);
+
+    const char *hs[] = {"Range: bytes=-5", NULL};
+    assert_int_equal(th_request(&server, "GET", TEX "/images/diffuse_std.jpg", hs, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 206);
+    assert_memory_equal(r.body, jpg.data + jpg.len - 5, 5);
+    th_response_free(&r);
+
+    const char *hbad[] = {"Range: bytes=99999999-", NULL};
+    assert_int_equal(th_request(&server, "GET", TEX "/images/diffuse_std.jpg", hbad, NULL, 0, &r),
+                     0);
+    th_assert_problem(&r, 416, "R-API-RANGE", "header", "Range");
+    th_response_free(&r);
+
+    /* listed; a second upload of the name replaces (200) */
+    assert_int_equal(th_request(&server, "GET", TEX "/images", NULL, NULL, 0, &r), 0);
+    assert_non_null(strstr(r.body, "\"file\":\"diffuse_std.jpg\""));
+    th_response_free(&r);
+    put_image(&server, "diffuse_std.jpg", &jpg, &r);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    gen_buf_free(&jpg);
+
+    /* the material that maps it no longer warns about a missing diffuse image */
+    assert_int_equal(
+        th_request(&server, "GET", "/v1/projects/acme/materials/OakMat", NULL, NULL, 0, &r), 0);
+    assert_null(strstr(r.body, "no diffuse image"));
+    th_response_free(&r);
+}
+
+struct refusal {
+    const char *file;
+    enum img_format format;
+    uint32_t w, h;
+    unsigned ch;
+    enum gen_pattern pattern;
+    long cut;
+    long status;
+    const char *rule;
+};
+
+static void
+test_refusals(void **state)
+{
+    const struct refusal cases[] = {
+        {"diffuse.jpg", IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, 0, 422, "R-TEX-5"},
+        {"shine_std.jpg", IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, 0, 422, "R-TEX-5"},
+        {"diffuse_mid.jpg", IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, 0, 422, "R-TEX-5"},
+        {"diffuse_std.gif", IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, 0, 422, "R-TEX-5"},
+        /* content and extension disagree */
+        {"diffuse_low.png", IMG_FORMAT_JPEG, 512, 512, 3, GEN_COLOUR, 0, 422, "R-TEX-1"},
+        /* truncated: refused, never half stored */
+        {"diffuse_high.jpg", IMG_FORMAT_JPEG, 512, 512, 3, GEN_COLOUR, -400, 422, NULL},
+        {"normals_std.png", IMG_FORMAT_PNG, 256, 256, 3, GEN_COLOUR, -100, 422, NULL},
+        /* grey maps must be grey, sheen must carry alpha (R-PAR-1) */
+        {"roughness_std.png", IMG_FORMAT_PNG, 256, 256, 3, GEN_COLOUR, 0, 422, "R-PAR-1"},
+        {"metalness_std.webp", IMG_FORMAT_WEBP, 256, 256, 3, GEN_COLOUR, 0, 422, "R-PAR-1"},
+        {"sheen_std.png", IMG_FORMAT_PNG, 256, 256, 3, GEN_COLOUR, 0, 422, "R-PAR-1"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const struct refusal *c = &cases[i];
+        struct gen_buf b;
+        make(&b, c->format, c->w, c->h, c->ch, c->pattern, GEN_PROFILE_NONE, c->cut);
+        struct th_response r;
+        put_image(&server, c->file, &b, &r);
+        if (r.status != c->status)
+            fail_msg("%s: %ld, want %ld: %s", c->file, r.status, c->status, r.body);
+        th_assert_problem(&r, c->status, c->rule, NULL, NULL);
+        th_response_free(&r);
+        gen_buf_free(&b);
+        /* nothing of it was stored */
+        char path[256];
+        snprintf(path, sizeof path, TEX "/images/%s", c->file);
+        assert_int_equal(th_request(&server, "GET", path, NULL, NULL, 0, &r), 0);
+        if (r.status != 404 && r.status != 422)
+            fail_msg("%s is readable after a refused upload: %ld", c->file, r.status);
+        th_response_free(&r);
+    }
+}
+
+static void
+test_not_an_image_is_415(void **state)
+{
+    static const char text[] = "this is not an image, it is a text file that says so";
+    struct th_response r;
+    assert_int_equal(
+        th_request(&server, "PUT", TEX "/images/diffuse_std.webp", NULL, text, sizeof text - 1, &r),
+        0);
+    th_assert_problem(&r, 415, "R-TEX-1", "path", TEX "/images/diffuse_std.webp");
+    th_response_free(&r);
+}
+
+static void
+test_pixel_bomb_refused_from_header(void **state)
+{
+    struct gen_buf b;
+    gen_png_header(100000, 100000, &b);
+    struct timespec t0, t1;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    struct th_response r;
+    put_image(&server, "diffuse_high.png", &b, &r);
+    clock_gettime(CLOCK_MONOTONIC, &t1);
+    th_assert_problem(&r, 422, "R-API-IMAGE-SIZE", NULL, NULL);
+    assert_non_null(strstr(r.body, "100000 x 100000"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+}
+
+static void
+test_grey_and_sheen_accepted(void **state)
+{
+    struct gen_buf b;
+    struct th_response r;
+    make(&b, IMG_FORMAT_PNG, 512, 512, 1, GEN_GREY, GEN_PROFILE_NONE, 0);
+    put_image(&server, "roughness_low.png", &b, &r);
+    if (r.status != 201)
+        fail_msg("grey roughness: %ld %s", r.status, r.body);
+    cJSON *doc = th_json(&r);
+    assert_int_equal(cJSON_GetObjectItem(doc, "channels")->valueint, 1);
+    cJSON_Delete(doc);
+    th_response_free(&r);
+    gen_buf_free(&b);
+
+    make(&b, IMG_FORMAT_PNG, 512, 512, 4, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    put_image(&server, "sheen_low.png", &b, &r);
+    if (r.status != 201)
+        fail_msg("RGBA sheen: %ld %s", r.status, r.body);
+    th_response_free(&r);
+    gen_buf_free(&b);
+
+    /* a non-power-of-two size is kept, with its R-TEX-2 warning */
+    make(&b, IMG_FORMAT_JPEG, 600, 600, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    put_image(&server, "diffuse_delta_std.jpg", &b, &r);
+    assert_int_equal(r.status, 201);
+    assert_non_null(strstr(r.body, "R-TEX-2"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+}
+
+/* The file served back carries no colour metadata, whatever came in (R-TEX-3). */
+static unsigned
+served_colour_tags(const struct th_server *s, const char *file)
+{
+    char path[256];
+    snprintf(path, sizeof path, TEX "/images/%s", file);
+    struct th_response r;
+    assert_int_equal(th_request(s, "GET", path, NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    struct gen_buf b = {(unsigned char *)r.body, r.body_len};
+    int fd = gen_fd(&b);
+    struct img_info info;
+    assert_int_equal(img_probe_fd(fd, NULL, &info), IMG_OK);
+    close(fd);
+    th_response_free(&r);
+    return info.colour;
+}
+
+static void
+test_profiles_removed(void **state)
+{
+    struct gen_buf b;
+    struct th_response r;
+    make(&b, IMG_FORMAT_JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_SRGB, 0);
+    put_image(&server, "diffuse_low.jpg", &b, &r);
+    assert_int_equal(r.status, 201);
+    assert_non_null(strstr(r.body, "\"icc\":\"stripped\""));
+    assert_non_null(strstr(r.body, "R-TEX-3"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(served_colour_tags(&server, "diffuse_low.jpg"), 0);
+
+    make(&b, IMG_FORMAT_PNG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_ADOBE, 0);
+    put_image(&server, "normals_low.png", &b, &r);
+    assert_int_equal(r.status, 201);
+    assert_non_null(strstr(r.body, "\"icc\":\"converted\""));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(served_colour_tags(&server, "normals_low.png"), 0);
+}
+
+static void
+test_delete(void **state)
+{
+    struct gen_buf b;
+    struct th_response r;
+    make(&b, IMG_FORMAT_WEBP, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    put_image(&server, "alpha_high.webp", &b, &r);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    /* alpha is a grey map: the colour pattern is refused, a grey one accepted */
+    make(&b, IMG_FORMAT_WEBP, 256, 256, 1, GEN_GREY, GEN_PROFILE_NONE, 0);
+    put_image(&server, "alpha_high.webp", &b, &r);
+    assert_int_equal(r.status, 201);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(
+        th_request(&server, "DELETE", TEX "/images/alpha_high.webp", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 204);
+    th_response_free(&r);
+    assert_int_equal(th_request(&server, "GET", TEX "/images/alpha_high.webp", NULL, NULL, 0, &r),
+                     0);
+    th_assert_problem(&r, 404, "R-API-NOT-FOUND", NULL, NULL);
+    th_response_free(&r);
+    assert_int_equal(
+        th_request(&server, "DELETE", TEX "/images/alpha_high.webp", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 404);
+    th_response_free(&r);
+}
+
+static void
+test_wrong_targets(void **state)
+{
+    struct gen_buf b;
+    struct th_response r;
+    make(&b, IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    /* a material is not a texture; a texture that does not exist */
+    assert_int_equal(th_request(&server, "PUT",
+                                "/v1/projects/acme/textures/OakMat/images/diffuse_std.jpg", NULL,
+                                (const char *)b.data, b.len, &r),
+                     0);
+    th_assert_problem(&r, 404, "R-API-NOT-FOUND", NULL, NULL);
+    th_response_free(&r);
+    assert_int_equal(th_request(&server, "PUT",
+                                "/v1/projects/acme/textures/Nope/images/diffuse_std.jpg", NULL,
+                                (const char *)b.data, b.len, &r),
+                     0);
+    th_assert_problem(&r, 404, "R-API-NOT-FOUND", NULL, NULL);
+    th_response_free(&r);
+    /* anonymous writes are refused */
+    assert_int_equal(th_request_as(&server, NULL, "PUT", TEX "/images/diffuse_std.jpg", NULL,
+                                   (const char *)b.data, b.len, &r),
+                     0);
+    th_assert_problem(&r, 401, "R-API-AUTH", NULL, NULL);
+    th_response_free(&r);
+    gen_buf_free(&b);
+}
+
+static void
+test_upload_limit_before_body(void **state)
+{
+    struct th_server s;
+    const char *extra[] = {"--max-upload-bytes", "4096", NULL};
+    th_server_start(&s, NULL, extra);
+    fixture(&s);
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_JPEG, 1024, 1024, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    assert_true(b.len > 4096);
+    struct th_response r;
+    put_image(&s, "diffuse_std.jpg", &b, &r);
+    th_assert_problem(&r, 413, "R-API-BODY-SIZE", "header", "Content-Length");
+    th_response_free(&r);
+    /* chunked, without a Content-Length: counted as it arrives */
+    const char *chunked[] = {"Transfer-Encoding: chunked", NULL};
+    assert_int_equal(th_request(&s, "PUT", TEX "/images/diffuse_std.jpg", chunked,
+                                (const char *)b.data, b.len, &r),
+                     0);
+    th_assert_problem(&r, 413, "R-API-BODY-SIZE", NULL, NULL);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
+static int
+connect_to(int port)
+{
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port)};
+    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, (struct sockaddr *)&sin, sizeof sin) != 0) {
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+static void
+test_sigkill_mid_upload_leaves_nothing(void **state)
+{
+    struct th_server s;
+    th_server_start(&s, NULL, NULL);
+    fixture(&s);
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_PNG, 1024, 1024, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    int fd = connect_to(s.port);
+    assert_true(fd >= 0);
+    char head[512];
+    int n = snprintf(head, sizeof head,
+                     "PUT " TEX "/images/diffuse_std.png HTTP/1.1\r\nHost: t\r\n"
+                     "Authorization: Bearer %s\r\nContent-Length: %zu\r\n\r\n",
+                     s.token, b.len);
+    assert_int_equal(write(fd, head, (size_t)n), n);
+    assert_int_equal(write(fd, b.data, b.len / 2), (ssize_t)(b.len / 2));
+    usleep(300 * 1000);
+    kill(s.pid, SIGKILL);
+    int status;
+    waitpid(s.pid, &status, 0);
+    s.pid = 0;
+    close(fd);
+
+    /* the store is sound, and no image row exists */
+    const char *check[] = {"check", "--data-dir", s.data_dir, NULL};
+    char *out = NULL;
+    int rc = th_run(check, &out);
+    if (rc != 0)
+        fail_msg("idmatd check after SIGKILL: exit %d: %s", rc, out);
+    free(out);
+    struct th_server again;
+    th_server_start(&again, s.data_dir, NULL);
+    struct th_response r;
+    assert_int_equal(th_request(&again, "GET", TEX "/images", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    assert_non_null(strstr(r.body, "\"items\":[]"));
+    th_response_free(&r);
+    /* and the same upload, complete, now succeeds */
+    put_image(&again, "diffuse_std.png", &b, &r);
+    assert_int_equal(r.status, 201);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&again), 0);
+    rc = th_run(check, &out);
+    if (rc != 0)
+        fail_msg("idmatd check after the retry: exit %d: %s", rc, out);
+    free(out);
+    gen_buf_free(&b);
+    th_server_cleanup(&s);
+}
+
+int
+main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_upload_and_serve_back),
+        cmocka_unit_test(test_refusals),
+        cmocka_unit_test(test_not_an_image_is_415),
+        cmocka_unit_test(test_pixel_bomb_refused_from_header),
+        cmocka_unit_test(test_grey_and_sheen_accepted),
+        cmocka_unit_test(test_profiles_removed),
+        cmocka_unit_test(test_delete),
+        cmocka_unit_test(test_wrong_targets),
+        cmocka_unit_test(test_upload_limit_before_body),
+        cmocka_unit_test(test_sigkill_mid_upload_leaves_nothing),
+    };
+    return cmocka_run_group_tests(tests, start, stop);
+}
