@@ -17,6 +17,7 @@
 #include <sys/types.h>
 
 struct db;
+struct api_derive_pool;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -56,7 +57,10 @@ struct api_ctx {
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;
-    int icc_mode;        /* enum img_icc_mode: what to do with embedded colour profiles */
+    int icc_mode; /* enum img_icc_mode: what to do with embedded colour profiles */
+    struct api_derive_pool *derive;            /* the derivative workers */
+    int jpeg_quality, webp_quality, png_level; /* of derivatives */
+    bool warm;           /* compute the standard derivatives of every upload right away */
     const char *version; /* idmatd's version string */
 };
 
@@ -117,9 +121,23 @@ struct api_header {
     char *value; /* owned by the response */
 };
 
+/* An answer that is not ready yet: a handler that must wait for work on another thread (a
+ * derivative being computed) sets res->deferred instead of a status. The server then parks
+ * the request without holding a thread, and calls finish() once arm()'s wake-up came. */
+struct api_deferred {
+    /* True when the answer is ready now; otherwise wake(arg) is called once, from another
+     * thread, when it is. */
+    bool (*arm)(struct api_deferred *d, void (*wake)(void *arg), void *arg);
+    /* Fills res (which holds what the handler had set already). */
+    void (*finish)(struct api_deferred *d, struct api_request *req, struct api_response *res);
+    /* Frees d. */
+    void (*release)(struct api_deferred *d);
+};
+
 struct api_response {
-    const char *request_id; /* set by the server; problem bodies carry it */
-    const char *instance;   /* the request path; problem bodies carry it */
+    struct api_deferred *deferred; /* see struct api_deferred; the server takes it */
+    const char *request_id;        /* set by the server; problem bodies carry it */
+    const char *instance;          /* the request path; problem bodies carry it */
     int status;
     const char *content_type;
     char *body; /* owned by the response (malloc); NULL when empty or static */
@@ -219,6 +237,9 @@ bool api_header_add(struct api_response *res, const char *name, const char *valu
 /* Answers with fd_length bytes of the open file fd from offset; takes ownership of fd. */
 void api_file(struct api_response *res, int status, const char *content_type, int fd,
               uint64_t offset, uint64_t length);
+
+/* The body of GET /metrics (Prometheus text format); malloc'd, caller frees. */
+char *api_metrics_text(const struct api_ctx *ctx);
 
 /* Frees what res owns and zeroes it. */
 void api_response_cleanup(struct api_response *res);

@@ -10,6 +10,7 @@
 #include "api.h"
 #include "api_util.h"
 #include "db_store.h"
+#include "img_check.h"
 
 /* system.c */
 api_handler_fn api_healthz;
@@ -41,6 +42,17 @@ api_handler_fn api_image_list;
 api_handler_fn api_image_get;
 api_handler_fn api_image_put;
 api_handler_fn api_image_delete;
+
+/* derive.c */
+api_handler_fn api_metrics;
+struct db_image;
+/* Answers GET of a derivative of tex: map and resolution, ext NULL to negotiate by Accept. */
+void api_derivative_get(struct api_request *req, struct api_response *res,
+                        const struct db_project *p, const struct db_entity *tex, enum img_map map,
+                        enum img_res resolution, const char *ext);
+/* Queues the standard derivatives (low, std, high) of a new upload, in format f. */
+void api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map map,
+                         uint32_t source_edge, uint32_t std_edge, enum img_format f);
 
 /* index.c */
 api_handler_fn api_index_get;

@@ -94,12 +94,62 @@ image_precondition(struct api_request *req, struct api_response *res, char *buf,
     return false;
 }
 
+/* Answers 412 for a failed image_precondition, naming the header that asked. */
+static void
+image_precondition_failed(struct api_response *res, const char *if_sha256)
+{
+    if (if_sha256 != NULL && if_sha256[0] == '\0')
+        api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-None-Match",
+                       "the image exists already (If-None-Match: *)");
+    else
+        api_precondition_failed(res);
+}
+
+/* Whether the current image meets if_sha256 now. db_image_put checks again in its transaction;
+ * this only spares a conditional upload that cannot succeed its decode, and the blob it would
+ * leave behind. A database error is left for that transaction to report. */
+static bool
+image_precondition_holds(struct api_request *req, int64_t tex_id, const struct img_name *name,
+                         const char *if_sha256)
+{
+    if (if_sha256 == NULL)
+        return true;
+    struct db_image cur = {0};
+    enum db_result r =
+        db_image_get(req->ctx->db, tex_id, img_map_name(name->map), img_res_name(name->res), &cur);
+    bool holds = r == DB_OK          ? strcmp(cur.sha256, if_sha256) == 0
+                 : r == DB_NOT_FOUND ? if_sha256[0] == '\0'
+                                     : true;
+    db_image_cleanup(&cur);
+    return holds;
+}
+
+static bool file_param_ext(struct api_request *req, struct api_response *res, struct img_name *name,
+                           bool without_ext, bool *has_ext);
+
 /* The {file} of the path (parameter 2) as a spec file name; answers 422 when it is not one. */
 static bool
 file_param(struct api_request *req, struct api_response *res, struct img_name *name)
 {
+    return file_param_ext(req, res, name, false, NULL);
+}
+
+/* file_param, and when without_ext is allowed also "<map>_<res>" (then *has_ext is false). */
+static bool
+file_param_ext(struct api_request *req, struct api_response *res, struct img_name *name,
+               bool without_ext, bool *has_ext)
+{
     const char *file = req->n_params > 2 ? req->params[2] : "";
     enum img_name_fault f = img_name_parse(file, strlen(file), name);
+    if (has_ext != NULL)
+        *has_ext = true;
+    if (f != IMG_NAME_OK && without_ext && strchr(file, '.') == NULL && strlen(file) < 64) {
+        char with[80];
+        snprintf(with, sizeof with, "%s.jpg", file);
+        f = img_name_parse(with, strlen(with), name);
+        if (f == IMG_NAME_OK && has_ext != NULL)
+            *has_ext = false;
+    }
     if (f == IMG_NAME_OK)
         return true;
     char detail[300];
@@ -133,6 +183,13 @@ image_refused(struct api_response *res, enum img_result r, const struct img_info
                  "the image is %" PRIu32 " x %" PRIu32 " pixels; this server takes at most %" PRIu64
                  " pixels and %" PRIu32 " per side",
                  info->width, info->height, ctx->max_image_pixels, ctx->max_image_edge);
+        break;
+    case IMG_TOO_COMPLEX: /* a limit of this server, not a fault of the format (R-TEX-1) */
+        rule = "R-API-IMAGE-SCANS";
+        snprintf(detail, sizeof detail,
+                 "the progressive JPEG has more than %u scans, more than this server decodes: "
+                 "save it as baseline JPEG, or progressive with the encoder's standard script",
+                 IMG_DEFAULT_MAX_SCANS);
         break;
     case IMG_NOMEM:
         api_db_failure(res, DB_NOMEM);
@@ -228,8 +285,13 @@ api_image_put(struct api_request *req, struct api_response *res)
                        "the request needs the image file as its body (curl -T file URL)");
         goto out;
     }
+    if (!image_precondition_holds(req, tex.id, &name, if_sha256)) {
+        image_precondition_failed(res, if_sha256);
+        goto out;
+    }
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
-                                .max_edge = req->ctx->max_image_edge};
+                                .max_edge = req->ctx->max_image_edge,
+                                .max_scans = IMG_DEFAULT_MAX_SCANS};
     enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
     if (ir != IMG_OK) {
         image_refused(res, ir, &info, req->ctx);
@@ -299,7 +361,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     bool replaced = false;
     r = db_image_put(req->ctx->db, tex.id, &spec, &blob, if_sha256, &im, &replaced);
     if (r == DB_PRECONDITION) {
-        api_precondition_failed(res);
+        image_precondition_failed(res, if_sha256);
     } else if (r == DB_NOT_FOUND) {
         api_not_found(res, "texture", tex.name); /* deleted meanwhile */
     } else if (r != DB_OK) {
@@ -307,6 +369,16 @@ api_image_put(struct api_request *req, struct api_response *res)
     } else {
         char etag[80], location[800];
         image_etag(etag, sizeof etag, im.sha256);
+        const char *warm = api_query(req, "warm");
+        if (req->ctx->warm || (warm != NULL && strcmp(warm, "1") == 0)) {
+            cJSON *doc = cJSON_Parse(tex.doc);
+            const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
+            uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
+            cJSON_Delete(doc);
+            api_derivative_warm(req->ctx, im.sha256, name.map,
+                                (uint32_t)(im.width > im.height ? im.width : im.height), std_edge,
+                                info.format);
+        }
         api_json(res, replaced ? 200 : 201, image_json(p.name, tex.name, &im));
         api_header_add(res, "ETag", etag);
         if (!replaced) {
@@ -411,14 +483,20 @@ api_image_get(struct api_request *req, struct api_response *res)
         db_project_cleanup(&p);
         return;
     }
-    if (!file_param(req, res, &name))
+    bool has_ext = true;
+    if (!file_param_ext(req, res, &name, true, &has_ext))
         goto out;
     enum db_result r =
         db_image_get(req->ctx->db, tex.id, img_map_name(name.map), img_res_name(name.res), &im);
-    if (r == DB_OK && strcmp(im.format, img_format_name(name.format)) != 0)
-        r = DB_NOT_FOUND; /* stored in another format */
+    if (r == DB_OK && (!has_ext || strcmp(im.format, img_format_name(name.format)) != 0))
+        r = DB_NOT_FOUND; /* not uploaded as such: a derivative answers */
     if (r == DB_NOT_FOUND) {
-        api_not_found(res, "image", req->params[2]);
+        const char *dot = strrchr(req->params[2], '.');
+        const char *ext = !has_ext                         ? NULL
+                          : name.format == IMG_FORMAT_PNG  ? "png"
+                          : name.format == IMG_FORMAT_WEBP ? "webp"
+                                                           : (dot ? "jpeg" : NULL);
+        api_derivative_get(req, res, &p, &tex, name.map, name.res, ext);
         goto out;
     }
     if (r != DB_OK) {

@@ -315,7 +315,8 @@ api_answer_not_modified(struct api_response *res, const char *etag)
     res->static_body = NULL;
     res->body_len = 0;
     res->status = 304;
-    api_header_add(res, "ETag", etag);
+    if (etag != NULL) /* NULL: the caller has added it already */
+        api_header_add(res, "ETag", etag);
 }
 
 void

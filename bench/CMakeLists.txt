@@ -6,4 +6,9 @@ if(BENCH_CURL_FOUND)
   target_link_libraries(idmat_bench PRIVATE idmat_flags PkgConfig::BENCH_CURL PkgConfig::CJSON)
   # the idmatd of this build, started when no --url is given
   target_compile_definitions(idmat_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
+
+  # texture uploads against a plain libjpeg decode of the same files
+  add_executable(upload_bench upload_bench.c)
+  target_link_libraries(upload_bench PRIVATE idmat_flags PkgConfig::BENCH_CURL PkgConfig::JPEG m)
+  target_compile_definitions(upload_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
 endif()

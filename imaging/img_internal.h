@@ -2,8 +2,10 @@
  * img_internal: private to imaging/, never included from another folder. The byte source over
  * a descriptor (pread, so the caller's offset is untouched), a buffered sequential reader for
  * the decoders, the write side, the one container walker per format (JPEG segments, PNG chunks,
- * WebP RIFF chunks) that probe and ICC strip share, and the per-format decode/encode entry points
- * behind img_decode.h and img_encode.h. Everything here is per call; thread-safe.
+ * WebP RIFF chunks) that probe and ICC strip share, the per-format decode/encode entry points
+ * behind img_decode.h and img_encode.h, and the row streaming (struct img_rows, struct
+ * img_writer) that derivatives use so that no whole image is held. Everything here is per call
+ * or per object; thread-safe.
  */
 #ifndef IMG_INTERNAL_H
 #define IMG_INTERNAL_H
@@ -91,12 +93,98 @@ enum img_result img_jpeg_decode(const struct img_in *in, const struct img_info *
 enum img_result img_webp_decode(const struct img_in *in, const struct img_info *info,
                                 struct img_pixels *px);
 
-/* Per-format encoders behind img_encode (px and opts already validated). */
-enum img_result img_png_encode(const struct img_pixels *px, int out_fd);
-enum img_result img_jpeg_encode(const struct img_pixels *px, const struct img_encode_opts *opts,
-                                int out_fd);
-enum img_result img_webp_encode(const struct img_pixels *px, const struct img_encode_opts *opts,
-                                int out_fd);
+/*
+ * Row streaming, for derivatives (no whole image in memory on either side).
+ *
+ * struct img_rows hands out decoded rows one at a time: JPEG and non-interlaced PNG straight
+ * from the decoder; WebP and interlaced PNG are decoded whole first (held in whole) and then
+ * handed out. img_rows_finish must follow the last row: it reads the rest of the file, so that
+ * a cut or damaged tail is refused as by img_decode_fd. The struct must not move between open
+ * and cleanup (the decoder points into it).
+ */
+struct img_rows {
+    enum img_format format;
+    uint32_t width; /* of the decoded rows (JPEG: after the DCT scale) */
+    uint32_t height;
+    unsigned channels;
+    uint32_t next; /* rows handed out so far */
+    struct img_in in;
+    struct img_pixels whole; /* the decoded image when not streamed */
+    void *job;               /* the per-format decoder between calls */
+};
+
+/* Probes fd against limits and opens the decoder; *info as from img_decode_fd. On failure
+ * rows needs img_rows_cleanup all the same (safe on every state). */
+enum img_result img_rows_open(int fd, const struct img_limits *limits,
+                              const struct img_decode_opts *opts, struct img_info *info,
+                              struct img_rows *rows);
+/* The next row (width * channels bytes), valid until the next call. IMG_INVALID past the end. */
+enum img_result img_rows_next(struct img_rows *rows, const unsigned char **row);
+/* After the last row: the file's tail checked. */
+enum img_result img_rows_finish(struct img_rows *rows);
+void img_rows_cleanup(struct img_rows *rows);
+
+enum img_result img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
+                                   const struct img_limits *limits, unsigned scale_denom);
+enum img_result img_jpeg_rows_next(struct img_rows *rows, const unsigned char **row);
+enum img_result img_jpeg_rows_finish(struct img_rows *rows);
+void img_jpeg_rows_cleanup(struct img_rows *rows);
+enum img_result img_png_rows_open(struct img_rows *rows, const struct img_info *info);
+enum img_result img_png_rows_next(struct img_rows *rows, const unsigned char **row);
+enum img_result img_png_rows_finish(struct img_rows *rows);
+void img_png_rows_cleanup(struct img_rows *rows);
+
+/*
+ * struct img_writer takes the rows of an image in order and encodes them: JPEG and PNG are
+ * written to the descriptor as rows come; WebP collects them into its picture and encodes at
+ * finish. img_encode is this over a whole image. After a failure only cleanup is allowed
+ * (and safe on every state).
+ */
+struct img_writer {
+    enum img_format format;
+    uint32_t width;
+    uint32_t height;
+    unsigned channels;
+    uint32_t next; /* rows taken so far */
+    void *job;     /* the per-format encoder between calls */
+};
+
+/* Checks opts and the size as img_encode does (IMG_INVALID) and starts the file. */
+enum img_result img_writer_open(struct img_writer *wr, const struct img_encode_opts *opts,
+                                uint32_t width, uint32_t height, unsigned channels, int out_fd);
+/* The next row (width * channels bytes; read only during the call). */
+enum img_result img_writer_put(struct img_writer *wr, const unsigned char *row);
+/* After the last row: the end of the file (WebP: the whole file) written. */
+enum img_result img_writer_finish(struct img_writer *wr);
+void img_writer_cleanup(struct img_writer *wr);
+
+/* Per-format writers behind img_writer (opts and size already validated; wr's size set). */
+enum img_result img_jpeg_writer_open(struct img_writer *wr, const struct img_encode_opts *opts,
+                                     int out_fd);
+enum img_result img_jpeg_writer_put(struct img_writer *wr, const unsigned char *row);
+enum img_result img_jpeg_writer_finish(struct img_writer *wr);
+void img_jpeg_writer_cleanup(struct img_writer *wr);
+enum img_result img_png_writer_open(struct img_writer *wr, const struct img_encode_opts *opts,
+                                    int out_fd);
+enum img_result img_png_writer_put(struct img_writer *wr, const unsigned char *row);
+enum img_result img_png_writer_finish(struct img_writer *wr);
+void img_png_writer_cleanup(struct img_writer *wr);
+enum img_result img_webp_writer_open(struct img_writer *wr, const struct img_encode_opts *opts,
+                                     int out_fd);
+enum img_result img_webp_writer_put(struct img_writer *wr, const unsigned char *row);
+enum img_result img_webp_writer_finish(struct img_writer *wr);
+void img_webp_writer_cleanup(struct img_writer *wr);
+
+/* A growing malloc'd byte buffer (free(data) when done). */
+struct img_membuf {
+    unsigned char *data;
+    size_t len;
+    size_t cap;
+};
+/* img_encode of a WebP into memory: *out (empty on entry) holds the file on IMG_OK; on failure
+ * it is freed and emptied. For the derivative's choice between lossy and lossless WebP. */
+enum img_result img_webp_encode_mem(const struct img_pixels *px, const struct img_encode_opts *opts,
+                                    struct img_membuf *out);
 
 /* Big- and little-endian loads. */
 static inline uint32_t

@@ -30,6 +30,9 @@ struct jpeg_job {
         struct jpeg_destination_mgr dst;
     } io;
     int out_fd;
+    bool created;         /* row reader/writer: the libjpeg object exists (destroy it) */
+    bool broken;          /* row reader/writer: libjpeg failed; only destroy is allowed */
+    unsigned char *row;   /* row reader: the scanline handed out */
     struct img_reader rd; /* decode: input window; encode: rd.buf is the output buffer */
 };
 
@@ -126,16 +129,13 @@ job_errors(struct jpeg_job *job)
     return &job->err;
 }
 
-static enum img_result
-jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom,
-                struct img_pixels *px)
+/* Creates the decompressor and reads the header up to the output size (inside the caller's
+ * setjmp). want_icc: keep APP2 segments so that the ICC profile can be read. */
+static void
+jpeg_decode_setup(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom,
+                  bool want_icc)
 {
     j_decompress_ptr ci = &job->ci.d;
-    ci->err = job_errors(job);
-    if (setjmp(job->jmp)) {
-        jpeg_destroy_decompress(ci);
-        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
-    }
     ci->client_data = job; /* kept by jpeg_create_decompress, needed if it fails */
     jpeg_create_decompress(ci);
     job->io.src = (struct jpeg_source_mgr){.init_source = src_init,
@@ -146,7 +146,8 @@ jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scal
     ci->src = &job->io.src;
     job->progress.progress_monitor = job_progress;
     ci->progress = &job->progress;
-    jpeg_save_markers(ci, JPEG_APP0 + 2, 0xffff);
+    if (want_icc)
+        jpeg_save_markers(ci, JPEG_APP0 + 2, 0xffff);
 
     if (jpeg_read_header(ci, TRUE) != JPEG_HEADER_OK || ci->image_width != info->width ||
         ci->image_height != info->height)
@@ -157,6 +158,29 @@ jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scal
     ci->out_color_space = ci->num_components == 1 ? JCS_GRAYSCALE : JCS_RGB;
     ci->scale_num = 1;
     ci->scale_denom = scale_denom;
+}
+
+/* jpeg_start_decompress and the output size check (inside the caller's setjmp). */
+static void
+jpeg_decode_start(struct jpeg_job *job, const struct img_info *info)
+{
+    j_decompress_ptr ci = &job->ci.d;
+    jpeg_start_decompress(ci); /* a progressive file is read whole here, scans counted */
+    if ((unsigned)ci->output_components != info->channels)
+        job_fail((j_common_ptr)ci, IMG_CORRUPT);
+}
+
+static enum img_result
+jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom,
+                struct img_pixels *px)
+{
+    j_decompress_ptr ci = &job->ci.d;
+    ci->err = job_errors(job);
+    if (setjmp(job->jmp)) {
+        jpeg_destroy_decompress(ci);
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    jpeg_decode_setup(job, info, scale_denom, true);
 
     JOCTET *icc = NULL;
     unsigned icc_len = 0;
@@ -165,12 +189,10 @@ jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scal
         px->icc_len = icc_len;
     }
 
-    jpeg_start_decompress(ci); /* a progressive file is read whole here, scans counted */
+    jpeg_decode_start(job, info);
     px->width = ci->output_width;
     px->height = ci->output_height;
     px->channels = (unsigned)ci->output_components;
-    if (px->channels != info->channels)
-        job_fail((j_common_ptr)ci, IMG_CORRUPT);
     size_t stride = (size_t)px->width * px->channels;
     if ((px->data = malloc(stride * px->height)) == NULL)
         job_fail((j_common_ptr)ci, IMG_NOMEM);
@@ -195,6 +217,82 @@ img_jpeg_decode(const struct img_in *in, const struct img_info *info,
     enum img_result r = jpeg_decode_job(job, info, scale_denom, px);
     free(job);
     return r;
+}
+
+/*
+ * The row reader: the job lives on the heap between calls, and every call that enters libjpeg
+ * sets its own setjmp first (a longjmp may only return into a frame that is still active).
+ * After a failure the decompressor is only destroyed.
+ */
+enum img_result
+img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
+                   const struct img_limits *limits, unsigned scale_denom)
+{
+    struct jpeg_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
+        return IMG_NOMEM;
+    rows->job = job;
+    job->max_scans = limits->max_scans;
+    img_reader_init(&job->rd, &rows->in, 0);
+    j_decompress_ptr ci = &job->ci.d;
+    ci->err = job_errors(job);
+    if (setjmp(job->jmp)) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    job->created = true;
+    jpeg_decode_setup(job, info, scale_denom, false);
+    jpeg_decode_start(job, info);
+    rows->width = ci->output_width;
+    rows->height = ci->output_height;
+    rows->channels = (unsigned)ci->output_components;
+    if ((job->row = malloc((size_t)rows->width * rows->channels)) == NULL)
+        job_fail((j_common_ptr)ci, IMG_NOMEM);
+    return IMG_OK;
+}
+
+enum img_result
+img_jpeg_rows_next(struct img_rows *rows, const unsigned char **row)
+{
+    struct jpeg_job *job = rows->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(job->jmp)) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    JSAMPROW r = job->row;
+    if (jpeg_read_scanlines(&job->ci.d, &r, 1) != 1)
+        job_fail((j_common_ptr)&job->ci.d, IMG_CORRUPT);
+    *row = job->row;
+    return IMG_OK;
+}
+
+enum img_result
+img_jpeg_rows_finish(struct img_rows *rows)
+{
+    struct jpeg_job *job = rows->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(job->jmp)) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    jpeg_finish_decompress(&job->ci.d); /* reads to EOI: a cut tail is refused */
+    return IMG_OK;
+}
+
+void
+img_jpeg_rows_cleanup(struct img_rows *rows)
+{
+    struct jpeg_job *job = rows->job;
+    if (job == NULL)
+        return;
+    if (job->created)
+        jpeg_destroy_decompress(&job->ci.d);
+    free(job->row);
+    free(job);
+    rows->job = NULL;
 }
 
 static void
@@ -224,51 +322,81 @@ dst_term(j_compress_ptr ci)
         job_fail((j_common_ptr)ci, IMG_IO);
 }
 
-static enum img_result
-jpeg_encode_job(struct jpeg_job *job, const struct img_pixels *px,
-                const struct img_encode_opts *opts)
+/* The row writer: the same discipline as the row reader (a setjmp per call). */
+enum img_result
+img_jpeg_writer_open(struct img_writer *wr, const struct img_encode_opts *opts, int out_fd)
 {
+    struct jpeg_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
+        return IMG_NOMEM;
+    wr->job = job;
+    job->out_fd = out_fd;
     j_compress_ptr ci = &job->ci.c;
     ci->err = job_errors(job);
     if (setjmp(job->jmp)) {
-        jpeg_destroy_compress(ci);
+        job->broken = true;
         return job->fail != IMG_OK ? job->fail : IMG_INVALID;
     }
     ci->client_data = job;
+    job->created = true;
     jpeg_create_compress(ci);
     job->io.dst = (struct jpeg_destination_mgr){.init_destination = dst_init,
                                                 .empty_output_buffer = dst_empty,
                                                 .term_destination = dst_term};
     ci->dest = &job->io.dst;
-    ci->image_width = px->width;
-    ci->image_height = px->height;
-    ci->input_components = (int)px->channels;
-    ci->in_color_space = px->channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
+    ci->image_width = wr->width;
+    ci->image_height = wr->height;
+    ci->input_components = (int)wr->channels;
+    ci->in_color_space = wr->channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
     jpeg_set_defaults(ci);
     jpeg_set_quality(ci, opts->quality != 0 ? opts->quality : 95, TRUE);
-    ci->optimize_coding = TRUE;
+    /* Optimised Huffman tables make libjpeg buffer the whole image's coefficients for a
+     * second pass; standard tables stream. */
+    ci->optimize_coding = !opts->standard_huffman;
     if (opts->no_subsampling)
         for (int i = 0; i < ci->num_components; i++)
             ci->comp_info[i].h_samp_factor = ci->comp_info[i].v_samp_factor = 1;
     jpeg_start_compress(ci, TRUE);
-    size_t stride = (size_t)px->width * px->channels;
-    while (ci->next_scanline < ci->image_height) {
-        JSAMPROW row = px->data + stride * ci->next_scanline;
-        jpeg_write_scanlines(ci, &row, 1);
-    }
-    jpeg_finish_compress(ci);
-    jpeg_destroy_compress(ci);
     return IMG_OK;
 }
 
 enum img_result
-img_jpeg_encode(const struct img_pixels *px, const struct img_encode_opts *opts, int out_fd)
+img_jpeg_writer_put(struct img_writer *wr, const unsigned char *row)
 {
-    struct jpeg_job *job = calloc(1, sizeof *job);
+    struct jpeg_job *job = wr->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(job->jmp)) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    JSAMPROW r = (JSAMPROW)row; /* libjpeg only reads it */
+    jpeg_write_scanlines(&job->ci.c, &r, 1);
+    return IMG_OK;
+}
+
+enum img_result
+img_jpeg_writer_finish(struct img_writer *wr)
+{
+    struct jpeg_job *job = wr->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(job->jmp)) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    jpeg_finish_compress(&job->ci.c);
+    return IMG_OK;
+}
+
+void
+img_jpeg_writer_cleanup(struct img_writer *wr)
+{
+    struct jpeg_job *job = wr->job;
     if (job == NULL)
-        return IMG_NOMEM;
-    job->out_fd = out_fd;
-    enum img_result r = jpeg_encode_job(job, px, opts);
+        return;
+    if (job->created)
+        jpeg_destroy_compress(&job->ci.c);
     free(job);
-    return r;
+    wr->job = NULL;
 }

@@ -14,6 +14,12 @@ struct png_job {
     int out_fd;
     struct img_pixels *px;
     png_bytep *rows;
+    /* Row reader and writer: the libpng objects live between calls; after a failure they are
+     * only destroyed. */
+    png_structp png;
+    png_infop pi;
+    bool broken;
+    unsigned char *row;
     struct img_reader rd;
 };
 
@@ -139,46 +145,157 @@ img_png_decode(const struct img_in *in, const struct img_info *info, struct img_
     return r;
 }
 
-static enum img_result
-png_encode_job(struct png_job *job, const struct img_pixels *px)
-{
-    static const int colour_type[5] = {0, PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA,
-                                       PNG_COLOR_TYPE_RGB, PNG_COLOR_TYPE_RGB_ALPHA};
-    png_structp png =
-        png_create_write_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
-    if (png == NULL)
-        return IMG_NOMEM;
-    png_infop pi = png_create_info_struct(png);
-    if (pi == NULL) {
-        png_destroy_write_struct(&png, NULL);
-        return IMG_NOMEM;
-    }
-    if (setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, &pi);
-        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
-    }
-    png_set_write_fn(png, job, png_job_write, png_job_flush);
-    png_set_compression_buffer_size(png, IMG_READER_BUF); /* fewer, larger IDAT writes */
-    png_set_IHDR(png, pi, px->width, px->height, 8, colour_type[px->channels], PNG_INTERLACE_NONE,
-                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_write_info(png, pi);
-    size_t stride = (size_t)px->width * px->channels;
-    for (uint32_t y = 0; y < px->height; y++)
-        png_write_row(png, px->data + stride * y);
-    png_write_end(png, NULL);
-    png_destroy_write_struct(&png, &pi);
-    return IMG_OK;
-}
-
-/* The job is on the heap: it holds a 64 KiB reader, and callers may run on small stacks. */
+/*
+ * The row reader, for non-interlaced files (an interlaced one needs the whole image: the
+ * caller decodes it whole instead). Every call that enters libpng sets its own setjmp.
+ */
 enum img_result
-img_png_encode(const struct img_pixels *px, int out_fd)
+img_png_rows_open(struct img_rows *rows, const struct img_info *info)
 {
     struct png_job *job = calloc(1, sizeof *job);
     if (job == NULL)
         return IMG_NOMEM;
-    job->out_fd = out_fd;
-    enum img_result r = png_encode_job(job, px);
+    rows->job = job;
+    img_reader_init(&job->rd, &rows->in, 0);
+    job->png = png_create_read_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
+    if (job->png == NULL || (job->pi = png_create_info_struct(job->png)) == NULL)
+        return IMG_NOMEM;
+    png_structp png = job->png;
+    png_infop pi = job->pi;
+    if (setjmp(png_jmpbuf(png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    png_set_read_fn(png, job, png_job_read);
+    png_set_user_limits(png, info->width, info->height);
+    png_read_info(png, pi);
+    png_set_expand(png);
+    png_set_scale_16(png);
+    png_read_update_info(png, pi);
+    rows->width = png_get_image_width(png, pi);
+    rows->height = png_get_image_height(png, pi);
+    rows->channels = png_get_channels(png, pi);
+    size_t stride = (size_t)rows->width * rows->channels;
+    if (rows->width != info->width || rows->height != info->height ||
+        rows->channels != info->channels || png_get_rowbytes(png, pi) != stride ||
+        png_get_interlace_type(png, pi) != PNG_INTERLACE_NONE) {
+        job->fail = IMG_CORRUPT;
+        png_error(png, "inconsistent header");
+    }
+    if ((job->row = malloc(stride)) == NULL) {
+        job->fail = IMG_NOMEM;
+        png_error(png, "out of memory");
+    }
+    return IMG_OK;
+}
+
+enum img_result
+img_png_rows_next(struct img_rows *rows, const unsigned char **row)
+{
+    struct png_job *job = rows->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(png_jmpbuf(job->png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    png_read_row(job->png, job->row, NULL);
+    *row = job->row;
+    return IMG_OK;
+}
+
+enum img_result
+img_png_rows_finish(struct img_rows *rows)
+{
+    struct png_job *job = rows->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(png_jmpbuf(job->png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
+    }
+    png_read_end(job->png, NULL); /* trailing chunks, CRCs and IEND: a cut file is refused */
+    return IMG_OK;
+}
+
+void
+img_png_rows_cleanup(struct img_rows *rows)
+{
+    struct png_job *job = rows->job;
+    if (job == NULL)
+        return;
+    if (job->png != NULL)
+        png_destroy_read_struct(&job->png, job->pi != NULL ? &job->pi : NULL, NULL);
+    free(job->row);
     free(job);
-    return r;
+    rows->job = NULL;
+}
+
+/* The row writer: the same discipline. */
+enum img_result
+img_png_writer_open(struct img_writer *wr, const struct img_encode_opts *opts, int out_fd)
+{
+    static const int colour_type[5] = {0, PNG_COLOR_TYPE_GRAY, PNG_COLOR_TYPE_GRAY_ALPHA,
+                                       PNG_COLOR_TYPE_RGB, PNG_COLOR_TYPE_RGB_ALPHA};
+    struct png_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
+        return IMG_NOMEM;
+    wr->job = job;
+    job->out_fd = out_fd;
+    job->png = png_create_write_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
+    if (job->png == NULL || (job->pi = png_create_info_struct(job->png)) == NULL)
+        return IMG_NOMEM;
+    png_structp png = job->png;
+    if (setjmp(png_jmpbuf(png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    png_set_write_fn(png, job, png_job_write, png_job_flush);
+    png_set_compression_buffer_size(png, IMG_READER_BUF); /* fewer, larger IDAT writes */
+    if (opts->png_level != 0)
+        png_set_compression_level(png, opts->png_level);
+    png_set_IHDR(png, job->pi, wr->width, wr->height, 8, colour_type[wr->channels],
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_write_info(png, job->pi);
+    return IMG_OK;
+}
+
+enum img_result
+img_png_writer_put(struct img_writer *wr, const unsigned char *row)
+{
+    struct png_job *job = wr->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(png_jmpbuf(job->png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    png_write_row(job->png, row);
+    return IMG_OK;
+}
+
+enum img_result
+img_png_writer_finish(struct img_writer *wr)
+{
+    struct png_job *job = wr->job;
+    if (job->broken)
+        return IMG_INVALID;
+    if (setjmp(png_jmpbuf(job->png))) {
+        job->broken = true;
+        return job->fail != IMG_OK ? job->fail : IMG_INVALID;
+    }
+    png_write_end(job->png, NULL);
+    return IMG_OK;
+}
+
+void
+img_png_writer_cleanup(struct img_writer *wr)
+{
+    struct png_job *job = wr->job;
+    if (job == NULL)
+        return;
+    if (job->png != NULL)
+        png_destroy_write_struct(&job->png, job->pi != NULL ? &job->pi : NULL);
+    free(job);
+    wr->job = NULL;
 }

@@ -109,42 +109,137 @@ webp_writer(const uint8_t *data, size_t size, const WebPPicture *pic)
     return img_write_all(*(const int *)pic->custom_ptr, data, size) == IMG_OK;
 }
 
-enum img_result
-img_webp_encode(const struct img_pixels *px, const struct img_encode_opts *opts, int out_fd)
+static int
+webp_mem_writer(const uint8_t *data, size_t size, const WebPPicture *pic)
 {
+    struct img_membuf *b = pic->custom_ptr;
+    if (size > b->cap - b->len) {
+        size_t cap = b->cap ? b->cap : 64 * 1024;
+        while (cap - b->len < size)
+            cap *= 2;
+        unsigned char *d = realloc(b->data, cap);
+        if (d == NULL)
+            return 0;
+        b->data = d;
+        b->cap = cap;
+    }
+    memcpy(b->data + b->len, data, size);
+    b->len += size;
+    return 1;
+}
+
+struct webp_job {
     WebPConfig cfg;
     WebPPicture pic;
-    if (!WebPConfigInit(&cfg) || !WebPPictureInit(&pic))
-        return IMG_INVALID;
-    cfg.quality = (float)(opts->quality != 0 ? opts->quality : 95);
-    cfg.lossless = opts->lossless;
-    cfg.exact = 1; /* keep RGB under alpha 0: sheen RGB is not premultiplied */
-    if (!WebPValidateConfig(&cfg) || px->width > WEBP_MAX_DIMENSION ||
-        px->height > WEBP_MAX_DIMENSION)
-        return IMG_INVALID;
-    pic.width = (int)px->width;
-    pic.height = (int)px->height;
-    pic.use_argb = 1;
-    if (!WebPPictureAlloc(&pic))
+    bool pic_alloc;
+    int out_fd;
+    struct img_membuf *mem; /* when not NULL, the file goes here instead of out_fd */
+};
+
+/* The row writer: rows are converted into the picture's ARGB as they come (grey as RGB,
+ * missing alpha opaque); the file is encoded and written at finish. */
+static enum img_result
+webp_writer_open(struct img_writer *wr, const struct img_encode_opts *opts, int out_fd,
+                 struct img_membuf *mem)
+{
+    struct webp_job *job = calloc(1, sizeof *job);
+    if (job == NULL)
         return IMG_NOMEM;
-    /* One loop for 1 to 4 channels: grey is written as RGB, missing alpha as opaque. */
-    const unsigned ch = px->channels;
-    for (uint32_t y = 0; y < px->height; y++) {
-        const unsigned char *s = px->data + (size_t)y * px->width * ch;
-        uint32_t *d = pic.argb + (size_t)y * (size_t)pic.argb_stride;
-        for (uint32_t x = 0; x < px->width; x++, s += ch) {
-            uint32_t r = s[0], g = ch >= 3 ? s[1] : s[0], b = ch >= 3 ? s[2] : s[0];
-            uint32_t a = ch == 2 ? s[1] : ch == 4 ? s[3] : 255;
-            d[x] = a << 24 | r << 16 | g << 8 | b;
-        }
+    wr->job = job;
+    job->out_fd = out_fd;
+    job->mem = mem;
+    if (!WebPConfigInit(&job->cfg) || !WebPPictureInit(&job->pic))
+        return IMG_INVALID;
+    job->cfg.quality = (float)(opts->quality != 0 ? opts->quality : 95);
+    job->cfg.lossless = opts->lossless;
+    if (opts->webp_method != 0)
+        job->cfg.method = opts->webp_method;
+    job->cfg.exact = 1; /* keep RGB under alpha 0: sheen RGB is not premultiplied */
+    if (!WebPValidateConfig(&job->cfg) || wr->width > WEBP_MAX_DIMENSION ||
+        wr->height > WEBP_MAX_DIMENSION)
+        return IMG_INVALID;
+    job->pic.width = (int)wr->width;
+    job->pic.height = (int)wr->height;
+    job->pic.use_argb = 1;
+    if (!WebPPictureAlloc(&job->pic))
+        return IMG_NOMEM;
+    job->pic_alloc = true;
+    return IMG_OK;
+}
+
+enum img_result
+img_webp_writer_open(struct img_writer *wr, const struct img_encode_opts *opts, int out_fd)
+{
+    return webp_writer_open(wr, opts, out_fd, NULL);
+}
+
+enum img_result
+img_webp_writer_put(struct img_writer *wr, const unsigned char *s)
+{
+    struct webp_job *job = wr->job;
+    const unsigned ch = wr->channels;
+    uint32_t *d = job->pic.argb + (size_t)wr->next * (size_t)job->pic.argb_stride;
+    for (uint32_t x = 0; x < wr->width; x++, s += ch) {
+        uint32_t r = s[0], g = ch >= 3 ? s[1] : s[0], b = ch >= 3 ? s[2] : s[0];
+        uint32_t a = ch == 2 ? s[1] : ch == 4 ? s[3] : 255;
+        d[x] = a << 24 | r << 16 | g << 8 | b;
     }
-    pic.writer = webp_writer;
-    pic.custom_ptr = &out_fd;
-    enum img_result r = IMG_OK;
-    if (!WebPEncode(&cfg, &pic))
-        r = pic.error_code == VP8_ENC_ERROR_OUT_OF_MEMORY ? IMG_NOMEM
-            : pic.error_code == VP8_ENC_ERROR_BAD_WRITE   ? IMG_IO
-                                                          : IMG_INVALID;
-    WebPPictureFree(&pic);
+    return IMG_OK;
+}
+
+enum img_result
+img_webp_writer_finish(struct img_writer *wr)
+{
+    struct webp_job *job = wr->job;
+    if (job->mem != NULL) {
+        job->pic.writer = webp_mem_writer;
+        job->pic.custom_ptr = job->mem;
+    } else {
+        job->pic.writer = webp_writer;
+        job->pic.custom_ptr = &job->out_fd;
+    }
+    if (WebPEncode(&job->cfg, &job->pic))
+        return IMG_OK;
+    switch (job->pic.error_code) {
+    case VP8_ENC_ERROR_OUT_OF_MEMORY:
+        return IMG_NOMEM;
+    case VP8_ENC_ERROR_BAD_WRITE:
+        return job->mem != NULL ? IMG_NOMEM : IMG_IO; /* in memory only realloc can fail */
+    default:
+        return IMG_INVALID;
+    }
+}
+
+void
+img_webp_writer_cleanup(struct img_writer *wr)
+{
+    struct webp_job *job = wr->job;
+    if (job == NULL)
+        return;
+    if (job->pic_alloc)
+        WebPPictureFree(&job->pic);
+    free(job);
+    wr->job = NULL;
+}
+
+enum img_result
+img_webp_encode_mem(const struct img_pixels *px, const struct img_encode_opts *opts,
+                    struct img_membuf *out)
+{
+    struct img_writer wr = {.format = IMG_FORMAT_WEBP,
+                            .width = px->width,
+                            .height = px->height,
+                            .channels = px->channels};
+    enum img_result r = webp_writer_open(&wr, opts, -1, out);
+    const size_t stride = (size_t)px->width * px->channels;
+    for (uint32_t y = 0; r == IMG_OK && y < px->height; y++, wr.next++)
+        r = img_webp_writer_put(&wr, px->data + stride * y);
+    if (r == IMG_OK)
+        r = img_webp_writer_finish(&wr);
+    img_webp_writer_cleanup(&wr);
+    if (r != IMG_OK) {
+        free(out->data);
+        memset(out, 0, sizeof *out);
+    }
     return r;
 }

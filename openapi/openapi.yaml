@@ -152,6 +152,31 @@ paths:
                 $ref: '#/components/schemas/Root'
         '4XX':
           $ref: '#/components/responses/Problem'
+  /metrics:
+    get:
+      tags: [service]
+      operationId: getMetrics
+      summary: Counters for monitoring
+      description: |
+        Prometheus text format: derivatives computed, served from the cache, joined while in
+        progress (single flight), refused because the queue was full, failed; jobs queued and
+        running. Needs an admin token.
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The counters.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            text/plain:
+              schema:
+                type: string
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
   /openapi.yaml:
     get:
       tags: [service]
@@ -1335,10 +1360,23 @@ paths:
     get:
       tags: [textures]
       operationId: getTextureImage
-      summary: Download an image file
+      summary: Download an image file, or a derivative of one
       description: |
-        The file as stored (after any colour profile was removed, R-TEX-3). The ETag is its
-        SHA-256; `Range` (one range) answers 206, a range outside the file 416 (R-API-RANGE).
+        An uploaded file is answered as stored (after any colour profile was removed,
+        R-TEX-3): the ETag is its SHA-256; `Range` (one range) answers 206, a range outside the
+        file 416 (R-API-RANGE).
+
+        Any other `<map>_<res>.<ext>` is answered with a **derivative** made from the
+        texture's uploads of that map: target longer edge low 512, std 1024 (or the texture's
+        `StdEdge`), high twice std; the source is the upload of exactly that resolution, else
+        the smallest upload at least as large, else the largest (never upscaled:
+        `X-Image-Width` and `X-Image-Height` give the real size). Colour is filtered in linear
+        light, normal maps as unit vectors, data maps as plain values. `<map>_<res>` without an
+        extension negotiates the format from `Accept` (WebP when accepted, else the source's)
+        and answers `Vary: Accept`. The strong ETag derives from everything that makes the
+        bytes, so `If-None-Match` is answered 304 without touching pixels. When every worker is
+        busy and the queue is full the answer is 503 with `Retry-After`; 404 when the texture
+        has no image of that map.
       security:
         - {}
         - bearerAuth: [read]

@@ -8,7 +8,7 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_type { OPT_LONG, OPT_STRING, OPT_LIST, OPT_LOG_FORMAT, OPT_ICC };
+enum opt_type { OPT_LONG, OPT_STRING, OPT_LIST, OPT_LOG_FORMAT, OPT_ICC, OPT_BOOL };
 
 struct option_def {
     const char *flag; /* without the leading "--" */
@@ -73,6 +73,18 @@ static const struct option_def options[] = {
              "seconds in-flight requests may take to finish on SIGTERM/SIGINT"),
     LONG_OPT("busy-timeout", "IDMATD_BUSY_TIMEOUT", busy_timeout_ms, "5000", 1, 600000,
              "milliseconds a database statement waits for a lock"),
+    LONG_OPT("derive-workers", "IDMATD_DERIVE_WORKERS", derive_workers, "0", 0, 256,
+             "threads computing derivatives; 0 = one per CPU core"),
+    LONG_OPT("derive-queue", "IDMATD_DERIVE_QUEUE", derive_queue, "64", 1, 100000,
+             "derivative jobs that may wait for a worker (503 with Retry-After beyond)"),
+    LONG_OPT("jpeg-quality", "IDMATD_JPEG_QUALITY", jpeg_quality, "90", 1, 100,
+             "JPEG quality of derivatives"),
+    LONG_OPT("webp-quality", "IDMATD_WEBP_QUALITY", webp_quality, "90", 1, 100,
+             "WebP quality of lossy derivatives"),
+    LONG_OPT("png-level", "IDMATD_PNG_LEVEL", png_level, "2", 1, 9,
+             "zlib level of PNG derivatives (1 fast .. 9 small)"),
+    {"warm", "IDMATD_WARM", OPT_BOOL, offsetof(struct srv_config, warm), 0, "false", 0, 0,
+     "compute the low, std and high derivatives right after each upload (--warm or --warm=true)"},
     LONG_OPT("gc-interval", "IDMATD_GC_INTERVAL", gc_interval, "3600", 0, 31536000,
              "seconds between garbage collection passes over the blob store; 0 = off"),
     LONG_OPT("gc-grace", "IDMATD_GC_GRACE", gc_grace, "86400", 60, 31536000,
@@ -131,6 +143,20 @@ apply(struct srv_config *cfg, const struct option_def *opt, const char *value, c
         if (used > 0 && value[0] != '\0')
             field[used++] = ',';
         strcpy(field + used, value);
+        return true;
+    }
+    case OPT_BOOL: {
+        bool b;
+        if (strcmp(value, "true") == 0 || strcmp(value, "1") == 0 || strcmp(value, "yes") == 0) {
+            b = true;
+        } else if (strcmp(value, "false") == 0 || strcmp(value, "0") == 0 ||
+                   strcmp(value, "no") == 0) {
+            b = false;
+        } else {
+            set_err(err, errlen, "%s: \"%s\" is not true or false", source, value);
+            return false;
+        }
+        memcpy(field, &b, sizeof b);
         return true;
     }
     case OPT_ICC: {
@@ -194,6 +220,8 @@ srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *g
             return SRV_CONFIG_ERROR;
         }
         const char *value = eq ? eq + 1 : NULL;
+        if (value == NULL && opt->type == OPT_BOOL)
+            value = "true"; /* --warm alone switches it on */
         if (value == NULL) {
             if (i + 1 >= argc) {
                 set_err(err, errlen, "--%s needs a value", opt->flag);
@@ -222,6 +250,10 @@ srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *g
     if ((cfg->tls_cert[0] == '\0') != (cfg->tls_key[0] == '\0')) {
         set_err(err, errlen, "--tls-cert and --tls-key go together: give both or neither");
         return SRV_CONFIG_ERROR;
+    }
+    if (cfg->derive_workers == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        cfg->derive_workers = n > 0 ? n : 1;
     }
     if (cfg->threads == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);

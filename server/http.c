@@ -52,7 +52,8 @@ struct srv_request {
     bool upload_failed;        /* the sink refused bytes (disk full) */
     struct api_response early; /* an answer decided from the headers alone */
     bool has_early;
-    struct api_request areq; /* built when the headers are in: admitted before any body */
+    struct api_request areq;       /* built when the headers are in: admitted before any body */
+    struct api_deferred *deferred; /* the answer is being made elsewhere; we are suspended */
     uint64_t bytes_in;
     int status;
     uint64_t bytes_out;
@@ -125,6 +126,8 @@ request_free(struct srv_request *r)
     free(r->body);
     api_upload_abort(&r->upload); /* a body that never completed leaves no file behind */
     api_request_cleanup(&r->areq);
+    if (r->deferred != NULL)
+        r->deferred->release(r->deferred);
     api_response_cleanup(&r->early);
     free(r);
 }
@@ -458,6 +461,13 @@ take_body(struct srv_request *r, const char *data, size_t size)
     r->body[r->body_len] = '\0';
 }
 
+/* Called by a derivative worker when a parked request's answer is ready. */
+static void
+wake_connection(void *arg)
+{
+    MHD_resume_connection(arg);
+}
+
 static enum MHD_Result
 on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *method,
            const char *version, const char *upload_data, size_t *upload_data_size, void **req_cls)
@@ -485,6 +495,13 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
     }
     if (r->queued)
         return MHD_YES;
+    if (r->deferred != NULL) { /* resumed: the answer is ready */
+        struct api_deferred *d = r->deferred;
+        r->deferred = NULL;
+        d->finish(d, &r->areq, &r->early);
+        d->release(d);
+        return send_response(r, conn, &r->early);
+    }
     if (r->has_early)
         return send_response(r, conn, &r->early);
     if (r->upload_failed) {
@@ -509,6 +526,18 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
     response_init(r, &res);
     api_handle(req, &res);
     api_upload_abort(&req->upload);
+    if (res.deferred != NULL) {
+        /* Park the connection without holding this thread; a worker resumes it. Suspend
+         * first, so that the wake-up can only come after it. */
+        api_response_cleanup(&r->early);
+        r->early = res;
+        r->deferred = res.deferred;
+        r->early.deferred = NULL;
+        MHD_suspend_connection(conn);
+        if (r->deferred->arm(r->deferred, wake_connection, conn))
+            MHD_resume_connection(conn);
+        return MHD_YES;
+    }
     enum MHD_Result ret = send_response(r, conn, &res);
     api_response_cleanup(&res);
     return ret;
@@ -564,7 +593,7 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
     struct sockaddr_in6 sin6 = {.sin6_family = AF_INET6, .sin6_port = htons((uint16_t)cfg->port)};
     const struct sockaddr *addr;
     unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_EPOLL | MHD_USE_ITC |
-                     MHD_USE_ERROR_LOG | MHD_USE_TURBO;
+                     MHD_ALLOW_SUSPEND_RESUME | MHD_USE_ERROR_LOG | MHD_USE_TURBO;
     if (inet_pton(AF_INET, cfg->listen, &sin.sin_addr) == 1) {
         addr = (const struct sockaddr *)&sin;
     } else if (inet_pton(AF_INET6, cfg->listen, &sin6.sin6_addr) == 1) {
@@ -644,6 +673,12 @@ srv_http_port(const struct srv_http *http)
 void
 srv_http_stop(struct srv_http **hp, long timeout_s)
 {
+    srv_http_stop_with(hp, timeout_s, NULL, NULL);
+}
+
+void
+srv_http_stop_with(struct srv_http **hp, long timeout_s, void (*before_close)(void *arg), void *arg)
+{
     struct srv_http *http = *hp;
     if (http == NULL)
         return;
@@ -660,6 +695,14 @@ srv_http_stop(struct srv_http **hp, long timeout_s)
     while (atomic_load(&http->in_flight) > 0 && ms_since(&t0) < (double)timeout_s * 1e3) {
         struct timespec tick = {0, 10 * 1000 * 1000};
         nanosleep(&tick, NULL);
+    }
+    if (before_close != NULL) {
+        before_close(arg);
+        /* the requests it woke get a moment to be answered */
+        for (int i = 0; i < 200 && atomic_load(&http->in_flight) > 0; i++) {
+            struct timespec tick = {0, 10 * 1000 * 1000};
+            nanosleep(&tick, NULL);
+        }
     }
     if (atomic_load(&http->in_flight) > 0)
         srv_log(SRV_LOG_WARN, "closing %ld request(s) still in flight after %lds",

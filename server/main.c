@@ -20,6 +20,7 @@ static const struct command commands[] = {
     {"healthcheck", srv_cmd_healthcheck, "exit 0 when the local server answers /healthz"},
     {"gc", srv_cmd_gc, "remove unreferenced blobs and stale temporary files (idmatd gc --help)"},
     {"check", srv_cmd_check, "verify the database and every blob; exit 1 on any fault"},
+    {"derive", srv_cmd_derive, "make one texture derivative from a file (idmatd derive --help)"},
 };
 
 static void

@@ -7,6 +7,7 @@
 
 #include "db.h"
 #include "db_tokens.h"
+#include "derive_pool.h"
 #include "srv_config.h"
 #include "srv_gc.h"
 #include "srv_http.h"
@@ -114,6 +115,13 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
     return 0;
 }
 
+/* Before connections close: the derivative workers stop, waking every request they parked. */
+static void
+stop_workers(void *arg)
+{
+    api_derive_pool_free(arg);
+}
+
 int
 srv_cmd_serve(int argc, char **argv)
 {
@@ -164,7 +172,21 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
+                                .max_edge = (uint32_t)cfg.max_image_edge};
+    struct api_derive_pool *pool =
+        api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue, &limits);
+    if (pool == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start %ld derivative workers\n", cfg.derive_workers);
+        db_close(&db);
+        return 2;
+    }
     struct api_ctx ctx = {
+        .derive = pool,
+        .jpeg_quality = (int)cfg.jpeg_quality,
+        .webp_quality = (int)cfg.webp_quality,
+        .png_level = (int)cfg.png_level,
+        .warm = cfg.warm,
         .db = db,
         .max_json_bytes = (size_t)cfg.max_json_bytes,
         .max_json_depth = (int)cfg.max_json_depth,
@@ -177,6 +199,7 @@ srv_cmd_serve(int argc, char **argv)
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
+        api_derive_pool_free(&pool);
         db_close(&db);
         return 2;
     }
@@ -189,7 +212,7 @@ srv_cmd_serve(int argc, char **argv)
     if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
-        srv_http_stop(&http, 0);
+        srv_http_stop_with(&http, 0, stop_workers, &pool);
         db_close(&db);
         return 2;
     }
@@ -203,7 +226,7 @@ srv_cmd_serve(int argc, char **argv)
     sigwait(&stop_signals, &sig);
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
-    srv_http_stop(&http, cfg.shutdown_timeout);
+    srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &pool);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");
     return 0;

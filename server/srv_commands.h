@@ -11,5 +11,6 @@ int srv_cmd_healthcheck(int argc, char **argv);
 int srv_cmd_token(int argc, char **argv);
 int srv_cmd_gc(int argc, char **argv);
 int srv_cmd_check(int argc, char **argv);
+int srv_cmd_derive(int argc, char **argv);
 
 #endif

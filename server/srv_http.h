@@ -29,4 +29,10 @@ uint16_t srv_http_port(const struct srv_http *http);
  * every connection and frees the server; sets *http to NULL. */
 void srv_http_stop(struct srv_http **http, long timeout_s);
 
+/* srv_http_stop, calling before_close(arg) once the wait is over and before any connection is
+ * closed: the place to stop the derivative workers, which wakes every parked request, so that
+ * none is still suspended when libmicrohttpd shuts down. */
+void srv_http_stop_with(struct srv_http **http, long timeout_s, void (*before_close)(void *arg),
+                        void *arg);
+
 #endif

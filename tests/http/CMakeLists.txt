@@ -46,3 +46,11 @@ target_include_directories(test_http_images PRIVATE ${PROJECT_SOURCE_DIR}/tests/
 target_link_libraries(test_http_images PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS)
 target_compile_options(test_http_images PRIVATE -Wno-missing-field-initializers)
+
+# `idmatd derive` (the derivative pipeline on a file): exit codes, output sizes and formats.
+idmat_http_test(test_derive_cli SOURCES test_derive_cli.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS cli)
+target_include_directories(test_derive_cli PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_derive_cli PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_derive_cli PRIVATE -Wno-missing-field-initializers)

@@ -142,6 +142,7 @@ static const struct row rows[] = {
     {"GET",    "/healthz",         NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/openapi.yaml",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"POST",   "/v1/projects",     NULL, JSON, OP_POST_PROJECT,   SERVER_ADMIN(201)},
     {"GET",    "/v1/tokens",       NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},

@@ -86,7 +86,8 @@ get_with_origin(const struct th_server *s, const char *token, const char *method
 {
     char o[200], m[100];
     snprintf(o, sizeof o, "Origin: %s", origin);
-    snprintf(m, sizeof m, "Access-Control-Request-Method: %s", request_method);
+    snprintf(m, sizeof m, "Access-Control-Request-Method: %s",
+             request_method ? request_method : "");
     const char *hdrs[] = {o, request_method ? m : NULL,
                           request_method ? "Access-Control-Request-Headers: authorization, "
                                            "content-type, if-match"

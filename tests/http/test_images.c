@@ -1,18 +1,25 @@
 /*
  * Texture images over HTTP (issue 5): upload by spec file name, every refusal with its status
- * and rule, the stored file served back byte for byte (ETag, 304, Range), colour profiles
- * removed, and a server killed in the middle of an upload leaving nothing half stored.
+ * and rule (animated WebP, too many progressive scans included), the stored file served back
+ * byte for byte (ETag, 304, Range), colour profiles removed as --icc says (convert, strip,
+ * reject), conditional uploads (If-Match, If-None-Match: *), a 200 MB body streamed through
+ * without the server's memory growing, and a server killed in the middle of an upload leaving
+ * nothing half stored.
  */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
 #include <arpa/inet.h>
+#include <curl/curl.h>
+#include <ftw.h>
+#include <inttypes.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -202,12 +209,13 @@ test_refusals(void **state)
         th_assert_problem(&r, c->status, c->rule, NULL, NULL);
         th_response_free(&r);
         gen_buf_free(&b);
-        /* nothing of it was stored */
-        char path[256];
-        snprintf(path, sizeof path, TEX "/images/%s", c->file);
-        assert_int_equal(th_request(&server, "GET", path, NULL, NULL, 0, &r), 0);
-        if (r.status != 404 && r.status != 422)
-            fail_msg("%s is readable after a refused upload: %ld", c->file, r.status);
+        /* nothing of it was stored (a GET of the name may still be answered by a derivative of
+         * another upload: the listing of the uploads is what tells) */
+        char listed[300];
+        snprintf(listed, sizeof listed, "\"file\":\"%s\"", c->file);
+        assert_int_equal(th_request(&server, "GET", TEX "/images", NULL, NULL, 0, &r), 0);
+        if (strstr(r.body, listed) != NULL)
+            fail_msg("%s is listed after a refused upload: %s", c->file, r.body);
         th_response_free(&r);
     }
 }
@@ -459,6 +467,427 @@ test_sigkill_mid_upload_leaves_nothing(void **state)
     th_server_cleanup(&s);
 }
 
+/* ---- more refusals, profiles by mode, preconditions, a huge body -------------------------- */
+
+struct store_count {
+    int blobs; /* blob files, blobs/ab/cd/<sha256> */
+    int tmp;   /* files under blobs/tmp/ */
+};
+
+static struct store_count *counting;
+
+static int
+count_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    if (flag != FTW_F)
+        return 0;
+    if (strstr(path, "/blobs/tmp/") != NULL)
+        counting->tmp++;
+    else if (strlen(path + ftw->base) == 64) /* a blob's name is its SHA-256 (not .lock) */
+        counting->blobs++;
+    return 0;
+}
+
+/* The files of the blob store of s: what a refused upload must not add to. */
+static struct store_count
+store_files(const struct th_server *s)
+{
+    struct store_count c = {0, 0};
+    char dir[300];
+    snprintf(dir, sizeof dir, "%s/blobs", s->data_dir);
+    counting = &c;
+    nftw(dir, count_entry, 16, FTW_PHYS);
+    counting = NULL;
+    return c;
+}
+
+/* PUTs b as file of texture tex of acme; the answer into *r. */
+static void
+put_to(const struct th_server *s, const char *tex, const char *file, const char *const *headers,
+       const struct gen_buf *b, struct th_response *r)
+{
+    char path[256];
+    snprintf(path, sizeof path, "/v1/projects/acme/textures/%s/images/%s", tex, file);
+    assert_int_equal(th_request(s, "PUT", path, headers, (const char *)b->data, b->len, r), 0);
+}
+
+/* Asserts that texture tex has no image file, and that the store holds no more files than
+ * before (no blob, no temporary file left). */
+static void
+assert_nothing_stored(const struct th_server *s, const char *tex, const char *file,
+                      struct store_count before)
+{
+    char path[256];
+    snprintf(path, sizeof path, "/v1/projects/acme/textures/%s/images/%s", tex, file);
+    struct th_response r;
+    assert_int_equal(th_request(s, "GET", path, NULL, NULL, 0, &r), 0);
+    if (r.status != 404)
+        fail_msg("%s is readable after a refused upload: %ld", path, r.status);
+    th_response_free(&r);
+    struct store_count after = store_files(s);
+    if (after.blobs != before.blobs || after.tmp != 0)
+        fail_msg("a refused upload left files: %d blobs (before %d), %d temporary", after.blobs,
+                 before.blobs, after.tmp);
+}
+
+static void
+test_animated_webp_refused(void **state)
+{
+    must(&server, "PUT", "/v1/projects/acme/textures/Anim", "{}", 201);
+    struct gen_buf b;
+    gen_webp_animated(&b);
+    struct store_count before = store_files(&server);
+    struct th_response r;
+    put_to(&server, "Anim", "diffuse_std.webp", NULL, &b, &r);
+    th_assert_problem(&r, 422, "R-TEX-1", "path",
+                      "/v1/projects/acme/textures/Anim/images/"
+                      "diffuse_std.webp");
+    assert_non_null(strstr(r.body, "animated"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_nothing_stored(&server, "Anim", "diffuse_std.webp", before);
+}
+
+static void
+test_progressive_scan_cap(void **state)
+{
+    must(&server, "PUT", "/v1/projects/acme/textures/Scans", "{}", 201);
+    struct img_pixels px;
+    gen_pattern(&px, 256, 256, 3, GEN_COLOUR);
+    /* 1 + 63 x 3 = 190 scans, over the default cap of 100: refused before its pixels are
+     * used, with the server's rule and what to do about it */
+    struct gen_jpeg many = {.spectral_scans = 1};
+    struct gen_buf b;
+    gen_jpeg(&px, &many, &b);
+    struct store_count before = store_files(&server);
+    struct th_response r;
+    put_to(&server, "Scans", "diffuse_std.jpg", NULL, &b, &r);
+    th_assert_problem(&r, 422, "R-API-IMAGE-SCANS", "path",
+                      "/v1/projects/acme/textures/Scans/images/diffuse_std.jpg");
+    assert_non_null(strstr(r.body, "100 scans"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_nothing_stored(&server, "Scans", "diffuse_std.jpg", before);
+
+    /* the usual progressive script (10 scans) is fine */
+    struct gen_jpeg usual = {.progressive = true};
+    gen_jpeg(&px, &usual, &b);
+    put_to(&server, "Scans", "diffuse_std.jpg", NULL, &b, &r);
+    if (r.status != 201)
+        fail_msg("progressive JPEG: %ld %s", r.status, r.body);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    img_pixels_cleanup(&px);
+}
+
+static void
+test_icc_reject_mode(void **state)
+{
+    struct th_server s;
+    const char *extra[] = {"--icc", "reject", NULL};
+    th_server_start(&s, NULL, extra);
+    fixture(&s);
+    struct gen_buf b;
+    struct th_response r;
+    /* even an sRGB profile is refused: the client is to save without one */
+    make(&b, IMG_FORMAT_JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_SRGB, 0);
+    struct store_count before = store_files(&s);
+    put_to(&s, "Oak", "diffuse_low.jpg", NULL, &b, &r);
+    th_assert_problem(&r, 422, "R-TEX-3", "path", TEX "/images/diffuse_low.jpg");
+    assert_non_null(strstr(r.body, "--icc reject"));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_nothing_stored(&s, "Oak", "diffuse_low.jpg", before);
+    /* the same image without a profile is taken */
+    make(&b, IMG_FORMAT_JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    put_to(&s, "Oak", "diffuse_low.jpg", NULL, &b, &r);
+    assert_int_equal(r.status, 201);
+    assert_non_null(strstr(r.body, "\"icc\":\"none\""));
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
+/* The decoded pixels of the file served at TEX/images/file of s into *px. */
+static void
+served_pixels(const struct th_server *s, const char *file, struct img_pixels *px)
+{
+    char path[256];
+    snprintf(path, sizeof path, TEX "/images/%s", file);
+    struct th_response r;
+    assert_int_equal(th_request(s, "GET", path, NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    struct gen_buf b = {(unsigned char *)r.body, r.body_len};
+    int fd = gen_fd(&b);
+    struct img_info info;
+    assert_int_equal(img_decode_fd(fd, NULL, NULL, &info, px), IMG_OK);
+    close(fd);
+    th_response_free(&r);
+}
+
+static void
+test_icc_strip_mode_non_srgb(void **state)
+{
+    struct th_server s;
+    const char *extra[] = {"--icc", "strip", NULL};
+    th_server_start(&s, NULL, extra);
+    fixture(&s);
+    struct gen_recipe rec = {.format = IMG_FORMAT_PNG,
+                             .w = 256,
+                             .h = 256,
+                             .ch = 3,
+                             .pattern = GEN_COLOUR,
+                             .profile = GEN_PROFILE_ADOBE};
+    struct gen_buf b;
+    struct img_pixels src, got;
+    gen_make(&rec, &b, &src);
+    struct th_response r;
+    put_to(&s, "Oak", "diffuse_std.png", NULL, &b, &r);
+    if (r.status != 201)
+        fail_msg("PNG with an Adobe-like profile, --icc strip: %ld %s", r.status, r.body);
+    /* stored stripped, not converted, and the answer warns that colours will shift */
+    cJSON *doc = th_json(&r);
+    assert_string_equal(cJSON_GetObjectItem(doc, "icc")->valuestring, "stripped-non-srgb");
+    const cJSON *w, *warnings = cJSON_GetObjectItem(doc, "warnings");
+    bool warned = false;
+    cJSON_ArrayForEach(w, warnings)
+    {
+        warned |= strcmp(cJSON_GetObjectItem(w, "rule")->valuestring, "R-TEX-3") == 0;
+    }
+    assert_true(warned);
+    assert_true((size_t)cJSON_GetObjectItem(doc, "bytes")->valuedouble < b.len);
+    cJSON_Delete(doc);
+    th_response_free(&r);
+    /* the same for whoever reads it later */
+    assert_int_equal(th_request(&s, "GET", TEX "/images", NULL, NULL, 0, &r), 0);
+    assert_non_null(strstr(r.body, "\"icc\":\"stripped-non-srgb\""));
+    th_response_free(&r);
+    /* no profile left, pixels exactly the uploaded ones */
+    assert_int_equal(served_colour_tags(&s, "diffuse_std.png"), 0);
+    served_pixels(&s, "diffuse_std.png", &got);
+    assert_true(gen_mean_abs_diff(&src, &got) == 0.0);
+    img_pixels_cleanup(&got);
+    img_pixels_cleanup(&src);
+    gen_buf_free(&b);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
+static void
+test_upload_preconditions(void **state)
+{
+    must(&server, "PUT", "/v1/projects/acme/textures/Pine", "{}", 201);
+    struct gen_buf first, second;
+    make(&first, IMG_FORMAT_JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    make(&second, IMG_FORMAT_JPEG, 128, 128, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    struct th_response r;
+    const char *create_only[] = {"If-None-Match: *", NULL};
+    put_to(&server, "Pine", "diffuse_std.jpg", create_only, &first, &r);
+    assert_int_equal(r.status, 201);
+    char etag[100], if_match[140];
+    assert_non_null(th_header(&r, "ETag", etag, sizeof etag));
+    th_response_free(&r);
+
+    /* create-only over an existing image; If-Match with a wrong, a malformed and a weak ETag */
+    char wrong[140];
+    snprintf(wrong, sizeof wrong, "If-Match: \"%064d\"", 0);
+    snprintf(if_match, sizeof if_match, "If-Match: W/%s", etag);
+    const char *cases[][2] = {
+        {"If-None-Match: *", "If-None-Match"},
+        {wrong, "If-Match"},
+        {"If-Match: \"not-an-etag\"", "If-Match"},
+        {if_match, "If-Match"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const char *h[] = {cases[i][0], NULL};
+        put_to(&server, "Pine", "diffuse_std.jpg", h, &second, &r);
+        if (r.status != 412)
+            fail_msg("%s: %ld, want 412: %s", cases[i][0], r.status, r.body);
+        th_assert_problem(&r, 412, "R-API-PRECONDITION", "header", cases[i][1]);
+        th_response_free(&r);
+        /* unchanged: the first file, byte for byte, same ETag */
+        assert_int_equal(th_request(&server, "GET",
+                                    "/v1/projects/acme/textures/Pine/images/"
+                                    "diffuse_std.jpg",
+                                    NULL, NULL, 0, &r),
+                         0);
+        assert_int_equal(r.status, 200);
+        char got[100];
+        assert_string_equal(th_header(&r, "ETag", got, sizeof got), etag);
+        assert_int_equal(r.body_len, first.len);
+        assert_memory_equal(r.body, first.data, first.len);
+        th_response_free(&r);
+    }
+    /* If-Match on an image that does not exist */
+    const char *h_wrong[] = {wrong, NULL};
+    put_to(&server, "Pine", "diffuse_low.jpg", h_wrong, &second, &r);
+    th_assert_problem(&r, 412, "R-API-PRECONDITION", "header", "If-Match");
+    th_response_free(&r);
+
+    /* the right ETag replaces */
+    snprintf(if_match, sizeof if_match, "If-Match: %s", etag);
+    const char *h_right[] = {if_match, NULL};
+    put_to(&server, "Pine", "diffuse_std.jpg", h_right, &second, &r);
+    assert_int_equal(r.status, 200);
+    char now[100];
+    assert_non_null(th_header(&r, "ETag", now, sizeof now));
+    assert_string_not_equal(now, etag);
+    th_response_free(&r);
+    gen_buf_free(&first);
+    gen_buf_free(&second);
+}
+
+/* VmHWM (peak resident set) of process pid, in KiB. */
+static long
+peak_rss_kib(pid_t pid)
+{
+    char path[64], line[256];
+    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
+    FILE *f = fopen(path, "r");
+    assert_non_null(f);
+    long kib = -1;
+    while (fgets(line, sizeof line, f) != NULL)
+        if (sscanf(line, "VmHWM: %ld kB", &kib) == 1)
+            break;
+    fclose(f);
+    assert_true(kib > 0);
+    return kib;
+}
+
+/* A request body made up as libcurl asks for it: head, then filler up to total bytes. */
+struct big_body {
+    const unsigned char *head;
+    size_t head_len;
+    uint64_t total, sent;
+    bool junk;    /* pseudo-random bytes; else zeros */
+    uint32_t rng; /* xorshift32 state */
+};
+
+static size_t
+big_body_read(char *buf, size_t size, size_t nitems, void *arg)
+{
+    struct big_body *bb = arg;
+    size_t n = size * nitems;
+    if (bb->total - bb->sent < n)
+        n = (size_t)(bb->total - bb->sent);
+    for (size_t i = 0; i < n; i++, bb->sent++) {
+        if (bb->sent < bb->head_len) {
+            buf[i] = (char)bb->head[bb->sent];
+        } else if (bb->junk) {
+            bb->rng ^= bb->rng << 13;
+            bb->rng ^= bb->rng >> 17;
+            bb->rng ^= bb->rng << 5;
+            buf[i] = (char)(bb->rng >> 24);
+        } else {
+            buf[i] = 0;
+        }
+    }
+    return n;
+}
+
+static size_t
+discard(char *ptr, size_t size, size_t nmemb, void *arg)
+{
+    return size * nmemb;
+}
+
+/* PUTs bb to path on s, with a Content-Length or chunked; returns the status. */
+static long
+put_big(const struct th_server *s, const char *path, struct big_body *bb, bool chunked)
+{
+    char url[512], auth[200];
+    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
+    snprintf(auth, sizeof auth, "Authorization: Bearer %s", s->token);
+    struct curl_slist *h = curl_slist_append(NULL, auth);
+    h = curl_slist_append(h, "Expect:");
+    h = curl_slist_append(h, "Content-Type: image/jpeg");
+    if (chunked)
+        h = curl_slist_append(h, "Transfer-Encoding: chunked");
+    CURL *c = curl_easy_init();
+    curl_easy_setopt(c, CURLOPT_URL, url);
+    curl_easy_setopt(c, CURLOPT_UPLOAD, 1L);
+    curl_easy_setopt(c, CURLOPT_READFUNCTION, big_body_read);
+    curl_easy_setopt(c, CURLOPT_READDATA, bb);
+    if (!chunked)
+        curl_easy_setopt(c, CURLOPT_INFILESIZE_LARGE, (curl_off_t)bb->total);
+    curl_easy_setopt(c, CURLOPT_HTTPHEADER, h);
+    curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, discard);
+    curl_easy_setopt(c, CURLOPT_TIMEOUT, 240L);
+    curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
+    long status = 0;
+    CURLcode rc = curl_easy_perform(c);
+    if (rc == CURLE_OK)
+        curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &status);
+    else
+        fail_msg("PUT %s (%" PRIu64 " bytes): %s", path, bb->total, curl_easy_strerror(rc));
+    curl_slist_free_all(h);
+    curl_easy_cleanup(c);
+    return status;
+}
+
+/* The bytes of a JPEG up to the end of its first SOS header: a valid file's start, before any
+ * entropy-coded data. */
+static size_t
+jpeg_head_len(const struct gen_buf *b)
+{
+    size_t i = 2; /* after SOI */
+    while (i + 4 <= b->len && b->data[i] == 0xff) {
+        size_t len = (size_t)b->data[i + 2] << 8 | b->data[i + 3];
+        if (b->data[i + 1] == 0xda)
+            return i + 2 + len;
+        i += 2 + len;
+    }
+    fail_msg("no SOS marker in the generated JPEG");
+    return 0;
+}
+
+static void
+test_huge_body_memory_flat(void **state)
+{
+    struct th_server s;
+    th_server_start(&s, NULL, NULL);
+    fixture(&s);
+    struct gen_buf jpg;
+    make(&jpg, IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    const struct {
+        const char *file;
+        bool jpeg_head, junk, chunked;
+        long status;
+    } cases[] = {
+        /* a JPEG's headers, then 200 MB that are no entropy-coded data */
+        {"diffuse_high.jpg", true, true, false, 422},
+        /* 200 MB of zeros, chunked: no format at all */
+        {"diffuse_std.jpg", false, false, true, 415},
+    };
+    const uint64_t total = 200ull * 1000 * 1000;
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        long before = peak_rss_kib(s.pid);
+        struct big_body bb = {.total = total, .junk = cases[i].junk, .rng = 2463534242u};
+        if (cases[i].jpeg_head) {
+            bb.head = jpg.data;
+            bb.head_len = jpeg_head_len(&jpg);
+        }
+        char path[256];
+        snprintf(path, sizeof path, TEX "/images/%s", cases[i].file);
+        long status = put_big(&s, path, &bb, cases[i].chunked);
+        long after = peak_rss_kib(s.pid);
+        if (status != cases[i].status)
+            fail_msg("%s: %ld, want %ld", cases[i].file, status, cases[i].status);
+        assert_int_equal(bb.sent, total); /* the server read it all before answering */
+        print_message("%s: %ld, peak RSS %ld -> %ld KiB\n", cases[i].file, status, before, after);
+        if (after - before >= 64 * 1024)
+            fail_msg("%s: the server's peak RSS grew from %ld to %ld KiB during a 200 MB upload",
+                     cases[i].file, before, after);
+        struct store_count left = store_files(&s);
+        assert_int_equal(left.tmp, 0);
+        assert_int_equal(left.blobs, 0);
+    }
+    gen_buf_free(&jpg);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
 int
 main(void)
 {
@@ -473,6 +902,12 @@ main(void)
         cmocka_unit_test(test_wrong_targets),
         cmocka_unit_test(test_upload_limit_before_body),
         cmocka_unit_test(test_sigkill_mid_upload_leaves_nothing),
+        cmocka_unit_test(test_animated_webp_refused),
+        cmocka_unit_test(test_progressive_scan_cap),
+        cmocka_unit_test(test_icc_reject_mode),
+        cmocka_unit_test(test_icc_strip_mode_non_srgb),
+        cmocka_unit_test(test_upload_preconditions),
+        cmocka_unit_test(test_huge_body_memory_flat),
     };
     return cmocka_run_group_tests(tests, start, stop);
 }

@@ -80,7 +80,8 @@ documented(const char *yaml, const char *pattern, const char *method)
     char op[32];
     snprintf(op, sizeof op, "    %s:", method);
     for (const char *line = at; *line != '\0';) {
-        if (strncmp(line, "  ", 2) != 0 || (line[2] != ' ' && line[2] != '\n'))
+        bool blank = line[0] == '\n'; /* inside a block scalar */
+        if (!blank && (strncmp(line, "  ", 2) != 0 || (line[2] != ' ' && line[2] != '\n')))
             return false; /* the next path, or the end of paths */
         if (strncmp(line, op, strlen(op)) == 0)
             return true;

@@ -7,3 +7,8 @@ foreach(t probe decode check icc)
   # Table rows name only the fields they need; the rest are zero on purpose.
   target_compile_options(test_imaging_${t} PRIVATE -Wno-missing-field-initializers)
 endforeach()
+
+# Map-aware resampling and the derivative pipeline (imaging/img_resample.h, img_derive.h).
+idmat_unit_test(test_imaging_resample SOURCES test_resample.c gen.c
+  LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_imaging_resample PRIVATE -Wno-missing-field-initializers)

@@ -1,0 +1,287 @@
+/* The derivative worker pool with single flight; see derive_pool.h. */
+#include "derive_pool.h"
+
+#include "db_blobs.h"
+
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+/* Someone waiting for a job: called once when it is done. */
+struct waiter {
+    void (*wake)(void *arg);
+    void *arg;
+    struct waiter *next;
+};
+
+struct api_derive_job {
+    struct api_derive_pool *pool;
+    struct api_derive_spec spec;
+    int refs;  /* under the pool lock */
+    bool done; /* under the pool lock */
+    enum img_result outcome;
+    struct db_derivative result;
+    struct waiter *waiters;
+    struct api_derive_job *next_queued;
+    struct api_derive_job *next_active; /* in the single-flight list: queued or running */
+};
+
+struct api_derive_pool {
+    struct db *db;
+    struct img_limits limits;
+    pthread_mutex_t lock;
+    pthread_cond_t work;
+    struct api_derive_job *head, *tail; /* the queue */
+    struct api_derive_job *active;      /* every job not done yet, for joining */
+    unsigned queued, capacity;
+    bool stopping;
+    pthread_t *threads;
+    unsigned n_threads;
+    struct api_derive_stats stats;
+};
+
+static void
+job_unref_locked(struct api_derive_job *job)
+{
+    if (--job->refs == 0)
+        free(job);
+}
+
+void
+api_derive_release(struct api_derive_job **jobp)
+{
+    struct api_derive_job *job = jobp ? *jobp : NULL;
+    if (job == NULL)
+        return;
+    struct api_derive_pool *pool = job->pool;
+    pthread_mutex_lock(&pool->lock);
+    job_unref_locked(job);
+    pthread_mutex_unlock(&pool->lock);
+    *jobp = NULL;
+}
+
+bool
+api_derive_arm(struct api_derive_job *job, void (*wake)(void *arg), void *arg)
+{
+    struct api_derive_pool *pool = job->pool;
+    struct waiter *w = malloc(sizeof *w);
+    pthread_mutex_lock(&pool->lock);
+    bool done = job->done;
+    if (!done && w != NULL) {
+        *w = (struct waiter){wake, arg, job->waiters};
+        job->waiters = w;
+        w = NULL;
+    }
+    pthread_mutex_unlock(&pool->lock);
+    if (w != NULL && !done) { /* no memory to wait: answer as if done (the caller sees 503) */
+        free(w);
+        return true;
+    }
+    free(w);
+    return done;
+}
+
+enum img_result
+api_derive_outcome(struct api_derive_job *job, struct db_derivative *out)
+{
+    struct api_derive_pool *pool = job->pool;
+    pthread_mutex_lock(&pool->lock);
+    enum img_result r = job->done ? job->outcome : IMG_INVALID;
+    if (r == IMG_OK)
+        *out = job->result;
+    pthread_mutex_unlock(&pool->lock);
+    return r;
+}
+
+/* Marks job done, takes it out of the single-flight list, and wakes its waiter. Called with
+ * the lock held; releases and re-takes it around the wake-up. */
+static void
+finish_locked(struct api_derive_pool *pool, struct api_derive_job *job, enum img_result r,
+              const struct db_derivative *out)
+{
+    job->outcome = r;
+    if (out != NULL)
+        job->result = *out;
+    job->done = true;
+    for (struct api_derive_job **p = &pool->active; *p != NULL; p = &(*p)->next_active)
+        if (*p == job) {
+            *p = job->next_active;
+            break;
+        }
+    struct waiter *w = job->waiters;
+    job->waiters = NULL;
+    /* The caller still holds the queue's reference: the job outlives the wake-ups, even when
+     * every waiter drops its reference at once. */
+    pthread_mutex_unlock(&pool->lock);
+    while (w != NULL) {
+        struct waiter *next = w->next;
+        w->wake(w->arg);
+        free(w);
+        w = next;
+    }
+    pthread_mutex_lock(&pool->lock);
+}
+
+/* Makes one derivative and stores it as a blob with its row. */
+static enum img_result
+compute(struct api_derive_pool *pool, const struct api_derive_spec *s, struct db_derivative *out)
+{
+    int in = -1;
+    if (db_blob_open(pool->db, s->source, &in, NULL) != DB_OK)
+        return IMG_IO;
+    struct db_blob_tmp tmp;
+    if (db_blob_tmp_open(pool->db, &tmp) != DB_OK) {
+        close(in);
+        return IMG_IO;
+    }
+    struct img_derive_opts opts = s->opts;
+    opts.limits = &pool->limits;
+    struct img_derive_out made;
+    enum img_result r = img_derive_fd(in, s->map, s->edge, &opts, tmp.fd, &made);
+    close(in);
+    struct db_blob blob;
+    if (r == IMG_OK &&
+        (db_blob_tmp_rehash(&tmp) != DB_OK || db_blob_commit(pool->db, &tmp, &blob, NULL) != DB_OK))
+        r = IMG_IO;
+    db_blob_tmp_discard(&tmp); /* gone already after a commit */
+    if (r == IMG_OK && db_derivative_put(pool->db, s->key, &blob, made.width, made.height) != DB_OK)
+        r = IMG_IO;
+    if (r == IMG_OK) {
+        memcpy(out->sha256, blob.sha256, sizeof out->sha256);
+        out->width = made.width;
+        out->height = made.height;
+    }
+    return r;
+}
+
+static void *
+worker(void *arg)
+{
+    struct api_derive_pool *pool = arg;
+    pthread_mutex_lock(&pool->lock);
+    for (;;) {
+        while (pool->head == NULL && !pool->stopping)
+            pthread_cond_wait(&pool->work, &pool->lock);
+        if (pool->head == NULL)
+            break;
+        struct api_derive_job *job = pool->head;
+        pool->head = job->next_queued;
+        if (pool->head == NULL)
+            pool->tail = NULL;
+        pool->queued--;
+        atomic_fetch_sub(&pool->stats.queued, 1);
+        atomic_fetch_add(&pool->stats.running, 1);
+        pthread_mutex_unlock(&pool->lock);
+
+        struct db_derivative out;
+        enum img_result r = compute(pool, &job->spec, &out);
+        atomic_fetch_add(r == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
+
+        pthread_mutex_lock(&pool->lock);
+        atomic_fetch_sub(&pool->stats.running, 1);
+        finish_locked(pool, job, r, r == IMG_OK ? &out : NULL);
+        job_unref_locked(job); /* the queue's reference */
+    }
+    pthread_mutex_unlock(&pool->lock);
+    return NULL;
+}
+
+struct api_derive_pool *
+api_derive_pool_new(struct db *db, unsigned workers, unsigned queue,
+                    const struct img_limits *limits)
+{
+    struct api_derive_pool *pool = calloc(1, sizeof *pool);
+    if (pool == NULL)
+        return NULL;
+    pool->db = db;
+    pool->limits = limits ? *limits : (struct img_limits){0};
+    pool->capacity = queue;
+    pthread_mutex_init(&pool->lock, NULL);
+    pthread_cond_init(&pool->work, NULL);
+    pool->threads = calloc(workers ? workers : 1, sizeof *pool->threads);
+    if (pool->threads == NULL) {
+        api_derive_pool_free(&pool);
+        return NULL;
+    }
+    for (unsigned i = 0; i < workers; i++) {
+        if (pthread_create(&pool->threads[i], NULL, worker, pool) != 0)
+            break;
+        pool->n_threads++;
+    }
+    if (pool->n_threads == 0) {
+        api_derive_pool_free(&pool);
+        return NULL;
+    }
+    return pool;
+}
+
+void
+api_derive_pool_free(struct api_derive_pool **poolp)
+{
+    struct api_derive_pool *pool = poolp ? *poolp : NULL;
+    if (pool == NULL)
+        return;
+    pthread_mutex_lock(&pool->lock);
+    pool->stopping = true;
+    /* what is still queued will not be made: its waiters get an answer now */
+    while (pool->head != NULL) {
+        struct api_derive_job *job = pool->head;
+        pool->head = job->next_queued;
+        pool->queued--;
+        atomic_fetch_sub(&pool->stats.queued, 1);
+        finish_locked(pool, job, IMG_NOMEM, NULL);
+        job_unref_locked(job);
+    }
+    pool->tail = NULL;
+    pthread_cond_broadcast(&pool->work);
+    pthread_mutex_unlock(&pool->lock);
+    for (unsigned i = 0; i < pool->n_threads; i++)
+        pthread_join(pool->threads[i], NULL);
+    pthread_mutex_destroy(&pool->lock);
+    pthread_cond_destroy(&pool->work);
+    free(pool->threads);
+    free(pool);
+    *poolp = NULL;
+}
+
+struct api_derive_stats *
+api_derive_pool_stats(struct api_derive_pool *pool)
+{
+    return &pool->stats;
+}
+
+struct api_derive_job *
+api_derive_submit(struct api_derive_pool *pool, const struct api_derive_spec *spec, bool *full)
+{
+    *full = false;
+    pthread_mutex_lock(&pool->lock);
+    for (struct api_derive_job *j = pool->active; j != NULL; j = j->next_active)
+        if (strcmp(j->spec.key, spec->key) == 0) {
+            j->refs++;
+            atomic_fetch_add(&pool->stats.joined, 1);
+            pthread_mutex_unlock(&pool->lock);
+            return j;
+        }
+    struct api_derive_job *job = NULL;
+    if (pool->stopping || pool->queued >= pool->capacity) {
+        *full = true;
+        atomic_fetch_add(&pool->stats.rejected, 1);
+    } else if ((job = calloc(1, sizeof *job)) != NULL) {
+        job->pool = pool;
+        job->spec = *spec;
+        job->refs = 2; /* the queue's and the caller's */
+        if (pool->tail != NULL)
+            pool->tail->next_queued = job;
+        else
+            pool->head = job;
+        pool->tail = job;
+        pool->queued++;
+        atomic_fetch_add(&pool->stats.queued, 1);
+        job->next_active = pool->active;
+        pool->active = job;
+        pthread_cond_signal(&pool->work);
+    }
+    pthread_mutex_unlock(&pool->lock);
+    return job;
+}
