@@ -51,6 +51,7 @@ info:
     | R-API-AUTH | 401, 400 | the route needs a token and none, an unknown, expired or revoked one was sent (401 with `WWW-Authenticate`); a token in the query string (400) |
     | R-API-IMAGE-SIZE | 422 | an uploaded image has more pixels than `--max-image-pixels` or a longer side than `--max-image-edge` (refused before it is decoded) |
     | R-API-RANGE | 416 | the `Range` of an image download lies outside the file |
+    | R-API-IMAGE-SCANS | 422 | a progressive JPEG has more scans than the server decodes (100): save it as baseline |
     | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
 
     A name in the path that is not a valid name is answered 404 with rule R-NAME-1: nothing by
@@ -1470,6 +1471,18 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          description: The server has no room for the upload now (disk full); try later.
+          headers:
+            Retry-After:
+              schema:
+                type: integer
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
     delete:
       tags: [textures]
       operationId: deleteTextureImage
