@@ -3,7 +3,7 @@
 #   docker build -f docker/Dockerfile -t idmatd .
 FROM debian:bookworm AS build
 COPY scripts/install-deps.sh /src/scripts/install-deps.sh
-RUN /src/scripts/install-deps.sh && rm -rf /var/lib/apt/lists/*
+RUN /src/scripts/install-deps.sh --build && rm -rf /var/lib/apt/lists/*
 COPY . /src
 WORKDIR /src
 RUN cmake -S . -B /build -DCMAKE_BUILD_TYPE=Release -DIDMAT_WERROR=ON -DIDMAT_TESTS=OFF \

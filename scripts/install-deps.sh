@@ -3,19 +3,22 @@
 # The single source of the package lists: docker/Dockerfile runs this same script.
 #
 #   scripts/install-deps.sh            build + test dependencies (what `make run`/`make test` need)
+#   scripts/install-deps.sh --build    only what compiling idmatd needs (the image's build stage)
 #   scripts/install-deps.sh --runtime  only the shared libraries the idmatd binary links
 set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
-libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev libjpeg62-turbo-dev libwebp-dev
-liblcms2-dev libcurl4-openssl-dev libcmocka-dev openssl"
-RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 libjpeg62-turbo libwebp7
+libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
+libwebp-dev liblcms2-dev"
+TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl"
+RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 zlib1g libjpeg62-turbo libwebp7
 libwebpdemux2 libwebpmux3 liblcms2-2"
 
 case "${1:-}" in
   --runtime) want="$RUNTIME_PKGS" ;;
-  "") want="$BUILD_PKGS" ;;
-  *) echo "usage: $0 [--runtime]" >&2; exit 2 ;;
+  --build) want="$BUILD_PKGS" ;;
+  "") want="$BUILD_PKGS $TEST_PKGS" ;;
+  *) echo "usage: $0 [--build | --runtime]" >&2; exit 2 ;;
 esac
 
 missing=""
