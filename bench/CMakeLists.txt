@@ -2,13 +2,18 @@
 # compiling, never run as ctest tests (timings are not assertions). See bench/README.md.
 pkg_check_modules(BENCH_CURL IMPORTED_TARGET libcurl)
 if(BENCH_CURL_FOUND)
+  # what the programs share: fail/clock, our own idmatd on a temp dir, libcurl plumbing
+  add_library(idmat_bench_util STATIC bench_util.c)
+  target_include_directories(idmat_bench_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(idmat_bench_util PUBLIC idmat_flags PkgConfig::BENCH_CURL)
+
   add_executable(idmat_bench idmat_bench.c)
-  target_link_libraries(idmat_bench PRIVATE idmat_flags PkgConfig::BENCH_CURL PkgConfig::CJSON)
+  target_link_libraries(idmat_bench PRIVATE idmat_bench_util PkgConfig::CJSON)
   # the idmatd of this build, started when no --url is given
   target_compile_definitions(idmat_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
 
   # texture uploads against a plain libjpeg decode of the same files
   add_executable(upload_bench upload_bench.c)
-  target_link_libraries(upload_bench PRIVATE idmat_flags PkgConfig::BENCH_CURL PkgConfig::JPEG m)
+  target_link_libraries(upload_bench PRIVATE idmat_bench_util PkgConfig::JPEG m)
   target_compile_definitions(upload_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
 endif()

@@ -16,20 +16,14 @@
 #define _GNU_SOURCE
 #include <cjson/cJSON.h>
 #include <curl/curl.h>
-#include <errno.h>
-#include <fcntl.h>
-#include <ftw.h>
 #include <getopt.h>
-#include <signal.h>
-#include <stdarg.h>
-#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
+
+#include "bench_util.h"
 
 #ifndef IDMATD_DEFAULT_BIN
 #define IDMATD_DEFAULT_BIN "idmatd"
@@ -44,135 +38,7 @@ struct options {
     int threads; /* --threads for our own idmatd; 0 = its default */
 };
 
-/* The server we started, if any. */
-struct server {
-    pid_t pid;
-    char dir[256];
-    char base[64];
-    char token[160];
-};
-
-static void
-die(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    fputs("idmat_bench: ", stderr);
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-    exit(1);
-}
-
-static double
-now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
-}
-
-static void
-sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
-/* ---- our own idmatd ------------------------------------------------------------------ */
-
-static void
-server_start(struct server *s, const struct options *o)
-{
-    const char *tmp = getenv("TMPDIR");
-    snprintf(s->dir, sizeof s->dir, "%s/idmat-bench-XXXXXX", tmp ? tmp : "/tmp");
-    if (mkdtemp(s->dir) == NULL)
-        die("mkdtemp: %s", strerror(errno));
-    char data[300], port_file[300], log_path[300], threads[16];
-    snprintf(data, sizeof data, "%s/data", s->dir);
-    snprintf(port_file, sizeof port_file, "%s/port", s->dir);
-    snprintf(log_path, sizeof log_path, "%s/idmatd.log", s->dir);
-    snprintf(threads, sizeof threads, "%d", o->threads);
-    s->pid = fork();
-    if (s->pid < 0)
-        die("fork: %s", strerror(errno));
-    if (s->pid == 0) {
-        int log = open(log_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        if (log >= 0) {
-            dup2(log, STDOUT_FILENO);
-            dup2(log, STDERR_FILENO);
-        }
-        execl(o->idmatd, o->idmatd, "serve", "--port", "0", "--port-file", port_file, "--data-dir",
-              data, "--threads", threads, "--log-format", "json", (char *)NULL);
-        _exit(127);
-    }
-    for (int waited = 0; waited < 10000; waited += 10) {
-        FILE *f = fopen(port_file, "r");
-        int port = 0;
-        if (f != NULL) {
-            if (fscanf(f, "%d", &port) != 1)
-                port = 0;
-            fclose(f);
-        }
-        if (port > 0) {
-            snprintf(s->base, sizeof s->base, "http://127.0.0.1:%d", port);
-            char tok_path[320];
-            snprintf(tok_path, sizeof tok_path, "%s/admin.token", data);
-            FILE *t = fopen(tok_path, "r");
-            if (t != NULL) {
-                if (fgets(s->token, sizeof s->token, t) == NULL)
-                    s->token[0] = '\0';
-                s->token[strcspn(s->token, "\r\n")] = '\0';
-                fclose(t);
-            }
-            return;
-        }
-        int status;
-        if (waitpid(s->pid, &status, WNOHANG) == s->pid)
-            die("%s exited during start-up; see %s", o->idmatd, log_path);
-        sleep_ms(10);
-    }
-    die("%s did not start within 10 s; see %s", o->idmatd, log_path);
-}
-
-static int
-remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    return remove(path);
-}
-
-static void
-server_stop(struct server *s)
-{
-    if (s->pid <= 0)
-        return;
-    kill(s->pid, SIGTERM);
-    waitpid(s->pid, NULL, 0);
-    s->pid = 0;
-    nftw(s->dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
-}
-
 /* ---- requests ------------------------------------------------------------------------ */
-
-struct buffer {
-    char *data;
-    size_t len;
-};
-
-static size_t
-collect(char *ptr, size_t size, size_t nmemb, void *userdata)
-{
-    struct buffer *b = userdata;
-    size_t n = size * nmemb;
-    char *grown = realloc(b->data, b->len + n + 1);
-    if (grown == NULL)
-        return 0;
-    memcpy(grown + b->len, ptr, n);
-    b->data = grown;
-    b->len += n;
-    b->data[b->len] = '\0';
-    return n;
-}
 
 static size_t
 discard(char *ptr, size_t size, size_t nmemb, void *userdata)
@@ -181,57 +47,12 @@ discard(char *ptr, size_t size, size_t nmemb, void *userdata)
     return size * nmemb;
 }
 
-static struct curl_slist *
-request_headers(const char *token)
-{
-    struct curl_slist *h = curl_slist_append(NULL, "Content-Type: application/json");
-    h = curl_slist_append(h, "Expect:");
-    if (token != NULL && token[0] != '\0') {
-        char auth[200];
-        snprintf(auth, sizeof auth, "Authorization: Bearer %s", token);
-        h = curl_slist_append(h, auth);
-    }
-    return h;
-}
-
-/* One request; returns the status and the body in *body (caller frees) when body != NULL. */
-static long
-request(const char *method, const char *url, const char *token, const char *data, size_t len,
-        struct buffer *body)
-{
-    CURL *c = curl_easy_init();
-    struct curl_slist *h = request_headers(token);
-    struct buffer b = {0};
-    curl_easy_setopt(c, CURLOPT_URL, url);
-    curl_easy_setopt(c, CURLOPT_CUSTOMREQUEST, method);
-    curl_easy_setopt(c, CURLOPT_HTTPHEADER, h);
-    curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, collect);
-    curl_easy_setopt(c, CURLOPT_WRITEDATA, &b);
-    curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
-    if (data != NULL) {
-        curl_easy_setopt(c, CURLOPT_POSTFIELDS, data);
-        curl_easy_setopt(c, CURLOPT_POSTFIELDSIZE_LARGE, (curl_off_t)len);
-    }
-    long status = 0;
-    CURLcode rc = curl_easy_perform(c);
-    if (rc != CURLE_OK)
-        die("%s %s: %s", method, url, curl_easy_strerror(rc));
-    curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &status);
-    curl_slist_free_all(h);
-    curl_easy_cleanup(c);
-    if (body != NULL)
-        *body = b;
-    else
-        free(b.data);
-    return status;
-}
-
 static void
-expect(long got, long want, const char *what, const struct buffer *body)
+expect(long got, long want, const char *what, const struct bench_buffer *body)
 {
     if (got != want)
-        die("%s: status %ld, want %ld: %.500s", what, got, want,
-            body && body->data ? body->data : "");
+        bench_die("%s: status %ld, want %ld: %.500s", what, got, want,
+                  body && body->data ? body->data : "");
 }
 
 /* ---- the project --------------------------------------------------------------------- */
@@ -293,10 +114,10 @@ run_many(const char *method, int n, int connections, long want, const char *toke
 {
     CURLM *multi = curl_multi_init();
     curl_multi_setopt(multi, CURLMOPT_MAX_HOST_CONNECTIONS, (long)connections);
-    struct curl_slist *h = request_headers(token);
+    struct curl_slist *h = bench_headers(token, "application/json");
     struct slot *slots = calloc((size_t)connections, sizeof *slots);
     int next = 0, done = 0, running = 0, failures = 0;
-    double start = now();
+    double start = bench_now();
     for (int s = 0; s < connections && next < n; s++) {
         slots[s].easy = curl_easy_init();
         curl_easy_setopt(slots[s].easy, CURLOPT_HTTPHEADER, h);
@@ -352,7 +173,7 @@ run_many(const char *method, int n, int connections, long want, const char *toke
         if (done < n)
             curl_multi_poll(multi, NULL, 0, 100, NULL);
     }
-    double took = now() - start;
+    double took = bench_now() - start;
     for (int s = 0; s < connections; s++)
         if (slots[s].easy != NULL)
             curl_easy_cleanup(slots[s].easy);
@@ -360,7 +181,7 @@ run_many(const char *method, int n, int connections, long want, const char *toke
     curl_slist_free_all(h);
     curl_multi_cleanup(multi);
     if (failures > 0)
-        die("%d of %d %s requests failed", failures, n, method);
+        bench_die("%d of %d %s requests failed", failures, n, method);
     return took;
 }
 
@@ -407,6 +228,7 @@ usage(FILE *f)
 int
 main(int argc, char **argv)
 {
+    bench_name = "idmat_bench";
     struct options o = {.idmatd = IDMATD_DEFAULT_BIN,
                         .materials = 10000,
                         .textures = 8,
@@ -464,18 +286,10 @@ main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
-    if (o.token == NULL)
-        o.token = getenv("IDMAT_TOKEN");
     curl_global_init(CURL_GLOBAL_DEFAULT);
 
-    struct server s = {0};
-    const char *base = o.url;
-    if (base == NULL) {
-        server_start(&s, &o);
-        base = s.base;
-        if (o.token == NULL && s.token[0] != '\0')
-            o.token = s.token;
-    }
+    struct bench_server s = {0};
+    const char *base = bench_connect(&s, o.url, &o.token, o.idmatd, o.threads, "idmat-bench");
     printf("idmat_bench: %d materials, %d textures, %d mappings; %d connections; %s%s\n",
            o.materials, o.textures, o.mappings, o.connections, o.url ? "server " : "idmatd ",
            o.url ? o.url : o.idmatd);
@@ -489,8 +303,9 @@ main(int argc, char **argv)
         char body[128];
         snprintf(body, sizeof body, "{\"Name\":\"%s\",\"Visibility\":\"private\"}", projects[i]);
         snprintf(url, sizeof url, "%s/v1/projects", base);
-        struct buffer b = {0};
-        expect(request("POST", url, o.token, body, strlen(body), &b), 201, "POST /v1/projects", &b);
+        struct bench_buffer b = {0};
+        expect(bench_request("POST", url, o.token, body, strlen(body), &b), 201,
+               "POST /v1/projects", &b);
         free(b.data);
     }
     long entities = (long)o.materials + o.textures + o.mappings;
@@ -498,10 +313,10 @@ main(int argc, char **argv)
     /* 1. one PUT of the whole index */
     char *doc = index_doc(&o);
     snprintf(url, sizeof url, "%s/v1/projects/%s/index", base, name_bulk);
-    struct buffer b = {0};
-    double t0 = now();
-    long st = request("PUT", url, o.token, doc, strlen(doc), &b);
-    double took = now() - t0;
+    struct bench_buffer b = {0};
+    double t0 = bench_now();
+    long st = bench_request("PUT", url, o.token, doc, strlen(doc), &b);
+    double took = bench_now() - t0;
     expect(st, 200, "PUT …/index", &b);
     free(b.data);
     snprintf(what, sizeof what, "load: PUT index (1 request, %zu KiB)", strlen(doc) / 1024);
@@ -513,13 +328,15 @@ main(int argc, char **argv)
         char body[64];
         snprintf(url, sizeof url, "%s/v1/projects/%s/mappings/Map%d", base, name_single, i);
         snprintf(body, sizeof body, "{\"ScaleS\":%d}", i + 1);
-        expect(request("PUT", url, o.token, body, strlen(body), NULL), 201, "PUT a mapping", NULL);
+        expect(bench_request("PUT", url, o.token, body, strlen(body), NULL), 201, "PUT a mapping",
+               NULL);
     }
     for (int i = 0; i < o.textures; i++) {
         char body[96];
         snprintf(url, sizeof url, "%s/v1/projects/%s/textures/Tex%d", base, name_single, i);
         snprintf(body, sizeof body, "{\"Mapping\":\"Map%d\",\"StdEdge\":1024}", i % o.mappings);
-        expect(request("PUT", url, o.token, body, strlen(body), NULL), 201, "PUT a texture", NULL);
+        expect(bench_request("PUT", url, o.token, body, strlen(body), NULL), 201, "PUT a texture",
+               NULL);
     }
     struct target single = {base, name_single, &o};
     took = run_many("PUT", o.materials, o.connections, 201, o.token, fill_put, &single);
@@ -530,10 +347,10 @@ main(int argc, char **argv)
     const char *names[] = {name_bulk, name_single};
     for (int p = 0; p < 2; p++) {
         snprintf(url, sizeof url, "%s/v1/projects/%s/index", base, names[p]);
-        b = (struct buffer){0};
-        t0 = now();
-        st = request("GET", url, o.token, NULL, 0, &b);
-        took = now() - t0;
+        b = (struct bench_buffer){0};
+        t0 = bench_now();
+        st = bench_request("GET", url, o.token, NULL, 0, &b);
+        took = bench_now() - t0;
         expect(st, 200, "GET …/index", &b);
         cJSON *index = cJSON_Parse(b.data);
         long got = (long)cJSON_GetArraySize(cJSON_GetObjectItem(index, "Materials")) +
@@ -541,7 +358,7 @@ main(int argc, char **argv)
                    cJSON_GetArraySize(cJSON_GetObjectItem(index, "Mappings"));
         cJSON_Delete(index);
         if (got != entities)
-            die("GET …/index of %s holds %ld entities, want %ld", names[p], got, entities);
+            bench_die("GET …/index of %s holds %ld entities, want %ld", names[p], got, entities);
         snprintf(what, sizeof what, "read: GET index (1 request, %zu KiB)%s", b.len / 1024,
                  p ? ", singles" : "");
         report(what, entities, took);
@@ -556,9 +373,10 @@ main(int argc, char **argv)
 
     for (int i = 0; i < 2; i++) {
         snprintf(url, sizeof url, "%s/v1/projects/%s", base, projects[i]);
-        expect(request("DELETE", url, o.token, NULL, 0, NULL), 204, "DELETE the project", NULL);
+        expect(bench_request("DELETE", url, o.token, NULL, 0, NULL), 204, "DELETE the project",
+               NULL);
     }
-    server_stop(&s);
+    bench_server_stop(&s);
     curl_global_cleanup();
     return 0;
 }

@@ -13,32 +13,30 @@
  *      (jpeg_read_scanlines, the settings idmatd decodes with), on one thread;
  *   3. prints upload time / decode time: how far the server is from that floor.
  *
- * With its own server it also prints the server's peak resident set (VmHWM) after each size.
- * Every upload must answer 201 with the image's width; any failure ends the run with status 1.
+ * Each upload line says how many connections libcurl really opened; with its own server the
+ * benchmark also prints the server's CPU time of each run and its busiest thread's share, and
+ * the server's peak resident set (VmHWM) after each size. Every upload must answer 201 with the
+ * image's width; any failure ends the run with status 1.
  * A benchmark prints figures and asserts no timings (design.md), so it is not a ctest test.
  * See bench/README.md.
  */
 #define _GNU_SOURCE
 #include <curl/curl.h>
 #include <dirent.h>
-#include <errno.h>
-#include <fcntl.h>
-#include <ftw.h>
 #include <getopt.h>
 #include <math.h>
-#include <signal.h>
-#include <stdarg.h>
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
-#include <sys/wait.h>
+#include <sys/types.h>
 #include <time.h>
 #include <unistd.h>
 
 #include <jpeglib.h>
+
+#include "bench_util.h"
 
 #ifndef IDMATD_DEFAULT_BIN
 #define IDMATD_DEFAULT_BIN "idmatd"
@@ -57,119 +55,11 @@ struct options {
     int threads; /* --threads for our own idmatd; 0 = its default */
 };
 
-/* The server we started, if any. */
-struct server {
-    pid_t pid;
-    char dir[256];
-    char base[64];
-    char token[160];
-};
-
 /* One JPEG master in memory. */
 struct master {
     unsigned char *data; /* malloc'd by libjpeg's memory destination; free() */
     unsigned long len;
 };
-
-static void
-die(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    fputs("upload_bench: ", stderr);
-    vfprintf(stderr, fmt, ap);
-    fputc('\n', stderr);
-    va_end(ap);
-    exit(1);
-}
-
-static double
-now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
-}
-
-static void
-sleep_ms(long ms)
-{
-    struct timespec ts = {ms / 1000, (ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
-/* ---- our own idmatd ------------------------------------------------------------------ */
-
-static void
-server_start(struct server *s, const struct options *o)
-{
-    const char *tmp = getenv("TMPDIR");
-    snprintf(s->dir, sizeof s->dir, "%s/upload-bench-XXXXXX", tmp ? tmp : "/tmp");
-    if (mkdtemp(s->dir) == NULL)
-        die("mkdtemp: %s", strerror(errno));
-    char data[300], port_file[300], log_path[300], threads[16];
-    snprintf(data, sizeof data, "%s/data", s->dir);
-    snprintf(port_file, sizeof port_file, "%s/port", s->dir);
-    snprintf(log_path, sizeof log_path, "%s/idmatd.log", s->dir);
-    snprintf(threads, sizeof threads, "%d", o->threads);
-    s->pid = fork();
-    if (s->pid < 0)
-        die("fork: %s", strerror(errno));
-    if (s->pid == 0) {
-        int log = open(log_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        if (log >= 0) {
-            dup2(log, STDOUT_FILENO);
-            dup2(log, STDERR_FILENO);
-        }
-        execl(o->idmatd, o->idmatd, "serve", "--port", "0", "--port-file", port_file, "--data-dir",
-              data, "--threads", threads, "--log-format", "json", (char *)NULL);
-        _exit(127);
-    }
-    for (int waited = 0; waited < 10000; waited += 10) {
-        FILE *f = fopen(port_file, "r");
-        int port = 0;
-        if (f != NULL) {
-            if (fscanf(f, "%d", &port) != 1)
-                port = 0;
-            fclose(f);
-        }
-        if (port > 0) {
-            snprintf(s->base, sizeof s->base, "http://127.0.0.1:%d", port);
-            char tok_path[320];
-            snprintf(tok_path, sizeof tok_path, "%s/admin.token", data);
-            FILE *t = fopen(tok_path, "r");
-            if (t != NULL) {
-                if (fgets(s->token, sizeof s->token, t) == NULL)
-                    s->token[0] = '\0';
-                s->token[strcspn(s->token, "\r\n")] = '\0';
-                fclose(t);
-            }
-            return;
-        }
-        int status;
-        if (waitpid(s->pid, &status, WNOHANG) == s->pid)
-            die("%s exited during start-up; see %s", o->idmatd, log_path);
-        sleep_ms(10);
-    }
-    die("%s did not start within 10 s; see %s", o->idmatd, log_path);
-}
-
-static int
-remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    return remove(path);
-}
-
-static void
-server_stop(struct server *s)
-{
-    if (s->pid <= 0)
-        return;
-    kill(s->pid, SIGTERM);
-    waitpid(s->pid, NULL, 0);
-    s->pid = 0;
-    nftw(s->dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
-}
 
 /* VmHWM of process pid in MiB, or -1 when it cannot be read. */
 static double
@@ -270,7 +160,7 @@ photo_pixels(unsigned char *rgb, int edge, uint32_t seed)
     static const double pi = 3.14159265358979323846;
     double *wx = malloc(sizeof *wx * (size_t)edge), *wy = malloc(sizeof *wy * (size_t)edge);
     if (wx == NULL || wy == NULL)
-        die("out of memory");
+        bench_die("out of memory");
     double period = 6.0 + (double)(seed % 7);
     for (int i = 0; i < edge; i++) {
         wx[i] = 18.0 * sin(2 * pi * i / period + seed);
@@ -327,7 +217,7 @@ make_masters(struct master *m, int n, int edge, uint32_t first_seed, int quality
 {
     unsigned char *rgb = malloc((size_t)edge * (size_t)edge * 3);
     if (rgb == NULL)
-        die("out of memory");
+        bench_die("out of memory");
     uint64_t total = 0;
     for (int i = 0; i < n; i++) {
         photo_pixels(rgb, edge, first_seed + (uint32_t)i);
@@ -349,13 +239,13 @@ decode_all(const struct master *m, int n, int edge, bool reuse)
     unsigned char *rgb = NULL;
     if (reuse) {
         if ((rgb = malloc(size)) == NULL)
-            die("out of memory");
+            bench_die("out of memory");
         memset(rgb, 0, size);
     }
-    double t0 = now();
+    double t0 = bench_now();
     for (int i = 0; i < n; i++) {
         if (!reuse && (rgb = malloc(size)) == NULL)
-            die("out of memory");
+            bench_die("out of memory");
         struct jpeg_decompress_struct ci;
         struct jpeg_error_mgr err;
         ci.err = jpeg_std_error(&err);
@@ -365,7 +255,7 @@ decode_all(const struct master *m, int n, int edge, bool reuse)
         ci.out_color_space = JCS_RGB;
         jpeg_start_decompress(&ci);
         if ((int)ci.output_width != edge || (int)ci.output_height != edge)
-            die("decoded %ux%u, want %d²", ci.output_width, ci.output_height, edge);
+            bench_die("decoded %ux%u, want %d²", ci.output_width, ci.output_height, edge);
         while (ci.output_scanline < ci.output_height) {
             JSAMPROW row = rgb + (size_t)ci.output_scanline * (size_t)edge * 3;
             jpeg_read_scanlines(&ci, &row, 1);
@@ -377,72 +267,19 @@ decode_all(const struct master *m, int n, int edge, bool reuse)
             rgb = NULL;
         }
     }
-    double took = now() - t0;
+    double took = bench_now() - t0;
     free(rgb);
     return took;
 }
 
 /* ---- requests ------------------------------------------------------------------------ */
 
-struct buffer {
-    char *data;
-    size_t len;
-};
-
-static size_t
-collect(char *ptr, size_t size, size_t nmemb, void *userdata)
-{
-    struct buffer *b = userdata;
-    size_t n = size * nmemb;
-    char *grown = realloc(b->data, b->len + n + 1);
-    if (grown == NULL)
-        return 0;
-    memcpy(grown + b->len, ptr, n);
-    b->data = grown;
-    b->len += n;
-    b->data[b->len] = '\0';
-    return n;
-}
-
-static struct curl_slist *
-request_headers(const char *token, const char *content_type)
-{
-    char ct[96];
-    snprintf(ct, sizeof ct, "Content-Type: %s", content_type);
-    struct curl_slist *h = curl_slist_append(NULL, ct);
-    h = curl_slist_append(h, "Expect:");
-    if (token != NULL && token[0] != '\0') {
-        char auth[200];
-        snprintf(auth, sizeof auth, "Authorization: Bearer %s", token);
-        h = curl_slist_append(h, auth);
-    }
-    return h;
-}
-
-/* One JSON request; returns the status. */
+/* One JSON request; returns the status (an answer of 300 or above is also printed). */
 static long
 request(const char *method, const char *url, const char *token, const char *json)
 {
-    CURL *c = curl_easy_init();
-    struct curl_slist *h = request_headers(token, "application/json");
-    struct buffer b = {0};
-    curl_easy_setopt(c, CURLOPT_URL, url);
-    curl_easy_setopt(c, CURLOPT_CUSTOMREQUEST, method);
-    curl_easy_setopt(c, CURLOPT_HTTPHEADER, h);
-    curl_easy_setopt(c, CURLOPT_WRITEFUNCTION, collect);
-    curl_easy_setopt(c, CURLOPT_WRITEDATA, &b);
-    curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
-    if (json != NULL) {
-        curl_easy_setopt(c, CURLOPT_POSTFIELDS, json);
-        curl_easy_setopt(c, CURLOPT_POSTFIELDSIZE_LARGE, (curl_off_t)strlen(json));
-    }
-    long status = 0;
-    CURLcode rc = curl_easy_perform(c);
-    if (rc != CURLE_OK)
-        die("%s %s: %s", method, url, curl_easy_strerror(rc));
-    curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &status);
-    curl_slist_free_all(h);
-    curl_easy_cleanup(c);
+    struct bench_buffer b = {0};
+    long status = bench_request(method, url, token, json, json ? strlen(json) : 0, &b);
     if (status >= 300)
         fprintf(stderr, "upload_bench: %s %s: %ld %.300s\n", method, url, status,
                 b.data ? b.data : "");
@@ -456,7 +293,7 @@ struct slot {
     CURL *easy;
     int item;
     char url[300];
-    struct buffer body;
+    struct bench_buffer body;
 };
 
 struct upload_run {
@@ -472,7 +309,7 @@ slot_start(CURLM *multi, struct slot *sl, const struct upload_run *u, int item)
 {
     sl->item = item;
     free(sl->body.data);
-    sl->body = (struct buffer){0};
+    sl->body = (struct bench_buffer){0};
     snprintf(sl->url, sizeof sl->url, "%s/v1/projects/%s/textures/%s%d/images/%s", u->base,
              u->project, u->prefix, item, u->file);
     curl_easy_setopt(sl->easy, CURLOPT_URL, sl->url);
@@ -488,7 +325,7 @@ upload_all(const struct upload_run *u, int *used)
 {
     CURLM *multi = curl_multi_init();
     curl_multi_setopt(multi, CURLMOPT_MAX_HOST_CONNECTIONS, (long)u->connections);
-    struct curl_slist *h = request_headers(u->token, "image/jpeg");
+    struct curl_slist *h = bench_headers(u->token, "image/jpeg");
     struct slot *slots = calloc((size_t)u->connections, sizeof *slots);
     char want_width[32];
     snprintf(want_width, sizeof want_width, "\"width\":%d", u->edge);
@@ -499,13 +336,13 @@ upload_all(const struct upload_run *u, int *used)
         CURL *e = slots[s].easy = curl_easy_init();
         curl_easy_setopt(e, CURLOPT_HTTPHEADER, h);
         curl_easy_setopt(e, CURLOPT_CUSTOMREQUEST, "PUT");
-        curl_easy_setopt(e, CURLOPT_WRITEFUNCTION, collect);
+        curl_easy_setopt(e, CURLOPT_WRITEFUNCTION, bench_collect);
         curl_easy_setopt(e, CURLOPT_WRITEDATA, &slots[s].body);
         curl_easy_setopt(e, CURLOPT_PRIVATE, &slots[s]);
         curl_easy_setopt(e, CURLOPT_NOSIGNAL, 1L);
         curl_easy_setopt(e, CURLOPT_TCP_NODELAY, 1L);
     }
-    double start = now();
+    double start = bench_now();
     for (int s = 0; s < u->connections && next < u->n; s++)
         slot_start(multi, &slots[s], u, next++);
     while (done < u->n) {
@@ -540,7 +377,7 @@ upload_all(const struct upload_run *u, int *used)
         if (done < u->n)
             curl_multi_poll(multi, NULL, 0, 100, NULL);
     }
-    double took = now() - start;
+    double took = bench_now() - start;
     for (int s = 0; s < u->connections; s++) {
         curl_easy_cleanup(slots[s].easy);
         free(slots[s].body.data);
@@ -549,7 +386,7 @@ upload_all(const struct upload_run *u, int *used)
     curl_slist_free_all(h);
     curl_multi_cleanup(multi);
     if (failures > 0)
-        die("%d of %d uploads failed", failures, u->n);
+        bench_die("%d of %d uploads failed", failures, u->n);
     *used = n_ports;
     return took;
 }
@@ -565,16 +402,16 @@ report(const char *what, int images, uint64_t bytes, double seconds)
 /* Uploads and decodes one size; prints its lines. */
 static void
 bench_size(const struct options *o, const char *base, const char *project, const char *label,
-           int edge, int n, uint32_t first_seed, const char *file, const struct server *s)
+           int edge, int n, uint32_t first_seed, const char *file, const struct bench_server *s)
 {
     struct master *m = calloc((size_t)n, sizeof *m);
     if (m == NULL)
-        die("out of memory");
-    double t0 = now();
+        bench_die("out of memory");
+    double t0 = bench_now();
     uint64_t bytes = make_masters(m, n, edge, first_seed, o->quality);
     printf("%s: %d distinct %dx%d JPEG masters, quality %d, %.2f MB each on average "
            "(made in %.1f s)\n",
-           label, n, edge, edge, o->quality, (double)bytes / n / 1e6, now() - t0);
+           label, n, edge, edge, o->quality, (double)bytes / n / 1e6, bench_now() - t0);
 
     double upload_s[MAX_RUNS];
     char url[400], what[96], prefix[32];
@@ -584,7 +421,7 @@ bench_size(const struct options *o, const char *base, const char *project, const
         for (int i = 0; i < n; i++) {
             snprintf(url, sizeof url, "%s/v1/projects/%s/textures/%s%d", base, project, prefix, i);
             if (request("PUT", url, o->token, "{}") != 201)
-                die("cannot create texture %s%d", prefix, i);
+                bench_die("cannot create texture %s%d", prefix, i);
         }
         struct upload_run u = {.base = base,
                                .project = project,
@@ -660,6 +497,7 @@ parse_connections(const char *arg, struct options *o)
 int
 main(int argc, char **argv)
 {
+    bench_name = "upload_bench";
     struct options o = {.idmatd = IDMATD_DEFAULT_BIN,
                         .images_1k = 64,
                         .images_4k = 16,
@@ -721,18 +559,10 @@ main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
-    if (o.token == NULL)
-        o.token = getenv("IDMAT_TOKEN");
     curl_global_init(CURL_GLOBAL_DEFAULT);
 
-    struct server s = {0};
-    const char *base = o.url;
-    if (base == NULL) {
-        server_start(&s, &o);
-        base = s.base;
-        if (o.token == NULL && s.token[0] != '\0')
-            o.token = s.token;
-    }
+    struct bench_server s = {0};
+    const char *base = bench_connect(&s, o.url, &o.token, o.idmatd, o.threads, "upload-bench");
     printf("upload_bench: %d x 1K, %d x 4K; connections", o.images_1k, o.images_4k);
     for (int r = 0; r < o.n_runs; r++)
         printf("%s%d", r ? "," : " ", o.connections[r]);
@@ -746,7 +576,7 @@ main(int argc, char **argv)
     snprintf(body, sizeof body, "{\"Name\":\"%s\",\"Visibility\":\"private\"}", project);
     snprintf(url, sizeof url, "%s/v1/projects", base);
     if (request("POST", url, o.token, body) != 201)
-        die("cannot create project %s", project);
+        bench_die("cannot create project %s", project);
 
     /* seeds: 1K from 1, 4K from 100001, so no two masters share their pixels */
     if (o.images_1k > 0)
@@ -756,8 +586,8 @@ main(int argc, char **argv)
 
     snprintf(url, sizeof url, "%s/v1/projects/%s", base, project);
     if (request("DELETE", url, o.token, NULL) != 204)
-        die("cannot delete project %s", project);
-    server_stop(&s);
+        bench_die("cannot delete project %s", project);
+    bench_server_stop(&s);
     curl_global_cleanup();
     return 0;
 }

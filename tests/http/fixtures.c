@@ -88,6 +88,24 @@ tf_get_json(const struct th_server *s, const char *path, char *etag)
     return doc;
 }
 
+const cJSON *
+tf_member(const cJSON *doc, const char *key)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, key);
+    if (v == NULL)
+        fail_msg("no member %s", key);
+    return v;
+}
+
+const char *
+tf_str(const cJSON *doc, const char *key)
+{
+    const cJSON *v = tf_member(doc, key);
+    if (!cJSON_IsString(v))
+        fail_msg("member %s is not a string", key);
+    return v->valuestring;
+}
+
 static int
 by_name(const void *a, const void *b)
 {

@@ -37,6 +37,12 @@ const char *tf_etag(const struct th_response *r, char *buf, size_t n);
  * caller frees the document with cJSON_Delete. */
 cJSON *tf_get_json(const struct th_server *s, const char *path, char *etag);
 
+/* The member key of the JSON object doc; fails the test when there is none. */
+const cJSON *tf_member(const cJSON *doc, const char *key);
+
+/* The string member key of doc; fails the test when there is none or it is not a string. */
+const char *tf_str(const cJSON *doc, const char *key);
+
 /* Sorts the Materials, Metamaterials, Mappings and Textures arrays of an index by Name under
  * ASCII case folding, in place, so that two indexes compare as sets. */
 void tf_index_sort(cJSON *index);

@@ -2,17 +2,21 @@
 #define _GNU_SOURCE
 #include "harness.h"
 
+#include <arpa/inet.h>
 #include <curl/curl.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <ftw.h>
+#include <netinet/in.h>
 #include <setjmp.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -135,6 +139,30 @@ th_server_stop(struct th_server *s)
     return -1;
 }
 
+/* Runs `idmatd ARGS...` to completion with its stdout on out_fd and its stderr on err_fd;
+ * returns the exit status (or 128+signal). */
+static int
+run_idmatd(const char *const *args, int out_fd, int err_fd)
+{
+    const char *argv[64] = {idmatd_bin()};
+    size_t n = 1;
+    for (size_t i = 0; args[i] != NULL && n < 63; i++)
+        argv[n++] = args[i];
+    argv[n] = NULL;
+    pid_t pid = fork();
+    if (pid < 0)
+        fail_msg("fork: %s", strerror(errno));
+    if (pid == 0) {
+        dup2(out_fd, STDOUT_FILENO);
+        dup2(err_fd, STDERR_FILENO);
+        execv(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
 int
 th_run(const char *const *args, char **out)
 {
@@ -142,20 +170,7 @@ th_run(const char *const *args, char **out)
     int fd = mkstemp(path);
     if (fd < 0)
         fail_msg("mkstemp: %s", strerror(errno));
-    const char *argv[64] = {idmatd_bin()};
-    size_t n = 1;
-    for (size_t i = 0; args[i] != NULL && n < 63; i++)
-        argv[n++] = args[i];
-    argv[n] = NULL;
-    pid_t pid = fork();
-    if (pid == 0) {
-        dup2(fd, STDOUT_FILENO);
-        dup2(fd, STDERR_FILENO);
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
-    }
-    int status = 0;
-    waitpid(pid, &status, 0);
+    int rc = run_idmatd(args, fd, fd);
     if (out != NULL) {
         off_t len = lseek(fd, 0, SEEK_END);
         *out = calloc(1, (size_t)len + 1);
@@ -164,7 +179,7 @@ th_run(const char *const *args, char **out)
     }
     close(fd);
     unlink(path);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return rc;
 }
 
 /* Reads all of fd into a malloc'd, NUL-terminated string. */
@@ -204,22 +219,7 @@ th_run_split(const char *const *args, char **out, char **err)
         fail_msg("mkstemp: %s", strerror(errno));
     unlink(opath);
     unlink(epath);
-    const char *argv[64] = {idmatd_bin()};
-    size_t n = 1;
-    for (size_t i = 0; args[i] != NULL && n < 63; i++)
-        argv[n++] = args[i];
-    argv[n] = NULL;
-    pid_t pid = fork();
-    if (pid < 0)
-        fail_msg("fork: %s", strerror(errno));
-    if (pid == 0) {
-        dup2(ofd, STDOUT_FILENO);
-        dup2(efd, STDERR_FILENO);
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
-    }
-    int status = 0;
-    waitpid(pid, &status, 0);
+    int rc = run_idmatd(args, ofd, efd);
     lseek(ofd, 0, SEEK_SET);
     lseek(efd, 0, SEEK_SET);
     if (out != NULL)
@@ -228,7 +228,7 @@ th_run_split(const char *const *args, char **out, char **err)
         *err = read_all(efd);
     close(ofd);
     close(efd);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return rc;
 }
 
 static int
@@ -246,6 +246,40 @@ th_server_cleanup(struct th_server *s)
         nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
         unlink(s->log_path);
     }
+}
+
+int
+th_group_start(void **state, struct th_server *s, const char *const *extra)
+{
+    *state = s; /* first: the teardown cleans up after a start that fails half-way */
+    th_server_start(s, NULL, extra);
+    return 0;
+}
+
+int
+th_group_stop(void **state)
+{
+    struct th_server *s = *state;
+    if (s == NULL)
+        return -1;
+    int rc = th_server_stop(s);
+    th_server_cleanup(s);
+    return rc == 0 ? 0 : -1;
+}
+
+int
+th_connect(const struct th_server *s)
+{
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    if (fd < 0)
+        return -1;
+    struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)s->port)};
+    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, (struct sockaddr *)&sin, sizeof sin) != 0) {
+        close(fd);
+        return -1;
+    }
+    return fd;
 }
 
 static bool

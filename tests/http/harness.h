@@ -40,6 +40,19 @@ int th_run_split(const char *const *args, char **out, char **err);
 /* Removes the data directory if the harness made it. */
 void th_server_cleanup(struct th_server *s);
 
+/* cmocka group fixtures for a test file whose tests share one server:
+ *     static int start(void **state) { return th_group_start(state, &server, NULL); }
+ *     ... cmocka_run_group_tests(tests, start, th_group_stop);
+ * th_group_start() makes s the group's state and starts it as th_server_start(s, NULL, extra)
+ * does; returns 0. th_group_stop() stops the group's server and cleans up after it
+ * (th_server_stop, th_server_cleanup); returns 0 when it stopped with status 0, else -1. */
+int th_group_start(void **state, struct th_server *s, const char *const *extra);
+int th_group_stop(void **state);
+
+/* A raw TCP connection to the server (127.0.0.1, s->port), for requests that libcurl cannot
+ * send (half a request, say); the caller closes it. -1 when it cannot be made. */
+int th_connect(const struct th_server *s);
+
 /* True when a line of the server's log contains needle (and also, when not NULL, also);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
 bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);

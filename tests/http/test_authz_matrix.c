@@ -363,7 +363,7 @@ expire_token_offline(long id)
 static int
 setup(void **state)
 {
-    th_server_start(&server, NULL, NULL);
+    th_group_start(state, &server, NULL);
     if (server.token[0] == '\0')
         fail_msg("the server wrote no admin.token");
     snprintf(admin, sizeof admin, "%s", server.token);
@@ -410,9 +410,7 @@ teardown(void **state)
     free(index_body[0]);
     free(index_body[1]);
     free(report);
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
+    return th_group_stop(state);
 }
 
 /* The project a path is in, NULL for server-wide routes. */

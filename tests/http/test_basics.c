@@ -14,16 +14,7 @@ static struct th_server server;
 static int
 start(void **state)
 {
-    th_server_start(&server, NULL, NULL);
-    return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
+    return th_group_start(state, &server, NULL);
 }
 
 static void
@@ -222,5 +213,5 @@ main(void)
         cmocka_unit_test(test_openapi_served),
         cmocka_unit_test(test_access_log_has_request_id),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

@@ -23,37 +23,11 @@ static struct th_server server;
 static int
 start(void **state)
 {
-    th_server_start(&server, NULL, NULL);
+    th_group_start(state, &server, NULL);
     const char *projects[] = {"Ents", "Uniq", "Closed", "Refd", "Checks", "Paged", "Res"};
     for (size_t i = 0; i < sizeof projects / sizeof projects[0]; i++)
         tf_project(&server, projects[i]);
     return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
-}
-
-static const cJSON *
-member(const cJSON *doc, const char *key)
-{
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, key);
-    if (v == NULL)
-        fail_msg("no member %s", key);
-    return v;
-}
-
-static const char *
-str(const cJSON *doc, const char *key)
-{
-    const cJSON *v = member(doc, key);
-    if (!cJSON_IsString(v))
-        fail_msg("member %s is not a string", key);
-    return v->valuestring;
 }
 
 static char *
@@ -80,16 +54,16 @@ assert_envelope(const struct th_response *r, const char *kind, const char *name,
                 const char *want_doc)
 {
     cJSON *env = th_json(r);
-    assert_string_equal(str(env, "kind"), kind);
-    assert_string_equal(str(env, "name"), name);
-    assert_true(cJSON_IsNumber(member(env, "revision")));
-    assert_true(cJSON_IsString(member(env, "created_at")));
-    assert_true(cJSON_IsString(member(env, "updated_at")));
-    assert_true(cJSON_IsArray(member(env, "warnings")));
-    assert_non_null(strstr(str(member(env, "links"), "self"), name));
+    assert_string_equal(tf_str(env, "kind"), kind);
+    assert_string_equal(tf_str(env, "name"), name);
+    assert_true(cJSON_IsNumber(tf_member(env, "revision")));
+    assert_true(cJSON_IsString(tf_member(env, "created_at")));
+    assert_true(cJSON_IsString(tf_member(env, "updated_at")));
+    assert_true(cJSON_IsArray(tf_member(env, "warnings")));
+    assert_non_null(strstr(tf_str(tf_member(env, "links"), "self"), name));
     cJSON *want = cJSON_Parse(want_doc);
     assert_non_null(want);
-    tf_assert_json_equal(member(env, "document"), want, "document");
+    tf_assert_json_equal(tf_member(env, "document"), want, "document");
     cJSON_Delete(want);
     cJSON_Delete(env);
 }
@@ -150,7 +124,7 @@ list_count(const char *project, const char *path)
 {
     char *url = tf_printf("/v1/projects/%s/%s?limit=1000", project, path);
     cJSON *page = tf_get_json(&server, url, NULL);
-    int n = cJSON_GetArraySize(member(page, "items"));
+    int n = cJSON_GetArraySize(tf_member(page, "items"));
     cJSON_Delete(page);
     free(url);
     return n;
@@ -252,7 +226,7 @@ test_lifecycle_of_each_kind(void **state)
         tf_call(&server, "GET", url, NULL, NULL, 404, NULL);
         tf_call(&server, "PUT", url_lo, k->doc, "If-None-Match: *", 201, &r);
         cJSON *env = th_json(&r);
-        assert_string_equal(str(env, "name"), lo); /* a new entity: the new spelling */
+        assert_string_equal(tf_str(env, "name"), lo); /* a new entity: the new spelling */
         cJSON_Delete(env);
         th_response_free(&r);
         tf_call(&server, "PUT", url, k->doc2, "If-Match: *", 200, NULL);
@@ -297,8 +271,8 @@ test_names_unique_across_kinds(void **state)
     tf_call(&server, "PUT", "/v1/projects/Uniq/materials/OAK", "{\"Name\":\"oak\",\"Alpha\":1}",
             NULL, 200, &r);
     cJSON *env = th_json(&r);
-    assert_string_equal(str(env, "name"), "Oak");
-    assert_string_equal(str(member(env, "document"), "Name"), "Oak");
+    assert_string_equal(tf_str(env, "name"), "Oak");
+    assert_string_equal(tf_str(tf_member(env, "document"), "Name"), "Oak");
     cJSON_Delete(env);
     th_response_free(&r);
     assert_int_equal(list_count("Uniq", "materials"), 1);
@@ -432,7 +406,7 @@ test_delete_refused_while_referenced(void **state)
     tf_call(&server, "DELETE", "/v1/projects/Refd/textures/SHARED", NULL, NULL, 409, &r);
     th_assert_problem(&r, 409, "R-ENT-2", NULL, NULL);
     cJSON *p = th_json(&r);
-    const cJSON *referrers = member(p, "referrers");
+    const cJSON *referrers = tf_member(p, "referrers");
     assert_int_equal(cJSON_GetArraySize(referrers), 2);
     const struct {
         const char *kind, *name, *role, *href;
@@ -442,17 +416,17 @@ test_delete_refused_while_referenced(void **state)
     };
     for (int i = 0; i < 2; i++) {
         const cJSON *ref = cJSON_GetArrayItem(referrers, i);
-        assert_string_equal(str(ref, "kind"), want[i].kind);
-        assert_string_equal(str(ref, "name"), want[i].name);
-        assert_string_equal(str(ref, "role"), want[i].role);
-        assert_string_equal(str(ref, "href"), want[i].href);
+        assert_string_equal(tf_str(ref, "kind"), want[i].kind);
+        assert_string_equal(tf_str(ref, "name"), want[i].name);
+        assert_string_equal(tf_str(ref, "role"), want[i].role);
+        assert_string_equal(tf_str(ref, "href"), want[i].href);
     }
     cJSON_Delete(p);
     th_response_free(&r);
     tf_call(&server, "GET", "/v1/projects/Refd/textures/Shared", NULL, NULL, 200, NULL);
 
     tf_call(&server, "DELETE", "/v1/projects/Refd/mappings/Tile", NULL, NULL, 409, &r);
-    assert_int_equal(cJSON_GetArraySize(member(p = th_json(&r), "referrers")), 2);
+    assert_int_equal(cJSON_GetArraySize(tf_member(p = th_json(&r), "referrers")), 2);
     cJSON_Delete(p);
     th_response_free(&r);
 
@@ -460,7 +434,7 @@ test_delete_refused_while_referenced(void **state)
     tf_call(&server, "PATCH", "/v1/projects/Refd/materials/usesa", "{\"DiffuseMap\":null}", NULL,
             200, NULL);
     tf_call(&server, "DELETE", "/v1/projects/Refd/textures/Shared", NULL, NULL, 409, &r);
-    assert_int_equal(cJSON_GetArraySize(member(p = th_json(&r), "referrers")), 1);
+    assert_int_equal(cJSON_GetArraySize(tf_member(p = th_json(&r), "referrers")), 1);
     cJSON_Delete(p);
     th_response_free(&r);
     tf_call(&server, "PUT", "/v1/projects/Refd/metamaterials/UsesB", "{\"DeltaMapping\":\"Tile\"}",
@@ -489,11 +463,11 @@ test_validation_reports_every_fault(void **state)
     for (size_t i = 0; i < sizeof errors / sizeof errors[0]; i++)
         th_assert_problem(&r, 422, errors[i].rule, "pointer", errors[i].pointer);
     cJSON *p = th_json(&r);
-    assert_int_equal(cJSON_GetArraySize(member(p, "errors")), 5);
-    const cJSON *w = cJSON_GetArrayItem(member(p, "warnings"), 0);
+    assert_int_equal(cJSON_GetArraySize(tf_member(p, "errors")), 5);
+    const cJSON *w = cJSON_GetArrayItem(tf_member(p, "warnings"), 0);
     assert_non_null(w);
-    assert_string_equal(str(w, "pointer"), "/Emission");
-    assert_string_equal(str(w, "rule"), "R-PAR-1");
+    assert_string_equal(tf_str(w, "pointer"), "/Emission");
+    assert_string_equal(tf_str(w, "rule"), "R-PAR-1");
     cJSON_Delete(p);
     th_response_free(&r);
     tf_call(&server, "GET", "/v1/projects/Checks/materials/Bad", NULL, NULL, 404, NULL);
@@ -504,10 +478,10 @@ test_validation_reports_every_fault(void **state)
     th_response_free(&r);
     tf_call(&server, "GET", "/v1/projects/Checks/materials/dark", NULL, NULL, 200, &r);
     p = th_json(&r);
-    const cJSON *warnings = member(p, "warnings");
+    const cJSON *warnings = tf_member(p, "warnings");
     assert_int_equal(cJSON_GetArraySize(warnings), 1);
-    assert_string_equal(str(cJSON_GetArrayItem(warnings, 0), "pointer"), "/Ambient");
-    assert_string_equal(str(cJSON_GetArrayItem(warnings, 0), "rule"), "R-PAR-1");
+    assert_string_equal(tf_str(cJSON_GetArrayItem(warnings, 0), "pointer"), "/Ambient");
+    assert_string_equal(tf_str(cJSON_GetArrayItem(warnings, 0), "rule"), "R-PAR-1");
     cJSON_Delete(p);
     th_response_free(&r);
 
@@ -607,17 +581,17 @@ walk(const char *path, int limit)
         cJSON *page = tf_get_json(&server, next, NULL);
         free(next);
         next = NULL;
-        const cJSON *items = member(page, "items"), *e;
+        const cJSON *items = tf_member(page, "items"), *e;
         assert_true(cJSON_GetArraySize(items) <= limit);
         cJSON_ArrayForEach(e, items)
         {
-            const char *name = str(e, "name");
+            const char *name = tf_str(e, "name");
             if (strcasecmp(last, name) >= 0)
                 fail_msg("%s: '%s' after '%s': out of order, or twice", path, name, last);
             snprintf(last, sizeof last, "%s", name);
             len += (size_t)snprintf(names + len, cap - len, "%s%s", len ? "," : "", name);
         }
-        const cJSON *n = member(page, "next");
+        const cJSON *n = tf_member(page, "next");
         if (cJSON_IsString(n)) {
             assert_int_equal(cJSON_GetArraySize(items), limit); /* only the last page is short */
             next = strdup(n->valuestring);
@@ -728,8 +702,8 @@ test_resolved_material(void **state)
         "{\"Name\":\"Sofa\",\"Metamaterial\":\"base\",\"NormalMap\":\"N2\",\"Diffuse\":{\"Red\":"
         "0.5,\"Green\":0.5,\"Blue\":0.5},\"RoughnessMap\":\"R1\",\"DoNotRescale\":true,"
         "\"Taxonomy\":{\"mat\":\"fabri\"}}");
-    tf_assert_json_equal(member(env, "document"), want_doc, "document");
-    tf_assert_json_equal(member(env, "resolved"), want_view, "resolved view");
+    tf_assert_json_equal(tf_member(env, "document"), want_doc, "document");
+    tf_assert_json_equal(tf_member(env, "resolved"), want_view, "resolved view");
     cJSON_Delete(want_doc);
     cJSON_Delete(want_view);
     cJSON_Delete(env);
@@ -743,7 +717,7 @@ test_resolved_material(void **state)
     tf_call(&server, "GET", "/v1/projects/Res/materials/Sofa?resolved=true", NULL, inm, 200, &r);
     assert_string_not_equal(tf_etag(&r, got, sizeof got), resolved);
     env = th_json(&r);
-    assert_true(cJSON_IsFalse(member(member(env, "resolved"), "DoNotRescale")));
+    assert_true(cJSON_IsFalse(tf_member(tf_member(env, "resolved"), "DoNotRescale")));
     cJSON_Delete(env);
     th_response_free(&r);
     free(inm);
@@ -753,7 +727,7 @@ test_resolved_material(void **state)
 
     /* without a metamaterial the view is the document */
     env = tf_get_json(&server, "/v1/projects/Res/materials/Plain?resolved=true", NULL);
-    tf_assert_json_equal(member(env, "resolved"), member(env, "document"), "resolved view");
+    tf_assert_json_equal(tf_member(env, "resolved"), tf_member(env, "document"), "resolved view");
     cJSON_Delete(env);
 }
 
@@ -770,5 +744,5 @@ main(void)
         cmocka_unit_test(test_lists_page_and_filter),
         cmocka_unit_test(test_resolved_material),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

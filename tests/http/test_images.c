@@ -9,16 +9,13 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
-#include <arpa/inet.h>
 #include <curl/curl.h>
 #include <ftw.h>
 #include <inttypes.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -55,17 +52,9 @@ fixture(const struct th_server *s)
 static int
 start(void **state)
 {
-    th_server_start(&server, NULL, NULL);
+    th_group_start(state, &server, NULL);
     fixture(&server);
     return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
 }
 
 static void
@@ -403,19 +392,6 @@ test_upload_limit_before_body(void **state)
     th_server_cleanup(&s);
 }
 
-static int
-connect_to(int port)
-{
-    int fd = socket(AF_INET, SOCK_STREAM, 0);
-    struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port)};
-    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    if (connect(fd, (struct sockaddr *)&sin, sizeof sin) != 0) {
-        close(fd);
-        return -1;
-    }
-    return fd;
-}
-
 static void
 test_sigkill_mid_upload_leaves_nothing(void **state)
 {
@@ -424,7 +400,7 @@ test_sigkill_mid_upload_leaves_nothing(void **state)
     fixture(&s);
     struct gen_buf b;
     make(&b, IMG_FORMAT_PNG, 1024, 1024, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
-    int fd = connect_to(s.port);
+    int fd = th_connect(&s);
     assert_true(fd >= 0);
     char head[512];
     int n = snprintf(head, sizeof head,
@@ -474,7 +450,7 @@ struct store_count {
     int tmp;   /* files under blobs/tmp/ */
 };
 
-static struct store_count *counting;
+static struct store_count *counting; /* nftw() passes its callback no argument */
 
 static int
 count_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
@@ -909,5 +885,5 @@ main(void)
         cmocka_unit_test(test_upload_preconditions),
         cmocka_unit_test(test_huge_body_memory_flat),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

@@ -22,28 +22,11 @@ static struct th_server server;
 static int
 start(void **state)
 {
-    th_server_start(&server, NULL, NULL);
+    th_group_start(state, &server, NULL);
     const char *projects[] = {"Trip", "Agree", "Atom", "Keep", "Cond"};
     for (size_t i = 0; i < sizeof projects / sizeof projects[0]; i++)
         tf_project(&server, projects[i]);
     return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
-}
-
-static const cJSON *
-member(const cJSON *doc, const char *key)
-{
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, key);
-    if (v == NULL)
-        fail_msg("no member %s", key);
-    return v;
 }
 
 /* Every member the spec knows, arrays out of name order, references in other spellings. */
@@ -84,13 +67,13 @@ test_round_trip(void **state)
     char put_etag[64], etag[64];
     tf_etag(&r, put_etag, sizeof put_etag);
     cJSON *result = th_json(&r);
-    assert_string_equal(member(result, "project")->valuestring, "Trip");
-    const cJSON *counts = member(result, "counts");
-    assert_int_equal(member(counts, "materials")->valueint, 3);
-    assert_int_equal(member(counts, "metamaterials")->valueint, 2);
-    assert_int_equal(member(counts, "mappings")->valueint, 2);
-    assert_int_equal(member(counts, "textures")->valueint, 5);
-    assert_true(cJSON_IsArray(member(result, "warnings")));
+    assert_string_equal(tf_member(result, "project")->valuestring, "Trip");
+    const cJSON *counts = tf_member(result, "counts");
+    assert_int_equal(tf_member(counts, "materials")->valueint, 3);
+    assert_int_equal(tf_member(counts, "metamaterials")->valueint, 2);
+    assert_int_equal(tf_member(counts, "mappings")->valueint, 2);
+    assert_int_equal(tf_member(counts, "textures")->valueint, 5);
+    assert_true(cJSON_IsArray(tf_member(result, "warnings")));
     cJSON_Delete(result);
     th_response_free(&r);
 
@@ -120,8 +103,8 @@ test_round_trip(void **state)
 
     /* an entity of the index reads the same on its own */
     cJSON *walnut = tf_get_json(&server, "/v1/projects/Trip/materials/walnut", NULL);
-    tf_assert_json_equal(member(walnut, "document"),
-                         cJSON_GetArrayItem(member(want, "Materials"), 2), "Walnut");
+    tf_assert_json_equal(tf_member(walnut, "document"),
+                         cJSON_GetArrayItem(tf_member(want, "Materials"), 2), "Walnut");
     cJSON_Delete(walnut);
 
     /* and the GET body PUT back changes nothing in it */
@@ -326,8 +309,8 @@ test_atomic_replacement(void **state)
     tf_call(&server, "PUT", "/v1/projects/Atom/index", doc, NULL, 422, &r);
     th_assert_problem(&r, 422, "R-ENT-2", "pointer", "/Materials/417/DiffuseMap");
     cJSON *p = th_json(&r);
-    assert_int_equal(cJSON_GetArraySize(member(p, "errors")), 1);
-    assert_non_null(strstr(member(p, "detail")->valuestring, "nothing was changed"));
+    assert_int_equal(cJSON_GetArraySize(tf_member(p, "errors")), 1);
+    assert_non_null(strstr(tf_member(p, "detail")->valuestring, "nothing was changed"));
     cJSON_Delete(p);
     th_response_free(&r);
     free(doc);
@@ -364,7 +347,7 @@ test_atomic_replacement(void **state)
     th_assert_problem(&r, 422, "R-NAME-2", "pointer", "/Materials/200/Name");
     th_assert_problem(&r, 422, "R-PAR-1", "pointer", "/Materials/300/Diffuse/Red");
     p = th_json(&r);
-    assert_int_equal(cJSON_GetArraySize(member(p, "errors")), 4);
+    assert_int_equal(cJSON_GetArraySize(tf_member(p, "errors")), 4);
     cJSON_Delete(p);
     th_response_free(&r);
     free(doc);
@@ -378,19 +361,19 @@ test_atomic_replacement(void **state)
     doc = big_index(450, 40, 10, -1);
     tf_call(&server, "PUT", "/v1/projects/Atom/index", doc, NULL, 200, &r);
     p = th_json(&r);
-    const cJSON *counts = member(p, "counts");
-    assert_int_equal(member(counts, "materials")->valueint, 450);
-    assert_int_equal(member(counts, "textures")->valueint, 40);
-    assert_int_equal(member(counts, "mappings")->valueint, 10);
-    assert_int_equal(member(counts, "metamaterials")->valueint, 0);
+    const cJSON *counts = tf_member(p, "counts");
+    assert_int_equal(tf_member(counts, "materials")->valueint, 450);
+    assert_int_equal(tf_member(counts, "textures")->valueint, 40);
+    assert_int_equal(tf_member(counts, "mappings")->valueint, 10);
+    assert_int_equal(tf_member(counts, "metamaterials")->valueint, 0);
     cJSON_Delete(p);
     th_response_free(&r);
     free(doc);
     cJSON *project = tf_get_json(&server, "/v1/projects/Atom", NULL);
-    assert_int_equal(member(member(project, "counts"), "materials")->valueint, 450);
+    assert_int_equal(tf_member(tf_member(project, "counts"), "materials")->valueint, 450);
     cJSON_Delete(project);
     cJSON *mat = tf_get_json(&server, "/v1/projects/Atom/materials/mat417", NULL);
-    assert_string_equal(member(member(mat, "document"), "DiffuseMap")->valuestring, "TEX017");
+    assert_string_equal(tf_member(tf_member(mat, "document"), "DiffuseMap")->valuestring, "TEX017");
     cJSON_Delete(mat);
 }
 
@@ -405,8 +388,8 @@ static void
 read_version(struct version *v)
 {
     cJSON *env = tf_get_json(&server, v->path, v->etag);
-    v->revision = member(env, "revision")->valuedouble;
-    snprintf(v->updated_at, sizeof v->updated_at, "%s", member(env, "updated_at")->valuestring);
+    v->revision = tf_member(env, "revision")->valuedouble;
+    snprintf(v->updated_at, sizeof v->updated_at, "%s", tf_member(env, "updated_at")->valuestring);
     cJSON_Delete(env);
 }
 
@@ -454,9 +437,9 @@ test_replace_keeps_unchanged_versions(void **state)
     assert_string_not_equal(etag, index_etag);
     /* the stored spellings stay */
     assert_string_equal(
-        member(cJSON_GetArrayItem(member(index, "Materials"), 0), "Name")->valuestring, "K1");
+        tf_member(cJSON_GetArrayItem(tf_member(index, "Materials"), 0), "Name")->valuestring, "K1");
     assert_string_equal(
-        member(cJSON_GetArrayItem(member(index, "Mappings"), 0), "Name")->valuestring, "M1");
+        tf_member(cJSON_GetArrayItem(tf_member(index, "Mappings"), 0), "Name")->valuestring, "M1");
     cJSON_Delete(index);
 }
 
@@ -533,5 +516,5 @@ main(void)
         cmocka_unit_test(test_replace_keeps_unchanged_versions),
         cmocka_unit_test(test_preconditions_and_faults),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

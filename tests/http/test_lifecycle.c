@@ -4,14 +4,11 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <cmocka.h>
@@ -160,25 +157,12 @@ test_restart_keeps_schema_and_refuses_newer(void **state)
     th_server_cleanup(&s);
 }
 
-static int
-connect_to(int port)
-{
-    int fd = socket(AF_INET, SOCK_STREAM, 0);
-    struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port)};
-    sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    if (connect(fd, (struct sockaddr *)&sin, sizeof sin) != 0) {
-        close(fd);
-        return -1;
-    }
-    return fd;
-}
-
 static void
 test_graceful_shutdown_finishes_request_in_flight(void **state)
 {
     struct th_server s;
     th_server_start(&s, NULL, NULL);
-    int fd = connect_to(s.port);
+    int fd = th_connect(&s);
     assert_true(fd >= 0);
     /* The request line and part of the headers: the request is in flight. */
     static const char part1[] = "GET /healthz HTTP/1.1\r\nHost: test\r\n";
@@ -190,7 +174,7 @@ test_graceful_shutdown_finishes_request_in_flight(void **state)
     /* Still running, waiting for the request; but no longer accepting. */
     int status;
     assert_int_equal(waitpid(s.pid, &status, WNOHANG), 0);
-    int fd2 = connect_to(s.port);
+    int fd2 = th_connect(&s);
     if (fd2 >= 0)
         close(fd2);
     assert_true(fd2 < 0);

@@ -24,17 +24,9 @@ static int
 start(void **state)
 {
     const char *extra[] = {"--max-json-bytes", "2048", "--busy-timeout", "50", NULL};
-    th_server_start(&server, NULL, extra);
+    th_group_start(state, &server, extra);
     tf_project(&server, "Lim");
     return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
 }
 
 /* A valid material document of exactly size bytes: white space pads it. */
@@ -145,5 +137,5 @@ main(void)
         cmocka_unit_test(test_json_body_limit),
         cmocka_unit_test(test_busy_database_is_503_with_retry_after),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

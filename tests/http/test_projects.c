@@ -17,25 +17,7 @@ static struct th_server server;
 static int
 start(void **state)
 {
-    th_server_start(&server, NULL, NULL);
-    return 0;
-}
-
-static int
-stop(void **state)
-{
-    int rc = th_server_stop(&server);
-    th_server_cleanup(&server);
-    return rc == 0 ? 0 : -1;
-}
-
-static const char *
-str(const cJSON *doc, const char *key)
-{
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, key);
-    if (!cJSON_IsString(v))
-        fail_msg("member %s is not a string", key);
-    return v->valuestring;
+    return th_group_start(state, &server, NULL);
 }
 
 static void
@@ -50,12 +32,12 @@ test_create_then_read_in_any_case(void **state)
     assert_string_equal(loc, "/v1/projects/Acme-Fabrics");
     tf_etag(&r, etag, sizeof etag);
     cJSON *doc = th_json(&r);
-    assert_string_equal(str(doc, "Name"), "Acme-Fabrics");
-    assert_string_equal(str(doc, "Title"), "ACME fabrics");
-    assert_string_equal(str(doc, "Visibility"), "private");
+    assert_string_equal(tf_str(doc, "Name"), "Acme-Fabrics");
+    assert_string_equal(tf_str(doc, "Title"), "ACME fabrics");
+    assert_string_equal(tf_str(doc, "Visibility"), "private");
     cJSON *counts = cJSON_GetObjectItemCaseSensitive(doc, "counts");
     assert_int_equal(cJSON_GetObjectItemCaseSensitive(counts, "materials")->valueint, 0);
-    assert_string_equal(str(cJSON_GetObjectItemCaseSensitive(doc, "links"), "index"),
+    assert_string_equal(tf_str(cJSON_GetObjectItemCaseSensitive(doc, "links"), "index"),
                         "/v1/projects/Acme-Fabrics/index");
     cJSON_Delete(doc);
     th_response_free(&r);
@@ -65,7 +47,7 @@ test_create_then_read_in_any_case(void **state)
     for (size_t i = 0; i < 2; i++) {
         char got[64];
         cJSON *p = tf_get_json(&server, spellings[i], got);
-        assert_string_equal(str(p, "Name"), "Acme-Fabrics");
+        assert_string_equal(tf_str(p, "Name"), "Acme-Fabrics");
         assert_string_equal(got, etag);
         cJSON_Delete(p);
     }
@@ -174,7 +156,7 @@ walk_projects(size_t limit)
         const cJSON *p;
         cJSON_ArrayForEach(p, items)
         {
-            const char *name = str(p, "Name");
+            const char *name = tf_str(p, "Name");
             if (strcasecmp(last, name) >= 0)
                 fail_msg("'%s' after '%s': out of order, or twice", name, last);
             snprintf(last, sizeof last, "%s", name);
@@ -237,9 +219,9 @@ test_patch_title_and_visibility(void **state)
     tf_etag(&r, etag2, sizeof etag2);
     assert_string_not_equal(etag, etag2);
     p = th_json(&r);
-    assert_string_equal(str(p, "Name"), "Patchy");
-    assert_string_equal(str(p, "Title"), "Renamed title");
-    assert_string_equal(str(p, "Visibility"), "private");
+    assert_string_equal(tf_str(p, "Name"), "Patchy");
+    assert_string_equal(tf_str(p, "Title"), "Renamed title");
+    assert_string_equal(tf_str(p, "Visibility"), "private");
     cJSON_Delete(p);
     th_response_free(&r);
 
@@ -265,7 +247,7 @@ test_patch_title_and_visibility(void **state)
     /* nothing of that changed it */
     p = tf_get_json(&server, "/v1/projects/patchy", etag);
     assert_string_equal(etag, etag2);
-    assert_string_equal(str(p, "Title"), "Renamed title");
+    assert_string_equal(tf_str(p, "Title"), "Renamed title");
     cJSON_Delete(p);
     tf_call(&server, "PATCH", "/v1/projects/NoSuch", "{\"Title\":\"x\"}", NULL, 404, NULL);
 }
@@ -304,7 +286,7 @@ test_delete_removes_everything(void **state)
     for (size_t k = 0; k < 4; k++)
         assert_int_equal(cJSON_GetArraySize(cJSON_GetObjectItemCaseSensitive(index, keys[k])), 0);
     assert_null(cJSON_GetObjectItemCaseSensitive(index, "Extensions"));
-    assert_string_equal(str(index, "Project"), "doomed");
+    assert_string_equal(tf_str(index, "Project"), "doomed");
     cJSON_Delete(index);
     tf_call(&server, "PUT", "/v1/projects/doomed/textures/T1", "{}", NULL, 201, NULL);
 }
@@ -321,5 +303,5 @@ main(void)
         cmocka_unit_test(test_patch_title_and_visibility),
         cmocka_unit_test(test_delete_removes_everything),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return cmocka_run_group_tests(tests, start, th_group_stop);
 }

@@ -7,7 +7,6 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
-#include <ftw.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdatomic.h>
@@ -25,21 +24,15 @@
 #include "db_images.h"
 #include "db_internal.h"
 #include "db_store.h"
+#include "db_test.h"
 
 static char dir[64];
 static struct db *db;
 
 static int
-remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    return remove(path);
-}
-
-static int
 setup(void **state)
 {
-    snprintf(dir, sizeof dir, "/tmp/idmat-blobtest-XXXXXX");
-    if (mkdtemp(dir) == NULL)
+    if (dt_make_dir(dir, sizeof dir, "idmat-blobtest") != 0)
         return -1;
     char err[256];
     return db_open(dir, NULL, &db, err, sizeof err) == DB_OK ? 0 : -1;
@@ -49,25 +42,10 @@ static int
 teardown(void **state)
 {
     db_close(&db);
-    return nftw(dir, remove_entry, 8, FTW_DEPTH | FTW_PHYS);
+    return dt_remove_dir(dir);
 }
 
 /* ---- helpers ------------------------------------------------------------------------------- */
-
-static long long
-query_int(const char *sql)
-{
-    enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
-    assert_non_null(c);
-    sqlite3_stmt *st = NULL;
-    assert_int_equal(sqlite3_prepare_v2(c, sql, -1, &st, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-    long long v = sqlite3_column_int64(st, 0);
-    sqlite3_finalize(st);
-    db_reader_release(db, c);
-    return v;
-}
 
 static void
 exec_sql(const char *fmt, ...)
@@ -305,7 +283,7 @@ test_commit_places_file_by_hash(void **state)
     assert_int_equal(write(fd, "x", 1), -1);
     close(fd);
     /* no row yet: the caller's transaction writes it */
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 0);
 }
 
 static void
@@ -381,7 +359,7 @@ test_refused_write_sticks_and_leaves_nothing(void **state)
     assert_true(WIFEXITED(status));
     assert_int_equal(WEXITSTATUS(status), 0);
     assert_int_equal(count_files("tmp"), 0);
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 0);
 }
 
 static void
@@ -432,12 +410,12 @@ test_image_put_get_list_replace_delete(void **state)
     store("aaaa", 4, &a, NULL);
     store("bbbbbb", 6, &b, NULL);
     store("cc", 2, &c, NULL);
-    long long rev0 = query_int("SELECT revision FROM entities WHERE name = 'Oak'");
+    long long rev0 = dt_query_int(db, "SELECT revision FROM entities WHERE name = 'Oak'");
 
     bool replaced = true;
     put_image(oak, "diffuse", "std", &a, 1024, &replaced);
     assert_false(replaced);
-    assert_true(query_int("SELECT revision FROM entities WHERE name = 'Oak'") > rev0);
+    assert_true(dt_query_int(db, "SELECT revision FROM entities WHERE name = 'Oak'") > rev0);
     struct db_image im;
     assert_int_equal(db_image_get(db, oak, "diffuse", "std", &im), DB_OK);
     assert_string_equal(im.sha256, a.sha256);
@@ -449,7 +427,7 @@ test_image_put_get_list_replace_delete(void **state)
     assert_string_equal(im.info, "{\"mean\":[1,2,3]}");
     int64_t first_id = im.id;
     db_image_cleanup(&im);
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 1); /* the row came with it */
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 1); /* the row came with it */
 
     /* replacing keeps one row per (map, res) */
     put_image(oak, "diffuse", "std", &b, 1024, &replaced);
@@ -519,7 +497,7 @@ test_image_put_get_list_replace_delete(void **state)
     assert_int_equal(db_image_delete(db, oak, "diffuse", "std", NULL), DB_NOT_FOUND);
     assert_int_equal(db_image_delete(db, oak, "alpha", "std", NULL), DB_OK);
     /* blob rows stay for the collector */
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 3);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 3);
 }
 
 /* Deleting the texture takes its images along; their blobs wait for gc. */
@@ -535,13 +513,13 @@ test_texture_delete_cascades_images(void **state)
     struct db_conflict conflict;
     assert_int_equal(db_entity_delete(db, p.id, DB_TEXTURE, "Oak", 0, &conflict), DB_OK);
     db_project_cleanup(&p);
-    assert_int_equal(query_int("SELECT count(*) FROM images"), 0);
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 1);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM images"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 1);
     struct db_gc_stats gs;
     assert_int_equal(db_gc(db, 0, NULL, &gs), DB_OK);
     assert_int_equal(gs.rows, 1);
     assert_int_equal(gs.blobs, 1);
-    assert_int_equal(query_int("SELECT count(*) FROM blobs"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 0);
 }
 
 /* ---- gc ---------------------------------------------------------------------------------------
@@ -613,8 +591,8 @@ test_gc_removes_only_old_unreferenced(void **state)
         char sql[160];
         snprintf(sql, sizeof sql, "SELECT count(*) FROM blobs WHERE sha256 = '%s'",
                  expect[i].blob->sha256);
-        if (exists(path) != expect[i].file || (query_int(sql) == 1) != expect[i].row)
-            fail_msg("case %zu: file %d row %d", i, exists(path), (int)query_int(sql));
+        if (exists(path) != expect[i].file || (dt_query_int(db, sql) == 1) != expect[i].row)
+            fail_msg("case %zu: file %d row %d", i, exists(path), (int)dt_query_int(db, sql));
     }
     assert_false(exists(tmp_old));
     assert_true(exists(tmp_young));
@@ -902,7 +880,7 @@ test_killed_upload_leaves_no_row_and_no_blob(void **state)
         assert_true(WIFSIGNALED(status));
         assert_int_equal(WTERMSIG(status), SIGKILL);
 
-        assert_int_equal(query_int("SELECT count(*) FROM blobs"), 0);
+        assert_int_equal(dt_query_int(db, "SELECT count(*) FROM blobs"), 0);
         struct faults f = {0};
         struct db_check_stats cs;
         assert_int_equal(db_check(db, on_fault, &f, &cs), DB_OK);

@@ -3,7 +3,6 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
-#include <ftw.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,56 +10,20 @@
 #include <cmocka.h>
 
 #include "db_internal.h"
+#include "db_test.h"
 
 static char dir[64];
 
 static int
-remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
-{
-    return remove(path);
-}
-
-static int
 setup(void **state)
 {
-    snprintf(dir, sizeof dir, "/tmp/idmat-dbtest-XXXXXX");
-    return mkdtemp(dir) ? 0 : -1;
+    return dt_make_dir(dir, sizeof dir, "idmat-dbtest");
 }
 
 static int
 teardown(void **state)
 {
-    return nftw(dir, remove_entry, 8, FTW_DEPTH | FTW_PHYS);
-}
-
-static long long
-query_int(struct db *db, const char *sql)
-{
-    enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
-    assert_non_null(c);
-    sqlite3_stmt *st = NULL;
-    assert_int_equal(sqlite3_prepare_v2(c, sql, -1, &st, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-    long long v = sqlite3_column_int64(st, 0);
-    sqlite3_finalize(st);
-    db_reader_release(db, c);
-    return v;
-}
-
-static const char *
-query_text(struct db *db, const char *sql, char *buf, size_t n)
-{
-    enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
-    assert_non_null(c);
-    sqlite3_stmt *st = NULL;
-    assert_int_equal(sqlite3_prepare_v2(c, sql, -1, &st, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-    snprintf(buf, n, "%s", (const char *)sqlite3_column_text(st, 0));
-    sqlite3_finalize(st);
-    db_reader_release(db, c);
-    return buf;
+    return dt_remove_dir(dir);
 }
 
 static void
@@ -70,18 +33,19 @@ test_embedded_schema_and_settings(void **state)
     char err[256];
     assert_int_equal(db_open(dir, NULL, &db, err, sizeof err), DB_OK);
     assert_int_equal(db_schema_version(db), (int)db_embedded_migrations_count);
-    assert_int_equal(query_int(db, "PRAGMA user_version"), (long long)db_embedded_migrations_count);
+    assert_int_equal(dt_query_int(db, "PRAGMA user_version"),
+                     (long long)db_embedded_migrations_count);
     char buf[32];
-    assert_string_equal(query_text(db, "PRAGMA journal_mode", buf, sizeof buf), "wal");
-    assert_int_equal(query_int(db, "PRAGMA synchronous"), 2); /* FULL */
-    assert_int_equal(query_int(db, "PRAGMA foreign_keys"), 1);
+    assert_string_equal(dt_query_text(db, "PRAGMA journal_mode", buf, sizeof buf), "wal");
+    assert_int_equal(dt_query_int(db, "PRAGMA synchronous"), 2); /* FULL */
+    assert_int_equal(dt_query_int(db, "PRAGMA foreign_keys"), 1);
     const char *tables[] = {"projects", "entities",    "refs",  "blobs",
                             "images",   "derivatives", "tokens"};
     for (size_t i = 0; i < sizeof tables / sizeof tables[0]; i++) {
         char sql[128];
         snprintf(sql, sizeof sql, "SELECT count(*) FROM sqlite_schema WHERE name = '%s'",
                  tables[i]);
-        if (query_int(db, sql) != 1)
+        if (dt_query_int(db, sql) != 1)
             fail_msg("table %s missing", tables[i]);
     }
     assert_int_equal(db_ping(db), DB_OK);
@@ -156,8 +120,8 @@ test_schema_enforces_closure(void **state)
     assert_int_equal(sqlite3_exec(w, "DELETE FROM projects WHERE id = 1", NULL, NULL, NULL),
                      SQLITE_OK);
     db_writer_unlock(db);
-    assert_int_equal(query_int(db, "SELECT count(*) FROM entities WHERE project_id = 1"), 0);
-    assert_int_equal(query_int(db, "SELECT count(*) FROM refs"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM entities WHERE project_id = 1"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM refs"), 0);
     db_close(&db);
 }
 
@@ -175,19 +139,19 @@ test_migrations_once_in_order(void **state)
     char err[256];
     assert_int_equal(db_open(dir, &opt, &db, err, sizeof err), DB_OK);
     assert_int_equal(db_schema_version(db), 2);
-    assert_int_equal(query_int(db, "SELECT count(*) FROM t"), 1);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM t"), 1);
     db_close(&db);
 
     /* reopening applies nothing again */
     assert_int_equal(db_open(dir, &opt, &db, err, sizeof err), DB_OK);
-    assert_int_equal(query_int(db, "SELECT count(*) FROM t"), 1);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM t"), 1);
     db_close(&db);
 
     /* a newer binary applies only what is new */
     opt.n_migrations = 3;
     assert_int_equal(db_open(dir, &opt, &db, err, sizeof err), DB_OK);
     assert_int_equal(db_schema_version(db), 3);
-    assert_int_equal(query_int(db, "SELECT sum(x) FROM t"), 3);
+    assert_int_equal(dt_query_int(db, "SELECT sum(x) FROM t"), 3);
     db_close(&db);
 
     /* an older binary refuses the newer database */
@@ -216,7 +180,7 @@ test_failed_migration_leaves_nothing(void **state)
     opt.n_migrations = 1;
     assert_int_equal(db_open(dir, &opt, &db, err, sizeof err), DB_OK);
     assert_int_equal(db_schema_version(db), 1);
-    assert_int_equal(query_int(db, "SELECT count(*) FROM t"), 0);
+    assert_int_equal(dt_query_int(db, "SELECT count(*) FROM t"), 0);
     db_close(&db);
 }
 
