@@ -59,8 +59,10 @@ struct api_ctx {
     uint32_t max_image_edge;
     int icc_mode; /* enum img_icc_mode: what to do with embedded colour profiles */
     struct api_derive_pool *derive;            /* the derivative workers */
-    int jpeg_quality, webp_quality, png_level; /* of derivatives */
-    bool warm;           /* compute the standard derivatives of every upload right away */
+    int jpeg_quality, webp_quality, png_level; /* of derivatives */    bool warm; /* compute the standard derivatives of every upload right away */
+    /* Uploads decoded at once at most (each may hold up to 4 bytes a pixel of
+     * max_image_pixels): a counting semaphore, NULL for no bound. */
+    struct api_slots *decode_slots;
     const char *version; /* idmatd's version string */
 };
 
@@ -176,6 +178,18 @@ enum api_method api_method_of(const char *token);
 
 /* The table itself, for the tests and the OpenAPI check. */
 const struct api_route *api_routes(size_t *count);
+
+/* --- bounded concurrency ------------------------------------------------------------------ */
+
+struct api_slots;
+
+/* A counting semaphore of n slots; NULL on failure. */
+struct api_slots *api_slots_new(unsigned n);
+void api_slots_free(struct api_slots **s);
+
+/* Takes a slot, waiting up to timeout_ms; false when none came free in time. */
+bool api_slots_take(struct api_slots *s, long timeout_ms);
+void api_slots_give(struct api_slots *s);
 
 /* --- streamed bodies --------------------------------------------------------------------- */
 

@@ -273,6 +273,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct api_upload *up = req->upload, *converted = NULL;
     char *info_json = NULL, if_buf[DB_SHA256_HEX_LEN + 1];
     const char *if_sha256 = NULL;
+    bool holding_slot = false;
     req->upload = NULL; /* ours now: committed as a blob or discarded below */
     if (!api_find_project(req, res, &p)) {
         api_upload_abort(&up);
@@ -298,6 +299,13 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
                                 .max_edge = req->ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
+    /* Decoding holds the whole image in memory: only so many at once (--max-decodes). */
+    if (!api_slots_take(req->ctx->decode_slots, 30000)) {
+        api_problem(res, 503, NULL, "every image decoder is busy; try again shortly");
+        api_header_add(res, "Retry-After", "5");
+        goto out;
+    }
+    holding_slot = true;
     enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
     if (ir != IMG_OK) {
         image_refused(res, ir, &info, req->ctx);
@@ -398,6 +406,8 @@ api_image_put(struct api_request *req, struct api_response *res)
 out:
     free(info_json);
     img_pixels_cleanup(&px);
+    if (holding_slot)
+        api_slots_give(req->ctx->decode_slots);
     api_upload_abort(&converted);
     api_upload_abort(&up);
     db_entity_cleanup(&tex);

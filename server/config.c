@@ -77,6 +77,8 @@ static const struct option_def options[] = {
              "threads computing derivatives; 0 = one per CPU core"),
     LONG_OPT("derive-queue", "IDMATD_DERIVE_QUEUE", derive_queue, "64", 1, 100000,
              "derivative jobs that may wait for a worker (503 with Retry-After beyond)"),
+    LONG_OPT("max-decodes", "IDMATD_MAX_DECODES", max_decodes, "0", 0, 1024,
+             "uploads decoded at once (each holds its pixels in memory); 0 = one per core"),
     LONG_OPT("jpeg-quality", "IDMATD_JPEG_QUALITY", jpeg_quality, "90", 1, 100,
              "JPEG quality of derivatives"),
     LONG_OPT("webp-quality", "IDMATD_WEBP_QUALITY", webp_quality, "90", 1, 100,
@@ -250,6 +252,10 @@ srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *g
     if ((cfg->tls_cert[0] == '\0') != (cfg->tls_key[0] == '\0')) {
         set_err(err, errlen, "--tls-cert and --tls-key go together: give both or neither");
         return SRV_CONFIG_ERROR;
+    }
+    if (cfg->max_decodes == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        cfg->max_decodes = n > 0 ? n : 1;
     }
     if (cfg->derive_workers == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);

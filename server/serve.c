@@ -181,7 +181,15 @@ srv_cmd_serve(int argc, char **argv)
         db_close(&db);
         return 2;
     }
+    struct api_slots *decode_slots = api_slots_new((unsigned)cfg.max_decodes);
+    if (decode_slots == NULL) {
+        fprintf(stderr, "idmatd serve: cannot set up %ld decode slots\n", cfg.max_decodes);
+        api_derive_pool_free(&pool);
+        db_close(&db);
+        return 2;
+    }
     struct api_ctx ctx = {
+        .decode_slots = decode_slots,
         .derive = pool,
         .jpeg_quality = (int)cfg.jpeg_quality,
         .webp_quality = (int)cfg.webp_quality,
@@ -227,6 +235,7 @@ srv_cmd_serve(int argc, char **argv)
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
     srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &pool);
+    api_slots_free(&decode_slots);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");
     return 0;
