@@ -82,21 +82,30 @@ content_type(enum img_format f)
     return f == IMG_FORMAT_PNG ? "image/png" : f == IMG_FORMAT_WEBP ? "image/webp" : "image/jpeg";
 }
 
-/* Whether Accept names image/webp with a q above 0. */
+/* Whether Accept names image/webp with a q above 0. Each element is "type;param;param" up to
+ * its comma; only its own parameters count, and q=0, q=0.0, q=0.000 all mean "not this". */
 static bool
 accepts_webp(const char *accept)
 {
     for (const char *p = accept; p && *p;) {
-        while (*p == ' ' || *p == ',')
-            p++;
-        size_t len = strcspn(p, ",");
-        size_t type = strcspn(p, ";,");
-        bool match = (type == 10 && strncasecmp(p, "image/webp", 10) == 0);
-        const char *q = memchr(p, ';', len);
-        bool zero = q && strstr(q, "q=0") != NULL && strstr(q, "q=0.") == NULL;
-        if (match && !zero)
-            return true;
-        p += len;
+        p += strspn(p, " \t,");
+        const char *end = p + strcspn(p, ",");
+        size_t type = strcspn(p, "; \t,");
+        if (type == 10 && strncasecmp(p, "image/webp", 10) == 0) {
+            double q = 1;
+            for (const char *s = memchr(p, ';', (size_t)(end - p)); s != NULL;
+                 s = memchr(s + 1, ';', (size_t)(end - s - 1))) {
+                const char *k = s + 1 + strspn(s + 1, " \t");
+                if (*k != 'q' && *k != 'Q')
+                    continue;
+                const char *eq = k + 1 + strspn(k + 1, " \t");
+                if (*eq == '=')
+                    q = strtod(eq + 1, NULL); /* skips blanks; stops at ';' or ',' */
+            }
+            if (q > 0)
+                return true;
+        }
+        p = end;
     }
     return false;
 }
@@ -154,10 +163,20 @@ derivative_etag(const char *key, char *out, size_t len)
     snprintf(out, len, "\"d%.40s\"", hex);
 }
 
+/* What a cache may do with a derivative: only an answer that is the derivative (200, 304) says
+ * so, never a refusal (422) or a 503, which must not be kept for a day under the ETag. */
+static void
+add_cache_headers(struct api_response *res, const char *etag, bool is_private)
+{
+    api_header_add(res, "ETag", etag);
+    api_header_add(res, "Cache-Control",
+                   is_private ? "private, max-age=3600" : "public, max-age=86400");
+}
+
 /* Answers a stored derivative: its blob by sendfile, with its real size. */
 static void
 answer_derivative(struct api_request *req, struct api_response *res, const struct db_derivative *d,
-                  enum img_format f)
+                  enum img_format f, const char *etag, bool is_private)
 {
     int fd = -1;
     uint64_t size = 0;
@@ -172,6 +191,7 @@ answer_derivative(struct api_request *req, struct api_response *res, const struc
     api_header_add(res, "X-Image-Width", buf);
     snprintf(buf, sizeof buf, "%u", d->height);
     api_header_add(res, "X-Image-Height", buf);
+    add_cache_headers(res, etag, is_private);
 }
 
 /* A request parked until its derivative is made. */
@@ -179,6 +199,8 @@ struct parked {
     struct api_deferred base; /* first: the server sees only this */
     struct api_derive_job *job;
     enum img_format format;
+    char etag[64];
+    bool is_private;
 };
 
 static bool
@@ -194,7 +216,7 @@ parked_finish(struct api_deferred *d, struct api_request *req, struct api_respon
     struct db_derivative made;
     enum img_result r = api_derive_outcome(p->job, &made);
     if (r == IMG_OK) {
-        answer_derivative(req, res, &made, p->format);
+        answer_derivative(req, res, &made, p->format, p->etag, p->is_private);
         return;
     }
     if (r == IMG_NOMEM || r == IMG_IO || r == IMG_INVALID) {
@@ -258,11 +280,9 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
     }
     char etag[64];
     derivative_etag(spec.key, etag, sizeof etag);
-    api_header_add(res, "ETag", etag);
-    api_header_add(res, "Cache-Control",
-                   p->is_private ? "private, max-age=3600" : "public, max-age=86400");
     if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, NULL);
+        add_cache_headers(res, etag, p->is_private);
         return;
     }
     struct api_derive_stats *stats = api_derive_pool_stats(req->ctx->derive);
@@ -270,7 +290,7 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
     r = db_derivative_get(req->ctx->db, spec.key, &hit);
     if (r == DB_OK) {
         atomic_fetch_add(&stats->hits, 1);
-        answer_derivative(req, res, &hit, f);
+        answer_derivative(req, res, &hit, f, etag, p->is_private);
         return;
     }
     if (r != DB_NOT_FOUND) {
@@ -292,6 +312,8 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
     }
     park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
     park->format = f;
+    snprintf(park->etag, sizeof park->etag, "%s", etag);
+    park->is_private = p->is_private;
     res->deferred = &park->base;
 }
 

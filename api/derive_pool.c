@@ -35,17 +35,33 @@ struct api_derive_pool {
     struct api_derive_job *head, *tail; /* the queue */
     struct api_derive_job *active;      /* every job not done yet, for joining */
     unsigned queued, capacity;
+    unsigned jobs; /* jobs not freed yet: a parked request may hold one past the pool's free */
     bool stopping;
+    bool freed; /* api_derive_pool_free has run: the last job to go frees the pool */
     pthread_t *threads;
     unsigned n_threads;
     struct api_derive_stats stats;
 };
 
-static void
+/* Drops a reference; true when that freed the last job of a pool that was freed already, which
+ * the caller then destroys (after unlocking). */
+static bool
 job_unref_locked(struct api_derive_job *job)
 {
-    if (--job->refs == 0)
-        free(job);
+    if (--job->refs > 0)
+        return false;
+    struct api_derive_pool *pool = job->pool;
+    free(job);
+    return --pool->jobs == 0 && pool->freed;
+}
+
+static void
+pool_destroy(struct api_derive_pool *pool)
+{
+    pthread_mutex_destroy(&pool->lock);
+    pthread_cond_destroy(&pool->work);
+    free(pool->threads);
+    free(pool);
 }
 
 void
@@ -56,8 +72,10 @@ api_derive_release(struct api_derive_job **jobp)
         return;
     struct api_derive_pool *pool = job->pool;
     pthread_mutex_lock(&pool->lock);
-    job_unref_locked(job);
+    bool last = job_unref_locked(job);
     pthread_mutex_unlock(&pool->lock);
+    if (last)
+        pool_destroy(pool);
     *jobp = NULL;
 }
 
@@ -174,14 +192,21 @@ worker(void *arg)
         atomic_fetch_add(&pool->stats.running, 1);
         pthread_mutex_unlock(&pool->lock);
 
+        /* A request that missed the cache just before the job for its key finished made this
+         * job anew: the derivative is there now, and is not made twice. */
         struct db_derivative out;
-        enum img_result r = compute(pool, &job->spec, &out);
-        atomic_fetch_add(r == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
+        enum img_result r = IMG_OK;
+        if (db_derivative_get(pool->db, job->spec.key, &out) == DB_OK) {
+            atomic_fetch_add(&pool->stats.hits, 1);
+        } else {
+            r = compute(pool, &job->spec, &out);
+            atomic_fetch_add(r == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
+        }
 
         pthread_mutex_lock(&pool->lock);
         atomic_fetch_sub(&pool->stats.running, 1);
         finish_locked(pool, job, r, r == IMG_OK ? &out : NULL);
-        job_unref_locked(job); /* the queue's reference */
+        (void)job_unref_locked(job); /* the queue's reference; the pool is not freed yet */
     }
     pthread_mutex_unlock(&pool->lock);
     return NULL;
@@ -231,17 +256,21 @@ api_derive_pool_free(struct api_derive_pool **poolp)
         pool->queued--;
         atomic_fetch_sub(&pool->stats.queued, 1);
         finish_locked(pool, job, IMG_NOMEM, NULL);
-        job_unref_locked(job);
+        (void)job_unref_locked(job);
     }
     pool->tail = NULL;
     pthread_cond_broadcast(&pool->work);
     pthread_mutex_unlock(&pool->lock);
     for (unsigned i = 0; i < pool->n_threads; i++)
         pthread_join(pool->threads[i], NULL);
-    pthread_mutex_destroy(&pool->lock);
-    pthread_cond_destroy(&pool->work);
-    free(pool->threads);
-    free(pool);
+    /* Requests woken above may not have taken their answer yet: they hold their job, and the
+     * job its pool, until they release it. */
+    pthread_mutex_lock(&pool->lock);
+    pool->freed = true;
+    bool last = pool->jobs == 0;
+    pthread_mutex_unlock(&pool->lock);
+    if (last)
+        pool_destroy(pool);
     *poolp = NULL;
 }
 
@@ -271,6 +300,7 @@ api_derive_submit(struct api_derive_pool *pool, const struct api_derive_spec *sp
         job->pool = pool;
         job->spec = *spec;
         job->refs = 2; /* the queue's and the caller's */
+        pool->jobs++;
         if (pool->tail != NULL)
             pool->tail->next_queued = job;
         else

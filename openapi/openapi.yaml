@@ -159,9 +159,18 @@ paths:
       operationId: getMetrics
       summary: Counters for monitoring
       description: |
-        Prometheus text format: derivatives computed, served from the cache, joined while in
-        progress (single flight), refused because the queue was full, failed; jobs queued and
-        running. Needs an admin token.
+        Prometheus text exposition format 0.0.4 (`Content-Type: text/plain; version=0.0.4`,
+        `Cache-Control: no-store`), counters since the server started. Needs an admin token.
+
+        | metric | type | what |
+        |---|---|---|
+        | `idmatd_derive_computed_total` | counter | derivatives computed and stored |
+        | `idmatd_derive_cache_hits_total` | counter | derivative requests answered from the cache (a 304 is not counted) |
+        | `idmatd_derive_joined_total` | counter | requests that joined a computation of the same derivative in progress (single flight): N requests at once for a missing derivative count 1 computed and N-1 joined |
+        | `idmatd_derive_rejected_total` | counter | requests answered 503 because the derivative queue (`--derive-queue`) was full, or the server was stopping |
+        | `idmatd_derive_failed_total` | counter | derivative computations that failed (a sheen with alpha asked for as JPEG, an unreadable source) |
+        | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now |
+        | `idmatd_derive_running` | gauge | derivative jobs being computed now (at most `--derive-workers`) |
       security:
         - bearerAuth: [admin]
       responses:
@@ -170,10 +179,34 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             text/plain:
               schema:
                 type: string
+              example: |
+                # HELP idmatd_derive_computed_total Derivatives computed and stored.
+                # TYPE idmatd_derive_computed_total counter
+                idmatd_derive_computed_total 3
+                # HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.
+                # TYPE idmatd_derive_cache_hits_total counter
+                idmatd_derive_cache_hits_total 41
+                # HELP idmatd_derive_joined_total Requests that joined a computation in progress (single flight).
+                # TYPE idmatd_derive_joined_total counter
+                idmatd_derive_joined_total 7
+                # HELP idmatd_derive_rejected_total Requests refused because the queue was full.
+                # TYPE idmatd_derive_rejected_total counter
+                idmatd_derive_rejected_total 0
+                # HELP idmatd_derive_failed_total Derivative computations that failed.
+                # TYPE idmatd_derive_failed_total counter
+                idmatd_derive_failed_total 0
+                # HELP idmatd_derive_queued Derivative jobs waiting for a worker.
+                # TYPE idmatd_derive_queued gauge
+                idmatd_derive_queued 0
+                # HELP idmatd_derive_running Derivative jobs being computed.
+                # TYPE idmatd_derive_running gauge
+                idmatd_derive_running 1
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
@@ -1375,9 +1408,13 @@ paths:
         light, normal maps as unit vectors, data maps as plain values. `<map>_<res>` without an
         extension negotiates the format from `Accept` (WebP when accepted, else the source's)
         and answers `Vary: Accept`. The strong ETag derives from everything that makes the
-        bytes, so `If-None-Match` is answered 304 without touching pixels. When every worker is
-        busy and the queue is full the answer is 503 with `Retry-After`; 404 when the texture
-        has no image of that map.
+        bytes (source, map, size, format, encoder settings, pipeline version), so
+        `If-None-Match` is answered 304 without touching pixels. A derivative not in the cache
+        is computed once however many ask for it at the same time (they all wait for the same
+        job); when every worker is busy and the queue (`--derive-queue`) is full the answer is
+        503 with `Retry-After`, at once, and cache hits keep being served meanwhile. 404 when
+        the texture has no image of that map; 422 (R-TEX-1) when the derivative cannot be
+        made in that format (a sheen with alpha as JPEG).
       security:
         - {}
         - bearerAuth: [read]
@@ -1395,7 +1432,7 @@ paths:
         '206':
           $ref: '#/components/responses/ImageFile'
         '304':
-          $ref: '#/components/responses/NotModified'
+          $ref: '#/components/responses/ImageNotModified'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
@@ -1407,7 +1444,7 @@ paths:
         '422':
           $ref: '#/components/responses/Invalid'
         '503':
-          $ref: '#/components/responses/Unavailable'
+          $ref: '#/components/responses/DerivativeUnavailable'
     put:
       tags: [textures]
       operationId: putTextureImage
@@ -1429,6 +1466,15 @@ paths:
           schema:
             type: string
         - $ref: '#/components/parameters/IfNoneMatchStar'
+        - name: warm
+          in: query
+          description: |
+            `1`: compute this upload's low, std and high derivatives (in its format) right
+            after it is stored, without waiting for a GET, as `--warm` does for every upload.
+            They are queued (refused silently when the queue is full); the answer does not wait.
+          schema:
+            type: string
+            enum: ['1']
       requestBody:
         required: true
         content:
@@ -1540,11 +1586,14 @@ components:
       name: file
       in: path
       required: true
-      description: The spec's file name `<map>_<res>.<ext>` (R-TEX-5); another name is 422 R-TEX-5.
+      description: |
+        The spec's file name `<map>_<res>.<ext>` (R-TEX-5); another name is 422 R-TEX-5. GET
+        also takes `<map>_<res>` without an extension (the format is negotiated from `Accept`);
+        PUT and DELETE need the extension.
       schema:
         type: string
-        pattern: '^(diffuse|diffuse_delta|metalness|normals|roughness|roughness_delta|sheen|alpha)_(low|std|high)\.(png|jpg|jpeg|webp)$'
-        examples: [diffuse_std.jpg]
+        pattern: '^(diffuse|diffuse_delta|metalness|normals|roughness|roughness_delta|sheen|alpha)_(low|std|high)(\.(png|jpg|jpeg|webp))?$'
+        examples: [diffuse_std.jpg, diffuse_std]
     TokenId:
       name: id
       in: path
@@ -1633,6 +1682,36 @@ components:
       schema:
         type: integer
         minimum: 1
+    X-Image-Width:
+      description: |
+        The width in pixels of the image sent. On a derivative it is the real size, which is
+        smaller than the resolution's target when no upload was large enough (never upscaled);
+        not sent with a stored file (its size is in the image list).
+      schema:
+        type: integer
+        minimum: 1
+        examples: [1024]
+    X-Image-Height:
+      description: The height in pixels of the image sent; see X-Image-Width.
+      schema:
+        type: integer
+        minimum: 1
+        examples: [512]
+    Vary:
+      description: |
+        `Accept` when the format was negotiated (`<map>_<res>` without an extension): caches
+        keep one copy per Accept. (With `--cors-origin`, `Origin` is listed too.)
+      schema:
+        type: string
+        examples: [Accept]
+    Cache-Control:
+      description: |
+        How long the answer may be kept: stored files `public, max-age=3600` (private projects
+        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`),
+        `/metrics` `no-store`. Refusals and 503 answers carry none.
+      schema:
+        type: string
+        examples: ['public, max-age=86400']
     Allow:
       description: The methods the resource allows.
       schema:
@@ -2233,6 +2312,34 @@ components:
           $ref: '#/components/headers/X-Request-Id'
         ETag:
           $ref: '#/components/headers/ETag'
+    ImageNotModified:
+      description: The file or derivative the client has (If-None-Match) is current; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
+        Vary:
+          $ref: '#/components/headers/Vary'
+    DerivativeUnavailable:
+      description: |
+        The derivative cannot be made now: every derivative worker is busy and the queue
+        (`--derive-queue`) is full (answered at once, `Retry-After: 1`), it could not be
+        computed now (`Retry-After: 2`), or the server is shutting down; also the database busy
+        or out of memory, as elsewhere. Try again after Retry-After.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+        Vary:
+          $ref: '#/components/headers/Vary'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
     Deleted:
       description: Deleted; no body.
       headers:
@@ -2374,14 +2481,24 @@ components:
           schema:
             $ref: '#/components/schemas/Image'
     ImageFile:
-      description: The image file, or the range of it asked for (206, with Content-Range).
+      description: |
+        The image file, or the range of it asked for (206, with Content-Range, stored files
+        only). A stored file's ETag is its SHA-256; a derivative's is derived from its cache key.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
         ETag:
           $ref: '#/components/headers/ETag'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
         Content-Range:
           $ref: '#/components/headers/Content-Range'
+        X-Image-Width:
+          $ref: '#/components/headers/X-Image-Width'
+        X-Image-Height:
+          $ref: '#/components/headers/X-Image-Height'
+        Vary:
+          $ref: '#/components/headers/Vary'
       content:
         image/jpeg:
           schema:

@@ -25,6 +25,8 @@ struct srv_http {
     const struct srv_config *cfg;
     atomic_long in_flight; /* requests begun and not yet completed */
     atomic_bool stopping;  /* SIGTERM seen: answer with Connection: close */
+    atomic_bool closed;    /* before_close is about to free what handlers use: answer 503 */
+    atomic_long handling;  /* api_handle calls running now */
     atomic_uint_fast64_t next_id;
     uint32_t id_prefix; /* random per process, so ids stay unique across restarts */
     uint16_t port;
@@ -517,6 +519,15 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         return send_response(r, conn, &r->early);
     }
 
+    /* A keep-alive connection may still send a request after the shutdown freed the
+     * derivative workers (before_close of srv_http_stop_with); the handler must not run then. */
+    atomic_fetch_add(&r->http->handling, 1);
+    if (atomic_load(&r->http->closed)) {
+        atomic_fetch_sub(&r->http->handling, 1);
+        api_problem(&r->early, 503, NULL, "the server is shutting down");
+        api_header_add(&r->early, "Retry-After", "5");
+        return send_response(r, conn, &r->early);
+    }
     struct api_request *req = &r->areq;
     req->body = r->body;
     req->body_len = r->body_len;
@@ -536,8 +547,10 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         MHD_suspend_connection(conn);
         if (r->deferred->arm(r->deferred, wake_connection, conn))
             MHD_resume_connection(conn);
+        atomic_fetch_sub(&r->http->handling, 1);
         return MHD_YES;
     }
+    atomic_fetch_sub(&r->http->handling, 1);
     enum MHD_Result ret = send_response(r, conn, &res);
     api_response_cleanup(&res);
     return ret;
@@ -697,6 +710,12 @@ srv_http_stop_with(struct srv_http **hp, long timeout_s, void (*before_close)(vo
         nanosleep(&tick, NULL);
     }
     if (before_close != NULL) {
+        /* no handler may be running, nor start, while before_close frees what they use */
+        atomic_store(&http->closed, true);
+        for (int i = 0; i < 3000 && atomic_load(&http->handling) > 0; i++) {
+            struct timespec tick = {0, 10 * 1000 * 1000};
+            nanosleep(&tick, NULL);
+        }
         before_close(arg);
         /* the requests it woke get a moment to be answered */
         for (int i = 0; i < 200 && atomic_load(&http->in_flight) > 0; i++) {

@@ -54,3 +54,12 @@ target_include_directories(test_derive_cli PRIVATE ${PROJECT_SOURCE_DIR}/tests/u
 target_link_libraries(test_derive_cli PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS)
 target_compile_options(test_derive_cli PRIVATE -Wno-missing-field-initializers)
+
+# Derivatives over HTTP (issue 6): sizes, source pick, negotiation, ETags, pixels, single
+# flight, the full queue, --warm, SIGTERM while parked. Images made at run time by gen.c.
+idmat_http_test(test_http_derivatives SOURCES test_derivatives.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_derivatives PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_derivatives PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS Threads::Threads m)
+target_compile_options(test_http_derivatives PRIVATE -Wno-missing-field-initializers)
