@@ -208,6 +208,7 @@ srv_cmd_serve(int argc, char **argv)
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
         api_derive_pool_free(&pool);
+        api_slots_free(&decode_slots);
         db_close(&db);
         return 2;
     }
@@ -221,6 +222,7 @@ srv_cmd_serve(int argc, char **argv)
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
         srv_http_stop_with(&http, 0, stop_workers, &pool);
+        api_slots_free(&decode_slots);
         db_close(&db);
         return 2;
     }
