@@ -101,6 +101,67 @@ db_row_result(int rc)
     return rc == SQLITE_ROW ? DB_OK : rc == SQLITE_DONE ? DB_NOT_FOUND : db_result_of(rc);
 }
 
+/* The statements this thread has handed out and not finished: an idle statement is one that
+ * is neither stepping (sqlite3_stmt_busy) nor held by a caller that has not stepped it yet.
+ * A connection is used by one thread at a time, so the list is per thread. */
+#define TAKEN_MAX 32
+static _Thread_local sqlite3_stmt *taken[TAKEN_MAX];
+static _Thread_local size_t n_taken;
+
+static bool
+is_taken(const sqlite3_stmt *st)
+{
+    for (size_t i = 0; i < n_taken; i++)
+        if (taken[i] == st)
+            return true;
+    return false;
+}
+
+int
+db_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+{
+    *st = NULL;
+    for (sqlite3_stmt *s = sqlite3_next_stmt(conn, NULL); s != NULL;
+         s = sqlite3_next_stmt(conn, s)) {
+        const char *text = sqlite3_sql(s);
+        if (text != NULL && strcmp(text, sql) == 0 && !sqlite3_stmt_busy(s) && !is_taken(s)) {
+            *st = s;
+            break;
+        }
+    }
+    int rc = SQLITE_OK;
+    if (*st == NULL)
+        rc = sqlite3_prepare_v3(conn, sql, -1, SQLITE_PREPARE_PERSISTENT, st, NULL);
+    if (rc == SQLITE_OK && n_taken < TAKEN_MAX)
+        taken[n_taken++] = *st;
+    return rc;
+}
+
+void
+db_finish(sqlite3_stmt *st)
+{
+    if (st == NULL)
+        return;
+    sqlite3_reset(st);
+    sqlite3_clear_bindings(st);
+    for (size_t i = 0; i < n_taken; i++)
+        if (taken[i] == st) {
+            taken[i] = taken[--n_taken];
+            break;
+        }
+}
+
+void
+db_conn_close(sqlite3 *conn)
+{
+    if (conn == NULL)
+        return;
+    sqlite3_stmt *s;
+    while ((s = sqlite3_next_stmt(conn, NULL)) != NULL)
+        sqlite3_finalize(s);
+    sqlite3_close(conn);
+}
+
 enum db_result
 db_exec(sqlite3 *conn, const char *sql)
 {
@@ -271,10 +332,10 @@ db_close(struct db **dbp)
     if (db == NULL)
         return;
     for (size_t i = 0; i < db->n_idle; i++)
-        sqlite3_close(db->idle[i]);
+        db_conn_close(db->idle[i]);
     /* The writer last: closing the last connection checkpoints the WAL into the file. */
     if (db->writer != NULL)
-        sqlite3_close(db->writer);
+        db_conn_close(db->writer);
     pthread_mutex_destroy(&db->writer_lock);
     pthread_mutex_destroy(&db->pool_lock);
     db_blobstore_close(&db->blobs);
@@ -311,7 +372,7 @@ db_reader_release(struct db *db, sqlite3 *conn)
         conn = NULL;
     }
     pthread_mutex_unlock(&db->pool_lock);
-    sqlite3_close(conn); /* more readers were in use than the pool keeps */
+    db_conn_close(conn); /* more readers were in use than the pool keeps */
 }
 
 sqlite3 *

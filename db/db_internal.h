@@ -27,6 +27,16 @@ enum db_result db_result_of(int sqlite_rc);
  * for none, the error otherwise. */
 enum db_result db_row_result(int sqlite_rc);
 
+/* Prepared statements are kept on their connection and reused: compiling SQL was a third of
+ * the CPU of a cached image GET. db_prepare() hands out an idle statement of the same SQL
+ * text on conn (reset, bindings cleared), or compiles one; db_finish() resets it for the next
+ * user instead of finalizing it. A statement still in use is never handed out twice. */
+int db_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st);
+void db_finish(sqlite3_stmt *st);
+
+/* Closes conn after finalizing every statement kept on it. */
+void db_conn_close(sqlite3 *conn);
+
 /* Runs BEGIN IMMEDIATE / COMMIT / ROLLBACK on the writer. */
 enum db_result db_exec(sqlite3 *conn, const char *sql);
 

@@ -14,8 +14,8 @@ db_derivative_get(struct db *db, const char *key, struct db_derivative *out)
     if (c == NULL)
         return r;
     sqlite3_stmt *st = NULL;
-    r = db_result_of(sqlite3_prepare_v2(
-        c, "SELECT sha256, width, height FROM derivatives WHERE cache_key = ?1", -1, &st, NULL));
+    r = db_result_of(
+        db_prepare(c, "SELECT sha256, width, height FROM derivatives WHERE cache_key = ?1", &st));
     if (r == DB_OK) {
         sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
         int rc = sqlite3_step(st);
@@ -27,7 +27,7 @@ db_derivative_get(struct db *db, const char *key, struct db_derivative *out)
             out->height = (uint32_t)sqlite3_column_int64(st, 2);
         }
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     db_reader_release(db, c);
     return r;
 }
@@ -43,11 +43,11 @@ db_derivative_put(struct db *db, const char *key, const struct db_blob *blob, ui
     r = db_blob_row_insert(w, blob);
     sqlite3_stmt *st = NULL;
     if (r == DB_OK)
-        r = db_result_of(sqlite3_prepare_v2(
+        r = db_result_of(db_prepare(
             w,
             "INSERT INTO derivatives (cache_key, sha256, width, height, created_at, used_at) "
             "VALUES (?1, ?2, ?3, ?4, ?5, ?5) ON CONFLICT (cache_key) DO NOTHING",
-            -1, &st, NULL));
+            &st));
     if (r == DB_OK) {
         sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
         sqlite3_bind_text(st, 2, blob->sha256, -1, SQLITE_STATIC);
@@ -56,6 +56,6 @@ db_derivative_put(struct db *db, const char *key, const struct db_blob *blob, ui
         sqlite3_bind_int64(st, 5, (int64_t)time(NULL));
         r = db_result_of(sqlite3_step(st));
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     return db_write_end(db, w, r);
 }

@@ -56,7 +56,7 @@ static enum db_result
 prepare_image_query(sqlite3 *conn, const char *sql, int64_t entity_id, const char *map,
                     const char *res, sqlite3_stmt **st)
 {
-    enum db_result r = db_result_of(sqlite3_prepare_v2(conn, sql, -1, st, NULL));
+    enum db_result r = db_result_of(db_prepare(conn, sql, st));
     if (r != DB_OK)
         return r;
     sqlite3_bind_int64(*st, 1, entity_id);
@@ -82,7 +82,7 @@ image_read(sqlite3 *conn, int64_t entity_id, const char *map, const char *res, s
         if (r == DB_OK)
             r = image_from_row(st, out);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -103,7 +103,7 @@ image_precondition(sqlite3 *w, int64_t entity_id, const char *map, const char *r
         if (rc == SQLITE_ROW)
             copy_col(cur, DB_SHA256_HEX_LEN + 1, st, 0);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK && if_sha256 != NULL && strcmp(cur, if_sha256) != 0)
         r = DB_PRECONDITION;
     return r;
@@ -116,12 +116,12 @@ touch_texture(sqlite3 *w, int64_t entity_id)
 {
     sqlite3_stmt *st = NULL;
     int64_t now = (int64_t)time(NULL), rev = 0;
-    enum db_result r = db_result_of(
-        sqlite3_prepare_v2(w,
-                           "UPDATE projects SET revision = revision + 1, updated_at = ?2 "
-                           "WHERE id = (SELECT project_id FROM entities WHERE id = ?1 AND "
-                           "kind = 'texture') RETURNING revision",
-                           -1, &st, NULL));
+    enum db_result r =
+        db_result_of(db_prepare(w,
+                                "UPDATE projects SET revision = revision + 1, updated_at = ?2 "
+                                "WHERE id = (SELECT project_id FROM entities WHERE id = ?1 AND "
+                                "kind = 'texture') RETURNING revision",
+                                &st));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, entity_id);
         sqlite3_bind_int64(st, 2, now);
@@ -130,18 +130,18 @@ touch_texture(sqlite3 *w, int64_t entity_id)
         if (r == DB_OK)
             rev = sqlite3_column_int64(st, 0);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     st = NULL;
     if (r == DB_OK)
-        r = db_result_of(sqlite3_prepare_v2(
-            w, "UPDATE entities SET revision = ?2, updated_at = ?3 WHERE id = ?1", -1, &st, NULL));
+        r = db_result_of(
+            db_prepare(w, "UPDATE entities SET revision = ?2, updated_at = ?3 WHERE id = ?1", &st));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, entity_id);
         sqlite3_bind_int64(st, 2, rev);
         sqlite3_bind_int64(st, 3, now);
         r = db_result_of(sqlite3_step(st));
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -206,7 +206,7 @@ db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
         sqlite3_bind_int64(st, 12, (int64_t)time(NULL));
         r = db_result_of(sqlite3_step(st));
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK && out != NULL)
         r = image_read(w, entity_id, spec->map, spec->res, out);
     r = db_write_end(db, w, r);
@@ -251,7 +251,7 @@ each_image(struct db *db, const char *sql, int64_t entity_id, const char *map, d
     }
     if (r == DB_OK && rc != SQLITE_DONE)
         r = db_result_of(rc);
-    sqlite3_finalize(st);
+    db_finish(st);
     db_reader_release(db, c);
     return r;
 }
@@ -295,7 +295,7 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
                                 entity_id, map, res, &st);
     if (r == DB_OK)
         r = db_result_of(sqlite3_step(st));
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK)
         r = touch_texture(w, entity_id);
     return db_write_end(db, w, r);

@@ -44,7 +44,7 @@ copy_name(char *dst, sqlite3_stmt *st, int col)
 static enum db_result
 prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
 {
-    return db_result_of(sqlite3_prepare_v2(conn, sql, -1, st, NULL));
+    return db_result_of(db_prepare(conn, sql, st));
 }
 
 /* Runs one statement that returns no rows: binds int64s given as pairs (index, value). */
@@ -59,7 +59,7 @@ exec_ids(sqlite3 *w, const char *sql, int64_t a, int64_t b)
             sqlite3_bind_int64(st, 2, b);
         r = db_result_of(sqlite3_step(st));
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -82,7 +82,7 @@ touch_project(sqlite3 *w, int64_t project_id, int64_t *revision)
     if (rc == SQLITE_ROW && revision != NULL)
         *revision = sqlite3_column_int64(st, 0);
     r = db_row_result(rc);
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -123,7 +123,7 @@ project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_
     if (rc == SQLITE_ROW)
         project_from_row(st, out);
     r = db_row_result(rc);
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r != DB_OK || !with_counts)
         return r;
     r = prepare(conn, "SELECT kind, count(*) FROM entities WHERE project_id = ?1 GROUP BY kind",
@@ -133,7 +133,7 @@ project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_
     sqlite3_bind_int64(st, 1, out->id);
     while ((rc = sqlite3_step(st)) == SQLITE_ROW)
         out->counts[kind_of(sqlite3_column_text(st, 0))] = sqlite3_column_int64(st, 1);
-    sqlite3_finalize(st);
+    db_finish(st);
     return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
 }
 
@@ -185,7 +185,7 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
         sqlite3_bind_text(st, 3, is_private ? "private" : "public", -1, SQLITE_STATIC);
         sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
         r = db_result_of(sqlite3_step(st));
-        sqlite3_finalize(st);
+        db_finish(st);
     }
     if (r == DB_OK)
         r = project_read(w, name, out, false);
@@ -226,7 +226,7 @@ db_project_update(struct db *db, const char *name, int64_t if_revision, const ch
                 sqlite3_bind_text(st, 3, *set_private ? "private" : "public", -1, SQLITE_STATIC);
             sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
             r = db_result_of(sqlite3_step(st));
-            sqlite3_finalize(st);
+            db_finish(st);
         }
         db_project_cleanup(&cur);
     }
@@ -287,7 +287,7 @@ db_project_list(struct db *db, const char *after, size_t limit, bool all_private
             db_project_cleanup(&p);
         }
         r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
-        sqlite3_finalize(st);
+        db_finish(st);
     }
     db_reader_release(db, c);
     return r;
@@ -335,7 +335,7 @@ entity_read(sqlite3 *conn, int64_t project_id, const char *name, struct db_entit
     if (rc == SQLITE_ROW)
         entity_from_row(st, out);
     r = db_row_result(rc);
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -391,8 +391,8 @@ insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref
         sqlite3_bind_int64(ins, 4, sqlite3_column_int64(find, 0));
         r = db_result_of(sqlite3_step(ins));
     }
-    sqlite3_finalize(find);
-    sqlite3_finalize(ins);
+    db_finish(find);
+    db_finish(ins);
     return r;
 }
 
@@ -456,7 +456,7 @@ db_entity_put(struct db *db, int64_t project_id, enum db_kind kind, const char *
         if (r == DB_OK && !exists)
             id = sqlite3_last_insert_rowid(w);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (exists)
         db_entity_cleanup(&cur);
     if (r == DB_OK)
@@ -491,7 +491,7 @@ referrers(sqlite3 *w, int64_t id, struct db_conflict *conflict)
                  (const char *)sqlite3_column_text(st, 2));
         conflict->total_referrers = (size_t)sqlite3_column_int64(st, 3);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
 }
 
@@ -572,7 +572,7 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
         sqlite3_bind_int64(st, 5, (int64_t)limit + 1);
         r = each_entity(st, limit, fn, arg, more);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     db_reader_release(db, c);
     return r;
 }
@@ -599,7 +599,7 @@ db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
             if (sqlite3_column_type(st, 1) != SQLITE_NULL)
                 *extensions = dup_text(st, 1);
         }
-        sqlite3_finalize(st);
+        db_finish(st);
         st = NULL;
     }
     if (r == DB_OK)
@@ -608,7 +608,7 @@ db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
         sqlite3_bind_int64(st, 1, project_id);
         r = each_entity(st, SIZE_MAX, fn, arg, NULL);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (!sqlite3_get_autocommit(c))
         db_exec(c, "COMMIT");
     db_reader_release(db, c);
@@ -681,7 +681,7 @@ load_existing(sqlite3 *w, int64_t project_id, struct named **out, size_t *n_out,
                                 .warnings = dup_text(st, 4)};
         n++;
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK && rc != SQLITE_DONE)
         r = db_result_of(rc);
     if (arr != NULL)
@@ -703,7 +703,7 @@ project_revision(sqlite3 *w, int64_t project_id, int64_t *revision)
     int rc = sqlite3_step(st);
     if (rc == SQLITE_ROW)
         *revision = sqlite3_column_int64(st, 0);
-    sqlite3_finalize(st);
+    db_finish(st);
     return db_row_result(rc);
 }
 
@@ -760,7 +760,7 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
                 sqlite3_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
             r = db_result_of(sqlite3_step(st));
         }
-        sqlite3_finalize(st);
+        db_finish(st);
     }
 
     /* 1. entities kept (same name and kind) are updated where their document changed */
@@ -842,10 +842,10 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
             r = db_result_of(sqlite3_step(ref));
         }
     }
-    sqlite3_finalize(upd);
-    sqlite3_finalize(ins);
-    sqlite3_finalize(del);
-    sqlite3_finalize(ref);
+    db_finish(upd);
+    db_finish(ins);
+    db_finish(del);
+    db_finish(ref);
     for (size_t i = 0; i < n_old; i++) {
         free(old[i].doc);
         free(old[i].warnings);

@@ -54,7 +54,7 @@ token_read(sqlite3 *conn, const char *where, const void *blob, int64_t id, struc
     char sql[512];
     snprintf(sql, sizeof sql, "SELECT " TOKEN_COLUMNS TOKEN_FROM "WHERE %s", where);
     sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(sqlite3_prepare_v2(conn, sql, -1, &st, NULL));
+    enum db_result r = db_result_of(db_prepare(conn, sql, &st));
     if (r != DB_OK)
         return r;
     if (blob != NULL)
@@ -65,7 +65,7 @@ token_read(sqlite3 *conn, const char *where, const void *blob, int64_t id, struc
     if (rc == SQLITE_ROW)
         token_from_row(st, out);
     r = db_row_result(rc);
-    sqlite3_finalize(st);
+    db_finish(st);
     return r;
 }
 
@@ -99,12 +99,12 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
     db_sha256(secret, strlen(secret), hash);
     sqlite3 *w = db_writer_lock(db);
     sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(sqlite3_prepare_v2(
-        w,
-        "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
-        "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) "
-        "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL",
-        -1, &st, NULL));
+    enum db_result r = db_result_of(
+        db_prepare(w,
+                   "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
+                   "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) "
+                   "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL",
+                   &st));
     if (r == DB_OK) {
         sqlite3_bind_blob(st, 1, hash, 32, SQLITE_STATIC);
         sqlite3_bind_text(st, 2, label ? label : "", -1, SQLITE_STATIC);
@@ -117,7 +117,7 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
         if (r == DB_OK && sqlite3_changes(w) == 0)
             r = DB_NOT_FOUND; /* no such project */
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK)
         r = token_read(w, "t.id = ?1", NULL, sqlite3_last_insert_rowid(w), out);
     db_writer_unlock(db);
@@ -150,10 +150,10 @@ db_token_list(struct db *db, int64_t project_id, db_token_fn *fn, void *arg)
     if (c == NULL)
         return r;
     sqlite3_stmt *st = NULL;
-    r = db_result_of(sqlite3_prepare_v2(c,
-                                        "SELECT " TOKEN_COLUMNS TOKEN_FROM
-                                        "WHERE ?1 = 0 OR t.project_id = ?1 ORDER BY t.id DESC",
-                                        -1, &st, NULL));
+    r = db_result_of(db_prepare(c,
+                                "SELECT " TOKEN_COLUMNS TOKEN_FROM
+                                "WHERE ?1 = 0 OR t.project_id = ?1 ORDER BY t.id DESC",
+                                &st));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, project_id);
         int rc;
@@ -164,7 +164,7 @@ db_token_list(struct db *db, int64_t project_id, db_token_fn *fn, void *arg)
         }
         r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     db_reader_release(db, c);
     return r;
 }
@@ -174,8 +174,8 @@ db_token_revoke(struct db *db, int64_t id, struct db_token *out)
 {
     sqlite3 *w = db_writer_lock(db);
     sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(sqlite3_prepare_v2(
-        w, "UPDATE tokens SET revoked_at = coalesce(revoked_at, ?2) WHERE id = ?1", -1, &st, NULL));
+    enum db_result r = db_result_of(db_prepare(
+        w, "UPDATE tokens SET revoked_at = coalesce(revoked_at, ?2) WHERE id = ?1", &st));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, id);
         sqlite3_bind_int64(st, 2, (int64_t)time(NULL));
@@ -183,7 +183,7 @@ db_token_revoke(struct db *db, int64_t id, struct db_token *out)
         if (r == DB_OK && sqlite3_changes(w) == 0)
             r = DB_NOT_FOUND;
     }
-    sqlite3_finalize(st);
+    db_finish(st);
     if (r == DB_OK)
         r = token_read(w, "t.id = ?1", NULL, id, out);
     db_writer_unlock(db);
@@ -198,10 +198,10 @@ db_token_count(struct db *db, int64_t *count)
     if (c == NULL)
         return r;
     sqlite3_stmt *st = NULL;
-    r = db_result_of(sqlite3_prepare_v2(c, "SELECT count(*) FROM tokens", -1, &st, NULL));
+    r = db_result_of(db_prepare(c, "SELECT count(*) FROM tokens", &st));
     if (r == DB_OK && sqlite3_step(st) == SQLITE_ROW)
         *count = sqlite3_column_int64(st, 0);
-    sqlite3_finalize(st);
+    db_finish(st);
     db_reader_release(db, c);
     return r;
 }
