@@ -84,8 +84,8 @@ content_type(enum img_format f)
 
 /* Whether Accept names image/webp with a q above 0. Each element is "type;param;param" up to
  * its comma; only its own parameters count, and q=0, q=0.0, q=0.000 all mean "not this". */
-static bool
-accepts_webp(const char *accept)
+bool
+api_accepts_webp(const char *accept)
 {
     for (const char *p = accept; p && *p;) {
         p += strspn(p, " \t,");
@@ -224,6 +224,13 @@ parked_finish(struct api_deferred *d, struct api_request *req, struct api_respon
         api_header_add(res, "Retry-After", "2");
         return;
     }
+    if (r != IMG_UNSUPPORTED) { /* the stored source itself is unreadable: our fault */
+        char why[200];
+        snprintf(why, sizeof why, "the stored source image cannot be read: %s",
+                 img_result_message(r));
+        api_problem(res, 500, NULL, why);
+        return;
+    }
     char detail[200];
     snprintf(detail, sizeof detail, "no derivative can be made in this format: %s",
              img_result_message(r));
@@ -267,7 +274,7 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         f = strcmp(ext, "png") == 0    ? IMG_FORMAT_PNG
             : strcmp(ext, "webp") == 0 ? IMG_FORMAT_WEBP
                                        : IMG_FORMAT_JPEG;
-    else if (accepts_webp(api_header(req, "Accept")))
+    else if (api_accepts_webp(api_header(req, "Accept")))
         f = IMG_FORMAT_WEBP;
     if (ext == NULL)
         api_header_add(res, "Vary", "Accept");
@@ -319,9 +326,12 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
 
 void
 api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map map,
-                    uint32_t source_edge, uint32_t std_edge, enum img_format f)
+                    enum img_res uploaded, uint32_t source_edge, uint32_t std_edge,
+                    enum img_format f)
 {
     for (int res = IMG_RES_LOW; res <= IMG_RES_HIGH; res++) {
+        if ((enum img_res)res == uploaded)
+            continue; /* the upload itself answers for its own resolution */
         uint32_t target = img_derive_edge((enum img_res)res, std_edge);
         struct api_derive_spec spec;
         if (!make_spec(ctx, source, map, target < source_edge ? target : source_edge, f, &spec))

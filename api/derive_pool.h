@@ -34,7 +34,8 @@ struct api_derive_stats {
     atomic_ullong joined;   /* requests that joined a job already queued or running */
     atomic_ullong rejected; /* refused because the queue was full */
     atomic_ullong failed;   /* jobs that ended in an error */
-    atomic_ullong hits;     /* requests answered from the cache (counted by the caller) */
+    atomic_ullong hits;     /* answered from the cache: by the request, or by a job that found
+                               its derivative made meanwhile */
     atomic_uint queued;     /* jobs waiting now */
     atomic_uint running;    /* jobs being computed now */
 };

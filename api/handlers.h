@@ -50,9 +50,13 @@ struct db_image;
 void api_derivative_get(struct api_request *req, struct api_response *res,
                         const struct db_project *p, const struct db_entity *tex, enum img_map map,
                         enum img_res resolution, const char *ext);
+/* True when an Accept header takes image/webp (with a q above 0). */
+bool api_accepts_webp(const char *accept);
+
 /* Queues the standard derivatives (low, std, high) of a new upload, in format f. */
 void api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map map,
-                         uint32_t source_edge, uint32_t std_edge, enum img_format f);
+                         enum img_res uploaded, uint32_t source_edge, uint32_t std_edge,
+                         enum img_format f);
 
 /* index.c */
 api_handler_fn api_index_get;

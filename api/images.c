@@ -390,7 +390,7 @@ api_image_put(struct api_request *req, struct api_response *res)
             const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
             uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
             cJSON_Delete(doc);
-            api_derivative_warm(req->ctx, im.sha256, name.map,
+            api_derivative_warm(req->ctx, im.sha256, name.map, name.res,
                                 (uint32_t)(im.width > im.height ? im.width : im.height), std_edge,
                                 info.format);
         }
@@ -505,8 +505,15 @@ api_image_get(struct api_request *req, struct api_response *res)
         goto out;
     enum db_result r =
         db_image_get(req->ctx->db, tex.id, img_map_name(name.map), img_res_name(name.res), &im);
-    if (r == DB_OK && (!has_ext || strcmp(im.format, img_format_name(name.format)) != 0))
+    /* Without an extension the format is negotiated: the upload itself answers when it is in
+     * the format negotiation picks (WebP when accepted, else the upload's own). */
+    bool negotiated_other = !has_ext && r == DB_OK && api_accepts_webp(api_header(req, "Accept")) &&
+                            strcmp(im.format, "webp") != 0;
+    if (r == DB_OK &&
+        (negotiated_other || (has_ext && strcmp(im.format, img_format_name(name.format)) != 0)))
         r = DB_NOT_FOUND; /* not uploaded as such: a derivative answers */
+    if (r == DB_OK && !has_ext)
+        api_header_add(res, "Vary", "Accept");
     if (r == DB_NOT_FOUND) {
         const char *dot = strrchr(req->params[2], '.');
         const char *ext = !has_ext                         ? NULL
@@ -557,6 +564,10 @@ api_image_get(struct api_request *req, struct api_response *res)
     }
     api_header_add(res, "ETag", etag);
     api_header_add(res, "Accept-Ranges", "bytes");
+    snprintf(buf, sizeof buf, "%lld", (long long)im.width);
+    api_header_add(res, "X-Image-Width", buf);
+    snprintf(buf, sizeof buf, "%lld", (long long)im.height);
+    api_header_add(res, "X-Image-Height", buf);
     api_header_add(res, "Cache-Control", cache);
 out:
     db_image_cleanup(&im);

@@ -899,14 +899,15 @@ test_warm(void **state)
     project(s);
     texture(s, "Warm", 0);
     upload(s, "Warm", "diffuse_high.jpg", &b);
-    unsigned long long c = metric_wait(s, COMPUTED, 3, 10000);
-    if (c < 3)
-        fail_msg("--warm: %llu derivatives computed 10 s after the upload, want 3", c);
+    /* low and std; high is the upload itself, which answers as stored */
+    unsigned long long c = metric_wait(s, COMPUTED, 2, 10000);
+    if (c < 2)
+        fail_msg("--warm: %llu derivatives computed 10 s after the upload, want 2", c);
     unsigned long long h0 = metric(s, HITS);
     expect_image(s, "Warm", "diffuse_low.jpg", "image/jpeg", 512, 256, NULL);
     expect_image(s, "Warm", "diffuse_std.jpg", "image/jpeg", 1024, 512, NULL);
     expect_image(s, "Warm", "diffuse_high", "image/jpeg", 2048, 1024, NULL);
-    assert_int_equal(metric(s, HITS), h0 + 3);
+    assert_int_equal(metric(s, HITS), h0 + 2);
     assert_int_equal(metric(s, COMPUTED), c);
     assert_int_equal(th_server_stop(s), 0);
     th_server_cleanup(s);
@@ -922,9 +923,9 @@ test_warm(void **state)
     gen_buf_free(&b);
     make(&b, IMG_FORMAT_JPEG, 2048, 1024, 3, GEN_NEAR_GREY); /* other bytes, other keys */
     upload_q(&server, "Warm2", "diffuse_high.jpg", "warm=1", &b, NULL);
-    c = metric_wait(&server, COMPUTED, c0 + 3, 10000);
-    if (c < c0 + 3)
-        fail_msg("?warm=1: %llu derivatives computed 10 s after the upload, want 3", c - c0);
+    c = metric_wait(&server, COMPUTED, c0 + 2, 10000);
+    if (c < c0 + 2)
+        fail_msg("?warm=1: %llu derivatives computed 10 s after the upload, want 2", c - c0);
     h0 = metric(&server, HITS);
     expect_image(&server, "Warm2", "diffuse_std.jpg", "image/jpeg", 1024, 512, NULL);
     assert_int_equal(metric(&server, HITS), h0 + 1);
@@ -987,6 +988,33 @@ test_shutdown_while_parked(void **state)
     shutdown_case("0");
 }
 
+/* <map>_<res> without an extension, when exactly that resolution was uploaded: the upload
+ * itself answers unless negotiation picks another format. */
+static void
+test_negotiated_exact_upload(void **state)
+{
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_JPEG, 1024, 512, 3, GEN_COLOUR);
+    texture(&server, "Exact", 0);
+    upload(&server, "Exact", "diffuse_std.jpg", &b);
+    struct th_response r;
+    get(&server, "Exact", "diffuse_std", NULL, &r);
+    assert_int_equal(r.status, 200);
+    assert_int_equal(r.body_len, b.len);
+    assert_memory_equal(r.body, b.data, b.len);
+    char vary[64];
+    assert_non_null(th_header(&r, "Vary", vary, sizeof vary));
+    assert_string_equal(vary, "Accept");
+    th_response_free(&r);
+    const char *webp[] = {"Accept: image/webp,*/*", NULL};
+    get(&server, "Exact", "diffuse_std", webp, &r);
+    assert_int_equal(r.status, 200);
+    char ct[64];
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "image/webp");
+    th_response_free(&r);
+    gen_buf_free(&b);
+}
+
 int
 main(void)
 {
@@ -994,6 +1022,7 @@ main(void)
         cmocka_unit_test(test_sizes),
         cmocka_unit_test(test_source_pick),
         cmocka_unit_test(test_negotiation),
+        cmocka_unit_test(test_negotiated_exact_upload),
         cmocka_unit_test(test_etags),
         cmocka_unit_test(test_pixels),
         cmocka_unit_test(test_no_metadata),
