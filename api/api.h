@@ -59,7 +59,7 @@ struct api_ctx {
     uint32_t max_image_edge;
     int icc_mode; /* enum img_icc_mode: what to do with embedded colour profiles */
     struct api_derive_pool *derive;            /* the derivative workers */
-    int jpeg_quality, webp_quality, png_level; /* of derivatives */
+    int jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm; /* compute the standard derivatives of every upload right away */
     /* Uploads decoded at once at most (each may hold up to 4 bytes a pixel of
      * max_image_pixels): a counting semaphore, NULL for no bound. */

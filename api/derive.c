@@ -129,6 +129,7 @@ opts_for(const struct api_ctx *ctx, enum img_format f)
         .format = f,
         .quality = f == IMG_FORMAT_WEBP ? ctx->webp_quality : ctx->jpeg_quality,
         .png_level = ctx->png_level,
+        .webp_method = ctx->webp_method,
     };
 }
 

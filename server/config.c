@@ -83,6 +83,8 @@ static const struct option_def options[] = {
              "JPEG quality of derivatives"),
     LONG_OPT("webp-quality", "IDMATD_WEBP_QUALITY", webp_quality, "90", 1, 100,
              "WebP quality of lossy derivatives"),
+    LONG_OPT("webp-method", "IDMATD_WEBP_METHOD", webp_method, "4", 1, 6,
+             "WebP encoder effort of derivatives (1 fast .. 6 small)"),
     LONG_OPT("png-level", "IDMATD_PNG_LEVEL", png_level, "2", 1, 9,
              "zlib level of PNG derivatives (1 fast .. 9 small)"),
     {"warm", "IDMATD_WARM", OPT_BOOL, offsetof(struct srv_config, warm), 0, "false", 0, 0,

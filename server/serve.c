@@ -194,6 +194,7 @@ srv_cmd_serve(int argc, char **argv)
         .jpeg_quality = (int)cfg.jpeg_quality,
         .webp_quality = (int)cfg.webp_quality,
         .png_level = (int)cfg.png_level,
+        .webp_method = (int)cfg.webp_method,
         .warm = cfg.warm,
         .db = db,
         .max_json_bytes = (size_t)cfg.max_json_bytes,

@@ -43,7 +43,7 @@ struct srv_config {
     long derive_workers; /* threads computing derivatives; 0 = one per core */
     long derive_queue;   /* derivative jobs that may wait; more get 503 */
     long max_decodes;    /* uploads decoded at once; 0 = one per core */
-    long jpeg_quality, webp_quality, png_level; /* of derivatives */
+    long jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm;     /* compute the standard derivatives right after every upload */
     long gc_grace; /* seconds what gc removes must have been there */
 };
