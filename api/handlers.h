@@ -16,6 +16,7 @@
 api_handler_fn api_healthz;
 api_handler_fn api_root;
 api_handler_fn api_openapi;
+api_handler_fn api_index_schema_doc;
 
 /* projects.c */
 api_handler_fn api_project_create;

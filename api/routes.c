@@ -21,6 +21,8 @@
 static const struct api_route routes[] = {
     {API_GET, "/healthz", API_ACCESS_PUBLIC, API_BODY_NONE, api_healthz, 0},
     {API_GET, "/openapi.yaml", API_ACCESS_PUBLIC, API_BODY_NONE, api_openapi, 0},
+    {API_GET, "/material-index.schema.json", API_ACCESS_PUBLIC, API_BODY_NONE, api_index_schema_doc,
+     0},
     {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root, 0},
     {API_GET, "/metrics", API_ACCESS_ADMIN, API_BODY_NONE, api_metrics, 0},
     {API_GET, "/v1/projects", API_ACCESS_PUBLIC, API_BODY_NONE, api_project_list, 0},

@@ -153,6 +153,27 @@ paths:
                 $ref: '#/components/schemas/Root'
         '4XX':
           $ref: '#/components/responses/Problem'
+  /material-index.schema.json:
+    get:
+      tags: [service]
+      operationId: getIndexSchema
+      summary: The JSON Schema of the material index
+      description: |
+        JSON Schema 2020-12 of what `GET …/index` answers and `PUT …/index` takes, in the
+        spec's vocabulary; the `$ref`s of this document point at it.
+      security: []
+      responses:
+        '200':
+          description: The schema.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/schema+json:
+              schema:
+                type: object
+        '4XX':
+          $ref: '#/components/responses/Problem'
   /metrics:
     get:
       tags: [service]

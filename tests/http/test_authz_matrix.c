@@ -141,6 +141,7 @@ static const unsigned char put_png[] = {
 static const struct row rows[] = {
     {"GET",    "/healthz",         NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/openapi.yaml",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/material-index.schema.json", NULL, NULL, OP_PLAIN, PUBLIC(200)},
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},

@@ -158,19 +158,18 @@ test_request_id_echoed_or_generated(void **state)
     th_response_free(&r);
 }
 
+/* GET path answers the file rel of the source tree byte for byte, with content type ct. */
 static void
-test_openapi_served(void **state)
+assert_serves_file(const char *path, const char *rel, const char *ct_want)
 {
     struct th_response r;
-    assert_int_equal(th_request(&server, "GET", "/openapi.yaml", NULL, NULL, 0, &r), 0);
+    assert_int_equal(th_request(&server, "GET", path, NULL, NULL, 0, &r), 0);
     assert_int_equal(r.status, 200);
     char ct[64];
-    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "application/yaml");
-    assert_non_null(strstr(r.body, "openapi: 3.1"));
-    /* The served document is the file in the source tree, byte for byte. */
-    char path[1024];
-    snprintf(path, sizeof path, "%s/openapi/openapi.yaml", getenv("IDMAT_SOURCE_DIR"));
-    FILE *f = fopen(path, "rb");
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), ct_want);
+    char file[1024];
+    snprintf(file, sizeof file, "%s/%s", getenv("IDMAT_SOURCE_DIR"), rel);
+    FILE *f = fopen(file, "rb");
     assert_non_null(f);
     fseek(f, 0, SEEK_END);
     long len = ftell(f);
@@ -182,6 +181,15 @@ test_openapi_served(void **state)
     assert_memory_equal(r.body, want, (size_t)len);
     free(want);
     th_response_free(&r);
+}
+
+static void
+test_openapi_served(void **state)
+{
+    assert_serves_file("/openapi.yaml", "openapi/openapi.yaml", "application/yaml");
+    /* the schema the OpenAPI document's $refs point at, relative to /openapi.yaml */
+    assert_serves_file("/material-index.schema.json", "openapi/material-index.schema.json",
+                       "application/schema+json");
 }
 
 static void
