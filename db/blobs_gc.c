@@ -249,6 +249,32 @@ gc_tmp_file(void *arg, int dir_fd, const char *name, const struct stat *sb)
     }
 }
 
+/* Derivatives of a source that no image uses any more can never be asked for again (their key
+ * names the source); their rows go, and with them the last reference to their blobs, which
+ * gc_rows then collects in the same pass. */
+static enum db_result
+gc_derivatives(struct db *db, int64_t cutoff_s, struct db_gc_stats *stats)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_result_of(sqlite3_prepare_v2(
+        w,
+        "DELETE FROM derivatives WHERE created_at <= ?1 AND NOT EXISTS "
+        "(SELECT 1 FROM images i WHERE i.sha256 = substr(derivatives.cache_key, 1, 64))",
+        -1, &st, NULL));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, cutoff_s);
+        r = db_result_of(sqlite3_step(st));
+        if (r == DB_OK)
+            stats->derivatives += (uint64_t)sqlite3_changes(w);
+    }
+    sqlite3_finalize(st);
+    return db_write_end(db, w, r);
+}
+
 enum db_result
 db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db_gc_stats *out)
 {
@@ -263,7 +289,9 @@ db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db
         .cancel = cancel,
         .st = &stats,
     };
-    enum db_result r = gc_rows(db, &g, (int64_t)now.tv_sec - grace_seconds);
+    enum db_result r = gc_derivatives(db, (int64_t)now.tv_sec - grace_seconds, &stats);
+    if (r == DB_OK)
+        r = gc_rows(db, &g, (int64_t)now.tv_sec - grace_seconds);
 
     sqlite3 *c = NULL;
     if (r == DB_OK)

@@ -98,22 +98,24 @@ enum db_result db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *b
 /* ---- garbage collection ---------------------------------------------------------------------- */
 
 struct db_gc_stats {
-    uint64_t blobs;      /* blob files removed */
-    uint64_t blob_bytes; /* ... and their bytes */
-    uint64_t rows;       /* blob rows removed (their files are among `blobs` when present) */
-    uint64_t tmp_files;  /* temporary files removed (left by a crash or a lost upload) */
+    uint64_t blobs;       /* blob files removed */
+    uint64_t blob_bytes;  /* ... and their bytes */
+    uint64_t rows;        /* blob rows removed (their files are among `blobs` when present) */
+    uint64_t derivatives; /* derivative rows removed: their source image is gone */
+    uint64_t tmp_files;   /* temporary files removed (left by a crash or a lost upload) */
     uint64_t tmp_bytes;
     uint64_t failures; /* files that could not be examined or removed (see the return value) */
 };
 
 /*
- * Removes what nothing needs and what is older than grace_seconds: blob rows (and their files)
- * that no image and no derivative references, blob files without a row (by modification time:
- * db_blob_commit() sets it), and files in blobs/tmp. A file younger than the grace period is kept
- * even without a row, since an upload commits its file before its row. Deletes rows in short
- * transactions on the writer; safe while uploads and another db_gc() run. cancel (may be NULL)
- * is polled between files: once true, the pass ends early (what it did is sound). Fills *out
- * (may be NULL). DB_OK, or DB_IO when some file could not be removed (the rest was still
+ * Removes what nothing needs and what is older than grace_seconds: derivative rows whose source
+ * blob no image uses any more (their cache key starts with the source's SHA-256), blob rows (and
+ * their files) that no image and no derivative references, blob files without a row (by
+ * modification time: db_blob_commit() sets it), and files in blobs/tmp. A file younger than the
+ * grace period is kept even without a row, since an upload commits its file before its row. Deletes
+ * rows in short transactions on the writer; safe while uploads and another db_gc() run. cancel (may
+ * be NULL) is polled between files: once true, the pass ends early (what it did is sound). Fills
+ * *out (may be NULL). DB_OK, or DB_IO when some file could not be removed (the rest was still
  * collected), or the database's error.
  */
 enum db_result db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel,

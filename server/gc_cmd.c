@@ -27,11 +27,11 @@ static void
 describe(const struct db_gc_stats *s, char *buf, size_t len)
 {
     snprintf(buf, len,
-             "removed %llu blob files (%llu bytes), %llu blob rows and %llu temporary files "
-             "(%llu bytes)",
+             "removed %llu blob files (%llu bytes), %llu blob rows, %llu derivatives of "
+             "replaced images and %llu temporary files (%llu bytes)",
              (unsigned long long)s->blobs, (unsigned long long)s->blob_bytes,
-             (unsigned long long)s->rows, (unsigned long long)s->tmp_files,
-             (unsigned long long)s->tmp_bytes);
+             (unsigned long long)s->rows, (unsigned long long)s->derivatives,
+             (unsigned long long)s->tmp_files, (unsigned long long)s->tmp_bytes);
 }
 
 int
@@ -148,7 +148,7 @@ run_pass(struct srv_gc *g)
     if (r != DB_OK)
         srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
                 db_result_name(r), (unsigned long long)st.failures);
-    else if (st.blobs + st.rows + st.tmp_files > 0)
+    else if (st.blobs + st.rows + st.derivatives + st.tmp_files > 0)
         srv_log(SRV_LOG_INFO, "gc: %s in %.0f ms", what, ms);
     else
         srv_log(SRV_LOG_DEBUG, "gc: nothing to collect (%.0f ms)", ms);

@@ -193,7 +193,8 @@ test_gc_collects_old_garbage_only(void **state)
     expect_run(check, 0, "2 files without a row (11 bytes) and 2 temporary files");
     const char *gc[] = {"gc", "--data-dir", server.data_dir, "--grace", "3600", NULL};
     expect_run(gc, 0,
-               "removed 2 blob files (9 bytes), 1 blob rows and 1 temporary files (14 bytes)");
+               "removed 2 blob files (9 bytes), 1 blob rows, 0 derivatives of replaced images and "
+               "1 temporary files (14 bytes)");
     assert_false(exists(old_orphan));
     assert_false(exists(old_row));
     assert_false(exists(old_tmp));

@@ -21,6 +21,7 @@
 #include <cmocka.h>
 
 #include "db_blobs.h"
+#include "db_derivatives.h"
 #include "db_images.h"
 #include "db_internal.h"
 #include "db_store.h"
@@ -608,6 +609,41 @@ test_gc_removes_only_old_unreferenced(void **state)
     assert_int_equal(gs.rows + gs.blobs + gs.tmp_files, 0);
 }
 
+/* A derivative whose source no image uses any more is collected with its blob; one whose
+ * source is still an image stays. */
+static void
+test_gc_removes_derivatives_of_gone_sources(void **state)
+{
+    int64_t oak = make_texture("acme", "Oak");
+    struct db_blob src_kept, src_gone, d_kept, d_gone;
+    store("kept source", 11, &src_kept, NULL);
+    store("gone source", 11, &src_gone, NULL);
+    store("kept derivative", 15, &d_kept, NULL);
+    store("gone derivative", 15, &d_gone, NULL);
+    put_image(oak, "diffuse", "high", &src_kept, 2048, NULL);
+    put_image(oak, "normals", "high", &src_gone, 2048, NULL);
+    char key_kept[DB_CACHE_KEY_MAX], key_gone[DB_CACHE_KEY_MAX];
+    snprintf(key_kept, sizeof key_kept, "%s|diffuse|1024|jpeg q90|derive/1", src_kept.sha256);
+    snprintf(key_gone, sizeof key_gone, "%s|normals|1024|jpeg q90 444|derive/1", src_gone.sha256);
+    assert_int_equal(db_derivative_put(db, key_kept, &d_kept, 1024, 1024), DB_OK);
+    assert_int_equal(db_derivative_put(db, key_gone, &d_gone, 1024, 1024), DB_OK);
+    assert_int_equal(db_image_delete(db, oak, "normals", "high", NULL), DB_OK);
+
+    struct db_gc_stats gs;
+    assert_int_equal(db_gc(db, 0, NULL, &gs), DB_OK);
+    assert_int_equal(gs.derivatives, 1);
+    struct db_derivative d;
+    assert_int_equal(db_derivative_get(db, key_kept, &d), DB_OK);
+    assert_string_equal(d.sha256, d_kept.sha256);
+    assert_int_equal(db_derivative_get(db, key_gone, &d), DB_NOT_FOUND);
+    char path[DB_BLOB_PATH_MAX];
+    blob_file(d_gone.sha256, path);
+    assert_false(exists(path)); /* and its blob went in the same pass */
+    blob_file(d_kept.sha256, path);
+    assert_true(exists(path));
+    assert_int_equal(db_check(db, NULL, NULL, NULL), DB_OK);
+}
+
 /* A cancelled pass stops between files (the server's shutdown does this). */
 static void
 test_gc_stops_when_cancelled(void **state)
@@ -914,6 +950,7 @@ main(void)
         T(test_image_put_get_list_replace_delete),
         T(test_texture_delete_cascades_images),
         T(test_gc_removes_only_old_unreferenced),
+        T(test_gc_removes_derivatives_of_gone_sources),
         T(test_gc_stops_when_cancelled),
         T(test_gc_keeps_a_blob_committed_while_it_decides),
         T(test_gc_is_safe_against_concurrent_uploads),
