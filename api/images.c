@@ -67,11 +67,7 @@ image_etag(char *out, size_t len, const char *sha256)
     snprintf(out, len, "\"%s\"", sha256);
 }
 
-/* The If-Match: * of a request: the image must exist (checked before the write; the database
- * has no such condition, so a delete racing with this upload may still let it create). */
-static const char must_exist[] = "*";
-
-/* What If-Match / If-None-Match ask of the image (db_image_put's if_sha256, or must_exist), or
+/* What If-Match / If-None-Match ask of the image (db_image_put's if_sha256), or
  * false after answering 412 for a malformed one. */
 static bool
 image_precondition(struct api_request *req, struct api_response *res, char *buf, size_t len,
@@ -85,7 +81,7 @@ image_precondition(struct api_request *req, struct api_response *res, char *buf,
         return true;
     }
     if (im != NULL && strcmp(im, "*") == 0)
-        *if_sha256 = must_exist;
+        *if_sha256 = DB_IMAGE_ANY;
     if (im == NULL || strcmp(im, "*") == 0)
         return true;
     size_t n = strlen(im);
@@ -123,7 +119,8 @@ image_precondition_holds(struct api_request *req, int64_t tex_id, const struct i
     struct db_image cur = {0};
     enum db_result r =
         db_image_get(req->ctx->db, tex_id, img_map_name(name->map), img_res_name(name->res), &cur);
-    bool holds = r == DB_OK          ? if_sha256 == must_exist || strcmp(cur.sha256, if_sha256) == 0
+    bool holds = r == DB_OK
+                     ? strcmp(if_sha256, DB_IMAGE_ANY) == 0 || strcmp(cur.sha256, if_sha256) == 0
                  : r == DB_NOT_FOUND ? if_sha256[0] == '\0'
                                      : true;
     db_image_cleanup(&cur);
@@ -373,8 +370,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     };
     struct db_image im;
     bool replaced = false;
-    r = db_image_put(req->ctx->db, tex.id, &spec, &blob, if_sha256 == must_exist ? NULL : if_sha256,
-                     &im, &replaced);
+    r = db_image_put(req->ctx->db, tex.id, &spec, &blob, if_sha256, &im, &replaced);
     if (r == DB_PRECONDITION) {
         image_precondition_failed(res, if_sha256);
     } else if (r == DB_NOT_FOUND) {
@@ -591,9 +587,8 @@ api_image_delete(struct api_request *req, struct api_response *res)
     }
     if (file_param(req, res, &name) &&
         image_precondition(req, res, if_buf, sizeof if_buf, &if_sha256)) {
-        enum db_result r =
-            db_image_delete(req->ctx->db, tex.id, img_map_name(name.map), img_res_name(name.res),
-                            if_sha256 == must_exist ? NULL : if_sha256);
+        enum db_result r = db_image_delete(req->ctx->db, tex.id, img_map_name(name.map),
+                                           img_res_name(name.res), if_sha256);
         if (r == DB_OK)
             res->status = 204;
         else if (r == DB_NOT_FOUND)

@@ -23,6 +23,8 @@
 
 #define DB_IMAGE_MAP_MAX 31
 #define DB_IMAGE_FILE_NAME_MAX 255
+/* if_sha256 of db_image_put()/db_image_delete(): any existing image (If-Match: *). */
+#define DB_IMAGE_ANY "*"
 
 struct db_image {
     int64_t id;
@@ -51,8 +53,9 @@ struct db_image_spec {
 /*
  * Creates or replaces the (spec->map, spec->res) image of texture entity_id with blob (just made
  * durable by db_blob_commit()), inserting the blob's row in the same transaction. if_sha256:
- * NULL unconditional; "" the image must not exist yet (If-None-Match: *); otherwise the current
- * image must have this blob (If-Match), else DB_PRECONDITION. DB_NOT_FOUND when entity_id is not
+ * NULL unconditional; "" the image must not exist yet (If-None-Match: *); DB_IMAGE_ANY it must
+ * exist (If-Match: *); otherwise the current image must have this blob (If-Match), else
+ * DB_PRECONDITION. DB_NOT_FOUND when entity_id is not
  * a texture; DB_CONFLICT when the schema refuses a value (resolution, format); DB_ERROR for a
  * misuse (a blob whose file is not in place with its size, a value too long). Fills *out (may
  * be NULL) and *replaced (may be NULL). On failure nothing is written; the blob file stays for

@@ -86,6 +86,16 @@ image_read(sqlite3 *conn, int64_t entity_id, const char *map, const char *res, s
     return r;
 }
 
+/* Whether the current blob cur ("" for none) meets if_sha256: "*" any existing image, ""
+ * none, otherwise exactly that blob. */
+static bool
+sha256_matches(const char *cur, const char *if_sha256)
+{
+    if (strcmp(if_sha256, DB_IMAGE_ANY) == 0)
+        return cur[0] != '\0';
+    return strcmp(cur, if_sha256) == 0;
+}
+
 /* Inside a write: the image's current blob into cur ("" when there is no image), checked
  * against if_sha256 (see db_image_put). */
 static enum db_result
@@ -104,7 +114,7 @@ image_precondition(sqlite3 *w, int64_t entity_id, const char *map, const char *r
             copy_col(cur, DB_SHA256_HEX_LEN + 1, st, 0);
     }
     db_finish(st);
-    if (r == DB_OK && if_sha256 != NULL && strcmp(cur, if_sha256) != 0)
+    if (r == DB_OK && if_sha256 != NULL && !sha256_matches(cur, if_sha256))
         r = DB_PRECONDITION;
     return r;
 }
@@ -286,7 +296,7 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
     r = image_precondition(w, entity_id, map, res, NULL, cur);
     if (r == DB_OK && cur[0] == '\0')
         r = DB_NOT_FOUND;
-    if (r == DB_OK && if_sha256 != NULL && strcmp(cur, if_sha256) != 0)
+    if (r == DB_OK && if_sha256 != NULL && !sha256_matches(cur, if_sha256))
         r = DB_PRECONDITION;
     sqlite3_stmt *st = NULL;
     if (r == DB_OK)

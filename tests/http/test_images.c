@@ -701,6 +701,12 @@ test_upload_preconditions(void **state)
     th_assert_problem(&r, 412, "R-API-PRECONDITION", "header", "If-Match");
     th_response_free(&r);
 
+    /* If-Match: * needs an image to be there */
+    const char *h_any[] = {"If-Match: *", NULL};
+    put_to(&server, "Pine", "diffuse_low.jpg", h_any, &second, &r);
+    th_assert_problem(&r, 412, "R-API-PRECONDITION", "header", "If-Match");
+    th_response_free(&r);
+
     /* the right ETag replaces */
     snprintf(if_match, sizeof if_match, "If-Match: %s", etag);
     const char *h_right[] = {if_match, NULL};
@@ -709,6 +715,10 @@ test_upload_preconditions(void **state)
     char now[100];
     assert_non_null(th_header(&r, "ETag", now, sizeof now));
     assert_string_not_equal(now, etag);
+    th_response_free(&r);
+    /* and If-Match: * replaces what exists */
+    put_to(&server, "Pine", "diffuse_std.jpg", h_any, &first, &r);
+    assert_int_equal(r.status, 200);
     th_response_free(&r);
     gen_buf_free(&first);
     gen_buf_free(&second);
