@@ -22,10 +22,16 @@ const char *api_query(const struct api_request *req, const char *key);
  * On failure answers 415/400/422 and returns false. *out: caller frees with cJSON_Delete. */
 bool api_read_json(const struct api_request *req, struct api_response *res, cJSON **out);
 
-/* Validates a {name} path parameter (R-NAME-1); answers 404 and returns false when it is
- * not a valid name (nothing by that name can exist). */
+/* Validates a {name} path parameter (R-NAME-1) of something to be read, changed or deleted;
+ * answers 404 and returns false when it is not a valid name (nothing by that name can exist).
+ * *out points into the request. */
 bool api_name_param(const struct api_request *req, struct api_response *res, size_t index,
                     const char **out);
+
+/* The same for the name a PUT creates or replaces: an invalid name is the client's document
+ * error, answered 422 (R-NAME-1), not 404. */
+bool api_new_name_param(const struct api_request *req, struct api_response *res, size_t index,
+                        const char **out);
 
 /* ?limit= (1..1000, default 100) and ?cursor= (opaque; decodes to the last name seen). On a
  * bad value answers 400 naming the parameter and returns false. after: NULL at the start. */

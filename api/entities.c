@@ -328,7 +328,7 @@ api_entity_put(struct api_request *req, struct api_response *res)
     int64_t if_revision;
     if (!api_find_project(req, res, &p))
         return;
-    if (!api_name_param(req, res, 1, &name))
+    if (!api_new_name_param(req, res, 1, &name)) /* 422: a PUT creates, GET/PATCH/DELETE 404 */
         goto out;
     if (!entity_precondition(req, res, p.id, &if_revision) || !api_read_json(req, res, &doc))
         goto out;

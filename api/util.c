@@ -117,20 +117,36 @@ api_not_found(struct api_response *res, const char *what, const char *name)
     api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
 }
 
-bool
-api_name_param(const struct api_request *req, struct api_response *res, size_t index,
-               const char **out)
+/* The {name} parameter index as *out, or false after answering status with R-NAME-1. */
+static bool
+name_param(const struct api_request *req, struct api_response *res, size_t index, int status,
+           const char **out)
 {
     const char *name = index < req->n_params ? req->params[index] : NULL;
-    if (name == NULL || idm_name_check(name, strlen(name)) != IDM_NAME_OK) {
+    enum idm_name_fault f = idm_name_check(name ? name : "", name ? strlen(name) : 0);
+    if (name == NULL || f != IDM_NAME_OK) {
         char detail[256];
         snprintf(detail, sizeof detail, "'%.100s' is not a valid name: %s", name ? name : "",
-                 idm_name_fault_message(idm_name_check(name ? name : "", name ? strlen(name) : 0)));
-        api_problem_at(res, 404, "R-NAME-1", "path", res->instance, detail);
+                 idm_name_fault_message(f));
+        api_problem_at(res, status, "R-NAME-1", "path", res->instance, detail);
         return false;
     }
     *out = name;
     return true;
+}
+
+bool
+api_name_param(const struct api_request *req, struct api_response *res, size_t index,
+               const char **out)
+{
+    return name_param(req, res, index, 404, out);
+}
+
+bool
+api_new_name_param(const struct api_request *req, struct api_response *res, size_t index,
+                   const char **out)
+{
+    return name_param(req, res, index, 422, out);
 }
 
 static const char b64url[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";

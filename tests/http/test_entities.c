@@ -500,6 +500,39 @@ test_validation_reports_every_fault(void **state)
     assert_string_equal(etag, got);
 }
 
+/* A PUT to a name R-NAME-1 forbids is the client's error, 422, for every kind; reading,
+ * patching or deleting it is 404 (nothing by that name can exist; a PATCH never creates). An
+ * invalid project name stays 404: no PUT creates a project. */
+static void
+test_invalid_name_put_is_422(void **state)
+{
+    for (size_t i = 0; i < sizeof kinds / sizeof kinds[0]; i++) {
+        char path[160];
+        snprintf(path, sizeof path, "/v1/projects/Checks/%s/Eiche.Natur", kinds[i].path);
+        struct th_response r;
+        tf_call(&server, "PUT", path, kinds[i].doc, NULL, 422, &r);
+        th_assert_problem(&r, 422, "R-NAME-1", "path", path);
+        assert_non_null(strstr(r.body, "Eiche.Natur"));
+        th_response_free(&r);
+        const char *reads[] = {"GET", "HEAD", "PATCH", "DELETE"};
+        for (size_t m = 0; m < sizeof reads / sizeof reads[0]; m++) {
+            bool patch = strcmp(reads[m], "PATCH") == 0;
+            tf_call(&server, reads[m], path, patch ? kinds[i].patch : NULL, NULL, 404, &r);
+            if (strcmp(reads[m], "HEAD") != 0)
+                th_assert_problem(&r, 404, "R-NAME-1", "path", path);
+            th_response_free(&r);
+        }
+        /* the same document under a valid name is fine: the name was the only fault */
+        snprintf(path, sizeof path, "/v1/projects/Checks/%s/Eiche_Natur%zu", kinds[i].path, i);
+        tf_call(&server, "PUT", path, kinds[i].doc, NULL, 201, NULL);
+    }
+    struct th_response r;
+    tf_call(&server, "PUT", "/v1/projects/Eiche.Natur/materials/Oak",
+            "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.5,\"Blue\":0.5}}", NULL, 404, &r);
+    th_assert_problem(&r, 404, "R-NAME-1", NULL, NULL);
+    th_response_free(&r);
+}
+
 static void
 test_bad_requests(void **state)
 {
@@ -534,10 +567,10 @@ test_bad_requests(void **state)
          "pointer", ""},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "{\"StdEdge\":300}", 422,
          "R-TEX-2", "pointer", "/StdEdge"},
-        {"PUT", "/v1/projects/Checks/textures/bad.name", "application/json", "{}", 404, "R-NAME-1",
+        {"PUT", "/v1/projects/Checks/textures/bad.name", "application/json", "{}", 422, "R-NAME-1",
          "path", "/v1/projects/Checks/textures/bad.name"},
         {"GET", "/v1/projects/Checks/materials/b%20c", NULL, NULL, 404, "R-NAME-1", NULL, NULL},
-        {"PUT", long_name, "application/json", "{}", 404, "R-NAME-1", NULL, NULL},
+        {"PUT", long_name, "application/json", "{}", 422, "R-NAME-1", NULL, NULL},
         {"PUT", "/v1/projects/NoSuch/textures/T", "application/json", "{}", 404, "R-API-NOT-FOUND",
          NULL, NULL},
         {"GET", "/v1/projects/Checks/textures?q=a.b", NULL, NULL, 400, "R-API-QUERY", "query", "q"},
@@ -741,6 +774,7 @@ main(void)
         cmocka_unit_test(test_delete_refused_while_referenced),
         cmocka_unit_test(test_validation_reports_every_fault),
         cmocka_unit_test(test_bad_requests),
+        cmocka_unit_test(test_invalid_name_put_is_422),
         cmocka_unit_test(test_lists_page_and_filter),
         cmocka_unit_test(test_resolved_material),
     };
