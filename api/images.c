@@ -130,7 +130,8 @@ image_precondition_holds(struct api_request *req, int64_t tex_id, const struct i
 static bool file_param_ext(struct api_request *req, struct api_response *res, struct img_name *name,
                            bool without_ext, bool *has_ext);
 
-/* The {file} of the path (parameter 2) as a spec file name; answers 422 when it is not one. */
+/* The {file} of the path (parameter 2) as a spec file name. When it is not one, a PUT (which
+ * would create it) is answered 422, a GET, HEAD or DELETE 404: no file by that name can exist. */
 static bool
 file_param(struct api_request *req, struct api_response *res, struct img_name *name)
 {
@@ -161,7 +162,8 @@ file_param_ext(struct api_request *req, struct api_response *res, struct img_nam
              "diffuse_delta, metalness, normals, roughness, roughness_delta, sheen, alpha; res: "
              "low, std, high; ext: png, jpg, jpeg, webp)",
              file, img_name_fault_message(f));
-    api_problem_at(res, 422, img_name_fault_rule(f), "path", res->instance, detail);
+    api_problem_at(res, req->method == API_PUT ? 422 : 404, img_name_fault_rule(f), "path",
+                   res->instance, detail);
     return false;
 }
 
@@ -226,9 +228,11 @@ findings_json(const struct img_report *rep, enum img_severity sev, const char *p
     return arr;
 }
 
-/* The info JSON recorded with the image: mean colour, warnings, what was done to a profile. */
+/* The info JSON recorded with the image: mean colour, warnings, what was done to a profile, and
+ * the spelling it was sent as when that was not the spec's (sent is NULL when it was). */
 static char *
-info_text(const struct img_report *rep, const struct img_icc_outcome *oc)
+info_text(const struct img_report *rep, const struct img_icc_outcome *oc, const char *sent,
+          const char *stored)
 {
     cJSON *info = cJSON_CreateObject();
     cJSON *mean = cJSON_AddObjectToObject(info, "mean");
@@ -246,6 +250,17 @@ info_text(const struct img_report *rep, const struct img_icc_outcome *oc)
         cJSON *w = cJSON_CreateObject();
         cJSON_AddStringToObject(w, "rule", "R-TEX-3");
         cJSON_AddStringToObject(w, "message", oc->message);
+        cJSON_AddItemToArray(warnings, w);
+    }
+    if (sent != NULL) {
+        char message[320];
+        snprintf(message, sizeof message,
+                 "sent as '%.100s', stored as '%.40s': the spec's spelling <map>_<res>.<ext>, in "
+                 "lower case, jpg for JPEG (any spelling finds it)",
+                 sent, stored);
+        cJSON *w = cJSON_CreateObject();
+        cJSON_AddStringToObject(w, "rule", "R-TEX-5");
+        cJSON_AddStringToObject(w, "message", message);
         cJSON_AddItemToArray(warnings, w);
     }
     cJSON_AddItemToObject(info, "warnings", warnings);
@@ -346,7 +361,15 @@ api_image_put(struct api_request *req, struct api_response *res)
         }
         keep = &converted;
     }
-    info_json = info_text(&rep, &oc);
+    /* Stored and listed under the spec's spelling, whatever the request's was (R-TEX-5). */
+    char file_name[DB_IMAGE_FILE_NAME_MAX + 1];
+    const struct img_name stored = {name.map, name.res, info.format};
+    if (img_name_print(&stored, file_name, sizeof file_name) < 0) {
+        api_problem(res, 500, NULL, "cannot spell the image's file name");
+        goto out;
+    }
+    const char *sent = req->params[2];
+    info_json = info_text(&rep, &oc, strcmp(sent, file_name) != 0 ? sent : NULL, file_name);
     struct db_blob blob;
     enum db_result r = db_blob_commit(req->ctx->db, &(*keep)->tmp, &blob, NULL);
     free(*keep); /* its temporary file is gone: renamed or discarded */
@@ -355,9 +378,6 @@ api_image_put(struct api_request *req, struct api_response *res)
         api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
         goto out;
     }
-    const char *file = req->params[2];
-    char file_name[DB_IMAGE_FILE_NAME_MAX + 1];
-    snprintf(file_name, sizeof file_name, "%s", file);
     struct db_image_spec spec = {
         .map = img_map_name(name.map),
         .res = img_res_name(name.res),

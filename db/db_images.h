@@ -31,7 +31,7 @@ struct db_image {
     int64_t entity_id;
     char map[DB_IMAGE_MAP_MAX + 1];             /* "diffuse", "roughness_delta", ... */
     char res[8];                                /* "low", "std" or "high" */
-    char file_name[DB_IMAGE_FILE_NAME_MAX + 1]; /* as uploaded, e.g. "diffuse_std.jpg" */
+    char file_name[DB_IMAGE_FILE_NAME_MAX + 1]; /* the spec's spelling, e.g. "diffuse_std.jpg" */
     char format[8];                             /* "jpeg", "png" or "webp" */
     char sha256[DB_SHA256_HEX_LEN + 1];         /* the blob */
     uint64_t bytes;

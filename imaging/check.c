@@ -109,6 +109,19 @@ img_name_parse(const char *name, size_t len, struct img_name *out)
     return IMG_NAME_OK;
 }
 
+int
+img_name_print(const struct img_name *name, char *buf, size_t len)
+{
+    const char *map = img_map_name(name->map), *res = img_res_name(name->res);
+    const char *ext = NULL;
+    for (size_t e = 0; ext == NULL && e < sizeof ext_table / sizeof ext_table[0]; e++)
+        if (ext_table[e].format == name->format)
+            ext = ext_table[e].ext; /* the first of a format is its spelling: jpg, not jpeg */
+    if (map == NULL || res == NULL || ext == NULL)
+        return -1;
+    return snprintf(buf, len, "%s_%s.%s", map, res, ext);
+}
+
 const char *
 img_name_fault_message(enum img_name_fault fault)
 {

@@ -71,6 +71,11 @@ enum img_name_fault {
  * only written on IMG_NAME_OK. "diffuse_delta_std.jpg" is map diffuse_delta, res std, JPEG. */
 enum img_name_fault img_name_parse(const char *name, size_t len, struct img_name *out);
 
+/* The spec's spelling of name, "<map>_<res>.<ext>" in lower case with jpg for JPEG
+ * ("Diffuse_STD.JPEG" is stored as "diffuse_std.jpg"), written to buf as snprintf does;
+ * returns the length it needed, or -1 for a name out of range. */
+int img_name_print(const struct img_name *name, char *buf, size_t len);
+
 /* What is wrong, e.g. "unknown map name"; static storage. */
 const char *img_name_fault_message(enum img_name_fault fault);
 

@@ -16,6 +16,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -874,12 +875,161 @@ test_huge_body_memory_flat(void **state)
     th_server_cleanup(&s);
 }
 
+/* A name that is no spec file name: 422 on PUT, which would create it; 404 on GET, HEAD and
+ * DELETE, since no file by that name can exist (R-TEX-5 either way). */
+static void
+test_invalid_file_name(void **state)
+{
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_JPEG, 64, 64, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+    struct th_response r;
+    put_image(&server, "diffuse_medium.jpg", &b, &r);
+    th_assert_problem(&r, 422, "R-TEX-5", "path", TEX "/images/diffuse_medium.jpg");
+    th_response_free(&r);
+    gen_buf_free(&b);
+    const char *methods[] = {"GET", "HEAD", "DELETE"};
+    const char *files[] = {"diffuse_medium.jpg", "diffuse_medium", "shine_std.png"};
+    for (size_t m = 0; m < sizeof methods / sizeof methods[0]; m++) {
+        for (size_t f = 0; f < sizeof files / sizeof files[0]; f++) {
+            char path[256];
+            snprintf(path, sizeof path, TEX "/images/%s", files[f]);
+            assert_int_equal(th_request(&server, methods[m], path, NULL, NULL, 0, &r), 0);
+            if (r.status != 404)
+                fail_msg("%s %s: %ld, want 404: %s", methods[m], path, r.status, r.body);
+            if (strcmp(methods[m], "HEAD") != 0)
+                th_assert_problem(&r, 404, "R-TEX-5", "path", path);
+            th_response_free(&r);
+        }
+    }
+}
+
+/* The items of the image list of texture tex of acme whose file is file. */
+static int
+listed_times(const struct th_server *s, const char *tex, const char *file)
+{
+    char path[256];
+    snprintf(path, sizeof path, "/v1/projects/acme/textures/%s/images", tex);
+    struct th_response r;
+    assert_int_equal(th_request(s, "GET", path, NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    cJSON *doc = th_json(&r);
+    int n = 0;
+    const cJSON *it;
+    cJSON_ArrayForEach(it, cJSON_GetObjectItem(doc, "items"))
+    {
+        const cJSON *f = cJSON_GetObjectItem(it, "file");
+        if (cJSON_IsString(f) && strcmp(f->valuestring, file) == 0)
+            n++;
+        else if (cJSON_IsString(f) && strcasecmp(f->valuestring, file) == 0)
+            fail_msg("listed as %s, not as %s", f->valuestring, file);
+    }
+    cJSON_Delete(doc);
+    th_response_free(&r);
+    return n;
+}
+
+/* Whether the answer's warnings carry an R-TEX-5 one that names both spellings. */
+static bool
+renamed_warning(const struct th_response *r, const char *sent, const char *stored)
+{
+    cJSON *doc = th_json(r);
+    bool found = false;
+    const cJSON *w;
+    cJSON_ArrayForEach(w, cJSON_GetObjectItem(doc, "warnings"))
+    {
+        const cJSON *rule = cJSON_GetObjectItem(w, "rule"),
+                    *msg = cJSON_GetObjectItem(w, "message");
+        if (cJSON_IsString(rule) && strcmp(rule->valuestring, "R-TEX-5") == 0 &&
+            cJSON_IsString(msg) && strstr(msg->valuestring, sent) != NULL &&
+            strstr(msg->valuestring, stored) != NULL)
+            found = true;
+    }
+    cJSON_Delete(doc);
+    return found;
+}
+
+/* Any spelling of a file name is stored, listed and linked under the spec's one (lower-case
+ * map and resolution, jpg for JPEG), the answer saying so in an R-TEX-5 warning; any spelling
+ * then finds it, with the same ETag. */
+static void
+test_canonical_file_names(void **state)
+{
+    must(&server, "PUT", "/v1/projects/acme/textures/Spell", "{}", 201);
+    const char *sent[] = {"Diffuse_std.jpg", "diffuse_STD.JPG", "diffuse_std.jpeg"};
+    char etag[100] = "";
+    for (size_t i = 0; i < sizeof sent / sizeof sent[0]; i++) {
+        struct gen_buf b;
+        make(&b, IMG_FORMAT_JPEG, 256 + 64 * (uint32_t)i, 256, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
+        struct th_response r;
+        put_to(&server, "Spell", sent[i], NULL, &b, &r);
+        if (r.status != (i == 0 ? 201 : 200))
+            fail_msg("PUT %s: %ld %s", sent[i], r.status, r.body);
+        cJSON *doc = th_json(&r);
+        assert_string_equal(cJSON_GetObjectItem(doc, "file")->valuestring, "diffuse_std.jpg");
+        assert_string_equal(
+            cJSON_GetObjectItem(cJSON_GetObjectItem(doc, "links"), "self")->valuestring,
+            "/v1/projects/acme/textures/Spell/images/diffuse_std.jpg");
+        cJSON_Delete(doc);
+        if (!renamed_warning(&r, sent[i], "diffuse_std.jpg"))
+            fail_msg("PUT %s: no R-TEX-5 warning naming what was stored: %s", sent[i], r.body);
+        char loc[300];
+        if (i == 0)
+            assert_string_equal(th_header(&r, "Location", loc, sizeof loc),
+                                "/v1/projects/acme/textures/Spell/images/diffuse_std.jpg");
+        assert_non_null(th_header(&r, "ETag", etag, sizeof etag));
+        th_response_free(&r);
+        assert_int_equal(listed_times(&server, "Spell", "diffuse_std.jpg"), 1);
+        gen_buf_free(&b);
+    }
+    /* the last upload (384 wide), as stored, by every spelling */
+    const char *asked[] = {"diffuse_std.jpg", "Diffuse_std.jpg", "DIFFUSE_STD.JPG",
+                           "diffuse_std.jpeg", "Diffuse_Std.JPEG"};
+    for (size_t i = 0; i < sizeof asked / sizeof asked[0]; i++) {
+        char path[256], got[100];
+        snprintf(path, sizeof path, "/v1/projects/acme/textures/Spell/images/%s", asked[i]);
+        struct th_response r;
+        assert_int_equal(th_request(&server, "GET", path, NULL, NULL, 0, &r), 0);
+        if (r.status != 200)
+            fail_msg("GET %s: %ld %s", asked[i], r.status, r.body);
+        assert_string_equal(th_header(&r, "ETag", got, sizeof got), etag);
+        assert_string_equal(th_header(&r, "X-Image-Width", got, sizeof got), "384");
+        th_response_free(&r);
+    }
+    /* a spec spelling draws no R-TEX-5 warning */
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_PNG, 256, 256, 1, GEN_GREY, GEN_PROFILE_NONE, 0);
+    struct th_response r;
+    put_to(&server, "Spell", "roughness_low.png", NULL, &b, &r);
+    assert_int_equal(r.status, 201);
+    assert_null(strstr(r.body, "R-TEX-5"));
+    th_response_free(&r);
+    /* the derivative names are case-tolerant too; DELETE by another spelling removes it */
+    assert_int_equal(th_request(&server, "GET",
+                                "/v1/projects/acme/textures/Spell/images/ROUGHNESS_LOW.WEBP", NULL,
+                                NULL, 0, &r),
+                     0);
+    assert_int_equal(r.status, 200);
+    char ct[64];
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "image/webp");
+    th_response_free(&r);
+    gen_buf_free(&b);
+    assert_int_equal(th_request(&server, "DELETE",
+                                "/v1/projects/acme/textures/Spell/images/DIFFUSE_STD.JPEG", NULL,
+                                NULL, 0, &r),
+                     0);
+    assert_int_equal(r.status, 204);
+    th_response_free(&r);
+    assert_int_equal(listed_times(&server, "Spell", "diffuse_std.jpg"), 0);
+}
+
 int
 main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_upload_and_serve_back),
         cmocka_unit_test(test_refusals),
+        cmocka_unit_test(test_invalid_file_name),
+        cmocka_unit_test(test_canonical_file_names),
         cmocka_unit_test(test_not_an_image_is_415),
         cmocka_unit_test(test_pixel_bomb_refused_from_header),
         cmocka_unit_test(test_grey_and_sheen_accepted),

@@ -64,6 +64,25 @@ test_name_parse(void **state)
     }
     assert_int_equal(img_name_parse("sheen_low.png\0.jpg", 18, &(struct img_name){0}),
                      IMG_NAME_BAD_SHAPE);
+    /* the spec's spelling of what was parsed: lower case, jpg for JPEG */
+    const char *spellings[][2] = {
+        {"Diffuse_std.jpg", "diffuse_std.jpg"},
+        {"diffuse_STD.JPG", "diffuse_std.jpg"},
+        {"diffuse_std.jpeg", "diffuse_std.jpg"},
+        {"Roughness_Delta_High.WEBP", "roughness_delta_high.webp"},
+        {"normals_low.png", "normals_low.png"},
+    };
+    for (size_t i = 0; i < sizeof spellings / sizeof spellings[0]; i++) {
+        struct img_name n;
+        char buf[64];
+        assert_int_equal(img_name_parse(spellings[i][0], strlen(spellings[i][0]), &n), IMG_NAME_OK);
+        assert_int_equal(img_name_print(&n, buf, sizeof buf), (int)strlen(spellings[i][1]));
+        assert_string_equal(buf, spellings[i][1]);
+    }
+    assert_int_equal(
+        img_name_print(&(struct img_name){IMG_MAP_DIFFUSE, IMG_RES_STD, IMG_FORMAT_UNKNOWN},
+                       (char[32]){0}, 32),
+        -1);
     assert_string_equal(img_map_name(IMG_MAP_ROUGHNESS_DELTA), "roughness_delta");
     assert_string_equal(img_res_name(IMG_RES_HIGH), "high");
     assert_null(img_map_name((enum img_map)99));
