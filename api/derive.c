@@ -4,12 +4,13 @@
  * Derivatives), and .../images/<map>_<res> without an extension negotiates the format from
  * Accept (WebP when accepted, else the source's format; Vary: Accept).
  *
- * The source: the upload of exactly that map and resolution; else the smallest upload of the
- * map at least as large as the target; else the largest (never upscaled: X-Image-Width and
- * X-Image-Height say the real size). The cache key names everything that determines the bytes,
- * so the strong ETag is computed from the key alone and If-None-Match costs no pixels; a hit
- * is sent from its blob with sendfile; a miss is computed once by the worker pool however many
- * ask for it at the same time, while the request waits parked, holding no thread.
+ * The source: the upload of exactly that map and resolution, converted at its own width and
+ * height (one resolution name has one size, whatever the format); else the smallest upload of
+ * the map at least as large as the target, scaled to it; else the largest (never upscaled:
+ * X-Image-Width and X-Image-Height say the real size). The cache key names everything that
+ * determines the bytes, so the strong ETag is computed from the key alone and If-None-Match costs
+ * no pixels; a hit is sent from its blob with sendfile; a miss is computed once by the worker pool
+ * however many ask for it at the same time, while the request waits parked, holding no thread.
  */
 #include "handlers.h"
 
@@ -267,7 +268,9 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         return;
     }
     const struct db_image *src = c.have ? &c.best : &c.largest;
-    uint32_t edge = c.target < longer_edge(src) ? c.target : longer_edge(src);
+    /* One resolution name, one size: the upload of exactly this resolution fixes it, and another
+     * format of it is a conversion at that size, never a resize to the nominal edge. */
+    uint32_t edge = c.exact || c.target > longer_edge(src) ? longer_edge(src) : c.target;
 
     /* 2. the format: named, or negotiated */
     enum img_format f = format_of(src->format);

@@ -349,14 +349,15 @@ test_sizes(void **state)
     expect_image(&server, "Tall", "diffuse_low.png", "image/png", 256, 512, NULL);
     expect_image(&server, "Tall", "diffuse_low.jpg", "image/jpeg", 256, 512, NULL);
 
-    /* StdEdge 256: std 256, high 2 x 256 = 512 (low stays 512) */
+    /* StdEdge 256: std 256, high 2 x 256 = 512, both made from a larger upload of another
+     * resolution; that upload's own resolution keeps its size in every format */
     texture(&server, "Small", 256);
     make(&b, IMG_FORMAT_JPEG, 1024, 512, 3, GEN_COLOUR);
-    upload(&server, "Small", "diffuse_std.jpg", &b);
+    upload(&server, "Small", "diffuse_low.jpg", &b);
     gen_buf_free(&b);
     expect_image(&server, "Small", "diffuse_std.png", "image/png", 256, 128, NULL);
     expect_image(&server, "Small", "diffuse_high.png", "image/png", 512, 256, NULL);
-    expect_image(&server, "Small", "diffuse_low.png", "image/png", 512, 256, NULL);
+    expect_image(&server, "Small", "diffuse_low.png", "image/png", 1024, 512, NULL);
 
     /* StdEdge 2048: std is 2048 when the source is large enough; high 4096 is capped by it */
     texture(&server, "Large", 2048);
@@ -872,12 +873,12 @@ test_queue_full(void **state)
                  hit_ms, health_ms);
     assert_int_equal(metric(s, REJECTED), (unsigned long long)refused);
     /* a refusal was not remembered: asked again, it is made */
-    for (int i = 0; i < N; i++)
+    for (int i = 0; i < N; i++) /* high is the 4096 upload itself, converted */
         expect_image(s, "Busy", files[i], NULL,
-                     strstr(files[i], "high")  ? 2048
+                     strstr(files[i], "high")  ? 4096
                      : strstr(files[i], "std") ? 1024
                                                : 512,
-                     strstr(files[i], "high")  ? 2048
+                     strstr(files[i], "high")  ? 4096
                      : strstr(files[i], "std") ? 1024
                                                : 512,
                      NULL);
@@ -962,8 +963,8 @@ shutdown_case(const char *timeout)
             fail_msg("--shutdown-timeout %s: request %d: %ld %s", timeout, i, f[i].r.status,
                      f[i].r.body);
         char buf[32];
-        if (f[i].r.status == 200)
-            assert_int_equal(header_long(&f[i].r, "X-Image-Width"), 2048);
+        if (f[i].r.status == 200) /* the 4096 high upload in another format */
+            assert_int_equal(header_long(&f[i].r, "X-Image-Width"), 4096);
         else
             assert_non_null(th_header(&f[i].r, "Retry-After", buf, sizeof buf));
     }
@@ -1015,6 +1016,60 @@ test_negotiated_exact_upload(void **state)
     gen_buf_free(&b);
 }
 
+/* One resolution name, one size: a 2048 upload named diffuse_std.jpg is 2048 x 2048 as every
+ * format of diffuse_std, negotiated too (a conversion, not a resize to the nominal 1024), while
+ * diffuse_low is still made at 512; replacing the upload changes them all. */
+static void
+test_one_size_per_resolution(void **state)
+{
+    struct gen_buf b;
+    make(&b, IMG_FORMAT_JPEG, 2048, 2048, 3, GEN_COLOUR);
+    texture(&server, "OneSize", 0);
+    upload(&server, "OneSize", "diffuse_std.jpg", &b);
+    const char *std_names[] = {"diffuse_std.webp", "diffuse_std.png", "DIFFUSE_STD.WEBP"};
+    for (size_t i = 0; i < sizeof std_names / sizeof std_names[0]; i++)
+        expect_image(&server, "OneSize", std_names[i], NULL, 2048, 2048, NULL);
+    const char *webp[] = {"Accept: image/webp,*/*", NULL};
+    struct th_response r;
+    struct img_pixels px = {0};
+    get(&server, "OneSize", "diffuse_std", webp, &r);
+    assert_int_equal(r.status, 200);
+    char ct[64];
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "image/webp");
+    assert_int_equal(header_long(&r, "X-Image-Width"), 2048);
+    assert_int_equal(header_long(&r, "X-Image-Height"), 2048);
+    decode_body(&r, NULL, &px);
+    assert_int_equal(px.width, 2048);
+    assert_int_equal(px.height, 2048);
+    img_pixels_cleanup(&px);
+    th_response_free(&r);
+    /* the upload's own format is the stored file, under either spelling */
+    const char *stored[] = {"diffuse_std.jpg", "diffuse_std.jpeg", "diffuse_std"};
+    for (size_t i = 0; i < sizeof stored / sizeof stored[0]; i++) {
+        get(&server, "OneSize", stored[i], NULL, &r);
+        assert_int_equal(r.status, 200);
+        assert_int_equal(r.body_len, b.len);
+        assert_memory_equal(r.body, b.data, b.len);
+        th_response_free(&r);
+    }
+    /* other resolutions are made to their targets from it */
+    expect_image(&server, "OneSize", "diffuse_low.jpg", "image/jpeg", 512, 512, NULL);
+    expect_image(&server, "OneSize", "diffuse_low.webp", "image/webp", 512, 512, NULL);
+    gen_buf_free(&b);
+
+    /* replaced by a 1536 PNG: every format of diffuse_std follows (the key names the source) */
+    make(&b, IMG_FORMAT_PNG, 1536, 768, 3, GEN_COLOUR);
+    char path[200];
+    snprintf(path, sizeof path, TEXTURES "OneSize/images/diffuse_std.png");
+    assert_int_equal(th_request(&server, "PUT", path, NULL, (const char *)b.data, b.len, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    expect_image(&server, "OneSize", "diffuse_std.webp", "image/webp", 1536, 768, NULL);
+    expect_image(&server, "OneSize", "diffuse_std.jpg", "image/jpeg", 1536, 768, NULL);
+    expect_image(&server, "OneSize", "diffuse_low.png", "image/png", 512, 256, NULL);
+}
+
 int
 main(void)
 {
@@ -1023,6 +1078,7 @@ main(void)
         cmocka_unit_test(test_source_pick),
         cmocka_unit_test(test_negotiation),
         cmocka_unit_test(test_negotiated_exact_upload),
+        cmocka_unit_test(test_one_size_per_resolution),
         cmocka_unit_test(test_etags),
         cmocka_unit_test(test_pixels),
         cmocka_unit_test(test_no_metadata),
