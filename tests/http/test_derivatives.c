@@ -1043,6 +1043,15 @@ test_one_size_per_resolution(void **state)
     assert_int_equal(px.height, 2048);
     img_pixels_cleanup(&px);
     th_response_free(&r);
+    /* one derivative whatever the spelling: the same ETag */
+    char tag1[100], tag2[100];
+    get(&server, "OneSize", "diffuse_std.webp", NULL, &r);
+    assert_non_null(th_header(&r, "ETag", tag1, sizeof tag1));
+    th_response_free(&r);
+    get(&server, "OneSize", "Diffuse_Std.WebP", NULL, &r);
+    assert_non_null(th_header(&r, "ETag", tag2, sizeof tag2));
+    th_response_free(&r);
+    assert_string_equal(tag1, tag2);
     /* the upload's own format is the stored file, under either spelling */
     const char *stored[] = {"diffuse_std.jpg", "diffuse_std.jpeg", "diffuse_std"};
     for (size_t i = 0; i < sizeof stored / sizeof stored[0]; i++) {

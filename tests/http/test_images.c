@@ -886,6 +886,10 @@ test_invalid_file_name(void **state)
     put_image(&server, "diffuse_medium.jpg", &b, &r);
     th_assert_problem(&r, 422, "R-TEX-5", "path", TEX "/images/diffuse_medium.jpg");
     th_response_free(&r);
+    /* an upload does not create its texture: an invalid texture name is 404 */
+    put_to(&server, "Eiche.Natur", "diffuse_std.jpg", NULL, &b, &r);
+    th_assert_problem(&r, 404, "R-NAME-1", NULL, NULL);
+    th_response_free(&r);
     gen_buf_free(&b);
     const char *methods[] = {"GET", "HEAD", "DELETE"};
     const char *files[] = {"diffuse_medium.jpg", "diffuse_medium", "shine_std.png"};
