@@ -17,7 +17,7 @@
 
 enum field_type {
     T_NAME,       /* the entity's own name (R-NAME-1) */
-    T_NUMBER,     /* a JSON number in [min, max]; (min, max] with F_MIN_EXCL */
+    T_NUMBER,     /* a JSON number in [min, max]; (min, max] with F_MIN_EXCL; not 0: F_NONZERO */
     T_BOOL,       /* true or false */
     T_REF,        /* the name of an entity of kind ref */
     T_OBJECT,     /* an object of the fields in sub */
@@ -29,6 +29,7 @@ enum field_type {
 
 #define F_REQUIRED 1u
 #define F_MIN_EXCL 2u
+#define F_NONZERO 4u /* 0 itself is refused */
 
 struct table;
 
@@ -92,36 +93,38 @@ static const struct field size_fields[] = {
 static const struct table size = {size_fields, COUNT(size_fields)};
 
 /* A mapping entity; without its first field (Name) the inline form. A scale of 0 would
- * collapse the texture to a line, and the spec speaks of a factor: ScaleS, ScaleT > 0. */
+ * collapse the texture to a line; a negative factor mirrors it, which a factor may do. */
 static const struct field mapping_fields[] = {
     FIELD_NAME,
     FIELD_NUMBER("TranslationS", "R-MAP-1", -DBL_MAX, DBL_MAX, 0),
     FIELD_NUMBER("TranslationT", "R-MAP-1", -DBL_MAX, DBL_MAX, 0),
     FIELD_NUMBER("Rotation", "R-MAP-1", -DBL_MAX, DBL_MAX, 0),
-    FIELD_NUMBER("ScaleS", "R-MAP-1", 0, DBL_MAX, F_MIN_EXCL),
-    FIELD_NUMBER("ScaleT", "R-MAP-1", 0, DBL_MAX, F_MIN_EXCL),
+    FIELD_NUMBER("ScaleS", "R-MAP-1", -DBL_MAX, DBL_MAX, F_NONZERO),
+    FIELD_NUMBER("ScaleT", "R-MAP-1", -DBL_MAX, DBL_MAX, F_NONZERO),
     FIELD_EXTENSIONS,
 };
 static const struct table mapping_inline = {mapping_fields + 1, COUNT(mapping_fields) - 1};
 
+/* The material parameters of R-PAR, which a metamaterial may carry too ("Metamaterialien
+ * koennen prinzipiell alle der oben genannten Komponenten beschreiben"). */
+#define MATERIAL_PARAMETERS                                                                        \
+    FIELD_NUMBER("Ambient", "R-PAR-1", 0, 1, 0), FIELD_OBJECT("Diffuse", "R-PAR-1", colour),       \
+        FIELD_OBJECT("Specular", "R-PAR-1", colour),                                               \
+        FIELD_NUMBER("Shininess", "R-PAR-1", 1, DBL_MAX, 0),                                       \
+        FIELD_OBJECT("Emission", "R-PAR-1", colour), FIELD_NUMBER("Alpha", "R-PAR-1", 0, 1, 0),    \
+        FIELD_REF("DiffuseMap", IDM_TEXTURE), FIELD_REF("RoughnessMap", IDM_TEXTURE),              \
+        FIELD_REF("MetalnessMap", IDM_TEXTURE), FIELD_REF("NormalMap", IDM_TEXTURE),               \
+        FIELD_REF("SheenMap", IDM_TEXTURE), FIELD_REF("AlphaMap", IDM_TEXTURE),                    \
+        FIELD_REF("DiffuseDeltaMap", IDM_TEXTURE), FIELD_REF("RoughnessDeltaMap", IDM_TEXTURE),    \
+        FIELD_MAPPING, FIELD_OBJECT("Size", "R-SIZE-1", size)
+
+/* Overlay is allowed on the material itself: the spec calls it "der Materialparameter
+ * 'Overlay'" where AlphaMap requires it. DoNotRescale, DeltaMapping, SheenMapping and the
+ * Taxonomy ("ein besonderer Metamaterial-Parameter") stay the metamaterial's. */
 static const struct field material_fields[] = {
     FIELD_NAME,
-    FIELD_NUMBER("Ambient", "R-PAR-1", 0, 1, 0),
-    FIELD_OBJECT("Diffuse", "R-PAR-1", colour),
-    FIELD_OBJECT("Specular", "R-PAR-1", colour),
-    FIELD_NUMBER("Shininess", "R-PAR-1", 1, DBL_MAX, 0),
-    FIELD_OBJECT("Emission", "R-PAR-1", colour),
-    FIELD_NUMBER("Alpha", "R-PAR-1", 0, 1, 0),
-    FIELD_REF("DiffuseMap", IDM_TEXTURE),
-    FIELD_REF("RoughnessMap", IDM_TEXTURE),
-    FIELD_REF("MetalnessMap", IDM_TEXTURE),
-    FIELD_REF("NormalMap", IDM_TEXTURE),
-    FIELD_REF("SheenMap", IDM_TEXTURE),
-    FIELD_REF("AlphaMap", IDM_TEXTURE),
-    FIELD_REF("DiffuseDeltaMap", IDM_TEXTURE),
-    FIELD_REF("RoughnessDeltaMap", IDM_TEXTURE),
-    FIELD_MAPPING,
-    FIELD_OBJECT("Size", "R-SIZE-1", size),
+    MATERIAL_PARAMETERS,
+    FIELD_BOOL("Overlay"),
     FIELD_REF("Metamaterial", IDM_METAMATERIAL),
     FIELD_EXTENSIONS,
 };
@@ -129,12 +132,7 @@ static const struct field material_fields[] = {
 /* Every field but Name and Extensions carries over in idm_material_resolve. */
 static const struct field metamaterial_fields[] = {
     FIELD_NAME,
-    FIELD_REF("AlphaMap", IDM_TEXTURE),
-    FIELD_REF("DiffuseDeltaMap", IDM_TEXTURE),
-    FIELD_REF("NormalMap", IDM_TEXTURE),
-    FIELD_REF("RoughnessDeltaMap", IDM_TEXTURE),
-    FIELD_REF("RoughnessMap", IDM_TEXTURE),
-    FIELD_REF("SheenMap", IDM_TEXTURE),
+    MATERIAL_PARAMETERS,
     FIELD_REF("DeltaMapping", IDM_MAPPING),
     FIELD_REF("SheenMapping", IDM_MAPPING),
     FIELD_BOOL("DoNotRescale"),
@@ -142,6 +140,21 @@ static const struct field metamaterial_fields[] = {
     {.name = "Taxonomy", .type = T_TAXONOMY},
     FIELD_EXTENSIONS,
 };
+
+/* Map parameter -> the map it names within its texture (R-TEX-5), as image files spell it. */
+static const struct {
+    const char *param, *image;
+} map_images[] = {
+    {"DiffuseMap", "diffuse"},
+    {"RoughnessMap", "roughness"},
+    {"MetalnessMap", "metalness"},
+    {"NormalMap", "normals"},
+    {"SheenMap", "sheen"},
+    {"AlphaMap", "alpha"},
+    {"DiffuseDeltaMap", "diffuse_delta"},
+    {"RoughnessDeltaMap", "roughness_delta"},
+};
+_Static_assert(COUNT(map_images) == IDM_MAP_COUNT, "IDM_MAP_COUNT");
 
 /* StdEdge is ours, not the spec's: the std derivative's longer edge (design.md). */
 static const struct field texture_fields[] = {
@@ -604,7 +617,7 @@ check_name_value(struct ctx *c, const cJSON *v, const struct field *f, const cha
     enum idm_name_fault fault = idm_name_check(v->valuestring, strlen(v->valuestring));
     struct idm_echo e;
     if (fault != IDM_NAME_OK)
-        issue(c, IDM_ERROR, f->rule, "%s '%s' is not a valid name: %s", label,
+        issue(c, IDM_ERROR, idm_name_fault_rule(fault), "%s '%s' is not a valid name: %s", label,
               idm_echo(&e, v->valuestring), idm_name_fault_message(fault));
 }
 
@@ -646,7 +659,10 @@ check_value(struct ctx *c, const cJSON *v, const struct field *f, const char *la
             check_object(c, v, f->sub, label, false, NULL);
         break;
     case T_NUMBER:
-        check_range(c, rule, label, v->valuedouble, f->min, f->max, f->flags & F_MIN_EXCL);
+        if (check_range(c, rule, label, v->valuedouble, f->min, f->max, f->flags & F_MIN_EXCL) &&
+            (f->flags & F_NONZERO) && v->valuedouble == 0)
+            issue(c, IDM_ERROR, rule, "%s must not be 0 (a negative factor mirrors) (got 0)",
+                  label);
         break;
     case T_OBJECT:
         check_object(c, v, f->sub, label, false, rule);
@@ -733,9 +749,10 @@ get_rgb(const cJSON *doc, const char *key, double rgb[3])
     return true;
 }
 
-/* The should-rules of R-PAR, as warnings. */
+/* The should-rules of R-PAR, as warnings, on a material's or a metamaterial's own values.
+ * Only a material is told that Diffuse is missing: a metamaterial need not carry one. */
 static void
-check_material_hints(struct ctx *c, const cJSON *doc)
+check_parameter_hints(struct ctx *c, const cJSON *doc, enum idm_kind kind)
 {
     double d[3], e[3];
     bool diffuse = get_rgb(doc, "Diffuse", d);
@@ -753,7 +770,7 @@ check_material_hints(struct ctx *c, const cJSON *doc)
             path_pop(c, at);
         }
     }
-    if (!cJSON_GetObjectItemCaseSensitive(doc, "Diffuse")) {
+    if (kind == IDM_MATERIAL && !cJSON_GetObjectItemCaseSensitive(doc, "Diffuse")) {
         size_t at = path_push(c, "Diffuse");
         issue(c, IDM_WARNING, "R-PAR-1",
               "Diffuse should always be set, also when a DiffuseMap replaces it (e.g. the "
@@ -766,6 +783,23 @@ check_material_hints(struct ctx *c, const cJSON *doc)
               "Emission must be black (0, 0, 0) unless the material is a light source (got "
               "%.15g, %.15g, %.15g)",
               e[0], e[1], e[2]);
+        path_pop(c, at);
+    }
+    const cJSON *alpha = cJSON_GetObjectItemCaseSensitive(doc, "Alpha");
+    if (cJSON_IsNumber(alpha) && alpha->valuedouble >= 0 && alpha->valuedouble < 1) {
+        size_t at = path_push(c, "Alpha");
+        issue(c, IDM_WARNING, "R-PAR-1",
+              "Alpha below 1 should be used only in exceptional cases: real-time graphics often "
+              "cannot combine transparency correctly (got %.15g)",
+              alpha->valuedouble);
+        path_pop(c, at);
+    }
+    const cJSON *alpha_map = cJSON_GetObjectItemCaseSensitive(doc, "AlphaMap");
+    if (cJSON_IsString(alpha_map)) {
+        size_t at = path_push(c, "AlphaMap");
+        issue(c, IDM_WARNING, "R-PAR-1",
+              "an AlphaMap should be used only in exceptional cases (seam materials, with "
+              "Overlay: true): real-time graphics often cannot combine transparency correctly");
         path_pop(c, at);
     }
 }
@@ -783,8 +817,8 @@ idm_entity_validate(enum idm_kind kind, const cJSON *doc, bool name_required, co
         type_error(&c, "R-IDX-1", kinds[kind].name, "a JSON object", doc);
     } else {
         check_object(&c, doc, &kinds[kind].table, kinds[kind].name, true, NULL);
-        if (kind == IDM_MATERIAL)
-            check_material_hints(&c, doc);
+        if (kind == IDM_MATERIAL || kind == IDM_METAMATERIAL)
+            check_parameter_hints(&c, doc, kind);
     }
     return ctx_finish(&c);
 }
@@ -879,4 +913,143 @@ idm_material_resolve(const cJSON *material, const cJSON *metamaterial, cJSON **o
     }
     *out = view;
     return IDM_OK;
+}
+
+/* ---- rules across entities: effective values, images ---------------------------------- */
+
+const char *
+idm_map_image(const char *param)
+{
+    for (size_t i = 0; param && i < COUNT(map_images); i++)
+        if (strcmp(param, map_images[i].param) == 0)
+            return map_images[i].image;
+    return NULL;
+}
+
+const char *
+idm_map_param(size_t i)
+{
+    return i < COUNT(map_images) ? map_images[i].param : NULL;
+}
+
+/* The material's member key if it has one, else the metamaterial's (R-META-1). */
+static const cJSON *
+effective(const cJSON *material, const cJSON *metamaterial, const char *key, bool *from_meta)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(material, key);
+    *from_meta = !v && metamaterial;
+    return v ? v : cJSON_GetObjectItemCaseSensitive(metamaterial, key);
+}
+
+/* The effective AlphaMap when the effective Overlay is not true (the rule is broken), else
+ * NULL. *from_meta: the AlphaMap is the metamaterial's. */
+static const char *
+alpha_map_without_overlay(const cJSON *material, const cJSON *metamaterial, bool *from_meta)
+{
+    bool overlay_from_meta;
+    const cJSON *map = effective(material, metamaterial, "AlphaMap", from_meta);
+    const cJSON *overlay = effective(material, metamaterial, "Overlay", &overlay_from_meta);
+    return cJSON_IsString(map) && !cJSON_IsTrue(overlay) ? map->valuestring : NULL;
+}
+
+static enum idm_result add_at(struct idm_report *report, enum idm_severity severity,
+                              const char *rule, const char *prefix, const char *member,
+                              const char *fmt, ...) IDM_PRINTF(6, 7);
+
+/* idm_report_add at prefix + member. */
+static enum idm_result
+add_at(struct idm_report *report, enum idm_severity severity, const char *rule, const char *prefix,
+       const char *member, const char *fmt, ...)
+{
+    char *pointer = idm_str_cat(prefix ? prefix : "", member);
+    if (!pointer) {
+        report->nomem = true;
+        return IDM_NOMEM;
+    }
+    va_list ap;
+    va_start(ap, fmt);
+    enum idm_result r = idm_report_vadd(report, severity, rule, pointer, fmt, ap);
+    va_end(ap);
+    free(pointer);
+    return r;
+}
+
+enum idm_result
+idm_material_check(const cJSON *material, const cJSON *metamaterial, const char *prefix,
+                   struct idm_report *report)
+{
+    if (!cJSON_IsObject(material) || (metamaterial && !cJSON_IsObject(metamaterial)) || !report)
+        return IDM_BADARG;
+    bool from_meta;
+    const char *map = alpha_map_without_overlay(material, metamaterial, &from_meta);
+    if (!map)
+        return IDM_OK;
+    const cJSON *overlay = cJSON_GetObjectItemCaseSensitive(material, "Overlay");
+    struct idm_echo e;
+    enum idm_result r =
+        add_at(report, IDM_ERROR, "R-PAR-1", prefix, "/Overlay",
+               "AlphaMap '%s'%s is set, so Overlay must be true (an alpha map is for seam "
+               "materials, raised over the geometry); Overlay is %s",
+               idm_echo(&e, map), from_meta ? " (from the metamaterial)" : "",
+               cJSON_IsFalse(overlay) ? "false" : "not true in the material or its metamaterial");
+    return r == IDM_NOMEM ? IDM_NOMEM : IDM_INVALID;
+}
+
+enum idm_result
+idm_metamaterial_check_referrer(const cJSON *metamaterial, const cJSON *material,
+                                const char *material_name, const char *prefix,
+                                struct idm_report *report)
+{
+    if (!cJSON_IsObject(metamaterial) || !cJSON_IsObject(material) || !material_name || !report)
+        return IDM_BADARG;
+    bool from_meta;
+    const char *map = alpha_map_without_overlay(material, metamaterial, &from_meta);
+    if (!map)
+        return IDM_OK;
+    struct idm_echo e;
+    enum idm_result r = add_at(
+        report, IDM_ERROR, "R-PAR-1", prefix, from_meta ? "/AlphaMap" : "/Overlay",
+        "material '%s' would have AlphaMap '%s' (%s) without Overlay: true; set Overlay here "
+        "or in the material",
+        material_name, idm_echo(&e, map), from_meta ? "from this metamaterial" : "its own");
+    return r == IDM_NOMEM ? IDM_NOMEM : IDM_INVALID;
+}
+
+enum idm_result
+idm_image_hints(const cJSON *doc, const struct idm_map_fact *facts, size_t n, const char *prefix,
+                struct idm_report *report)
+{
+    if (!cJSON_IsObject(doc) || (n && !facts) || !report)
+        return IDM_BADARG;
+    enum idm_result res = IDM_OK;
+    for (size_t i = 0; i < n && res == IDM_OK; i++) {
+        const struct idm_map_fact *f = &facts[i];
+        const char *image = idm_map_image(f->param);
+        char member[32];
+        if (!image || !f->texture)
+            return IDM_BADARG;
+        snprintf(member, sizeof member, "/%s", f->param);
+        if (!f->has_image) {
+            res = add_at(report, IDM_WARNING, "R-TEX-5", prefix, member,
+                         "%s names the %s map of texture '%s', which has no %s image yet "
+                         "(upload %s_std.jpg or another %s_<res>.<ext> to it)",
+                         f->param, image, f->texture, image, image, image);
+            continue;
+        }
+        double d[3];
+        if (!f->has_mean || strcmp(f->param, "DiffuseMap") != 0 || !get_rgb(doc, "Diffuse", d))
+            continue;
+        /* within the tolerance inclusive; 1e-9 absorbs the rounding of 0.55 - 0.5 */
+        const double tol = IDM_DIFFUSE_MEAN_TOLERANCE + 1e-9;
+        bool off = false;
+        for (int c = 0; c < 3; c++)
+            off |= d[c] - f->mean[c] > tol || f->mean[c] - d[c] > tol;
+        if (off)
+            res = add_at(report, IDM_WARNING, "R-PAR-1", prefix, "/Diffuse",
+                         "Diffuse (%.3g, %.3g, %.3g) should equal the mean colour of the "
+                         "diffuse texture '%s' (%s: %.3g, %.3g, %.3g), within %g per channel",
+                         d[0], d[1], d[2], f->texture, f->file ? f->file : "diffuse image",
+                         f->mean[0], f->mean[1], f->mean[2], IDM_DIFFUSE_MEAN_TOLERANCE);
+    }
+    return res;
 }

@@ -12,8 +12,8 @@
  *
  * Rule ids are those of shared/spec/requirements.md. Shape faults (unknown member, wrong JSON
  * type, missing member) cite R-IDX-1, the schema; value faults cite the field's rule (R-PAR-1,
- * R-MAP-1, R-SIZE-1, R-TEX-2/6/7, R-NAME-1); inside Taxonomy every fault cites R-TAX-1,
- * since the taxonomy table itself says which members may appear.
+ * R-MAP-1, R-SIZE-1, R-TEX-2/6/7, R-NAME-1, R-API-NAME-LENGTH); inside Taxonomy every fault cites
+ * R-TAX-1, since the taxonomy table itself says which members may appear.
  */
 #ifndef IDM_ENTITY_H
 #define IDM_ENTITY_H
@@ -116,15 +116,21 @@ enum idm_result idm_report_vadd(struct idm_report *report, enum idm_severity sev
  * have added warnings), IDM_INVALID when it found at least one, IDM_NOMEM, IDM_BADARG.
  *
  * Decided where the spec is silent or loose:
- * - Should-rules are warnings citing R-PAR-1: Ambient further than IDM_AMBIENT_TOLERANCE from
- *   0.3 R + 0.59 G + 0.11 B of Diffuse; Diffuse absent (the spec wants it always, also with
- *   a DiffuseMap); Emission not black (a must for non-lights, but light sources are allowed
- *   and the data cannot tell). StdEdge other than 1024/2048 warns with R-TEX-6. Hints are
- *   only given on values that are themselves valid.
- * - ScaleS, ScaleT > 0 (a factor; 0 is meaningless, negative mirroring is refused too);
- *   translations and Rotation are any finite number. Size and PatchSize need both Width and
- *   Height, > 0 metres. StdEdge (ours, not the spec's) is an integer power of two in
- *   [256, 8192]. An inline Mapping has no Name. A member given twice is an error.
+ * - A metamaterial takes every material parameter (R-META: "alle der oben genannten
+ *   Komponenten") with the same checks, plus its own members; a material takes Overlay too
+ *   (the spec calls it "der Materialparameter 'Overlay'"), not DoNotRescale, DeltaMapping,
+ *   SheenMapping or Taxonomy.
+ * - Should-rules are warnings citing R-PAR-1, on the entity's own values: Ambient further than
+ *   IDM_AMBIENT_TOLERANCE from 0.3 R + 0.59 G + 0.11 B of Diffuse; Diffuse absent (material
+ *   only: the spec wants it always, also with a DiffuseMap); Emission not black (a must for
+ *   non-lights, but light sources are allowed and the data cannot tell); Alpha < 1 and any
+ *   AlphaMap ("only in exceptional cases"). A name longer than IDM_NAME_MAX cites
+ *   R-API-NAME-LENGTH (the server's limit), other name faults R-NAME-1. StdEdge other than
+ * 1024/2048 warns with R-TEX-6. Hints are only given on values that are themselves valid.
+ * - ScaleS, ScaleT any finite number but 0 (a factor: 0 collapses the texture, a negative one
+ *   mirrors it); translations and Rotation are any finite number. Size and PatchSize need both
+ * Width and Height, > 0 metres. StdEdge (ours, not the spec's) is an integer power of two in [256,
+ * 8192]. An inline Mapping has no Name. A member given twice is an error.
  * - Taxonomy: mat and coa codes match exactly (lower case); numeric properties take JSON
  *   numbers or numeric strings ("0.5": plain decimals, no exponent), as real data carries
  *   both; col only the string "r, g, b"; an unknown mat stops the check of the other members.
@@ -138,6 +144,66 @@ const char *idm_entity_name(const cJSON *doc);
 /* True when doc carries no Name, or one equal to url_name under ASCII case folding: the
  * check a PUT to .../textures/<url_name> needs. */
 bool idm_entity_name_agrees(const cJSON *doc, const char *url_name);
+
+/* ---- map parameters (R-TEX-5) --------------------------------------------------------- */
+
+/* The map parameters of a material or metamaterial. */
+#define IDM_MAP_COUNT 8
+
+/* The map a map parameter names within its texture, spelt as in image file names (R-TEX-5):
+ * "DiffuseMap" -> "diffuse", "NormalMap" -> "normals", "SheenMap" -> "sheen", "AlphaMap" ->
+ * "alpha", "DiffuseDeltaMap" -> "diffuse_delta", ...; NULL when param is no map parameter.
+ * Static storage. This table is the one place the correspondence is kept. */
+const char *idm_map_image(const char *param);
+
+/* The i-th map parameter ("DiffuseMap", ...), NULL for i >= IDM_MAP_COUNT. Static storage. */
+const char *idm_map_param(size_t i);
+
+/* ---- rules across entities ------------------------------------------------------------- */
+
+/*
+ * The must-rule of AlphaMap (R-PAR-1: "Dazu muss auch der Materialparameter Overlay gesetzt
+ * werden") on a material's effective values (its own, else metamaterial's, R-META-1): an
+ * effective AlphaMap needs an effective Overlay of true. metamaterial: the one the material
+ * names, NULL for none. The error goes to prefix + "/Overlay". Returns IDM_OK, IDM_INVALID
+ * (the error was added), IDM_NOMEM, IDM_BADARG.
+ */
+enum idm_result idm_material_check(const cJSON *material, const cJSON *metamaterial,
+                                   const char *prefix, struct idm_report *report);
+
+/*
+ * The same rule seen from the metamaterial: would material (a stored material that names
+ * metamaterial, called material_name) break it with this metamaterial? The error goes to the
+ * metamaterial's prefix + "/AlphaMap" when the AlphaMap is the metamaterial's, else to
+ * prefix + "/Overlay", and names the material. Returns as idm_material_check.
+ */
+enum idm_result idm_metamaterial_check_referrer(const cJSON *metamaterial, const cJSON *material,
+                                                const char *material_name, const char *prefix,
+                                                struct idm_report *report);
+
+/* Absolute tolerance per channel of "Diffuse should equal the mean of the diffuse texture". */
+#define IDM_DIFFUSE_MEAN_TOLERANCE 0.05
+
+/* What the server found in the texture one map parameter of a document names. */
+struct idm_map_fact {
+    const char *param;   /* the map parameter: "NormalMap" */
+    const char *texture; /* the texture's name, for the message */
+    bool has_image;      /* the texture holds an image of idm_map_image(param) */
+    bool has_mean;       /* DiffuseMap: mean holds the chosen diffuse image's mean colour */
+    double mean[3];      /* R, G, B in [0, 1] */
+    const char *file;    /* the chosen image's file name, for the message; may be NULL */
+};
+
+/*
+ * Warnings that depend on the images of the textures doc (a material or metamaterial) names,
+ * computed when the entity is read, since images may arrive after it: a fact without image
+ * warns R-TEX-5 at prefix + "/<param>" naming the map and the texture; a DiffuseMap fact with
+ * a mean warns R-PAR-1 at prefix + "/Diffuse" when doc's Diffuse is more than
+ * IDM_DIFFUSE_MEAN_TOLERANCE away from it in any channel. Returns IDM_OK, IDM_NOMEM,
+ * IDM_BADARG (a fact without texture, or whose param is no map parameter).
+ */
+enum idm_result idm_image_hints(const cJSON *doc, const struct idm_map_fact *facts, size_t n,
+                                const char *prefix, struct idm_report *report);
 
 /* ---- references (R-ENT-2) ------------------------------------------------------------- */
 
@@ -182,13 +248,12 @@ enum idm_result idm_taxonomy_resolve(const cJSON *taxonomy, cJSON **out);
 
 /*
  * The resolved view of a material: a copy of material in which every metamaterial member
- * other than Name and Extensions (AlphaMap, DiffuseDeltaMap, NormalMap, RoughnessDeltaMap,
- * RoughnessMap, SheenMap, DeltaMapping, SheenMapping, DoNotRescale, Overlay, Taxonomy) is
- * added where the material lacks it; on overlap the material's value wins (R-META-1). Values
- * are copied as they are (Taxonomy without defaults, mapping names not resolved), so the view
- * is for reading: it is no longer a valid material document. metamaterial NULL: a plain copy.
- * The caller passes the metamaterial the material names. *out: new object, the caller frees
- * it with cJSON_Delete.
+ * other than Name and Extensions (every material parameter, DeltaMapping, SheenMapping,
+ * DoNotRescale, Overlay, Taxonomy) is added where the material lacks it; on overlap the material's
+ * value wins (R-META-1). Values are copied as they are (Taxonomy without defaults, mapping names
+ * not resolved), so the view is for reading: it is no longer a valid material document.
+ * metamaterial NULL: a plain copy. The caller passes the metamaterial the material names. *out: new
+ * object, the caller frees it with cJSON_Delete.
  */
 enum idm_result idm_material_resolve(const cJSON *material, const cJSON *metamaterial, cJSON **out);
 

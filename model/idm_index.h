@@ -7,8 +7,9 @@
  * Version is required; Project (a name by R-NAME-1), Extensions (vendor data, kept
  * verbatim) and each array are optional. Every array element is an entity document as in
  * idm_entity.h, with its Name required. Validation checks each entity, the case-insensitive
- * uniqueness of names across all kinds (R-NAME-2) and the closure of references (R-ENT-2), in
- * O(n log n) for n entities.
+ * uniqueness of names across all kinds (R-NAME-2), the closure of references (R-ENT-2) and,
+ * for every material, the rules on its effective values with the metamaterial it names in the
+ * index (idm_material_check: AlphaMap needs Overlay), in O(n log n) for n entities.
  *
  * Documents are owned by the caller. No I/O, no mutable globals; thread-safe as long as two
  * threads do not share one report.

@@ -1,6 +1,7 @@
 /*
- * The material index: validation (entities, R-NAME-2 uniqueness, R-ENT-2 closure) over one
- * table of names sorted under case folding, and building; see idm_index.h.
+ * The material index: validation (entities, R-NAME-2 uniqueness, R-ENT-2 closure, the
+ * AlphaMap/Overlay rule with each material's metamaterial) over one table of names sorted
+ * under case folding, and building; see idm_index.h.
  */
 #include "idm_index.h"
 #include "idm_name.h"
@@ -96,8 +97,9 @@ check_root_member(const cJSON *m, int slot, const cJSON *arrays[], struct names 
     } else if (slot == 1) {
         enum idm_name_fault fault = idm_name_check(m->valuestring, strlen(m->valuestring));
         if (fault != IDM_NAME_OK)
-            idm_report_add(report, IDM_ERROR, "R-NAME-1", ptr, "Project '%s' is not valid: %s",
-                           idm_echo(&echo, m->valuestring), idm_name_fault_message(fault));
+            idm_report_add(report, IDM_ERROR, idm_name_fault_rule(fault), ptr,
+                           "Project '%s' is not valid: %s", idm_echo(&echo, m->valuestring),
+                           idm_name_fault_message(fault));
     } else if (slot == 2 && !cJSON_IsObject(m)) {
         idm_report_add(report, IDM_ERROR, "R-IDX-1", ptr, "Extensions must be an object");
     } else if (slot >= ROOT_KINDS && !cJSON_IsArray(m)) {
@@ -179,6 +181,50 @@ check_closure(const cJSON *arrays[], const struct names *n, struct idm_report *r
     return true;
 }
 
+/* The metamaterial named name in the index (metas: its array's elements by position), or
+ * NULL. */
+static const cJSON *
+find_metamaterial(const struct names *n, const cJSON *const *metas, const char *name)
+{
+    for (size_t at = names_find(n, name); at < n->count && strcasecmp(n->items[at].name, name) == 0;
+         at++)
+        if (n->items[at].kind == IDM_METAMATERIAL)
+            return metas[n->items[at].index];
+    return NULL;
+}
+
+/* R-PAR-1 on each material's effective values: AlphaMap needs Overlay, with the metamaterial
+ * the material names in this index. False when out of memory. */
+static bool
+check_materials(const cJSON *arrays[], const struct names *n, struct idm_report *report)
+{
+    int n_metas = cJSON_GetArraySize(arrays[IDM_METAMATERIAL]);
+    const cJSON **metas = malloc((n_metas > 0 ? (size_t)n_metas : 1) * sizeof *metas);
+    if (!metas)
+        return false;
+    size_t i = 0;
+    const cJSON *e;
+    cJSON_ArrayForEach(e, arrays[IDM_METAMATERIAL]) metas[i++] = e;
+    bool ok = true;
+    i = 0;
+    cJSON_ArrayForEach(e, arrays[IDM_MATERIAL])
+    {
+        char ptr[PTR_MAX];
+        entity_pointer(ptr, IDM_MATERIAL, i++, "");
+        if (!cJSON_IsObject(e))
+            continue;
+        const cJSON *name = cJSON_GetObjectItemCaseSensitive(e, "Metamaterial");
+        const cJSON *meta =
+            cJSON_IsString(name) ? find_metamaterial(n, metas, name->valuestring) : NULL;
+        if (meta && !cJSON_IsObject(meta))
+            meta = NULL;
+        if (idm_material_check(e, meta, ptr, report) == IDM_NOMEM)
+            ok = false;
+    }
+    free(metas);
+    return ok;
+}
+
 enum idm_result
 idm_index_validate(const cJSON *index, struct idm_report *report)
 {
@@ -227,6 +273,8 @@ idm_index_validate(const cJSON *index, struct idm_report *report)
         qsort(names.items, names.count, sizeof *names.items, named_cmp);
     check_unique(&names, report);
     if (!nomem && !check_closure(arrays, &names, report))
+        nomem = true;
+    if (!nomem && !check_materials(arrays, &names, report))
         nomem = true;
 out:
     free(names.items);

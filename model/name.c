@@ -29,7 +29,7 @@ idm_name_fault_message(enum idm_name_fault fault)
     case IDM_NAME_EMPTY:
         return "a name must not be empty";
     case IDM_NAME_TOO_LONG:
-        return "a name must be at most 128 characters long";
+        return "a name must be at most 128 characters long (the server's limit)";
     case IDM_NAME_BAD_CHAR:
         return "a name may only contain A-Z, a-z, 0-9, '_' and '-'";
     }
@@ -40,4 +40,10 @@ bool
 idm_name_equal(const char *a, const char *b)
 {
     return strcasecmp(a, b) == 0;
+}
+
+const char *
+idm_name_fault_rule(enum idm_name_fault fault)
+{
+    return fault == IDM_NAME_TOO_LONG ? "R-API-NAME-LENGTH" : "R-NAME-1";
 }

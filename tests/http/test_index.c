@@ -140,6 +140,8 @@ struct agree_case {
 #define MAT(x) V "\"Materials\":[{\"Name\":\"M\"," x "}]}"
 #define META(x) V "\"Metamaterials\":[{\"Name\":\"MM\"," x "}]}"
 #define TAX(x) META("\"Taxonomy\":{" x "}")
+#define N16 "abcdefghijklmnop"
+#define N129 N16 N16 N16 N16 N16 N16 N16 N16 "x"
 
 static const struct agree_case agree[] = {
     /* valid */
@@ -151,6 +153,26 @@ static const struct agree_case agree[] = {
     {TAX("\"mat\":\"paper\",\"coa\":\"sh\""), true, 200, NULL, NULL},
     {TAX("\"mat\":\"concr\""), true, 200, NULL, NULL},
     {MAT("\"Shininess\":1,\"Alpha\":0,\"Mapping\":{}"), true, 200, NULL, NULL},
+    /* negative scales mirror (R-MAP-1) */
+    {MAT("\"Mapping\":{\"ScaleS\":-1,\"ScaleT\":-0.25}"), true, 200, NULL, NULL},
+    {V "\"Mappings\":[{\"Name\":\"Mirror\",\"ScaleS\":-2}]}", true, 200, NULL, NULL},
+    /* a metamaterial carries every material component (R-META) */
+    {META("\"Ambient\":0.3,\"Diffuse\":{\"Red\":0.3,\"Green\":0.3,\"Blue\":0.3},"
+          "\"Specular\":{\"Red\":1,\"Green\":1,\"Blue\":1},\"Shininess\":30,"
+          "\"Emission\":{\"Red\":0,\"Green\":0,\"Blue\":0},\"Alpha\":1,"
+          "\"Mapping\":{\"ScaleS\":-1},\"Size\":{\"Width\":0.5,\"Height\":0.5},"
+          "\"Overlay\":true"),
+     true, 200, NULL, NULL},
+    {V "\"Metamaterials\":[{\"Name\":\"MM\",\"DiffuseMap\":\"T\",\"MetalnessMap\":\"T\","
+       "\"Mapping\":\"Mp\"}],\"Textures\":[{\"Name\":\"T\"}],\"Mappings\":[{\"Name\":\"Mp\"}]}",
+     true, 200, NULL, NULL},
+    /* AlphaMap with Overlay (R-PAR-1), the material's own or its metamaterial's */
+    {V "\"Materials\":[{\"Name\":\"M\",\"AlphaMap\":\"T\",\"Overlay\":true}],"
+       "\"Textures\":[{\"Name\":\"T\"}]}",
+     true, 200, NULL, NULL},
+    {V "\"Materials\":[{\"Name\":\"M\",\"AlphaMap\":\"T\",\"Metamaterial\":\"MM\"}],"
+       "\"Metamaterials\":[{\"Name\":\"MM\",\"Overlay\":true}],\"Textures\":[{\"Name\":\"T\"}]}",
+     true, 200, NULL, NULL},
     {V "\"Mappings\":[{\"Name\":\"Mp\",\"Rotation\":-720.5}],\"Textures\":[{\"Name\":\"T\","
        "\"StdEdge\":8192,\"Mapping\":\"mp\"}]}",
      true, 200, NULL, NULL},
@@ -176,7 +198,8 @@ static const struct agree_case agree[] = {
     {MAT("\"Colour\":\"red\""), false, 422, "R-IDX-1", "/Materials/0/Colour"},
     {MAT("\"DiffuseMap\":7"), false, 422, "R-IDX-1", "/Materials/0/DiffuseMap"},
     {MAT("\"Mapping\":{\"Name\":\"X\"}"), false, 422, "R-IDX-1", "/Materials/0/Mapping/Name"},
-    {MAT("\"Mapping\":{\"ScaleT\":-1}"), false, 422, "R-MAP-1", "/Materials/0/Mapping/ScaleT"},
+    {MAT("\"Mapping\":{\"ScaleT\":0}"), false, 422, "R-MAP-1", "/Materials/0/Mapping/ScaleT"},
+    {MAT("\"Mapping\":{\"ScaleT\":-0.0}"), false, 422, "R-MAP-1", "/Materials/0/Mapping/ScaleT"},
     {MAT("\"Size\":{\"Width\":1}"), false, 422, "R-IDX-1", "/Materials/0/Size/Height"},
     {MAT("\"Size\":{\"Width\":0,\"Height\":1}"), false, 422, "R-SIZE-1", "/Materials/0/Size/Width"},
     {MAT("\"Extensions\":\"x\""), false, 422, "R-IDX-1", "/Materials/0/Extensions"},
@@ -190,8 +213,28 @@ static const struct agree_case agree[] = {
     {V "\"Textures\":[{\"Name\":\"T\",\"PatchSize\":{\"Width\":1,\"Height\":0}}]}", false, 422,
      "R-TEX-7", "/Textures/0/PatchSize/Height"},
     {META("\"DoNotRescale\":\"yes\""), false, 422, "R-IDX-1", "/Metamaterials/0/DoNotRescale"},
-    {META("\"Diffuse\":{\"Red\":0,\"Green\":0,\"Blue\":0}"), false, 422, "R-IDX-1",
-     "/Metamaterials/0/Diffuse"},
+    {META("\"Diffuse\":{\"Red\":0,\"Green\":2,\"Blue\":0}"), false, 422, "R-PAR-1",
+     "/Metamaterials/0/Diffuse/Green"},
+    {META("\"Shininess\":0.5"), false, 422, "R-PAR-1", "/Metamaterials/0/Shininess"},
+    {META("\"Alpha\":2"), false, 422, "R-PAR-1", "/Metamaterials/0/Alpha"},
+    {META("\"Mapping\":{\"ScaleS\":0}"), false, 422, "R-MAP-1", "/Metamaterials/0/Mapping/ScaleS"},
+    {META("\"Size\":{\"Width\":-1,\"Height\":1}"), false, 422, "R-SIZE-1",
+     "/Metamaterials/0/Size/Width"},
+    {META("\"Metamaterial\":\"Other\""), false, 422, "R-IDX-1", "/Metamaterials/0/Metamaterial"},
+    /* Overlay is a material parameter too; DoNotRescale and Taxonomy are not */
+    {MAT("\"Overlay\":\"yes\""), false, 422, "R-IDX-1", "/Materials/0/Overlay"},
+    {MAT("\"DoNotRescale\":true"), false, 422, "R-IDX-1", "/Materials/0/DoNotRescale"},
+    {MAT("\"Taxonomy\":{\"mat\":\"oak\"}"), false, 422, "R-IDX-1", "/Materials/0/Taxonomy"},
+    /* AlphaMap without Overlay: the schema sees it where the metamaterial cannot help */
+    {V "\"Materials\":[{\"Name\":\"M\",\"AlphaMap\":\"T\"}],\"Textures\":[{\"Name\":\"T\"}]}",
+     false, 422, "R-PAR-1", "/Materials/0/Overlay"},
+    {V "\"Materials\":[{\"Name\":\"M\",\"AlphaMap\":\"T\",\"Overlay\":false,"
+       "\"Metamaterial\":\"MM\"}],\"Metamaterials\":[{\"Name\":\"MM\",\"Overlay\":true}],"
+       "\"Textures\":[{\"Name\":\"T\"}]}",
+     false, 422, "R-PAR-1", "/Materials/0/Overlay"},
+    /* the name limit is the server's own rule */
+    {V "\"Textures\":[{\"Name\":\"" N129 "\"}]}", false, 422, "R-API-NAME-LENGTH",
+     "/Textures/0/Name"},
     {TAX("\"rou\":0.5"), false, 422, "R-TAX-1", "/Metamaterials/0/Taxonomy/mat"},
     {TAX("\"mat\":\"wat\""), false, 422, "R-TAX-1", "/Metamaterials/0/Taxonomy/mat"},
     {TAX("\"mat\":\"Oak\""), false, 422, "R-TAX-1", "/Metamaterials/0/Taxonomy/mat"},
@@ -210,7 +253,14 @@ static const struct agree_case agree[] = {
     {TAX("\"mat\":\"velv\",\"fre\":2.5"), false, 422, "R-TAX-1", "/Metamaterials/0/Taxonomy/fre"},
     {TAX("\"mat\":\"glass\",\"ref\":\"0.001\""), false, 422, "R-TAX-1",
      "/Metamaterials/0/Taxonomy/ref"},
-    /* what JSON Schema cannot see: the server alone refuses these (R-NAME-2, R-ENT-2) */
+    /* what JSON Schema cannot see: the server alone refuses these (R-NAME-2, R-ENT-2, and
+     * an AlphaMap whose Overlay is missing in the material and in its metamaterial) */
+    {V "\"Materials\":[{\"Name\":\"M\",\"AlphaMap\":\"T\",\"Metamaterial\":\"MM\"}],"
+       "\"Metamaterials\":[{\"Name\":\"MM\"}],\"Textures\":[{\"Name\":\"T\"}]}",
+     true, 422, "R-PAR-1", "/Materials/0/Overlay"},
+    {V "\"Materials\":[{\"Name\":\"M\",\"Metamaterial\":\"MM\"}],"
+       "\"Metamaterials\":[{\"Name\":\"MM\",\"AlphaMap\":\"T\"}],\"Textures\":[{\"Name\":\"T\"}]}",
+     true, 422, "R-PAR-1", "/Materials/0/Overlay"},
     {V "\"Materials\":[{\"Name\":\"Oak\"}],\"Textures\":[{\"Name\":\"oak\"}]}", true, 422,
      "R-NAME-2", "/Textures/0/Name"},
     {MAT("\"DiffuseMap\":\"Nowhere\""), true, 422, "R-ENT-2", "/Materials/0/DiffuseMap"},
@@ -244,8 +294,11 @@ test_schema_agrees_with_server(void **state)
         fprintf(stderr, "the validator said:\n%s\n", out);
     free(out);
     /* the validator really validates: a broken document fails it on its own too */
+    size_t broken = 0;
+    while (agree[broken].schema_valid)
+        broken++;
     char path[300];
-    tf_write_temp(agree[N - 4].doc, strlen(agree[N - 4].doc), path, sizeof path);
+    tf_write_temp(agree[broken].doc, strlen(agree[broken].doc), path, sizeof path);
     assert_int_equal(tf_validate_index_file(path, NULL), 1);
     unlink(path);
 

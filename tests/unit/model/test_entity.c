@@ -40,7 +40,8 @@ static const struct vcase cases[] = {
     {MAT, "{" D ", 'Shininess': 128.5}", NULL, NULL, E},
     {MAT, "{" D ", 'Shininess': 0.999}", "R-PAR-1", "/Shininess", E},
     {MAT, "{" D ", 'Shininess': 0}", "R-PAR-1", "/Shininess", E},
-    {MAT, "{" D ", 'Alpha': 0}", NULL, NULL, E},
+    {MAT, "{" D ", 'Alpha': 0}", "R-PAR-1", "/Alpha", W}, /* "only in exceptional cases" */
+    {MAT, "{" D ", 'Alpha': 0.999}", "R-PAR-1", "/Alpha", W},
     {MAT, "{" D ", 'Alpha': 1}", NULL, NULL, E},
     {MAT, "{" D ", 'Alpha': 1.0001}", "R-PAR-1", "/Alpha", E},
     {MAT, "{" D ", 'Alpha': -0.0001}", "R-PAR-1", "/Alpha", E},
@@ -72,7 +73,8 @@ static const struct vcase cases[] = {
     /* R-NAME-1 on the entity's Name and on references */
     {MAT, "{'Name': 'Oak_natural-01', " D "}", NULL, NULL, E},
     {MAT, "{'Name': '" N128 "', " D "}", NULL, NULL, E},
-    {MAT, "{'Name': '" N128 "x', " D "}", "R-NAME-1", "/Name", E},
+    {MAT, "{'Name': '" N128 "x', " D "}", "R-API-NAME-LENGTH", "/Name", E},
+    {MAT, "{" D ", 'NormalMap': '" N128 "x'}", "R-API-NAME-LENGTH", "/NormalMap", E},
     {MAT, "{'Name': 'W\xc3\xa4lder', " D "}", "R-NAME-1", "/Name", E},
     {MAT, "{'Name': 'Eiche hell', " D "}", "R-NAME-1", "/Name", E},
     {MAT, "{'Name': 'oak.tex', " D "}", "R-NAME-1", "/Name", E},
@@ -80,21 +82,28 @@ static const struct vcase cases[] = {
     {MAT, "{'Name': 7, " D "}", "R-IDX-1", "/Name", E},
     {MAT,
      "{" D ", 'DiffuseMap': 'a', 'RoughnessMap': 'b', 'MetalnessMap': 'c', 'NormalMap': 'd', "
-     "'SheenMap': 'e', 'AlphaMap': 'f', 'DiffuseDeltaMap': 'g', 'RoughnessDeltaMap': 'h', "
+     "'SheenMap': 'e', 'DiffuseDeltaMap': 'g', 'RoughnessDeltaMap': 'h', "
      "'Metamaterial': 'i', 'Mapping': 'j'}",
      NULL, NULL, E},
+    /* an AlphaMap at all is an exceptional case (R-PAR-1 should); Overlay is the material's too */
+    {MAT, "{" D ", 'AlphaMap': 'f', 'Overlay': true}", "R-PAR-1", "/AlphaMap", W},
+    {MAT, "{" D ", 'Overlay': false}", NULL, NULL, E},
+    {MAT, "{" D ", 'Overlay': 'yes'}", "R-IDX-1", "/Overlay", E},
     {MAT, "{" D ", 'NormalMap': 'oak normals'}", "R-NAME-1", "/NormalMap", E},
     {MAT, "{" D ", 'Metamaterial': 'Holz.meta'}", "R-NAME-1", "/Metamaterial", E},
     {MAT, "{" D ", 'DiffuseMap': 3}", "R-IDX-1", "/DiffuseMap", E},
     {MAT, "{" D ", 'SheenMap': {'Name': 'x'}}", "R-IDX-1", "/SheenMap", E},
-    /* R-MAP-1: inline mapping or a mapping's name; scales > 0 */
+    /* R-MAP-1: inline mapping or a mapping's name; scales not 0, negative ones mirror */
     {MAT,
      "{" D ", 'Mapping': {'TranslationS': -0.25, 'TranslationT': 3, 'Rotation': 90, "
      "'ScaleS': 2, 'ScaleT': 0.5}}",
      NULL, NULL, E},
     {MAT, "{" D ", 'Mapping': {}}", NULL, NULL, E},
     {MAT, "{" D ", 'Mapping': {'ScaleS': 0}}", "R-MAP-1", "/Mapping/ScaleS", E},
-    {MAT, "{" D ", 'Mapping': {'ScaleT': -1}}", "R-MAP-1", "/Mapping/ScaleT", E},
+    {MAT, "{" D ", 'Mapping': {'ScaleT': -1}}", NULL, NULL, E},
+    {MAT, "{" D ", 'Mapping': {'ScaleS': -0.000001, 'ScaleT': -2.5}}", NULL, NULL, E},
+    {MAT, "{" D ", 'Mapping': {'ScaleT': 0.0}}", "R-MAP-1", "/Mapping/ScaleT", E},
+    {MAT, "{" D ", 'Mapping': {'ScaleT': -0}}", "R-MAP-1", "/Mapping/ScaleT", E},
     {MAT, "{" D ", 'Mapping': {'ScaleS': 0.000001}}", NULL, NULL, E},
     {MAT, "{" D ", 'Mapping': {'Name': 'Brick'}}", "R-IDX-1", "/Mapping/Name", E},
     {MAT, "{" D ", 'Mapping': {'Rotation': '90'}}", "R-IDX-1", "/Mapping/Rotation", E},
@@ -104,11 +113,13 @@ static const struct vcase cases[] = {
     {MAT, "{" D ", 'Size': {'Width': 0.4, 'Height': 0.5}}", NULL, NULL, E},
     {MAT, "{" D ", 'Size': {'Width': 0, 'Height': 0.5}}", "R-SIZE-1", "/Size/Width", E},
     {MAT, "{" D ", 'Size': {'Width': 0.4}}", "R-IDX-1", "/Size/Height", E},
-    /* R-IDX-1: no mass assignment; Taxonomy belongs to the metamaterial, not the material */
+    /* R-IDX-1: no mass assignment; Taxonomy ("ein besonderer Metamaterial-Parameter"),
+     * DoNotRescale, DeltaMapping and SheenMapping belong to the metamaterial only */
     {MAT, "{" D ", 'Foo': 1}", "R-IDX-1", "/Foo", E},
     {MAT, "{" D ", 'shininess': 2}", "R-IDX-1", "/shininess", E},
     {MAT, "{" D ", 'Taxonomy': {'mat': 'oak'}}", "R-IDX-1", "/Taxonomy", E},
     {MAT, "{" D ", 'DoNotRescale': true}", "R-IDX-1", "/DoNotRescale", E},
+    {MAT, "{" D ", 'DeltaMapping': 'Big'}", "R-IDX-1", "/DeltaMapping", E},
     {MAT, "{" D ", 'a/b~c': 1}", "R-IDX-1", "/a~1b~0c", E},
     {MAT, "{" D ", 'Alpha': 1, 'Alpha': 0.5}", "R-IDX-1", "/Alpha", E},
     {MAT, "{" D ", 'Extensions': {'vendor': {'x': [1, 'y', null]}}}", NULL, NULL, E},
@@ -119,16 +130,38 @@ static const struct vcase cases[] = {
     /* metamaterial members (R-META) */
     {META, "{}", NULL, NULL, E},
     {META,
-     "{'Name': 'Wood', 'AlphaMap': 'a', 'DiffuseDeltaMap': 'b', 'NormalMap': 'c', "
+     "{'Name': 'Wood', 'DiffuseDeltaMap': 'b', 'NormalMap': 'c', "
      "'RoughnessDeltaMap': 'd', 'RoughnessMap': 'e', 'SheenMap': 'f', 'DeltaMapping': 'g', "
      "'SheenMapping': 'h', 'DoNotRescale': true, 'Overlay': false, 'Extensions': {}}",
      NULL, NULL, E},
+    /* every material component too ("alle der oben genannten Komponenten"), same checks */
+    {META,
+     "{'Ambient': 0.5, " D ", 'Specular': {'Red': 1, 'Green': 1, 'Blue': 1}, 'Shininess': 20, "
+     "'Emission': {'Red': 0, 'Green': 0, 'Blue': 0}, 'Alpha': 1, 'DiffuseMap': 'a', "
+     "'MetalnessMap': 'm', 'Mapping': {'ScaleS': -2}, 'Size': {'Width': 0.4, 'Height': 0.5}}",
+     NULL, NULL, E},
+    {META, "{'Mapping': 'Brick'}", NULL, NULL, E},
+    {META, "{'Ambient': 1.5}", "R-PAR-1", "/Ambient", E},
+    {META, "{'Diffuse': {'Red': 0, 'Green': 2, 'Blue': 0}}", "R-PAR-1", "/Diffuse/Green", E},
+    {META, "{'Specular': {'Red': 0, 'Green': 0}}", "R-IDX-1", "/Specular/Blue", E},
+    {META, "{'Shininess': 0.5}", "R-PAR-1", "/Shininess", E},
+    {META, "{'Emission': {'Red': 0, 'Green': 0, 'Blue': 1.5}}", "R-PAR-1", "/Emission/Blue", E},
+    {META, "{'Alpha': -1}", "R-PAR-1", "/Alpha", E},
+    {META, "{'DiffuseMap': 'a b'}", "R-NAME-1", "/DiffuseMap", E},
+    {META, "{'MetalnessMap': 5}", "R-IDX-1", "/MetalnessMap", E},
+    {META, "{'Mapping': {'ScaleT': 0}}", "R-MAP-1", "/Mapping/ScaleT", E},
+    {META, "{'Size': {'Width': 1, 'Height': 0}}", "R-SIZE-1", "/Size/Height", E},
+    {META, "{'Metamaterial': 'Other'}", "R-IDX-1", "/Metamaterial", E},
+    /* and the should-rules on its own values, except that it need not carry a Diffuse */
+    {META, "{" D ", 'Ambient': 0.9}", "R-PAR-1", "/Ambient", W},
+    {META, "{'Emission': {'Red': 1, 'Green': 1, 'Blue': 1}}", "R-PAR-1", "/Emission", W},
+    {META, "{'Alpha': 0.5}", "R-PAR-1", "/Alpha", W},
+    {META, "{'AlphaMap': 'a', 'Overlay': true}", "R-PAR-1", "/AlphaMap", W},
+    {META, "{'AlphaMap': 'a'}", "R-PAR-1", "/AlphaMap", W},
     {META, "{'DoNotRescale': 'yes'}", "R-IDX-1", "/DoNotRescale", E},
     {META, "{'Overlay': 1}", "R-IDX-1", "/Overlay", E},
     {META, "{'DeltaMapping': {'ScaleS': 4}}", "R-IDX-1", "/DeltaMapping", E},
     {META, "{'SheenMapping': 'big scale'}", "R-NAME-1", "/SheenMapping", E},
-    {META, "{'MetalnessMap': 'm'}", "R-IDX-1", "/MetalnessMap", E},
-    {META, "{'Diffuse': {'Red': 0, 'Green': 0, 'Blue': 0}}", "R-IDX-1", "/Diffuse", E},
     {META, "{'Taxonomy': 'oak'}", "R-IDX-1", "/Taxonomy", E},
 
     /* R-TAX-1, class by class: an allowed and a forbidden coa and property, ranges */
@@ -189,6 +222,8 @@ static const struct vcase cases[] = {
      NULL, NULL, E},
     {MAP, "{'ScaleS': 0}", "R-MAP-1", "/ScaleS", E},
     {MAP, "{'ScaleT': 0}", "R-MAP-1", "/ScaleT", E},
+    {MAP, "{'ScaleS': -1, 'ScaleT': -0.5}", NULL, NULL, E},
+    {MAP, "{'ScaleS': 1e400}", "R-MAP-1", "/ScaleS", E},
     {MAP, "{'Rotation': 'x'}", "R-IDX-1", "/Rotation", E},
     {MAP, "{'Scale': 2}", "R-IDX-1", "/Scale", E},
     {MAP, "{'Name': 'a b'}", "R-NAME-1", "/Name", E},
@@ -247,7 +282,11 @@ test_messages(void **state)
         {MAT, "{" D ", 'Shininess': 0.5}", "Shininess must be >= 1 (got 0.5)"},
         {MAT, "{'Diffuse': {'Red': -0.0001, 'Green': 0, 'Blue': 0}}",
          "Diffuse.Red must be in [0, 1] (got -0.0001)"},
-        {MAT, "{" D ", 'Mapping': {'ScaleS': 0}}", "Mapping.ScaleS must be > 0 (got 0)"},
+        {MAT, "{" D ", 'Mapping': {'ScaleS': 0}}",
+         "Mapping.ScaleS must not be 0 (a negative factor mirrors) (got 0)"},
+        {MAT, "{'Name': '" N128 "x', " D "}",
+         "Name '" N16 N16 N16 "abcdefghijklmnop...' is not a valid name: a name must be at most "
+         "128 characters long (the server's limit)"},
         {MAT, "{" D ", 'shininess': 2}",
          "'shininess' is not a member of a material (did you mean 'Shininess'?)"},
         {MAT, "{" D ", 'Size': {'Width': 0.4}}", "Size.Height is required"},
@@ -487,6 +526,26 @@ test_material_resolve(void **state)
     expect_json(mat, mat_text); /* the inputs are not touched */
     cJSON_Delete(view);
 
+    /* every material component of the metamaterial carries over, the material's own win */
+    cJSON *all = parse_q(
+        "{'Ambient': 0.3, 'Diffuse': {'Red': 0.1, 'Green': 0.2, 'Blue': 0.3}, 'Specular': "
+        "{'Red': 1, 'Green': 1, 'Blue': 1}, 'Shininess': 8, 'Emission': {'Red': 0, 'Green': 0, "
+        "'Blue': 0}, 'Alpha': 0.5, 'DiffuseMap': 'MD', 'RoughnessMap': 'MR', 'MetalnessMap': "
+        "'MM', 'NormalMap': 'MN', 'SheenMap': 'MS', 'AlphaMap': 'MA', 'DiffuseDeltaMap': 'MDD', "
+        "'RoughnessDeltaMap': 'MRD', 'Mapping': {'ScaleS': -1}, 'Size': {'Width': 1, 'Height': "
+        "2}, 'Overlay': true}");
+    assert_int_equal(idm_material_resolve(mat, all, &view), IDM_OK);
+    expect_json(view,
+                "{'Name': 'Oak', " D ", 'NormalMap': 'OakN', 'Metamaterial': 'Wood', "
+                "'Extensions': {'m': 1}, 'Ambient': 0.3, 'Specular': {'Red': 1, 'Green': 1, "
+                "'Blue': 1}, 'Shininess': 8, 'Emission': {'Red': 0, 'Green': 0, 'Blue': 0}, "
+                "'Alpha': 0.5, 'DiffuseMap': 'MD', 'RoughnessMap': 'MR', 'MetalnessMap': 'MM', "
+                "'SheenMap': 'MS', 'AlphaMap': 'MA', 'DiffuseDeltaMap': 'MDD', "
+                "'RoughnessDeltaMap': 'MRD', 'Mapping': {'ScaleS': -1}, 'Size': {'Width': 1, "
+                "'Height': 2}, 'Overlay': true}");
+    cJSON_Delete(all);
+    cJSON_Delete(view);
+
     assert_int_equal(idm_material_resolve(mat, NULL, &view), IDM_OK);
     expect_json(view, mat_text);
     cJSON_Delete(view);
@@ -494,6 +553,170 @@ test_material_resolve(void **state)
     assert_null(view);
     cJSON_Delete(meta);
     cJSON_Delete(mat);
+}
+
+/* Every map parameter names one map of its texture (R-TEX-5), spelt as image files are. */
+static void
+test_map_images(void **state)
+{
+    static const char *const want[][2] = {
+        {"DiffuseMap", "diffuse"},
+        {"RoughnessMap", "roughness"},
+        {"MetalnessMap", "metalness"},
+        {"NormalMap", "normals"},
+        {"SheenMap", "sheen"},
+        {"AlphaMap", "alpha"},
+        {"DiffuseDeltaMap", "diffuse_delta"},
+        {"RoughnessDeltaMap", "roughness_delta"},
+    };
+    assert_int_equal(sizeof want / sizeof want[0], IDM_MAP_COUNT);
+    for (size_t i = 0; i < IDM_MAP_COUNT; i++) {
+        assert_string_equal(idm_map_param(i), want[i][0]);
+        assert_string_equal(idm_map_image(want[i][0]), want[i][1]);
+    }
+    assert_null(idm_map_param(IDM_MAP_COUNT));
+    assert_null(idm_map_image("Mapping"));
+    assert_null(idm_map_image("normalmap"));
+    assert_null(idm_map_image(NULL));
+}
+
+/* R-PAR-1 must: an effective AlphaMap needs an effective Overlay of true (R-META-1). */
+static void
+test_alpha_map_needs_overlay(void **state)
+{
+    static const struct {
+        const char *material, *meta; /* meta NULL: none */
+        bool refused;
+    } t[] = {
+        {"{" D "}", NULL, false},
+        {"{'AlphaMap': 'Seam', 'Overlay': true}", NULL, false},
+        {"{'AlphaMap': 'Seam'}", NULL, true},
+        {"{'AlphaMap': 'Seam', 'Overlay': false}", NULL, true},
+        {"{'Overlay': false}", NULL, false},
+        /* Overlay from the metamaterial, or the AlphaMap */
+        {"{'AlphaMap': 'Seam'}", "{'Overlay': true}", false},
+        {"{}", "{'AlphaMap': 'Seam', 'Overlay': true}", false},
+        {"{}", "{'AlphaMap': 'Seam'}", true},
+        {"{'Overlay': true}", "{'AlphaMap': 'Seam'}", false},
+        {"{'AlphaMap': 'Seam'}", "{'Overlay': false}", true},
+        /* the material wins: its false hides the metamaterial's true */
+        {"{'AlphaMap': 'Seam', 'Overlay': false}", "{'Overlay': true}", true},
+        {"{'Overlay': false}", "{'AlphaMap': 'Seam', 'Overlay': true}", true},
+        {"{}", "{'Overlay': false}", false},
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
+        cJSON *mat = parse_q(t[i].material), *meta = t[i].meta ? parse_q(t[i].meta) : NULL;
+        struct idm_report r;
+        idm_report_init(&r, 0);
+        char what[200];
+        snprintf(what, sizeof what, "#%zu %s with %s", i, t[i].material,
+                 t[i].meta ? t[i].meta : "none");
+        enum idm_result res = idm_material_check(mat, meta, "/Materials/2", &r);
+        expect_single(&r, what, E, t[i].refused ? "R-PAR-1" : NULL, "/Materials/2/Overlay");
+        assert_int_equal(res, t[i].refused ? IDM_INVALID : IDM_OK);
+        idm_report_cleanup(&r);
+
+        /* the same from the metamaterial's side, naming the material */
+        if (meta) {
+            idm_report_init(&r, 0);
+            res = idm_metamaterial_check_referrer(meta, mat, "Seam1", "", &r);
+            assert_int_equal(res, t[i].refused ? IDM_INVALID : IDM_OK);
+            assert_int_equal(r.errors, t[i].refused ? 1 : 0);
+            if (t[i].refused) {
+                bool meta_has_map =
+                    cJSON_GetObjectItem(meta, "AlphaMap") && !cJSON_GetObjectItem(mat, "AlphaMap");
+                assert_string_equal(r.issues[0].pointer, meta_has_map ? "/AlphaMap" : "/Overlay");
+                assert_non_null(strstr(r.issues[0].message, "material 'Seam1'"));
+            }
+            idm_report_cleanup(&r);
+        }
+        cJSON_Delete(meta);
+        cJSON_Delete(mat);
+    }
+    cJSON *mat = parse_q("{'AlphaMap': 'Seam'}");
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    idm_material_check(mat, NULL, NULL, &r);
+    expect_message(&r, "message",
+                   "AlphaMap 'Seam' is set, so Overlay must be true (an alpha map is for seam "
+                   "materials, raised over the geometry); Overlay is not true in the material "
+                   "or its metamaterial");
+    assert_int_equal(idm_material_check(NULL, NULL, NULL, &r), IDM_BADARG);
+    idm_report_cleanup(&r);
+    cJSON_Delete(mat);
+}
+
+/* Read-time hints from the images: a map the texture lacks (R-TEX-5); Diffuse against the
+ * diffuse image's mean, 0.05 per channel (R-PAR-1). */
+static void
+test_image_hints(void **state)
+{
+    cJSON *doc = parse_q("{'Diffuse': {'Red': 0.5, 'Green': 0.4, 'Blue': 0.3}, 'DiffuseMap': "
+                         "'Oak', 'NormalMap': 'Oak'}");
+    static const struct {
+        const char *param;
+        bool has_image, has_mean;
+        double mean[3];
+        const char *rule, *pointer; /* the one warning, NULL: none */
+    } t[] = {
+        {"NormalMap", false, false, {0}, "R-TEX-5", "/NormalMap"},
+        {"NormalMap", true, false, {0}, NULL, NULL},
+        {"DiffuseMap", false, false, {0}, "R-TEX-5", "/DiffuseMap"},
+        {"DiffuseMap", true, false, {0}, NULL, NULL},
+        {"DiffuseMap", true, true, {0.5, 0.4, 0.3}, NULL, NULL},
+        {"DiffuseMap", true, true, {0.55, 0.35, 0.25}, NULL, NULL},
+        {"DiffuseMap", true, true, {0.46, 0.44, 0.34}, NULL, NULL},
+        {"DiffuseMap", true, true, {0.551, 0.4, 0.3}, "R-PAR-1", "/Diffuse"},
+        {"DiffuseMap", true, true, {0.5, 0.4, 0.249}, "R-PAR-1", "/Diffuse"},
+        {"DiffuseMap", true, true, {0.1, 0.9, 0.3}, "R-PAR-1", "/Diffuse"},
+        /* only a DiffuseMap's mean counts */
+        {"SheenMap", true, true, {0.9, 0.9, 0.9}, NULL, NULL},
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
+        struct idm_map_fact f = {.param = t[i].param,
+                                 .texture = "Oak",
+                                 .has_image = t[i].has_image,
+                                 .has_mean = t[i].has_mean,
+                                 .mean = {t[i].mean[0], t[i].mean[1], t[i].mean[2]},
+                                 .file = "diffuse_std.png"};
+        struct idm_report r;
+        idm_report_init(&r, 0);
+        assert_int_equal(idm_image_hints(doc, &f, 1, "", &r), IDM_OK);
+        char what[64];
+        snprintf(what, sizeof what, "#%zu %s", i, t[i].param);
+        expect_single(&r, what, W, t[i].rule, t[i].pointer);
+        idm_report_cleanup(&r);
+    }
+    struct idm_map_fact f[2] = {{.param = "NormalMap", .texture = "OakN"},
+                                {.param = "DiffuseMap",
+                                 .texture = "OakD",
+                                 .has_image = true,
+                                 .has_mean = true,
+                                 .mean = {0.2, 0.4, 0.3},
+                                 .file = "diffuse_std.png"}};
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    assert_int_equal(idm_image_hints(doc, f, 2, "/Materials/1", &r), IDM_OK);
+    assert_int_equal(r.count, 2);
+    assert_string_equal(r.issues[0].pointer, "/Materials/1/NormalMap");
+    assert_string_equal(r.issues[0].message,
+                        "NormalMap names the normals map of texture 'OakN', which has no normals "
+                        "image yet (upload normals_std.jpg or another normals_<res>.<ext> to it)");
+    assert_string_equal(r.issues[1].pointer, "/Materials/1/Diffuse");
+    assert_string_equal(r.issues[1].message,
+                        "Diffuse (0.5, 0.4, 0.3) should equal the mean colour of the diffuse "
+                        "texture 'OakD' (diffuse_std.png: 0.2, 0.4, 0.3), within 0.05 per channel");
+    idm_report_cleanup(&r);
+    /* without a valid Diffuse nothing is compared */
+    cJSON *bare = parse_q("{'DiffuseMap': 'OakD'}");
+    idm_report_init(&r, 0);
+    assert_int_equal(idm_image_hints(bare, f + 1, 1, "", &r), IDM_OK);
+    assert_int_equal(r.count, 0);
+    struct idm_map_fact bad = {.param = "Mapping", .texture = "X"};
+    assert_int_equal(idm_image_hints(bare, &bad, 1, "", &r), IDM_BADARG);
+    idm_report_cleanup(&r);
+    cJSON_Delete(bare);
+    cJSON_Delete(doc);
 }
 
 static void
@@ -523,6 +746,9 @@ main(void)
         cmocka_unit_test(test_name_helpers),
         cmocka_unit_test(test_taxonomy_resolve),
         cmocka_unit_test(test_material_resolve),
+        cmocka_unit_test(test_map_images),
+        cmocka_unit_test(test_alpha_map_needs_overlay),
+        cmocka_unit_test(test_image_hints),
         cmocka_unit_test(test_bad_arguments),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

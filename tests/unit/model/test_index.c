@@ -84,8 +84,8 @@ static const struct icase cases[] = {
      "/Materials/0/Metamaterial"},
     {"{" V ", 'Metamaterials': [{'Name': 'W', 'SheenMap': 'OakTex'}], " TEXTURES ", " MAPPINGS "}",
      NULL, NULL},
-    {"{" V ", 'Metamaterials': [{'Name': 'W', 'AlphaMap': 'Seam'}]}", "R-ENT-2",
-     "/Metamaterials/0/AlphaMap"},
+    {"{" V ", 'Metamaterials': [{'Name': 'W', 'DiffuseMap': 'Seam'}]}", "R-ENT-2",
+     "/Metamaterials/0/DiffuseMap"},
     {"{" V ", 'Metamaterials': [{'Name': 'W', 'NormalMap': 'Big'}], " MAPPINGS "}", "R-ENT-2",
      "/Metamaterials/0/NormalMap"},
     {"{" V ", 'Metamaterials': [{'Name': 'W', 'SheenMapping': 'Big'}], " MAPPINGS "}", NULL, NULL},
@@ -238,6 +238,58 @@ test_index_scale(void **state)
     cJSON_Delete(index);
 }
 
+/* R-PAR-1 must across the index: a material's effective AlphaMap needs an effective Overlay,
+ * with the metamaterial it names in the same index (any spelling). */
+static void
+test_index_alpha_map_needs_overlay(void **state)
+{
+#define SEAM "'Textures': [{'Name': 'Seam'}]"
+    static const struct {
+        const char *json;
+        const char *pointer; /* of the one error, NULL: none */
+    } t[] = {
+        {"{" V ", 'Materials': [{'Name': 'M', " D ", 'AlphaMap': 'Seam'}], " SEAM "}",
+         "/Materials/0/Overlay"},
+        {"{" V ", 'Materials': [{'Name': 'M', " D ", 'AlphaMap': 'Seam', 'Overlay': true}], " SEAM
+         "}",
+         NULL},
+        {"{" V ", 'Materials': [{'Name': 'A', " D "}, {'Name': 'M', " D ", 'AlphaMap': 'Seam', "
+         "'Metamaterial': 'mm'}], 'Metamaterials': [{'Name': 'X'}, {'Name': 'MM', 'Overlay': "
+         "true}], " SEAM "}",
+         NULL},
+        {"{" V ", 'Materials': [{'Name': 'M', " D ", 'Metamaterial': 'MM'}], 'Metamaterials': "
+         "[{'Name': 'MM', 'AlphaMap': 'Seam'}], " SEAM "}",
+         "/Materials/0/Overlay"},
+        {"{" V ", 'Materials': [{'Name': 'M', " D ", 'Metamaterial': 'MM', 'Overlay': true}], "
+         "'Metamaterials': [{'Name': 'MM', 'AlphaMap': 'Seam'}], " SEAM "}",
+         NULL},
+        /* the material's false wins over the metamaterial's true */
+        {"{" V ", 'Materials': [{'Name': 'M', " D ", 'Metamaterial': 'MM', 'Overlay': false}], "
+         "'Metamaterials': [{'Name': 'MM', 'AlphaMap': 'Seam', 'Overlay': true}], " SEAM "}",
+         "/Materials/0/Overlay"},
+        /* a metamaterial that no material uses is not held to it */
+        {"{" V ", 'Metamaterials': [{'Name': 'MM', 'AlphaMap': 'Seam'}], " SEAM "}", NULL},
+    };
+    for (size_t i = 0; i < sizeof t / sizeof t[0]; i++) {
+        cJSON *doc = parse_q(t[i].json);
+        struct idm_report r;
+        idm_report_init(&r, 0);
+        enum idm_result res = idm_index_validate(doc, &r);
+        if (r.errors != (t[i].pointer ? 1u : 0u) ||
+            (t[i].pointer && !find_issue(&r, IDM_ERROR, "R-PAR-1", t[i].pointer))) {
+            print_message("case #%zu %s:\n", i, t[i].json);
+            dump_report(&r);
+            fail();
+        }
+        assert_int_equal(res, t[i].pointer ? IDM_INVALID : IDM_OK);
+        /* and the should-rule on every AlphaMap that is there */
+        assert_true(r.warnings >= 1);
+        idm_report_cleanup(&r);
+        cJSON_Delete(doc);
+    }
+#undef SEAM
+}
+
 static void
 test_index_build(void **state)
 {
@@ -287,9 +339,12 @@ int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_index_table),        cmocka_unit_test(test_index_messages),
-        cmocka_unit_test(test_index_collects_all), cmocka_unit_test(test_index_scale),
+        cmocka_unit_test(test_index_table),
+        cmocka_unit_test(test_index_messages),
+        cmocka_unit_test(test_index_collects_all),
+        cmocka_unit_test(test_index_scale),
         cmocka_unit_test(test_index_build),
+        cmocka_unit_test(test_index_alpha_map_needs_overlay),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
