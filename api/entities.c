@@ -113,37 +113,99 @@ metamaterial_of(struct api_request *req, const struct db_project *p, const cJSON
     return out;
 }
 
-static void
-count_image(void *arg, const struct db_image *im)
+/* The facts idm_image_hints needs, gathered from one query of the referenced textures. */
+struct image_facts {
+    struct idm_map_fact facts[IDM_MAP_COUNT];
+    char textures[IDM_MAP_COUNT][DB_NAME_MAX + 1];
+    char files[IDM_MAP_COUNT][DB_IMAGE_FILE_NAME_MAX + 1];
+    bool std_seen[IDM_MAP_COUNT]; /* the mean is the std image's: larger ones do not replace it */
+    size_t n;
+    int64_t max_revision; /* of the referenced textures: the warnings change with it */
+};
+
+/* The mean colour recorded in an image's info ({"mean": {Red, Green, Blue} or {Grey}}). */
+static bool
+image_mean(const struct db_image *im, double mean[3])
 {
-    (*(int *)arg)++;
+    cJSON *info = cJSON_Parse(im->info);
+    const cJSON *m = cJSON_GetObjectItemCaseSensitive(info, "mean");
+    static const char *const keys[3] = {"Red", "Green", "Blue"};
+    const cJSON *grey = cJSON_GetObjectItemCaseSensitive(m, "Grey");
+    bool ok = m != NULL;
+    for (int c = 0; ok && c < 3; c++) {
+        const cJSON *v = cJSON_IsNumber(grey) ? grey : cJSON_GetObjectItemCaseSensitive(m, keys[c]);
+        ok = cJSON_IsNumber(v);
+        if (ok)
+            mean[c] = v->valuedouble;
+    }
+    cJSON_Delete(info);
+    return ok;
 }
 
-/* A material whose DiffuseMap names a texture that has no diffuse image yet is told so: not an
- * error, since images may arrive after the index, but what a renderer would get is no map. */
 static void
-warn_missing_diffuse(struct api_request *req, const struct db_project *p, cJSON *env)
+gather_image(void *arg, const char *role, const char *texture, int64_t revision,
+             const struct db_image *im)
 {
-    const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
-    const cJSON *map = cJSON_GetObjectItemCaseSensitive(doc, "DiffuseMap");
-    struct db_entity tex;
-    if (!cJSON_IsString(map) || db_entity_get(req->ctx->db, p->id, map->valuestring, &tex) != DB_OK)
-        return;
-    int n = 0;
-    if (tex.kind == DB_TEXTURE &&
-        db_images_of_map(req->ctx->db, tex.id, "diffuse", count_image, &n) == DB_OK && n == 0) {
-        char msg[300];
-        snprintf(msg, sizeof msg,
-                 "texture '%s' has no diffuse image yet (upload diffuse_std.jpg "
-                 "or another diffuse_<res>.<ext> to it)",
-                 tex.name);
-        cJSON *w = cJSON_CreateObject();
-        cJSON_AddStringToObject(w, "pointer", "/DiffuseMap");
-        cJSON_AddStringToObject(w, "rule", "R-TEX-5");
-        cJSON_AddStringToObject(w, "message", msg);
-        cJSON_AddItemToArray(cJSON_GetObjectItemCaseSensitive(env, "warnings"), w);
+    struct image_facts *f = arg;
+    if (revision > f->max_revision)
+        f->max_revision = revision;
+    for (size_t i = 0; i < f->n; i++) {
+        struct idm_map_fact *fact = &f->facts[i];
+        if (strcmp(fact->param, role) != 0)
+            continue;
+        snprintf(f->textures[i], sizeof f->textures[i], "%s", texture); /* stored spelling */
+        fact->texture = f->textures[i];
+        if (im == NULL || strcmp(im->map, idm_map_image(fact->param)) != 0)
+            continue;
+        fact->has_image = true;
+        /* the std image, else the largest: rows come smallest first */
+        bool is_std = strcmp(im->res, "std") == 0;
+        if (strcmp(fact->param, "DiffuseMap") == 0 && (is_std || !f->std_seen[i]) &&
+            image_mean(im, fact->mean)) {
+            fact->has_mean = true;
+            f->std_seen[i] = is_std;
+            snprintf(f->files[i], sizeof f->files[i], "%s", im->file_name);
+            fact->file = f->files[i];
+        }
     }
-    db_entity_cleanup(&tex);
+}
+
+/* Warnings that depend on the images of the textures a material or metamaterial names (a map
+ * its texture lacks, R-TEX-5; Diffuse far from the diffuse image's mean, R-PAR-1), added to
+ * env's warnings on every read, since images may arrive after the entity. One query. Returns
+ * the largest revision of the referenced textures (0: none), for the ETag. */
+static int64_t
+add_image_warnings(struct api_request *req, const struct db_entity *e, cJSON *env)
+{
+    if (e->kind != DB_MATERIAL && e->kind != DB_METAMATERIAL)
+        return 0;
+    const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
+    struct image_facts *f = calloc(1, sizeof *f);
+    if (f == NULL)
+        return 0;
+    for (size_t i = 0; i < IDM_MAP_COUNT; i++) {
+        const char *param = idm_map_param(i);
+        const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, param);
+        if (cJSON_IsString(v))
+            f->facts[f->n++] = (struct idm_map_fact){.param = param, .texture = v->valuestring};
+    }
+    int64_t revision = 0;
+    if (f->n > 0 && db_images_referenced(req->ctx->db, e->id, gather_image, f) == DB_OK) {
+        struct idm_report report;
+        idm_report_init(&report, 0);
+        cJSON *warnings = cJSON_GetObjectItemCaseSensitive(env, "warnings");
+        cJSON *found = NULL;
+        if (idm_image_hints(doc, f->facts, f->n, "", &report) == IDM_OK &&
+            (found = api_issues_json(&report, IDM_WARNING)) != NULL) {
+            while (found->child != NULL)
+                cJSON_AddItemToArray(warnings, cJSON_DetachItemViaPointer(found, found->child));
+        }
+        cJSON_Delete(found);
+        idm_report_cleanup(&report);
+        revision = f->max_revision;
+    }
+    free(f);
+    return revision;
 }
 
 void
@@ -162,8 +224,11 @@ api_entity_get(struct api_request *req, struct api_response *res)
     cJSON *env = envelope(p.name, &e);
     char etag[64];
     api_etag(etag, sizeof etag, p.id, e.revision);
-    if (e.kind == DB_MATERIAL)
-        warn_missing_diffuse(req, &p, env);
+    int64_t trev = add_image_warnings(req, &e, env);
+    if (trev > 0) { /* the warnings change with the images of the textures */
+        size_t len = strlen(etag);
+        snprintf(etag + len - 1, sizeof etag - len + 1, ".t%lld\"", (long long)trev);
+    }
     if (resolved && e.kind == DB_MATERIAL) {
         const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
         int64_t mrev = 0;
@@ -187,8 +252,89 @@ api_entity_get(struct api_request *req, struct api_response *res)
     db_project_cleanup(&p);
 }
 
+/* The stored materials that name a metamaterial, checked with its new document. */
+struct referrer_check {
+    const cJSON *metamaterial;
+    struct idm_report *report;
+    cJSON *names; /* of the materials that would break a rule, in report's error order */
+    bool nomem;
+};
+
+static void
+check_referrer(void *arg, const struct db_entity *e)
+{
+    struct referrer_check *c = arg;
+    cJSON *material = e->kind == DB_MATERIAL ? cJSON_Parse(e->doc) : NULL;
+    if (material == NULL) {
+        c->nomem = c->nomem || e->kind == DB_MATERIAL;
+        return;
+    }
+    size_t errors = c->report->errors;
+    enum idm_result r =
+        idm_metamaterial_check_referrer(c->metamaterial, material, e->name, "", c->report);
+    if (r == IDM_NOMEM)
+        c->nomem = true;
+    else if (c->report->errors > errors)
+        cJSON_AddItemToArray(c->names, cJSON_CreateString(e->name));
+    cJSON_Delete(material);
+}
+
+/* Answers 422 for a metamaterial that would leave materials breaking a rule: each error names
+ * its material (member "name"). */
+static void
+answer_referrers_invalid(struct api_response *res, const struct idm_report *report,
+                         const cJSON *names, const char *meta_name)
+{
+    cJSON *errors = api_issues_json(report, IDM_ERROR);
+    const cJSON *name = names != NULL ? names->child : NULL;
+    for (cJSON *err = errors != NULL ? errors->child : NULL; err != NULL && name != NULL;
+         err = err->next, name = name->next)
+        cJSON_AddStringToObject(err, "name", name->valuestring);
+    char detail[300];
+    int n = cJSON_GetArraySize(names);
+    snprintf(detail, sizeof detail,
+             "metamaterial '%s' would leave %d material%s with an AlphaMap but without "
+             "Overlay: true (R-PAR-1)",
+             meta_name, n, n == 1 ? "" : "s");
+    api_problem_extra(res, 422, detail, errors, NULL, NULL);
+}
+
+/* The rules a material's effective values must keep, with its metamaterial (a material
+ * document) or with the stored materials that name it (a metamaterial document). Adds errors
+ * to report; *names gets the offending materials of a metamaterial (caller frees). False when
+ * out of memory or the database failed. */
+static bool
+check_across(struct api_request *req, const struct db_project *p, enum db_kind kind,
+             const char *name, const cJSON *doc, struct idm_report *report, cJSON **names)
+{
+    *names = NULL;
+    if (kind == DB_MATERIAL) {
+        int64_t unused = 0;
+        cJSON *meta = metamaterial_of(req, p, doc, &unused);
+        enum idm_result r = idm_material_check(doc, meta, "", report);
+        cJSON_Delete(meta);
+        return r != IDM_NOMEM && r != IDM_BADARG;
+    }
+    if (kind != DB_METAMATERIAL)
+        return true;
+    struct db_entity cur;
+    enum db_result r = db_entity_get(req->ctx->db, p->id, name, &cur);
+    if (r == DB_NOT_FOUND) /* a new metamaterial: nothing refers to it yet */
+        return true;
+    if (r != DB_OK)
+        return false;
+    struct referrer_check c = {.metamaterial = doc, .report = report, .names = cJSON_CreateArray()};
+    if (cur.kind == DB_METAMATERIAL && c.names != NULL)
+        r = db_entity_referrers(req->ctx->db, cur.id, "Metamaterial", check_referrer, &c);
+    db_entity_cleanup(&cur);
+    *names = c.names;
+    return c.names != NULL && r == DB_OK && !c.nomem;
+}
+
 /* Validates doc as the entity `name` of the route's kind and stores it: the shared part of
- * PUT and PATCH. if_revision as db_entity_put takes it. */
+ * PUT and PATCH. if_revision as db_entity_put takes it. The rules across entities are checked
+ * against what is stored when the request is handled, not inside the write: a concurrent write
+ * of the metamaterial or of one of its materials can slip between. */
 static void
 store_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
              const char *name, cJSON *doc, int64_t if_revision)
@@ -198,6 +344,7 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
     struct idm_refs refs = {0};
     struct db_ref *dbrefs = NULL;
     char *text = NULL, *warn_text = NULL;
+    cJSON *referrers = NULL;
     idm_report_init(&report, 0);
     if (!cJSON_IsObject(doc)) {
         idm_report_add(&report, IDM_ERROR, "R-IDX-1", "", "a %s must be a JSON object",
@@ -213,6 +360,18 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
     enum idm_result vr = idm_entity_validate((enum idm_kind)kind, doc, false, "", &report);
     if (vr == IDM_NOMEM || idm_entity_refs((enum idm_kind)kind, doc, "", &refs) == IDM_NOMEM) {
         api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    if (report.errors > 0) {
+        api_answer_invalid(res, &report, NULL);
+        goto out;
+    }
+    if (!check_across(req, p, kind, name, doc, &report, &referrers)) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    if (report.errors > 0 && kind == DB_METAMATERIAL) {
+        answer_referrers_invalid(res, &report, referrers, name);
         goto out;
     }
     if (report.errors > 0) {
@@ -286,6 +445,7 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         api_db_failure(res, r);
     }
 out:
+    cJSON_Delete(referrers);
     free(text);
     free(warn_text);
     free(dbrefs);
@@ -446,6 +606,7 @@ out:
 }
 
 struct list_ctx {
+    struct api_request *req;
     const char *project;
     cJSON *items;
     char last[DB_NAME_MAX + 1];
@@ -455,7 +616,9 @@ static void
 list_one(void *arg, const struct db_entity *e)
 {
     struct list_ctx *c = arg;
-    cJSON_AddItemToArray(c->items, envelope(c->project, e));
+    cJSON *env = envelope(c->project, e);
+    add_image_warnings(c->req, e, env);
+    cJSON_AddItemToArray(c->items, env);
     snprintf(c->last, sizeof c->last, "%s", e->name);
 }
 
@@ -474,7 +637,7 @@ api_entity_list(struct api_request *req, struct api_response *res)
     }
     if (!api_page_params(req, res, &page))
         goto out;
-    struct list_ctx c = {.project = p.name, .items = cJSON_CreateArray()};
+    struct list_ctx c = {.req = req, .project = p.name, .items = cJSON_CreateArray()};
     bool more = false;
     enum db_result r =
         db_entity_list(req->ctx->db, p.id, route_kind(req), page.has_after ? page.after : NULL, q,

@@ -124,9 +124,10 @@ api_name_param(const struct api_request *req, struct api_response *res, size_t i
     const char *name = index < req->n_params ? req->params[index] : NULL;
     if (name == NULL || idm_name_check(name, strlen(name)) != IDM_NAME_OK) {
         char detail[256];
+        enum idm_name_fault fault = idm_name_check(name ? name : "", name ? strlen(name) : 0);
         snprintf(detail, sizeof detail, "'%.100s' is not a valid name: %s", name ? name : "",
-                 idm_name_fault_message(idm_name_check(name ? name : "", name ? strlen(name) : 0)));
-        api_problem_at(res, 404, "R-NAME-1", "path", res->instance, detail);
+                 idm_name_fault_message(fault));
+        api_problem_at(res, 404, idm_name_fault_rule(fault), "path", res->instance, detail);
         return false;
     }
     *out = name;
@@ -257,9 +258,11 @@ parse_tag(const char *tag, size_t len, void *argp)
         return false;
     memcpy(buf, tag, len);
     buf[len] = '\0';
+    /* "p.r", or "p.r.<more>" of a read whose answer also depends on other entities (a
+     * material's textures and metamaterial): its document is still revision r */
     char tail;
-    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 && tail == '"' &&
-        pid == a->project_id) {
+    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 &&
+        (tail == '"' || (tail == '.' && buf[len - 1] == '"')) && pid == a->project_id) {
         a->revision = rev;
         a->parsed = true;
         return true;

@@ -79,6 +79,15 @@ enum db_result db_image_list(struct db *db, int64_t entity_id, db_image_fn *fn, 
 enum db_result db_images_of_map(struct db *db, int64_t entity_id, const char *map, db_image_fn *fn,
                                 void *arg);
 
+/* Calls fn once for every image of every texture that entity from_id refers to, in one query,
+ * by role, map and size (smallest longer edge first): role is the referring member
+ * ("NormalMap"), texture the texture's stored name and revision (which grows with each image
+ * written or deleted); im is NULL for a texture that has no image at all (one call for it).
+ * Everything passed is valid during the call only. */
+typedef void db_ref_image_fn(void *arg, const char *role, const char *texture,
+                             int64_t texture_revision, const struct db_image *im);
+enum db_result db_images_referenced(struct db *db, int64_t from_id, db_ref_image_fn *fn, void *arg);
+
 /* Deletes the (map, res) image; if_sha256 as for db_image_put() (NULL: unconditional).
  * DB_NOT_FOUND when there is none. The blob stays for db_gc(). */
 enum db_result db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *res,

@@ -133,6 +133,11 @@ enum db_result db_entity_list(struct db *db, int64_t project_id, enum db_kind ki
                               const char *after, const char *q, size_t limit, db_entity_fn *fn,
                               void *arg, bool *more);
 
+/* Calls fn for every entity that refers to entity target_id as role (NULL: in any role), in
+ * name order: the materials of a metamaterial, say. */
+enum db_result db_entity_referrers(struct db *db, int64_t target_id, const char *role,
+                                   db_entity_fn *fn, void *arg);
+
 /* Every entity of the project, all kinds, and the project's revision they belong to, in one
  * read transaction (for the index). *extensions: the index's root Extensions as stored (JSON,
  * caller frees) or NULL. */

@@ -285,6 +285,47 @@ db_images_of_map(struct db *db, int64_t entity_id, const char *map, db_image_fn 
 }
 
 enum db_result
+db_images_referenced(struct db *db, int64_t from_id, db_ref_image_fn *fn, void *arg)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    /* the image columns first, so that image_from_row reads them at their usual places */
+    r = db_result_of(db_prepare(
+        c,
+        "SELECT i.id, t.id, i.map, i.res, i.file_name, i.format, i.sha256, i.bytes, i.width, "
+        "i.height, i.channels, i.info, i.created_at, r.role, t.name, t.revision FROM refs r "
+        "JOIN entities t ON t.id = r.to_id AND t.kind = 'texture' "
+        "LEFT JOIN images i ON i.entity_id = t.id WHERE r.from_id = ?1 "
+        "ORDER BY r.role, i.map, max(i.width, i.height), " RES_ORDER,
+        &st));
+    if (r == DB_OK)
+        sqlite3_bind_int64(st, 1, from_id);
+    int rc = SQLITE_DONE;
+    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+        const char *role = (const char *)sqlite3_column_text(st, 13);
+        const char *name = (const char *)sqlite3_column_text(st, 14);
+        int64_t revision = sqlite3_column_int64(st, 15);
+        if (sqlite3_column_type(st, 0) == SQLITE_NULL) {
+            fn(arg, role, name, revision, NULL);
+            continue;
+        }
+        struct db_image im;
+        r = image_from_row(st, &im);
+        if (r == DB_OK)
+            fn(arg, role, name, revision, &im);
+        db_image_cleanup(&im);
+    }
+    if (r == DB_OK && rc != SQLITE_DONE)
+        r = db_result_of(rc);
+    db_finish(st);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
 db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *res,
                 const char *if_sha256)
 {

@@ -578,6 +578,29 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
 }
 
 enum db_result
+db_entity_referrers(struct db *db, int64_t target_id, const char *role, db_entity_fn *fn, void *arg)
+{
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = prepare(c,
+                "SELECT " ENTITY_COLUMNS " FROM entities WHERE id IN (SELECT from_id FROM refs "
+                "WHERE to_id = ?1 AND (?2 IS NULL OR role = ?2)) ORDER BY name COLLATE NOCASE",
+                &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, target_id);
+        if (role != NULL)
+            sqlite3_bind_text(st, 2, role, -1, SQLITE_STATIC);
+        r = each_entity(st, SIZE_MAX, fn, arg, NULL);
+    }
+    db_finish(st);
+    db_reader_release(db, c);
+    return r;
+}
+
+enum db_result
 db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
               int64_t *project_revision, char **extensions)
 {

@@ -47,6 +47,15 @@ target_link_libraries(test_http_images PRIVATE idmat_imaging PkgConfig::PNG PkgC
   PkgConfig::WEBP PkgConfig::LCMS)
 target_compile_options(test_http_images PRIVATE -Wno-missing-field-initializers)
 
+# The material rules across entities and images (issue 9): metamaterial components, map
+# warnings on read, Diffuse against the image mean, AlphaMap and Overlay; images from gen.c.
+idmat_http_test(test_http_entities_rules SOURCES test_entities_rules.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_entities_rules PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_entities_rules PRIVATE idmat_test_fixtures idmat_imaging
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_http_entities_rules PRIVATE -Wno-missing-field-initializers)
+
 # `idmatd derive` (the derivative pipeline on a file): exit codes, output sizes and formats.
 idmat_http_test(test_derive_cli SOURCES test_derive_cli.c
   ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS cli)

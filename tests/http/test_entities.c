@@ -293,15 +293,28 @@ struct ref_case {
 };
 
 static const struct ref_case refs[] = {
-    {"materials", "DiffuseMap", "texture"},       {"materials", "RoughnessMap", "texture"},
-    {"materials", "MetalnessMap", "texture"},     {"materials", "NormalMap", "texture"},
-    {"materials", "SheenMap", "texture"},         {"materials", "AlphaMap", "texture"},
-    {"materials", "DiffuseDeltaMap", "texture"},  {"materials", "RoughnessDeltaMap", "texture"},
-    {"materials", "Mapping", "mapping"},          {"materials", "Metamaterial", "metamaterial"},
-    {"metamaterials", "AlphaMap", "texture"},     {"metamaterials", "DiffuseDeltaMap", "texture"},
-    {"metamaterials", "NormalMap", "texture"},    {"metamaterials", "RoughnessDeltaMap", "texture"},
-    {"metamaterials", "RoughnessMap", "texture"}, {"metamaterials", "SheenMap", "texture"},
-    {"metamaterials", "DeltaMapping", "mapping"}, {"metamaterials", "SheenMapping", "mapping"},
+    {"materials", "DiffuseMap", "texture"},
+    {"materials", "RoughnessMap", "texture"},
+    {"materials", "MetalnessMap", "texture"},
+    {"materials", "NormalMap", "texture"},
+    {"materials", "SheenMap", "texture"},
+    {"materials", "AlphaMap", "texture"},
+    {"materials", "DiffuseDeltaMap", "texture"},
+    {"materials", "RoughnessDeltaMap", "texture"},
+    {"materials", "Mapping", "mapping"},
+    {"materials", "Metamaterial", "metamaterial"},
+    {"metamaterials", "AlphaMap", "texture"},
+    {"metamaterials", "DiffuseDeltaMap", "texture"},
+    {"metamaterials", "NormalMap", "texture"},
+    {"metamaterials", "RoughnessDeltaMap", "texture"},
+    {"metamaterials", "RoughnessMap", "texture"},
+    {"metamaterials", "SheenMap", "texture"},
+    {"metamaterials", "DeltaMapping", "mapping"},
+    {"metamaterials", "SheenMapping", "mapping"},
+    /* a metamaterial may carry every material parameter (R-META), references included */
+    {"metamaterials", "DiffuseMap", "texture"},
+    {"metamaterials", "MetalnessMap", "texture"},
+    {"metamaterials", "Mapping", "mapping"},
     {"textures", "Mapping", "mapping"},
 };
 
@@ -341,8 +354,12 @@ test_references_stay_in_the_project(void **state)
         char *url = tf_printf("/v1/projects/Closed/%s/Probe%zu", c->path, i);
         char *pointer = tf_printf("/%s", c->role);
         const char *targets[] = {"Nowhere", wrong_target(c->target_kind), "Elsewhere"};
+        /* a material's AlphaMap needs Overlay (R-PAR-1), or that would be the error */
+        const char *extra = strcmp(c->path, "materials") == 0 && strcmp(c->role, "AlphaMap") == 0
+                                ? ",\"Overlay\":true"
+                                : "";
         for (size_t t = 0; t < 3; t++) {
-            char *doc = tf_printf("{\"%s\":\"%s\"}", c->role, targets[t]);
+            char *doc = tf_printf("{\"%s\":\"%s\"%s}", c->role, targets[t], extra);
             struct th_response r;
             tf_call(&server, "PUT", url, doc, NULL, 422, &r);
             th_assert_problem(&r, 422, "R-ENT-2", "pointer", pointer);
@@ -355,7 +372,7 @@ test_references_stay_in_the_project(void **state)
         }
         /* the right kind, in another spelling, is taken and holds the target */
         char *target = lower(right_target(c->target_kind));
-        char *doc = tf_printf("{\"%s\":\"%s\"}", c->role, target);
+        char *doc = tf_printf("{\"%s\":\"%s\"%s}", c->role, target, extra);
         tf_call(&server, "PUT", url, doc, NULL, 201, NULL);
         char *target_url = tf_printf("/v1/projects/Closed/%s/%s", right_path(c->target_kind),
                                      right_target(c->target_kind));
@@ -537,7 +554,8 @@ test_bad_requests(void **state)
         {"PUT", "/v1/projects/Checks/textures/bad.name", "application/json", "{}", 404, "R-NAME-1",
          "path", "/v1/projects/Checks/textures/bad.name"},
         {"GET", "/v1/projects/Checks/materials/b%20c", NULL, NULL, 404, "R-NAME-1", NULL, NULL},
-        {"PUT", long_name, "application/json", "{}", 404, "R-NAME-1", NULL, NULL},
+        /* 129 characters: the length limit is the server's own rule, not R-NAME-1 */
+        {"PUT", long_name, "application/json", "{}", 404, "R-API-NAME-LENGTH", NULL, NULL},
         {"PUT", "/v1/projects/NoSuch/textures/T", "application/json", "{}", 404, "R-API-NOT-FOUND",
          NULL, NULL},
         {"GET", "/v1/projects/Checks/textures?q=a.b", NULL, NULL, 400, "R-API-QUERY", "query", "q"},
