@@ -89,7 +89,8 @@ static const char *const material =
     "'Emission': {'Red': 1, 'Green': 0, 'Blue': 0}, 'DiffuseMap': 'T', 'NormalMap': 'N'}";
 static const char *const index_text =
     "{'Version': '1.1', 'Bar': 1, 'Materials': [{'Name': 'Oak', 'DiffuseMap': 'oak', "
-    "'Metamaterial': 'W', 'Alpha': 2}], 'Metamaterials': [{'Name': 'W', 'Taxonomy': "
+    "'Metamaterial': 'W', 'Alpha': 2, 'AlphaMap': 'oak'}], 'Metamaterials': [{'Name': 'W', "
+    "'Taxonomy': "
     "{'mat': 'oak', 'fre': 1}, 'DeltaMapping': 'none'}], 'Textures': [{'Name': 'oak'}]}";
 
 /* Runs check on text parsed without faults and describes the report it fills. */
@@ -147,6 +148,54 @@ op_refs(char **outcome)
     idm_refs_cleanup(&refs);
     cJSON_Delete(doc);
     return res;
+}
+
+/* The rules across entities: a material with its metamaterial, the metamaterial with one of
+ * its materials, and the read-time image hints. */
+static const char *const seam = "{'AlphaMap': 'Stitch', 'Diffuse': {'Red': 0.5, 'Green': 0.5, "
+                                "'Blue': 0.5}, 'DiffuseMap': 'D', 'NormalMap': 'N'}";
+static const char *const flat = "{'Overlay': false, 'AlphaMap': 'Other'}";
+
+static enum idm_result
+check_across(const cJSON *doc, struct idm_report *r)
+{
+    long left = pause_faults();
+    cJSON *meta = parse_q(flat);
+    countdown = left;
+    enum idm_result res = idm_material_check(doc, meta, "/Materials/0", r);
+    if (res != IDM_NOMEM)
+        res = idm_metamaterial_check_referrer(meta, doc, "Seam", "/Metamaterials/1", r);
+    left = pause_faults();
+    cJSON_Delete(meta);
+    countdown = left;
+    return res;
+}
+
+static enum idm_result
+op_across(char **outcome)
+{
+    return run_report_op(outcome, seam, check_across);
+}
+
+static enum idm_result
+check_hints(const cJSON *doc, struct idm_report *r)
+{
+    const struct idm_map_fact facts[] = {
+        {.param = "NormalMap", .texture = "N"},
+        {.param = "DiffuseMap",
+         .texture = "D",
+         .has_image = true,
+         .has_mean = true,
+         .mean = {0.1, 0.5, 0.5},
+         .file = "diffuse_std.png"},
+    };
+    return idm_image_hints(doc, facts, 2, "/Materials/0", r);
+}
+
+static enum idm_result
+op_hints(char **outcome)
+{
+    return run_report_op(outcome, seam, check_hints);
 }
 
 /* Runs make on inputs parsed without faults; only make itself sees them. */
@@ -257,6 +306,13 @@ test_oom_index(void **state)
 }
 
 static void
+test_oom_across(void **state)
+{
+    check_op(op_across);
+    check_op(op_hints);
+}
+
+static void
 test_oom_patch(void **state)
 {
     check_op(op_patch);
@@ -288,8 +344,9 @@ main(void)
     cJSON_InitHooks(&hooks);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_oom_validate), cmocka_unit_test(test_oom_index),
-        cmocka_unit_test(test_oom_patch),    cmocka_unit_test(test_oom_resolve),
-        cmocka_unit_test(test_oom_build),    cmocka_unit_test(test_oom_refs),
+        cmocka_unit_test(test_oom_across),   cmocka_unit_test(test_oom_patch),
+        cmocka_unit_test(test_oom_resolve),  cmocka_unit_test(test_oom_build),
+        cmocka_unit_test(test_oom_refs),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
