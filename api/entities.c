@@ -252,31 +252,38 @@ api_entity_get(struct api_request *req, struct api_response *res)
     db_project_cleanup(&p);
 }
 
-/* The stored materials that name a metamaterial, checked with its new document. */
-struct referrer_check {
-    const cJSON *metamaterial;
-    struct idm_report *report;
-    cJSON *names; /* of the materials that would break a rule, in report's error order */
+/* The rule across entities (AlphaMap needs Overlay, on a material's effective values), run by
+ * db_entity_put_checked inside the write, on what is committed: for a material with the
+ * metamaterial it names, for a metamaterial with every material that names it. */
+struct across {
+    enum db_kind kind;         /* of the entity written */
+    const cJSON *doc;          /* its document */
+    struct idm_report *report; /* gets the errors */
+    cJSON *names;              /* metamaterial: the materials that would break it, in error order */
     bool nomem;
 };
 
-static void
-check_referrer(void *arg, const struct db_entity *e)
+static bool
+check_related(void *arg, const struct db_entity *related)
 {
-    struct referrer_check *c = arg;
-    cJSON *material = e->kind == DB_MATERIAL ? cJSON_Parse(e->doc) : NULL;
-    if (material == NULL) {
-        c->nomem = c->nomem || e->kind == DB_MATERIAL;
-        return;
+    struct across *a = arg;
+    cJSON *other = cJSON_Parse(related->doc);
+    if (other == NULL) {
+        a->nomem = true;
+        return false;
     }
-    size_t errors = c->report->errors;
+    size_t errors = a->report->errors;
     enum idm_result r =
-        idm_metamaterial_check_referrer(c->metamaterial, material, e->name, "", c->report);
+        a->kind == DB_MATERIAL
+            ? idm_material_check(a->doc, other, "", a->report)
+            : idm_metamaterial_check_referrer(a->doc, other, related->name, "", a->report);
+    cJSON_Delete(other);
     if (r == IDM_NOMEM)
-        c->nomem = true;
-    else if (c->report->errors > errors)
-        cJSON_AddItemToArray(c->names, cJSON_CreateString(e->name));
-    cJSON_Delete(material);
+        a->nomem = true;
+    else if (a->kind == DB_METAMATERIAL && a->report->errors > errors &&
+             !cJSON_AddItemToArray(a->names, cJSON_CreateString(related->name)))
+        a->nomem = true;
+    return r == IDM_OK;
 }
 
 /* Answers 422 for a metamaterial that would leave materials breaking a rule: each error names
@@ -299,42 +306,10 @@ answer_referrers_invalid(struct api_response *res, const struct idm_report *repo
     api_problem_extra(res, 422, detail, errors, NULL, NULL);
 }
 
-/* The rules a material's effective values must keep, with its metamaterial (a material
- * document) or with the stored materials that name it (a metamaterial document). Adds errors
- * to report; *names gets the offending materials of a metamaterial (caller frees). False when
- * out of memory or the database failed. */
-static bool
-check_across(struct api_request *req, const struct db_project *p, enum db_kind kind,
-             const char *name, const cJSON *doc, struct idm_report *report, cJSON **names)
-{
-    *names = NULL;
-    if (kind == DB_MATERIAL) {
-        int64_t unused = 0;
-        cJSON *meta = metamaterial_of(req, p, doc, &unused);
-        enum idm_result r = idm_material_check(doc, meta, "", report);
-        cJSON_Delete(meta);
-        return r != IDM_NOMEM && r != IDM_BADARG;
-    }
-    if (kind != DB_METAMATERIAL)
-        return true;
-    struct db_entity cur;
-    enum db_result r = db_entity_get(req->ctx->db, p->id, name, &cur);
-    if (r == DB_NOT_FOUND) /* a new metamaterial: nothing refers to it yet */
-        return true;
-    if (r != DB_OK)
-        return false;
-    struct referrer_check c = {.metamaterial = doc, .report = report, .names = cJSON_CreateArray()};
-    if (cur.kind == DB_METAMATERIAL && c.names != NULL)
-        r = db_entity_referrers(req->ctx->db, cur.id, "Metamaterial", check_referrer, &c);
-    db_entity_cleanup(&cur);
-    *names = c.names;
-    return c.names != NULL && r == DB_OK && !c.nomem;
-}
-
 /* Validates doc as the entity `name` of the route's kind and stores it: the shared part of
- * PUT and PATCH. if_revision as db_entity_put takes it. The rules across entities are checked
- * against what is stored when the request is handled, not inside the write: a concurrent write
- * of the metamaterial or of one of its materials can slip between. */
+ * PUT and PATCH. if_revision as db_entity_put takes it. The rule across a material and its
+ * metamaterial is checked inside the write (struct across), so that a concurrent write of the
+ * one cannot slip past the check of the other. */
 static void
 store_entity(struct api_request *req, struct api_response *res, const struct db_project *p,
              const char *name, cJSON *doc, int64_t if_revision)
@@ -366,18 +341,28 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         api_answer_invalid(res, &report, NULL);
         goto out;
     }
-    if (!check_across(req, p, kind, name, doc, &report, &referrers)) {
+    /* a material without metamaterial needs nothing stored for the rule across entities */
+    bool alone = kind == DB_MATERIAL &&
+                 !cJSON_IsString(cJSON_GetObjectItemCaseSensitive(doc, "Metamaterial"));
+    if (alone && idm_material_check(doc, NULL, "", &report) == IDM_NOMEM) {
         api_db_failure(res, DB_NOMEM);
-        goto out;
-    }
-    if (report.errors > 0 && kind == DB_METAMATERIAL) {
-        answer_referrers_invalid(res, &report, referrers, name);
         goto out;
     }
     if (report.errors > 0) {
         api_answer_invalid(res, &report, NULL);
         goto out;
     }
+    struct across across = {.kind = kind, .doc = doc, .report = &report};
+    struct db_put_check check = {.role = "Metamaterial",
+                                 .incoming = kind == DB_METAMATERIAL,
+                                 .fn = check_related,
+                                 .arg = &across};
+    bool checked = (kind == DB_MATERIAL && !alone) || kind == DB_METAMATERIAL;
+    if (kind == DB_METAMATERIAL && (across.names = cJSON_CreateArray()) == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    referrers = across.names;
     dbrefs = calloc(refs.count ? refs.count : 1, sizeof *dbrefs);
     for (size_t i = 0; dbrefs && i < refs.count; i++)
         dbrefs[i] = (struct db_ref){refs.items[i].role, refs.items[i].target,
@@ -394,8 +379,11 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
     struct db_entity e;
     struct db_conflict c;
     bool created = false;
-    enum db_result r = db_entity_put(req->ctx->db, p->id, kind, name, text, warn_text, dbrefs,
-                                     refs.count, if_revision, &e, &created, &c);
+    enum db_result r =
+        db_entity_put_checked(req->ctx->db, p->id, kind, name, text, warn_text, dbrefs, refs.count,
+                              if_revision, checked ? &check : NULL, &e, &created, &c);
+    if (r == DB_REFUSED && across.nomem)
+        r = DB_NOMEM;
     char detail[400];
     switch (r) {
     case DB_OK: {
@@ -434,6 +422,12 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         api_problem_at(res, 422, "R-ENT-2", "pointer", ptr, detail);
         break;
     }
+    case DB_REFUSED:
+        if (kind == DB_METAMATERIAL)
+            answer_referrers_invalid(res, &report, across.names, name);
+        else
+            api_answer_invalid(res, &report, NULL);
+        break;
     case DB_PRECONDITION:
         if (if_revision < 0)
             api_problem_at(res, 412, "R-API-PRECONDITION", "header", "If-None-Match",

@@ -89,6 +89,7 @@ db_result_name(enum db_result r)
         [DB_PRECONDITION] = "precondition failed",
         [DB_DANGLING] = "dangling reference",
         [DB_ERROR] = "error",
+        [DB_REFUSED] = "refused",
     };
     if ((size_t)r < sizeof names / sizeof names[0] && names[r] != NULL)
         return names[r];

@@ -29,6 +29,7 @@ enum db_result {
     DB_PRECONDITION, /* a conditional write's revision did not match */
     DB_DANGLING,     /* a reference names nothing of the right kind */
     DB_ERROR,        /* anything else (a bug: SQL error, misuse) */
+    DB_REFUSED,      /* the caller's check inside the write refused it (db_put_check) */
 };
 
 struct db_options {

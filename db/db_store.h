@@ -121,6 +121,29 @@ enum db_result db_entity_put(struct db *db, int64_t project_id, enum db_kind kin
                              size_t n_refs, int64_t if_revision, struct db_entity *out,
                              bool *created, struct db_conflict *conflict);
 
+/*
+ * A rule the written entity must keep with the entities it is related to by one reference
+ * role, checked inside the write transaction on what is committed there (one writer), so that
+ * no concurrent write slips between check and write: outgoing, the entities it refers to as
+ * role (a material's metamaterial); incoming, those that refer to it as role (the materials
+ * of a metamaterial), in name order. fn is called once per related entity, valid during the
+ * call; when any call returned false, the write is rolled back with DB_REFUSED (fn's arg keeps
+ * the reasons).
+ */
+struct db_put_check {
+    const char *role;
+    bool incoming;
+    bool (*fn)(void *arg, const struct db_entity *related);
+    void *arg;
+};
+
+/* db_entity_put with check (NULL: none) run after the references are in place. */
+enum db_result db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind,
+                                     const char *name, const char *doc, const char *warnings,
+                                     const struct db_ref *refs, size_t n_refs, int64_t if_revision,
+                                     const struct db_put_check *check, struct db_entity *out,
+                                     bool *created, struct db_conflict *conflict);
+
 /* Deletes the entity of kind. DB_CONFLICT (with the referrers) while anything refers to it. */
 enum db_result db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind,
                                 const char *name, int64_t if_revision,
@@ -132,11 +155,6 @@ typedef void db_entity_fn(void *arg, const struct db_entity *e);
 enum db_result db_entity_list(struct db *db, int64_t project_id, enum db_kind kind,
                               const char *after, const char *q, size_t limit, db_entity_fn *fn,
                               void *arg, bool *more);
-
-/* Calls fn for every entity that refers to entity target_id as role (NULL: in any role), in
- * name order: the materials of a metamaterial, say. */
-enum db_result db_entity_referrers(struct db *db, int64_t target_id, const char *role,
-                                   db_entity_fn *fn, void *arg);
 
 /* Every entity of the project, all kinds, and the project's revision they belong to, in one
  * read transaction (for the index). *extensions: the index's root Extensions as stored (JSON,

@@ -396,11 +396,57 @@ insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref
     return r;
 }
 
+/* Runs check on the entities related to entity id (see struct db_put_check), inside the
+ * write: DB_REFUSED when fn refused any of them. */
+static enum db_result
+run_check(sqlite3 *w, int64_t id, const struct db_put_check *check)
+{
+#define E_COLUMNS "e.id, e.kind, e.name, e.doc, e.warnings, e.revision, e.created_at, e.updated_at"
+    sqlite3_stmt *st = NULL;
+    enum db_result r =
+        prepare(w,
+                check->incoming ? "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                  "r.from_id WHERE r.to_id = ?1 AND r.role = ?2 "
+                                  "ORDER BY e.name COLLATE NOCASE"
+                                : "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                  "r.to_id WHERE r.from_id = ?1 AND r.role = ?2 "
+                                  "ORDER BY e.name COLLATE NOCASE",
+                &st);
+#undef E_COLUMNS
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, id);
+    sqlite3_bind_text(st, 2, check->role, -1, SQLITE_STATIC);
+    bool refused = false;
+    int rc;
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        struct db_entity e;
+        entity_from_row(st, &e);
+        if (!check->fn(check->arg, &e))
+            refused = true;
+        db_entity_cleanup(&e);
+    }
+    db_finish(st);
+    if (rc != SQLITE_DONE)
+        return db_result_of(rc);
+    return refused ? DB_REFUSED : DB_OK;
+}
+
 enum db_result
 db_entity_put(struct db *db, int64_t project_id, enum db_kind kind, const char *name,
               const char *doc, const char *warnings, const struct db_ref *refs, size_t n_refs,
               int64_t if_revision, struct db_entity *out, bool *created,
               struct db_conflict *conflict)
+{
+    return db_entity_put_checked(db, project_id, kind, name, doc, warnings, refs, n_refs,
+                                 if_revision, NULL, out, created, conflict);
+}
+
+enum db_result
+db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, const char *name,
+                      const char *doc, const char *warnings, const struct db_ref *refs,
+                      size_t n_refs, int64_t if_revision, const struct db_put_check *check,
+                      struct db_entity *out, bool *created, struct db_conflict *conflict)
 {
     memset(conflict, 0, sizeof *conflict);
     *created = false;
@@ -463,6 +509,8 @@ db_entity_put(struct db *db, int64_t project_id, enum db_kind kind, const char *
         r = exec_ids(w, "DELETE FROM refs WHERE from_id = ?1", id, 0);
     if (r == DB_OK)
         r = insert_refs(w, project_id, id, refs, n_refs, conflict);
+    if (r == DB_OK && check != NULL)
+        r = run_check(w, id, check);
     if (r == DB_OK)
         r = entity_read(w, project_id, name, out);
     *created = r == DB_OK && !exists;
@@ -571,29 +619,6 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
             sqlite3_bind_text(st, 4, q, -1, SQLITE_STATIC);
         sqlite3_bind_int64(st, 5, (int64_t)limit + 1);
         r = each_entity(st, limit, fn, arg, more);
-    }
-    db_finish(st);
-    db_reader_release(db, c);
-    return r;
-}
-
-enum db_result
-db_entity_referrers(struct db *db, int64_t target_id, const char *role, db_entity_fn *fn, void *arg)
-{
-    enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
-    if (c == NULL)
-        return r;
-    sqlite3_stmt *st = NULL;
-    r = prepare(c,
-                "SELECT " ENTITY_COLUMNS " FROM entities WHERE id IN (SELECT from_id FROM refs "
-                "WHERE to_id = ?1 AND (?2 IS NULL OR role = ?2)) ORDER BY name COLLATE NOCASE",
-                &st);
-    if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, target_id);
-        if (role != NULL)
-            sqlite3_bind_text(st, 2, role, -1, SQLITE_STATIC);
-        r = each_entity(st, SIZE_MAX, fn, arg, NULL);
     }
     db_finish(st);
     db_reader_release(db, c);
