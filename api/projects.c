@@ -71,11 +71,15 @@ check_members(const cJSON *doc, bool name_allowed, cJSON *errors)
     {
         snprintf(ptr, sizeof ptr, "/%.120s", m->string);
         msg[0] = '\0';
+        const char *name_rule = "R-NAME-1";
         if (strcmp(m->string, "Name") == 0) {
+            enum idm_name_fault fault = cJSON_IsString(m)
+                                            ? idm_name_check(m->valuestring, strlen(m->valuestring))
+                                            : IDM_NAME_BAD_CHAR;
+            name_rule = idm_name_fault_rule(fault);
             if (!name_allowed)
                 snprintf(msg, sizeof msg, "a project's Name cannot change");
-            else if (!cJSON_IsString(m) ||
-                     idm_name_check(m->valuestring, strlen(m->valuestring)) != IDM_NAME_OK)
+            else if (fault != IDM_NAME_OK)
                 snprintf(msg, sizeof msg,
                          "Name must be 1 to 128 characters of A-Z, a-z, 0-9, '_' and '-'");
         } else if (strcmp(m->string, "Title") == 0) {
@@ -94,7 +98,7 @@ check_members(const cJSON *doc, bool name_allowed, cJSON *errors)
             cJSON_AddStringToObject(e, "pointer", ptr);
             cJSON_AddStringToObject(
                 e, "rule",
-                strcmp(m->string, "Name") == 0 && name_allowed ? "R-NAME-1" : "R-API-SCHEMA");
+                strcmp(m->string, "Name") == 0 && name_allowed ? name_rule : "R-API-SCHEMA");
             cJSON_AddStringToObject(e, "message", msg);
             cJSON_AddItemToArray(errors, e);
             ok = false;

@@ -71,6 +71,8 @@ test_name_taken_ignoring_case_is_409(void **state)
     }
 }
 
+#define N16 "abcdefghijklmnop"
+
 static void
 test_bad_project_bodies(void **state)
 {
@@ -82,6 +84,8 @@ test_bad_project_bodies(void **state)
         {"{\"Name\":\"Ok1\",\"Colour\":\"red\"}", 422, "R-API-SCHEMA", "/Colour"},
         {"{\"Name\":\"has space\"}", 422, "R-NAME-1", "/Name"},
         {"{\"Name\":\"\"}", 422, "R-NAME-1", "/Name"},
+        /* 129 characters: the length limit is the server's own rule */
+        {"{\"Name\":\"" N16 N16 N16 N16 N16 N16 N16 N16 "x\"}", 422, "R-API-NAME-LENGTH", "/Name"},
         {"{\"Name\":42}", 422, "R-NAME-1", "/Name"},
         {"{\"Title\":\"no name\"}", 422, "R-NAME-1", "/Name"},
         {"{\"Name\":\"Ok2\",\"Visibility\":\"secret\"}", 422, "R-API-SCHEMA", "/Visibility"},
