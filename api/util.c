@@ -117,7 +117,8 @@ api_not_found(struct api_response *res, const char *what, const char *name)
     api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
 }
 
-/* The {name} parameter index as *out, or false after answering status with R-NAME-1. */
+/* The {name} parameter index as *out, or false after answering status (R-NAME-1, or
+ * R-API-NAME-LENGTH for a name that is too long). */
 static bool
 name_param(const struct api_request *req, struct api_response *res, size_t index, int status,
            const char **out)
@@ -128,7 +129,7 @@ name_param(const struct api_request *req, struct api_response *res, size_t index
         char detail[256];
         snprintf(detail, sizeof detail, "'%.100s' is not a valid name: %s", name ? name : "",
                  idm_name_fault_message(f));
-        api_problem_at(res, status, "R-NAME-1", "path", res->instance, detail);
+        api_problem_at(res, status, idm_name_fault_rule(f), "path", res->instance, detail);
         return false;
     }
     *out = name;
@@ -273,9 +274,11 @@ parse_tag(const char *tag, size_t len, void *argp)
         return false;
     memcpy(buf, tag, len);
     buf[len] = '\0';
+    /* "p.r", or "p.r.<more>" of a read whose answer also depends on other entities (a
+     * material's textures and metamaterial): its document is still revision r */
     char tail;
-    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 && tail == '"' &&
-        pid == a->project_id) {
+    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 &&
+        (tail == '"' || (tail == '.' && buf[len - 1] == '"')) && pid == a->project_id) {
         a->revision = rev;
         a->parsed = true;
         return true;
