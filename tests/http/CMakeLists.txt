@@ -2,7 +2,7 @@
 add_library(idmat_test_harness STATIC harness.c)
 target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
-  PkgConfig::CJSON)
+  PkgConfig::CJSON Threads::Threads)
 
 # idmat_http_test(NAME SOURCES... [LABELS ...])
 function(idmat_http_test name)
@@ -12,8 +12,11 @@ function(idmat_http_test name)
   add_dependencies(${name} idmatd)
   add_test(NAME ${name} COMMAND ${name})
   set(labels http ${T_LABELS})
+  # Every exchange is recorded into IDMAT_CONTRACT_LOG for contract_responses (tests/CMakeLists.txt),
+  # which the fixture runs after the last HTTP test.
   set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT 300
-    ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+    FIXTURES_REQUIRED contract_log
+    ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
 endfunction()
 
 idmat_http_test(test_http_basics SOURCES test_basics.c)

@@ -7,7 +7,9 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <ftw.h>
+#include <limits.h>
 #include <netinet/in.h>
+#include <pthread.h>
 #include <setjmp.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -353,6 +355,81 @@ collect_headers(char *ptr, size_t size, size_t nmemb, void *userdata)
     return collect(ptr, size, nmemb, userdata);
 }
 
+/* Contract recording: when $IDMAT_CONTRACT_LOG names a directory, every exchange of
+ * th_request_url() is appended to <dir>/<program>.<pid>.jsonl as one JSON line, for
+ * tests/tools/check-contract.mjs to validate against openapi.yaml. Bodies are base64 (they may
+ * hold any byte); image bodies are left out, their length kept. One write() per line under a
+ * mutex, so lines of concurrent requests never interleave. */
+static pthread_mutex_t record_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static char *
+base64(const char *data, size_t len)
+{
+    static const char tab[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    char *out = malloc(4 * ((len + 2) / 3) + 1), *o = out;
+    if (out == NULL)
+        fail_msg("out of memory");
+    const unsigned char *in = (const unsigned char *)data;
+    for (size_t i = 0; i < len; i += 3) {
+        unsigned v = (unsigned)in[i] << 16 | (i + 1 < len ? (unsigned)in[i + 1] << 8 : 0) |
+                     (i + 2 < len ? in[i + 2] : 0);
+        *o++ = tab[v >> 18 & 63];
+        *o++ = tab[v >> 12 & 63];
+        *o++ = i + 1 < len ? tab[v >> 6 & 63] : '=';
+        *o++ = i + 2 < len ? tab[v & 63] : '=';
+    }
+    *o = '\0';
+    return out;
+}
+
+static void
+record_exchange(const char *url, const char *method, const char *const *headers,
+                bool with_token, const char *body, size_t body_len, const struct th_response *r)
+{
+    const char *dir = getenv("IDMAT_CONTRACT_LOG");
+    if (dir == NULL || dir[0] == '\0' || r->status == 0)
+        return;
+    const char *path = strstr(url, "://");
+    path = path ? strchr(path + 3, '/') : NULL;
+    cJSON *line = cJSON_CreateObject();
+    cJSON_AddStringToObject(line, "program", program_invocation_short_name);
+    cJSON_AddStringToObject(line, "method", method);
+    cJSON_AddStringToObject(line, "path", path ? path : "/");
+    cJSON *req = cJSON_AddArrayToObject(line, "request_headers");
+    for (size_t i = 0; headers != NULL && headers[i] != NULL; i++)
+        cJSON_AddItemToArray(req, cJSON_CreateString(headers[i]));
+    cJSON_AddBoolToObject(line, "token", with_token);
+    cJSON_AddNumberToObject(line, "request_body_len", (double)(body ? body_len : 0));
+    cJSON_AddNumberToObject(line, "status", (double)r->status);
+    cJSON_AddStringToObject(line, "headers", r->headers);
+    char ct[256];
+    bool image = th_header(r, "Content-Type", ct, sizeof ct) != NULL && strncmp(ct, "image/", 6) == 0;
+    cJSON_AddNumberToObject(line, "body_len", (double)r->body_len);
+    if (!image) {
+        char *b64 = base64(r->body, r->body_len);
+        cJSON_AddStringToObject(line, "body_base64", b64);
+        free(b64);
+    }
+    char *text = cJSON_PrintUnformatted(line);
+    cJSON_Delete(line);
+    if (text == NULL)
+        fail_msg("out of memory");
+    char file[PATH_MAX];
+    snprintf(file, sizeof file, "%s/%s.%ld.jsonl", dir, program_invocation_short_name,
+             (long)getpid());
+    size_t len = strlen(text);
+    text[len] = '\n'; /* replaces the NUL: written with its length below */
+    pthread_mutex_lock(&record_lock);
+    int fd = open(file, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    bool ok = fd >= 0 && write(fd, text, len + 1) == (ssize_t)(len + 1);
+    if (fd >= 0)
+        close(fd);
+    pthread_mutex_unlock(&record_lock);
+    free(text);
+    if (!ok)
+        fail_msg("cannot append to the contract log %s: %s", file, strerror(errno));
+}
+
 int
 th_request(const struct th_server *s, const char *method, const char *path,
            const char *const *headers, const char *body, size_t body_len, struct th_response *out)
@@ -423,6 +500,8 @@ th_request_url(const char *url, const char *token, const char *cainfo, const cha
     out->headers = hb.data ? hb.data : strdup("");
     out->body = bb.data ? bb.data : strdup("");
     out->body_len = bb.len;
+    if (rc == CURLE_OK)
+        record_exchange(url, method, headers, token != NULL, body, body_len, out);
     return rc == CURLE_OK ? 0 : -1;
 }
 
