@@ -121,6 +121,8 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/json:
               schema:
@@ -130,10 +132,57 @@ paths:
                   status:
                     type: string
                     const: ok
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
-        '4XX':
-          $ref: '#/components/responses/Problem'
+    head:
+      tags: [service]
+      operationId: headHealth
+      summary: Health check, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The service and its database work.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsHealth
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1:
     get:
       tags: [service]
@@ -151,8 +200,55 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Root'
-        '4XX':
-          $ref: '#/components/responses/Problem'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headRoot
+      summary: API root, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The API root.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsRoot
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /material-index.schema.json:
     get:
       tags: [service]
@@ -168,12 +264,63 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/schema+json:
               schema:
                 type: object
-        '4XX':
-          $ref: '#/components/responses/Problem'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headIndexSchema
+      summary: The JSON Schema of the material index, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The schema.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsIndexSchema
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /metrics:
     get:
       tags: [service]
@@ -228,10 +375,62 @@ paths:
                 # HELP idmatd_derive_running Derivative jobs being computed.
                 # TYPE idmatd_derive_running gauge
                 idmatd_derive_running 1
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headMetrics
+      summary: Counters for monitoring, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The counters.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsMetrics
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /openapi.yaml:
     get:
       tags: [service]
@@ -244,12 +443,63 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/yaml:
               schema:
                 type: string
-        '4XX':
-          $ref: '#/components/responses/Problem'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headOpenApi
+      summary: This document, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The OpenAPI 3.1 description of idmatd.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsOpenApi
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1/projects:
     get:
       tags: [projects]
@@ -272,6 +522,12 @@ paths:
                 $ref: '#/components/schemas/ProjectPage'
         '400':
           $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -312,6 +568,8 @@ paths:
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '413':
@@ -320,6 +578,48 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [projects]
+      operationId: headListProjects
+      summary: List the projects, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of projects.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [projects]
+      operationId: optionsListProjects
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}:
@@ -349,12 +649,18 @@ paths:
                 $ref: '#/components/schemas/Project'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     patch:
@@ -397,6 +703,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -419,14 +727,69 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [projects]
+      operationId: headProject
+      summary: Read a project, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The project.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [projects]
+      operationId: optionsProject
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -459,15 +822,21 @@ paths:
           content:
             application/json:
               schema:
-                $ref: './material-index.schema.json'
+                $ref: './material-index.schema.json#/$defs/MaterialIndex'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -492,7 +861,7 @@ paths:
         content:
           application/json:
             schema:
-              $ref: './material-index.schema.json'
+              $ref: './material-index.schema.json#/$defs/MaterialIndex'
             examples:
               small:
                 value:
@@ -532,6 +901,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -542,6 +913,57 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [index]
+      operationId: headIndex
+      summary: Read the whole project as a material index, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The material index.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [index]
+      operationId: optionsIndex
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens:
@@ -558,14 +980,22 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/TokenPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -593,6 +1023,8 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
             Location:
               $ref: '#/components/headers/Location'
           content:
@@ -605,12 +1037,58 @@ paths:
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [tokens]
+      operationId: headListTokens
+      summary: List the bearer tokens, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: All tokens, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [tokens]
+      operationId: optionsListTokens
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens/{id}:
@@ -632,12 +1110,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Token'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     delete:
@@ -650,12 +1134,60 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [tokens]
+      operationId: headToken
+      summary: Read a token, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The token, without its secret.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [tokens]
+      operationId: optionsToken
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -693,6 +1225,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [materials]
+      operationId: headListMaterials
+      summary: List the materials, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of materials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [materials]
+      operationId: optionsListMaterials
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}:
@@ -728,12 +1313,18 @@ paths:
                 $ref: '#/components/schemas/MaterialEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -770,6 +1361,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -807,6 +1400,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -829,16 +1424,72 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [materials]
+      operationId: headMaterial
+      summary: Read a material, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/Resolved'
+      responses:
+        '200':
+          description: The material.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [materials]
+      operationId: optionsMaterial
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -876,6 +1527,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [metamaterials]
+      operationId: headListMetamaterials
+      summary: List the metamaterials, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of metamaterials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [metamaterials]
+      operationId: optionsListMetamaterials
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/metamaterials/{name}:
@@ -906,12 +1610,18 @@ paths:
                 $ref: '#/components/schemas/MetamaterialEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -948,6 +1658,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -985,6 +1697,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1007,16 +1721,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [metamaterials]
+      operationId: headMetamaterial
+      summary: Read a metamaterial, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The metamaterial.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [metamaterials]
+      operationId: optionsMetamaterial
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1054,6 +1823,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [mappings]
+      operationId: headListMappings
+      summary: List the mappings, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of mappings.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [mappings]
+      operationId: optionsListMappings
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings/{name}:
@@ -1084,12 +1906,18 @@ paths:
                 $ref: '#/components/schemas/MappingEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1126,6 +1954,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -1163,6 +1993,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1185,16 +2017,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [mappings]
+      operationId: headMapping
+      summary: Read a mapping, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The mapping.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [mappings]
+      operationId: optionsMapping
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1232,6 +2119,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headListTextures
+      summary: List the textures, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of textures.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsListTextures
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}:
@@ -1262,12 +2202,18 @@ paths:
                 $ref: '#/components/schemas/TextureEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1304,6 +2250,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -1341,6 +2289,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1363,16 +2313,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headTexture
+      summary: Read a texture, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The texture.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsTexture
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1399,12 +2404,63 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ImagePage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headListTextureImages
+      summary: List a texture's image files, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      responses:
+        '200':
+          description: The texture's images, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsListTextureImages
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images/{file}:
@@ -1454,12 +2510,18 @@ paths:
           $ref: '#/components/responses/ImageFile'
         '304':
           $ref: '#/components/responses/ImageNotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '416':
           $ref: '#/components/responses/RangeNotSatisfiable'
         '422':
@@ -1528,6 +2590,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1535,7 +2599,7 @@ paths:
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
-          $ref: '#/components/responses/Invalid'
+          $ref: '#/components/responses/ImageInvalid'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -1565,18 +2629,80 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headTextureImage
+      summary: Download an image file, or a derivative of one, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - name: Range
+          in: header
+          description: One byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`.
+          schema:
+            type: string
+            examples: [bytes=0-1023]
+      responses:
+        '200':
+          $ref: '#/components/responses/ImageFileHead'
+        '206':
+          $ref: '#/components/responses/ImageFileHead'
+        '304':
+          $ref: '#/components/responses/ImageNotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '416':
+          $ref: '#/components/responses/HeadProblem'
+        '422':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsTextureImage
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
 components:
@@ -1648,10 +2774,13 @@ components:
     Resolved:
       name: resolved
       in: query
-      description: '`true` (or `1`) adds `resolved`: the material with its metamaterial merged in.'
+      description: |
+        `true` or `1` adds `resolved`: the material with its metamaterial merged in; anything
+        else (`false`, `0`, absent) leaves it out.
       schema:
-        type: boolean
-        default: false
+        type: string
+        enum: ['true', 'false', '1', '0']
+        default: 'false'
     IfMatch:
       name: If-Match
       in: header
@@ -1677,7 +2806,8 @@ components:
         const: '*'
   headers:
     X-Request-Id:
-      description: The id of this request, as in the access log.
+      description: The id of this request, as in the access log; on every response.
+      required: true
       schema:
         type: string
         pattern: '^[A-Za-z0-9._-]{1,64}$'
@@ -1685,6 +2815,7 @@ components:
       description: |
         The strong entity tag of the version answered (project and revision); send it in
         If-Match to write conditionally, in If-None-Match to read conditionally.
+      required: true
       schema:
         type: string
         examples: ['"1.42"']
@@ -1728,21 +2859,35 @@ components:
     Cache-Control:
       description: |
         How long the answer may be kept: stored files `public, max-age=3600` (private projects
-        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`),
-        `/metrics` `no-store`. Refusals and 503 answers carry none.
+        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`);
+        `/openapi.yaml` and `/material-index.schema.json` `public, max-age=300`; `/healthz`,
+        `/metrics` and the token routes that list or create tokens `no-store`. Refusals and
+        503 answers carry none.
       schema:
         type: string
         examples: ['public, max-age=86400']
     Allow:
       description: The methods the resource allows.
+      required: true
       schema:
         type: string
         examples: ['GET, HEAD, PUT, PATCH, DELETE, OPTIONS']
     WWW-Authenticate:
-      description: A Bearer challenge (RFC 6750).
+      description: A Bearer challenge (RFC 6750); on every 401, and on the 400 of a token in the query.
       schema:
         type: string
         examples: ['Bearer realm="idmatd", error="invalid_token"']
+    Challenge:
+      description: The Bearer challenge (RFC 6750) of a 401, always sent.
+      required: true
+      schema:
+        type: string
+        examples: ['Bearer realm="idmatd", error="invalid_token"']
+    Accept-Ranges:
+      description: '`bytes` on a stored file: it can be fetched in ranges.'
+      schema:
+        type: string
+        enum: [bytes, none]
   requestBodies:
     MergePatch:
       required: true
@@ -1847,6 +2992,16 @@ components:
               type: array
               items:
                 $ref: '#/components/schemas/Issue'
+    ImageProblem:
+      description: A 422 problem of an image; `errors` and `warnings` say where by `path`.
+      allOf:
+        - $ref: '#/components/schemas/Problem'
+        - type: object
+          properties:
+            warnings:
+              type: array
+              items:
+                $ref: '#/components/schemas/ProblemError'
     ReferencedProblem:
       description: A 409 problem of a delete refused because other entities refer to the entity.
       allOf:
@@ -1904,6 +3059,7 @@ components:
       description: public projects can be read anonymously; private ones need a read token.
     ProjectCreate:
       type: object
+      description: A new project; only Name is needed (Title defaults to "", Visibility to public).
       required: [Name]
       additionalProperties: false
       properties:
@@ -1913,6 +3069,7 @@ components:
           type: string
           maxLength: 512
           default: ''
+          description: Optional; "" when absent.
         Visibility:
           $ref: '#/components/schemas/Visibility'
     ProjectPatch:
@@ -1950,31 +3107,41 @@ components:
         links:
           type: object
           required: [self, index, materials, metamaterials, mappings, textures]
+          properties:
+            self:
+              type: string
+            index:
+              type: string
+            materials:
+              type: string
+            metamaterials:
+              type: string
+            mappings:
+              type: string
+            textures:
+              type: string
           additionalProperties:
             type: string
-    Page:
+    Next:
+      type: [string, 'null']
+      description: The next page's path with its cursor; null on the last page.
+      examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
+    ProjectPage:
       type: object
       required: [items, next]
       properties:
         items:
           type: array
+          items:
+            $ref: '#/components/schemas/Project'
         next:
-          type: [string, 'null']
-          description: The next page's path with its cursor; null on the last page.
-          examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
-    ProjectPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Project'
+          $ref: '#/components/schemas/Next'
     MergePatch:
       type: object
-      description: Members of the kind's document; null removes one.
-      examples:
-        - {Alpha: 0.5, Specular: null}
+      description: |
+        A JSON merge patch (RFC 7396): members of the kind's document, objects merged member by
+        member, `null` removing one. Open: the result is validated as a document of the kind.
+      additionalProperties: true
     Entity:
       type: object
       description: |
@@ -2071,13 +3238,15 @@ components:
               description: The secret, shown only in this answer.
               examples: [idmat_3q2-7wX…]
     TokenPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Token'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/Token'
+        next:
+          $ref: '#/components/schemas/Next'
     Image:
       type: object
       required: [file, map, res, format, width, height, channels, bytes, sha256, links]
@@ -2131,13 +3300,15 @@ components:
             self:
               type: string
     ImagePage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Image'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/Image'
+        next:
+          $ref: '#/components/schemas/Next'
     IndexResult:
       type: object
       required: [project, revision, counts, warnings]
@@ -2165,19 +3336,77 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Material'
             resolved:
-              type: object
-              description: |
-                With `resolved=true`: the document with every member of its metamaterial but
-                Name and Extensions added where the material lacks it (R-META-1). Values are
-                copied as they are, so it is a view for reading, not a document to PUT.
+              $ref: '#/components/schemas/ResolvedMaterial'
+    ResolvedMaterial:
+      type: object
+      description: |
+        With `resolved=true`: the material as a renderer needs it, a Material document with
+        every member of its metamaterial but Name and Extensions added where the material lacks
+        it (R-META-1): the material parameters (Diffuse, Specular, ..., every map, Mapping,
+        Size), which the material's own values override, and the metamaterial's own
+        (DeltaMapping, SheenMapping, DoNotRescale, Overlay, Taxonomy). Values are copied as
+        they are, so it is a view for reading, not a document to PUT.
+      additionalProperties: false
+      properties:
+        Name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Ambient:
+          $ref: './material-index.schema.json#/$defs/Unit'
+        Diffuse:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Specular:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Shininess:
+          type: number
+          minimum: 1
+        Emission:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Alpha:
+          $ref: './material-index.schema.json#/$defs/Unit'
+        DiffuseMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        RoughnessMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        MetalnessMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        NormalMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        SheenMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        AlphaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        DiffuseDeltaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        RoughnessDeltaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        Mapping:
+          $ref: './material-index.schema.json#/$defs/MappingUse'
+        Size:
+          $ref: './material-index.schema.json#/$defs/Size'
+        Metamaterial:
+          $ref: './material-index.schema.json#/$defs/MetamaterialRef'
+        DeltaMapping:
+          $ref: './material-index.schema.json#/$defs/MappingRef'
+        SheenMapping:
+          $ref: './material-index.schema.json#/$defs/MappingRef'
+        DoNotRescale:
+          type: boolean
+        Overlay:
+          type: boolean
+        Taxonomy:
+          $ref: './material-index.schema.json#/$defs/Taxonomy'
+        Extensions:
+          $ref: './material-index.schema.json#/$defs/Extensions'
     MaterialPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MaterialEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MaterialEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     MetamaterialEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2188,13 +3417,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Metamaterial'
     MetamaterialPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MetamaterialEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetamaterialEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     MappingEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2205,13 +3436,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Mapping'
     MappingPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MappingEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MappingEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     TextureEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2222,13 +3455,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Texture'
     TexturePage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/TextureEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/TextureEntity'
+        next:
+          $ref: '#/components/schemas/Next'
   responses:
     MaterialStored:
       description: The material as stored now.
@@ -2366,30 +3601,11 @@ components:
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
-    Problem:
-      description: |
-        An error: 404 (R-API-ROUTE), 405 with `Allow` (R-API-METHOD), 413 (R-API-BODY-SIZE),
-        or another 4xx/5xx problem.
-      headers:
-        X-Request-Id:
-          $ref: '#/components/headers/X-Request-Id'
-        Allow:
-          $ref: '#/components/headers/Allow'
-      content:
-        application/problem+json:
-          schema:
-            $ref: '#/components/schemas/Problem'
     BadRequest:
-      description: The body is not JSON (R-API-JSON) or a query parameter is invalid (R-API-QUERY).
-      headers:
-        X-Request-Id:
-          $ref: '#/components/headers/X-Request-Id'
-      content:
-        application/problem+json:
-          schema:
-            $ref: '#/components/schemas/Problem'
-    Unauthorized:
-      description: The route needs a token and none, or an unknown, expired or revoked one was sent (R-API-AUTH).
+      description: |
+        The body is not JSON (R-API-JSON) or not UTF-8 (R-API-JSON-UTF8), a query parameter is
+        invalid (R-API-QUERY), a token was sent in the query string (R-API-AUTH, with a
+        `WWW-Authenticate` challenge), or the path holds `%00`.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
@@ -2399,11 +3615,59 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/Problem'
+    Unauthorized:
+      description: |
+        The route needs a token and none was sent, or an unknown, expired or revoked one, or
+        credentials that are not a bearer token (R-API-AUTH); also on a public route, where a
+        bad token is never ignored.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/Challenge'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    MethodNotAllowed:
+      description: |
+        The method is not one the resource allows (R-API-METHOD); `Allow` lists those it does.
+        Listed on every operation for the generated clients; it answers a request whose method
+        is none of the path's operations.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Allow:
+          $ref: '#/components/headers/Allow'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Options:
+      description: The methods the resource allows; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Allow:
+          $ref: '#/components/headers/Allow'
+    HeadProblem:
+      description: |
+        The status and headers the GET's problem answer would have (`WWW-Authenticate` on 401,
+        `Retry-After` on 503), without the body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/WWW-Authenticate'
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
     Forbidden:
       description: The token lacks the scope, or is bound to another project (R-API-SCOPE, `insufficient_scope`).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/Challenge'
       content:
         application/problem+json:
           schema:
@@ -2477,6 +3741,19 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/ValidationProblem'
+    ImageInvalid:
+      description: |
+        The image breaks must-rules of its map (R-PAR-1 grey maps grey, R-TEX-1, R-TEX-3,
+        R-API-IMAGE-SIZE, R-API-IMAGE-SCANS, ...) or the file name is not the spec's (R-TEX-5):
+        `errors` lists each, `warnings` the should-rules (R-TEX-2, R-TEX-6, ...); each names
+        the image by its `path`. Nothing was stored.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/ImageProblem'
     Unavailable:
       description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
       headers:
@@ -2510,6 +3787,8 @@ components:
           $ref: '#/components/headers/X-Request-Id'
         ETag:
           $ref: '#/components/headers/ETag'
+        Accept-Ranges:
+          $ref: '#/components/headers/Accept-Ranges'
         Cache-Control:
           $ref: '#/components/headers/Cache-Control'
         Content-Range:
@@ -2533,6 +3812,27 @@ components:
           schema:
             type: string
             contentMediaType: image/webp
+    ImageFileHead:
+      description: |
+        The headers of the image file, without its body; or the range of it asked for (206, with Content-Range, stored files
+        only). A stored file's ETag is its SHA-256; a derivative's is derived from its cache key.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Accept-Ranges:
+          $ref: '#/components/headers/Accept-Ranges'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
+        X-Image-Width:
+          $ref: '#/components/headers/X-Image-Width'
+        X-Image-Height:
+          $ref: '#/components/headers/X-Image-Height'
+        Vary:
+          $ref: '#/components/headers/Vary'
     RangeNotSatisfiable:
       description: The Range lies outside the file (R-API-RANGE); Content-Range gives its size.
       headers:

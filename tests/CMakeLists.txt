@@ -13,6 +13,9 @@ function(idmat_unit_test name)
     ENVIRONMENT "IDMAT_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}")
 endfunction()
 
+# Where the HTTP tests record their exchanges for the contract check below.
+set(IDMAT_CONTRACT_LOG ${CMAKE_BINARY_DIR}/contract-log)
+
 add_subdirectory(unit)
 add_subdirectory(http)
 add_subdirectory(fuzz)
@@ -24,3 +27,29 @@ add_test(NAME lint_openapi
           ${PROJECT_SOURCE_DIR}/openapi/openapi.yaml)
 set_tests_properties(lint_openapi PROPERTIES LABELS lint TIMEOUT 120
   ENVIRONMENT "REDOCLY_TELEMETRY=off;REDOCLY_SUPPRESS_UPDATE_NOTICE=true")
+
+# The contract against the server (label contract). contract_log_reset empties the recording
+# directory before the first HTTP test (FIXTURES_SETUP); every HTTP test requires the fixture;
+# contract_responses (FIXTURES_CLEANUP) runs after the last of them, also with -j, and checks
+# every recorded response against its operation in openapi.yaml: status listed, required headers
+# present, body valid. It fails on an empty recording.
+find_program(IDMAT_NODE node REQUIRED)
+add_test(NAME contract_log_reset
+  COMMAND sh -c "rm -rf '${IDMAT_CONTRACT_LOG}' && mkdir -p '${IDMAT_CONTRACT_LOG}'")
+set_tests_properties(contract_log_reset PROPERTIES LABELS contract FIXTURES_SETUP contract_log)
+add_test(NAME contract_responses
+  COMMAND ${IDMAT_NODE} ${PROJECT_SOURCE_DIR}/tests/tools/check-contract.mjs
+          --openapi ${PROJECT_SOURCE_DIR}/openapi/openapi.yaml
+          --work ${CMAKE_CURRENT_BINARY_DIR}/contract ${IDMAT_CONTRACT_LOG})
+set_tests_properties(contract_responses PROPERTIES LABELS contract TIMEOUT 300
+  FIXTURES_CLEANUP contract_log
+  ENVIRONMENT "REDOCLY_TELEMETRY=off;REDOCLY_SUPPRESS_UPDATE_NOTICE=true")
+
+# A dealer's client generated from the contract (openapi-typescript) must compile under
+# tsc --strict, without casts that would hide a missing type (tests/contract/dealer.ts).
+add_test(NAME contract_typescript
+  COMMAND ${IDMAT_NODE} ${PROJECT_SOURCE_DIR}/tests/tools/check-dealer.mjs
+          --openapi ${PROJECT_SOURCE_DIR}/openapi/openapi.yaml
+          --dealer ${PROJECT_SOURCE_DIR}/tests/contract/dealer.ts
+          --work ${CMAKE_CURRENT_BINARY_DIR}/contract-ts)
+set_tests_properties(contract_typescript PROPERTIES LABELS contract TIMEOUT 300)
