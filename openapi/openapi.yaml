@@ -270,6 +270,8 @@ paths:
             application/schema+json:
               schema:
                 type: object
+                description: A JSON Schema 2020-12 document.
+                additionalProperties: true
         '400':
           $ref: '#/components/responses/BadRequest'
         '401':
@@ -1388,7 +1390,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MaterialMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MaterialStored'
@@ -1685,7 +1687,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MetamaterialMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MetamaterialStored'
@@ -1981,7 +1983,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MappingMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MappingStored'
@@ -2277,7 +2279,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/TextureMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/TextureStored'
@@ -2889,19 +2891,71 @@ components:
         type: string
         enum: [bytes, none]
   requestBodies:
-    MergePatch:
+    MaterialMergePatch:
       required: true
       description: |
-        A JSON merge patch (RFC 7396) of the entity's document: members given replace (objects
-        merge member by member), `null` removes a member. The result must be a valid document
-        of the kind; a Name in it must equal the entity's, ignoring case.
+        A JSON merge patch (RFC 7396) of the material's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Material
+        document; a Name in it must equal the entity's, ignoring case.
       content:
         application/merge-patch+json:
           schema:
             $ref: '#/components/schemas/MergePatch'
           examples:
-            alpha:
-              value: {Alpha: 0.5, Specular: null}
+            patch:
+              summary: sets Shininess, removes Specular
+              value: {Shininess: 16, Specular: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    MetamaterialMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the metamaterial's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Metamaterial
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets DoNotRescale, removes SheenMapping
+              value: {DoNotRescale: true, SheenMapping: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    MappingMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the mapping's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Mapping
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets ScaleS, removes Rotation
+              value: {ScaleS: 2, Rotation: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    TextureMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the texture's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Texture
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets StdEdge and PatchSize
+              value: {StdEdge: 2048, PatchSize: {Width: 0.64, Height: 0.64}}
         application/json:
           schema:
             $ref: '#/components/schemas/MergePatch'
@@ -3068,8 +3122,7 @@ components:
         Title:
           type: string
           maxLength: 512
-          default: ''
-          description: Optional; "" when absent.
+          description: Optional; the project's Title is "" when it is absent.
         Visibility:
           $ref: '#/components/schemas/Visibility'
     ProjectPatch:
@@ -3163,6 +3216,8 @@ components:
           $ref: '#/components/schemas/Time'
         document:
           type: object
+          description: The document as stored; its schema is the kind's (see MaterialEntity, ...).
+          additionalProperties: true
         warnings:
           type: array
           description: The should-rules the document breaks (kept from its last write).
