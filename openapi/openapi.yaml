@@ -43,6 +43,11 @@ info:
     | R-API-BODY-SIZE | 413 | the request body is larger than the route allows: `--max-json-bytes` on JSON routes, nothing on the others. A declared `Content-Length` is refused before the body is read; a chunked body as soon as it grows past the limit |
     | R-API-JSON | 400 | the body is missing or is not JSON (the message gives line and column) |
     | R-API-JSON-DEPTH | 422 | the body nests deeper than `--max-json-depth` |
+    | R-API-JSON-UTF8 | 400 | the body is not valid UTF-8, or a `\u` escape is a lone surrogate |
+    | R-API-JSON-NUL | 422 | a string or a member name holds U+0000 (`\u0000`) |
+    | R-API-JSON-DUPLICATE | 422 | an object names a member twice |
+    | R-API-JSON-NUMBER | 422 | a number lies outside what a finite double holds (`1e999`) |
+    | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
@@ -54,9 +59,18 @@ info:
     | R-API-IMAGE-SCANS | 422 | a progressive JPEG has more scans than the server decodes (100): save it as baseline |
     | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
 
-    A name in the path that is not a valid name is answered 404 with rule R-NAME-1: nothing by
+    A GET, HEAD or DELETE of a name in the path that is not a valid name is answered 404 with
+    rule R-NAME-1; a PUT to one (entity or image file) 422 R-NAME-1. A path holding `%00` is
+    answered 400. Nothing by
     that name can exist. When the database is busy or the server is out of memory the answer
     is 503 with `Retry-After`.
+
+    ## JSON
+    Bodies are UTF-8 JSON (RFC 8259) read strictly: no U+0000 in strings or member names
+    (422 R-API-JSON-NUL), no invalid UTF-8 or lone surrogate escapes (400 R-API-JSON-UTF8), no
+    member given twice (422 R-API-JSON-DUPLICATE), every number a finite double (422
+    R-API-JSON-NUMBER). Answers print every number in the shortest form that reads back as
+    the same double (`0.1`, not `0.10000000000000001`).
 
     ## Versions: ETag, If-Match, If-None-Match
     Every write in a project raises the project's revision, and the entity written takes that
@@ -853,7 +867,8 @@ paths:
         (`/Materials/12/DiffuseMap`). `Project` is optional; when given it must be this
         project's name. An entity whose name and kind stay is updated in place and keeps its
         revision (and ETag) when its document did not change; entities not in the index are
-        deleted.
+        deleted. The index is checked as PUTs of its entities are, AlphaMap without effective
+        Overlay true included (422).
       security:
         - bearerAuth: [write]
       parameters:
@@ -1292,9 +1307,11 @@ paths:
       summary: Read a material
       description: |
         The material's envelope with its document as stored. With `resolved=true` the
-        envelope also carries `resolved`: the document with its metamaterial's members
-        added where the material lacks them (R-META-1); its ETag then changes with the
-        metamaterial too.
+        envelope also carries `resolved`: the document with all its metamaterial's members
+        (material parameters and the metamaterial's own) added where the material lacks them,
+        the material's own values winning (R-META-1); its ETag then changes with the
+        metamaterial too. `warnings` also holds what is found at read time: R-TEX-5 when a map
+        parameter names a texture that has no image of that map.
       security:
         - {}
         - bearerAuth: [read]
@@ -1338,7 +1355,11 @@ paths:
         A replacement keeps the name's stored spelling. A Name in the body is optional and
         must equal the URL's ignoring case. References (its texture maps, Mapping (when a name) and Metamaterial) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. An AlphaMap needs Overlay true
+        (the effective one: the material's, else its metamaterial's): 422 otherwise. Warnings
+        (R-PAR, R-TEX-5): Alpha below 1 or any AlphaMap; Diffuse more than 0.05 in a channel
+        from the mean of its DiffuseMap's image; a map naming a texture without an image of
+        that map.
       security:
         - bearerAuth: [write]
       parameters:
@@ -1633,9 +1654,13 @@ paths:
       description: |
         Creates the metamaterial (201 with Location) or replaces its document (200); idempotent.
         A replacement keeps the name's stored spelling. A Name in the body is optional and
-        must equal the URL's ignoring case. References (its texture maps, DeltaMapping and SheenMapping) must name
+        must equal the URL's ignoring case. Besides its own members a metamaterial may carry
+        every material parameter (Diffuse, Specular, Shininess, Emission, Alpha, Ambient, every
+        map, Mapping, Size), which its materials inherit where they lack them. References (its texture maps, Mapping, DeltaMapping and SheenMapping) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. An AlphaMap needs Overlay true
+        wherever it takes effect: a change that leaves a material of this metamaterial with an
+        effective AlphaMap but no effective Overlay true is 422, listing the materials.
       security:
         - bearerAuth: [write]
       parameters:
@@ -1931,7 +1956,8 @@ paths:
         A replacement keeps the name's stored spelling. A Name in the body is optional and
         must equal the URL's ignoring case. References (nothing (a mapping makes no references)) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. ScaleS and ScaleT may be
+        negative (a mirrored texture); 0 is refused (422 R-MAP-3).
       security:
         - bearerAuth: [write]
       parameters:
@@ -2483,7 +2509,9 @@ paths:
         texture's uploads of that map: target longer edge low 512, std 1024 (or the texture's
         `StdEdge`), high twice std; the source is the upload of exactly that resolution, else
         the smallest upload at least as large, else the largest (never upscaled:
-        `X-Image-Width` and `X-Image-Height` give the real size). Colour is filtered in linear
+        `X-Image-Width` and `X-Image-Height` give the real size). When an upload of exactly
+        that map and resolution exists, every format of it has that upload's width and height
+        (another format is a conversion, not a resize). Colour is filtered in linear
         light, normal maps as unit vectors, data maps as plain values. `<map>_<res>` without an
         extension negotiates the format from `Accept` (WebP when accepted, else the source's)
         and answers `Vary: Accept`. The strong ETag derives from everything that makes the
@@ -2721,14 +2749,19 @@ components:
       name: project
       in: path
       required: true
-      description: The project's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      description: |
+        The project's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1
+        (longer than 128 characters: R-API-NAME-LENGTH).
       schema:
         $ref: './material-index.schema.json#/$defs/Name'
     EntityName:
       name: name
       in: path
       required: true
-      description: The entity's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      description: |
+        The entity's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1 to
+        GET, HEAD and DELETE, and 422 R-NAME-1 to PUT (longer than 128 characters:
+        R-API-NAME-LENGTH).
       schema:
         $ref: './material-index.schema.json#/$defs/Name'
     ImageFile:
@@ -2736,12 +2769,16 @@ components:
       in: path
       required: true
       description: |
-        The spec's file name `<map>_<res>.<ext>` (R-TEX-5); another name is 422 R-TEX-5. GET
-        also takes `<map>_<res>` without an extension (the format is negotiated from `Accept`);
-        PUT and DELETE need the extension.
+        The spec's file name `<map>_<res>.<ext>` (R-TEX-5), `<map>` one of diffuse,
+        diffuse_delta, metalness, normals, roughness, roughness_delta, sheen, alpha, `<res>`
+        low, std or high, `<ext>` png, jpg, jpeg or webp; in any case: a file is stored under
+        its canonical name (lower case, `.jpg` for JPEG; an upload under another spelling gets
+        an R-TEX-5 warning) and every spelling finds it. A PUT to another name is 422
+        R-NAME-1; GET and DELETE of one 404. GET also takes `<map>_<res>` without an extension
+        (the format is negotiated from `Accept`); PUT and DELETE need the extension.
       schema:
         type: string
-        pattern: '^(diffuse|diffuse_delta|metalness|normals|roughness|roughness_delta|sheen|alpha)_(low|std|high)(\.(png|jpg|jpeg|webp))?$'
+        pattern: '^[A-Za-z_]+_[A-Za-z]+(\.[A-Za-z]+)?$'
         examples: [diffuse_std.jpg, diffuse_std]
     TokenId:
       name: id
@@ -3220,7 +3257,10 @@ components:
           additionalProperties: true
         warnings:
           type: array
-          description: The should-rules the document breaks (kept from its last write).
+          description: |
+            The should-rules the document breaks: those found at its last write, and on a
+            material or metamaterial those found at read time (R-TEX-5: a map parameter naming
+            a texture without an image of that map).
           items:
             $ref: '#/components/schemas/Issue'
         links:
@@ -3731,7 +3771,7 @@ components:
       description: |
         No such project or entity (R-API-NOT-FOUND; also an entity of another kind than the
         path's; also a private project the caller may not read), or the name in the path is
-        not a valid name (R-NAME-1).
+        not a valid name (R-NAME-1, R-API-NAME-LENGTH).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
@@ -3787,7 +3827,8 @@ components:
     Invalid:
       description: |
         The document breaks must-rules: `errors` lists every one with its JSON pointer and rule
-        (R-PAR-1, R-ENT-2, R-IDX-1, R-API-SCHEMA, R-API-JSON-DEPTH, ...), `warnings` the
+        (R-PAR-1, R-ENT-2, R-IDX-1, R-NAME-1, R-API-NAME-LENGTH, R-API-SCHEMA, R-API-JSON-DEPTH,
+        R-API-JSON-NUL, R-API-JSON-DUPLICATE, R-API-JSON-NUMBER, ...), `warnings` the
         should-rules. Nothing was changed.
       headers:
         X-Request-Id:

@@ -66,3 +66,6 @@ target_include_directories(test_http_derivatives PRIVATE ${PROJECT_SOURCE_DIR}/t
 target_link_libraries(test_http_derivatives PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS Threads::Threads m)
 target_compile_options(test_http_derivatives PRIVATE -Wno-missing-field-initializers)
+
+# Every route with every error kind, recorded for contract_responses (tests/CMakeLists.txt).
+idmat_http_test(test_http_contract SOURCES test_contract.c LABELS contract)

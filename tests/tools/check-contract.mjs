@@ -204,6 +204,12 @@ function main() {
     if (x.method !== "HEAD") checkBody(x, response, headers, body, note, validatorAt, responsePtr);
   }
 
+  // For the reader, not a failure: the operations no test reached.
+  const unseen = [];
+  for (const [template, item] of Object.entries(doc.paths))
+    for (const m of METHODS) if (item[m] && !seen.has(`${m.toUpperCase()} ${template}`)) unseen.push(`${m.toUpperCase()} ${template}`);
+  if (unseen.length > 0) process.stdout.write(`not exercised by any test: ${unseen.join("; ")}\n`);
+
   if (mismatches.size === 0) {
     process.stdout.write(`check-contract: ${exchanges.length} exchanges, ${seen.size} operations, all as the contract says\n`);
     process.exit(0);
