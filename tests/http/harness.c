@@ -383,8 +383,8 @@ base64(const char *data, size_t len)
 }
 
 static void
-record_exchange(const char *url, const char *method, const char *const *headers,
-                bool with_token, const char *body, size_t body_len, const struct th_response *r)
+record_exchange(const char *url, const char *method, const char *const *headers, bool with_token,
+                const char *body, size_t body_len, const struct th_response *r)
 {
     const char *dir = getenv("IDMAT_CONTRACT_LOG");
     if (dir == NULL || dir[0] == '\0' || r->status == 0)
@@ -403,7 +403,8 @@ record_exchange(const char *url, const char *method, const char *const *headers,
     cJSON_AddNumberToObject(line, "status", (double)r->status);
     cJSON_AddStringToObject(line, "headers", r->headers);
     char ct[256];
-    bool image = th_header(r, "Content-Type", ct, sizeof ct) != NULL && strncmp(ct, "image/", 6) == 0;
+    bool image =
+        th_header(r, "Content-Type", ct, sizeof ct) != NULL && strncmp(ct, "image/", 6) == 0;
     cJSON_AddNumberToObject(line, "body_len", (double)r->body_len);
     if (!image) {
         char *b64 = base64(r->body, r->body_len);

@@ -64,7 +64,8 @@ ask(const char *token, const char *method, const char *path, const char *const *
     const char *body)
 {
     struct th_response r;
-    if (th_request_as(&server, token, method, path, headers, body, body ? strlen(body) : 0, &r) != 0)
+    if (th_request_as(&server, token, method, path, headers, body, body ? strlen(body) : 0, &r) !=
+        0)
         fail_msg("%s %s: no answer", method, path);
     long status = r.status;
     char buf[256];
@@ -88,15 +89,17 @@ make_project(void)
 {
     assert_int_equal(ask_json("POST", "/v1/projects", "{\"Name\":\"C\"}"), 201);
     assert_int_equal(ask_json("PUT", "/v1/projects/C/mappings/Plank", "{\"ScaleS\":2}"), 201);
-    assert_int_equal(ask_json("PUT", "/v1/projects/C/textures/Grain", "{\"Mapping\":\"Plank\"}"), 201);
-    assert_int_equal(ask_json("PUT", "/v1/projects/C/metamaterials/Wood",
-                              "{\"Taxonomy\":{\"mat\":\"oak\"}}"),
+    assert_int_equal(ask_json("PUT", "/v1/projects/C/textures/Grain", "{\"Mapping\":\"Plank\"}"),
                      201);
-    assert_int_equal(ask_json("PUT", "/v1/projects/C/materials/Oak",
-                              "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.4,\"Blue\":0.3},"
-                              "\"Metamaterial\":\"Wood\",\"Mapping\":{\"ScaleS\":2,\"Rotation\":90},"
-                              "\"Extensions\":{\"com.dealer\":{\"sku\":\"A1\"}}}"),
-                     201);
+    assert_int_equal(
+        ask_json("PUT", "/v1/projects/C/metamaterials/Wood", "{\"Taxonomy\":{\"mat\":\"oak\"}}"),
+        201);
+    assert_int_equal(
+        ask_json("PUT", "/v1/projects/C/materials/Oak",
+                 "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.4,\"Blue\":0.3},"
+                 "\"Metamaterial\":\"Wood\",\"Mapping\":{\"ScaleS\":2,\"Rotation\":90},"
+                 "\"Extensions\":{\"com.dealer\":{\"sku\":\"A1\"}}}"),
+        201);
     assert_int_equal(ask_json("POST", "/v1/tokens", "{\"scope\":\"read\",\"name\":\"contract\"}"),
                      201);
 }
@@ -163,8 +166,8 @@ test_every_operation_refuses_bad_bodies(void **state)
             const char *method = methods[m];
             if (strstr(rt->methods, method) == NULL)
                 continue;
-            bool takes_json = rt->json_body && strcmp(method, "GET") != 0 &&
-                              strcmp(method, "DELETE") != 0;
+            bool takes_json =
+                rt->json_body && strcmp(method, "GET") != 0 && strcmp(method, "DELETE") != 0;
             if (!takes_json) {
                 /* a body where the route takes none; an image PUT takes any */
                 if (strcmp(method, "PUT") != 0)
@@ -206,9 +209,8 @@ test_merge_patch_examples_are_accepted(void **state)
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
         if (ask(server.token, "PATCH", cases[i].path, hdrs, cases[i].patch) != 200)
             fail_msg("PATCH %s %s was refused", cases[i].path, cases[i].patch);
-    assert_int_equal(ask(server.token, "GET", "/v1/projects/C/materials/Oak?resolved=true", NULL,
-                         NULL),
-                     200);
+    assert_int_equal(
+        ask(server.token, "GET", "/v1/projects/C/materials/Oak?resolved=true", NULL, NULL), 200);
 }
 
 int
