@@ -397,7 +397,9 @@ record_exchange(const char *url, const char *method, const char *const *headers,
     cJSON_AddStringToObject(line, "path", path ? path : "/");
     cJSON *req = cJSON_AddArrayToObject(line, "request_headers");
     for (size_t i = 0; headers != NULL && headers[i] != NULL; i++)
-        cJSON_AddItemToArray(req, cJSON_CreateString(headers[i]));
+        cJSON_AddItemToArray(req, cJSON_CreateString(strncasecmp(headers[i], "Authorization:", 14)
+                                                         ? headers[i]
+                                                         : "Authorization: (not recorded)"));
     cJSON_AddBoolToObject(line, "token", with_token);
     cJSON_AddNumberToObject(line, "request_body_len", (double)(body ? body_len : 0));
     cJSON_AddNumberToObject(line, "status", (double)r->status);

@@ -3,6 +3,10 @@
  * `idmatd serve --port 0 --port-file ... --data-dir ...` on a temporary data directory, waits
  * until it listens, and talks to it with libcurl. Not thread-safe: one test thread per process,
  * except th_request(), which may run from several threads at once.
+ *
+ * With $IDMAT_CONTRACT_LOG set to a directory, every exchange of th_request*() is appended to
+ * <dir>/<program>.<pid>.jsonl for the contract check (tests/tools/check-contract.mjs); ctest
+ * sets it for every HTTP test. Raw connections (th_connect) are not recorded.
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
