@@ -3747,15 +3747,20 @@ components:
           $ref: '#/components/headers/Allow'
     HeadProblem:
       description: |
-        The status and headers the GET's problem answer would have (`WWW-Authenticate` on 401,
-        `Retry-After` on 503), without the body.
+        The status and headers the GET's problem answer would have (`WWW-Authenticate` on 401
+        and 403, `Content-Range` on 416, `Retry-After` on 503), without the
+        body.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
         WWW-Authenticate:
           $ref: '#/components/headers/WWW-Authenticate'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
         Retry-After:
           $ref: '#/components/headers/Retry-After'
+        Vary:
+          $ref: '#/components/headers/Vary'
     Forbidden:
       description: The token lacks the scope, or is bound to another project (R-API-SCOPE, `insufficient_scope`).
       headers:
