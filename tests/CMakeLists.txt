@@ -33,7 +33,10 @@ set_tests_properties(lint_openapi PROPERTIES LABELS lint TIMEOUT 120
 # contract_responses (FIXTURES_CLEANUP) runs after the last of them, also with -j, and checks
 # every recorded response against its operation in openapi.yaml: status listed, required headers
 # present, body valid. It fails on an empty recording.
-find_program(IDMAT_NODE node REQUIRED)
+find_program(IDMAT_NODE node) # not REQUIRED: `make run` configures without npm's tools
+if(NOT IDMAT_NODE)
+  set(IDMAT_NODE node)
+endif()
 add_test(NAME contract_log_reset
   COMMAND sh -c "rm -rf '${IDMAT_CONTRACT_LOG}' && mkdir -p '${IDMAT_CONTRACT_LOG}'")
 set_tests_properties(contract_log_reset PROPERTIES LABELS contract FIXTURES_SETUP contract_log)
