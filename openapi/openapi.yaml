@@ -43,6 +43,11 @@ info:
     | R-API-BODY-SIZE | 413 | the request body is larger than the route allows: `--max-json-bytes` on JSON routes, nothing on the others. A declared `Content-Length` is refused before the body is read; a chunked body as soon as it grows past the limit |
     | R-API-JSON | 400 | the body is missing or is not JSON (the message gives line and column) |
     | R-API-JSON-DEPTH | 422 | the body nests deeper than `--max-json-depth` |
+    | R-API-JSON-UTF8 | 400 | the body is not valid UTF-8, or a `\u` escape is a lone surrogate |
+    | R-API-JSON-NUL | 422 | a string or a member name holds U+0000 (`\u0000`) |
+    | R-API-JSON-DUPLICATE | 422 | an object names a member twice |
+    | R-API-JSON-NUMBER | 422 | a number lies outside what a finite double holds (`1e999`) |
+    | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
@@ -54,9 +59,18 @@ info:
     | R-API-IMAGE-SCANS | 422 | a progressive JPEG has more scans than the server decodes (100): save it as baseline |
     | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
 
-    A name in the path that is not a valid name is answered 404 with rule R-NAME-1: nothing by
+    A GET, HEAD or DELETE of a name in the path that is not a valid name is answered 404 with
+    rule R-NAME-1; a PUT to one (entity or image file) 422 R-NAME-1. A path holding `%00` is
+    answered 400. Nothing by
     that name can exist. When the database is busy or the server is out of memory the answer
     is 503 with `Retry-After`.
+
+    ## JSON
+    Bodies are UTF-8 JSON (RFC 8259) read strictly: no U+0000 in strings or member names
+    (422 R-API-JSON-NUL), no invalid UTF-8 or lone surrogate escapes (400 R-API-JSON-UTF8), no
+    member given twice (422 R-API-JSON-DUPLICATE), every number a finite double (422
+    R-API-JSON-NUMBER). Answers print every number in the shortest form that reads back as
+    the same double (`0.1`, not `0.10000000000000001`).
 
     ## Versions: ETag, If-Match, If-None-Match
     Every write in a project raises the project's revision, and the entity written takes that
@@ -121,6 +135,8 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/json:
               schema:
@@ -130,10 +146,57 @@ paths:
                   status:
                     type: string
                     const: ok
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
-        '4XX':
-          $ref: '#/components/responses/Problem'
+    head:
+      tags: [service]
+      operationId: headHealth
+      summary: Health check, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The service and its database work.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsHealth
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1:
     get:
       tags: [service]
@@ -151,8 +214,55 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Root'
-        '4XX':
-          $ref: '#/components/responses/Problem'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headRoot
+      summary: API root, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The API root.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsRoot
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /material-index.schema.json:
     get:
       tags: [service]
@@ -168,12 +278,65 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/schema+json:
               schema:
                 type: object
-        '4XX':
-          $ref: '#/components/responses/Problem'
+                description: A JSON Schema 2020-12 document.
+                additionalProperties: true
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headIndexSchema
+      summary: The JSON Schema of the material index, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The schema.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsIndexSchema
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /metrics:
     get:
       tags: [service]
@@ -228,10 +391,62 @@ paths:
                 # HELP idmatd_derive_running Derivative jobs being computed.
                 # TYPE idmatd_derive_running gauge
                 idmatd_derive_running 1
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headMetrics
+      summary: Counters for monitoring, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The counters.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsMetrics
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /openapi.yaml:
     get:
       tags: [service]
@@ -244,12 +459,63 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/yaml:
               schema:
                 type: string
-        '4XX':
-          $ref: '#/components/responses/Problem'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [service]
+      operationId: headOpenApi
+      summary: This document, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      responses:
+        '200':
+          description: The OpenAPI 3.1 description of idmatd.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [service]
+      operationId: optionsOpenApi
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1/projects:
     get:
       tags: [projects]
@@ -272,6 +538,12 @@ paths:
                 $ref: '#/components/schemas/ProjectPage'
         '400':
           $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -312,6 +584,8 @@ paths:
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '413':
@@ -320,6 +594,48 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [projects]
+      operationId: headListProjects
+      summary: List the projects, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of projects.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [projects]
+      operationId: optionsListProjects
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}:
@@ -349,12 +665,18 @@ paths:
                 $ref: '#/components/schemas/Project'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     patch:
@@ -397,6 +719,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -419,14 +743,69 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [projects]
+      operationId: headProject
+      summary: Read a project, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The project.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [projects]
+      operationId: optionsProject
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -459,15 +838,21 @@ paths:
           content:
             application/json:
               schema:
-                $ref: './material-index.schema.json'
+                $ref: './material-index.schema.json#/$defs/MaterialIndex'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -482,7 +867,8 @@ paths:
         (`/Materials/12/DiffuseMap`). `Project` is optional; when given it must be this
         project's name. An entity whose name and kind stay is updated in place and keeps its
         revision (and ETag) when its document did not change; entities not in the index are
-        deleted.
+        deleted. The index is checked as PUTs of its entities are, AlphaMap without effective
+        Overlay true included (422).
       security:
         - bearerAuth: [write]
       parameters:
@@ -492,7 +878,7 @@ paths:
         content:
           application/json:
             schema:
-              $ref: './material-index.schema.json'
+              $ref: './material-index.schema.json#/$defs/MaterialIndex'
             examples:
               small:
                 value:
@@ -532,6 +918,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -542,6 +930,57 @@ paths:
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [index]
+      operationId: headIndex
+      summary: Read the whole project as a material index, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The material index.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [index]
+      operationId: optionsIndex
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens:
@@ -558,14 +997,22 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
           content:
             application/json:
               schema:
                 $ref: '#/components/schemas/TokenPage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -593,6 +1040,8 @@ paths:
           headers:
             X-Request-Id:
               $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
             Location:
               $ref: '#/components/headers/Location'
           content:
@@ -605,12 +1054,58 @@ paths:
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [tokens]
+      operationId: headListTokens
+      summary: List the bearer tokens, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: All tokens, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [tokens]
+      operationId: optionsListTokens
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens/{id}:
@@ -632,12 +1127,18 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/Token'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     delete:
@@ -650,12 +1151,60 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [tokens]
+      operationId: headToken
+      summary: Read a token, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - bearerAuth: [admin]
+      responses:
+        '200':
+          description: The token, without its secret.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [tokens]
+      operationId: optionsToken
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -693,6 +1242,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [materials]
+      operationId: headListMaterials
+      summary: List the materials, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of materials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [materials]
+      operationId: optionsListMaterials
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}:
@@ -705,9 +1307,11 @@ paths:
       summary: Read a material
       description: |
         The material's envelope with its document as stored. With `resolved=true` the
-        envelope also carries `resolved`: the document with its metamaterial's members
-        added where the material lacks them (R-META-1); its ETag then changes with the
-        metamaterial too.
+        envelope also carries `resolved`: the document with all its metamaterial's members
+        (material parameters and the metamaterial's own) added where the material lacks them,
+        the material's own values winning (R-META-1); its ETag then changes with the
+        metamaterial too. `warnings` also holds what is found at read time: R-TEX-5 when a map
+        parameter names a texture that has no image of that map.
       security:
         - {}
         - bearerAuth: [read]
@@ -728,12 +1332,18 @@ paths:
                 $ref: '#/components/schemas/MaterialEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -745,7 +1355,11 @@ paths:
         A replacement keeps the name's stored spelling. A Name in the body is optional and
         must equal the URL's ignoring case. References (its texture maps, Mapping (when a name) and Metamaterial) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. An AlphaMap needs Overlay true
+        (the effective one: the material's, else its metamaterial's): 422 otherwise. Warnings
+        (R-PAR, R-TEX-5): Alpha below 1 or any AlphaMap; Diffuse more than 0.05 in a channel
+        from the mean of its DiffuseMap's image; a map naming a texture without an image of
+        that map.
       security:
         - bearerAuth: [write]
       parameters:
@@ -770,6 +1384,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -795,7 +1411,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MaterialMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MaterialStored'
@@ -807,6 +1423,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -829,16 +1447,72 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [materials]
+      operationId: headMaterial
+      summary: Read a material, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/Resolved'
+      responses:
+        '200':
+          description: The material.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [materials]
+      operationId: optionsMaterial
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -876,6 +1550,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [metamaterials]
+      operationId: headListMetamaterials
+      summary: List the metamaterials, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of metamaterials.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [metamaterials]
+      operationId: optionsListMetamaterials
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/metamaterials/{name}:
@@ -906,12 +1633,18 @@ paths:
                 $ref: '#/components/schemas/MetamaterialEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -921,9 +1654,13 @@ paths:
       description: |
         Creates the metamaterial (201 with Location) or replaces its document (200); idempotent.
         A replacement keeps the name's stored spelling. A Name in the body is optional and
-        must equal the URL's ignoring case. References (its texture maps, DeltaMapping and SheenMapping) must name
+        must equal the URL's ignoring case. Besides its own members a metamaterial may carry
+        every material parameter (Diffuse, Specular, Shininess, Emission, Alpha, Ambient, every
+        map, Mapping, Size), which its materials inherit where they lack them. References (its texture maps, Mapping, DeltaMapping and SheenMapping) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. An AlphaMap needs Overlay true
+        wherever it takes effect: a change that leaves a material of this metamaterial with an
+        effective AlphaMap but no effective Overlay true is 422, listing the materials.
       security:
         - bearerAuth: [write]
       parameters:
@@ -948,6 +1685,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -973,7 +1712,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MetamaterialMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MetamaterialStored'
@@ -985,6 +1724,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1007,16 +1748,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [metamaterials]
+      operationId: headMetamaterial
+      summary: Read a metamaterial, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The metamaterial.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [metamaterials]
+      operationId: optionsMetamaterial
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1054,6 +1850,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [mappings]
+      operationId: headListMappings
+      summary: List the mappings, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of mappings.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [mappings]
+      operationId: optionsListMappings
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings/{name}:
@@ -1084,12 +1933,18 @@ paths:
                 $ref: '#/components/schemas/MappingEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1101,7 +1956,8 @@ paths:
         A replacement keeps the name's stored spelling. A Name in the body is optional and
         must equal the URL's ignoring case. References (nothing (a mapping makes no references)) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
-        entity of any kind has, ignoring case, is 409 R-NAME-2.
+        entity of any kind has, ignoring case, is 409 R-NAME-2. ScaleS and ScaleT may be
+        negative (a mirrored texture); 0 is refused (422 R-MAP-3).
       security:
         - bearerAuth: [write]
       parameters:
@@ -1126,6 +1982,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -1151,7 +2009,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/MappingMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/MappingStored'
@@ -1163,6 +2021,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1185,16 +2045,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [mappings]
+      operationId: headMapping
+      summary: Read a mapping, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The mapping.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [mappings]
+      operationId: optionsMapping
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1232,6 +2147,59 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headListTextures
+      summary: List the textures, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+        - $ref: '#/components/parameters/Q'
+      responses:
+        '200':
+          description: A page of textures.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsListTextures
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}:
@@ -1262,12 +2230,18 @@ paths:
                 $ref: '#/components/schemas/TextureEntity'
         '304':
           $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1304,6 +2278,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/NameTaken'
         '412':
@@ -1329,7 +2305,7 @@ paths:
       parameters:
         - $ref: '#/components/parameters/IfMatch'
       requestBody:
-        $ref: '#/components/requestBodies/MergePatch'
+        $ref: '#/components/requestBodies/TextureMergePatch'
       responses:
         '200':
           $ref: '#/components/responses/TextureStored'
@@ -1341,6 +2317,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1363,16 +2341,71 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '409':
           $ref: '#/components/responses/Referenced'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headTexture
+      summary: Read a texture, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The texture.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsTexture
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -1399,12 +2432,63 @@ paths:
             application/json:
               schema:
                 $ref: '#/components/schemas/ImagePage'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headListTextureImages
+      summary: List a texture's image files, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      responses:
+        '200':
+          description: The texture's images, on one page.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsListTextureImages
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images/{file}:
@@ -1425,7 +2509,9 @@ paths:
         texture's uploads of that map: target longer edge low 512, std 1024 (or the texture's
         `StdEdge`), high twice std; the source is the upload of exactly that resolution, else
         the smallest upload at least as large, else the largest (never upscaled:
-        `X-Image-Width` and `X-Image-Height` give the real size). Colour is filtered in linear
+        `X-Image-Width` and `X-Image-Height` give the real size). When an upload of exactly
+        that map and resolution exists, every format of it has that upload's width and height
+        (another format is a conversion, not a resize). Colour is filtered in linear
         light, normal maps as unit vectors, data maps as plain values. `<map>_<res>` without an
         extension negotiates the format from `Accept` (WebP when accepted, else the source's)
         and answers `Vary: Accept`. The strong ETag derives from everything that makes the
@@ -1454,12 +2540,18 @@ paths:
           $ref: '#/components/responses/ImageFile'
         '304':
           $ref: '#/components/responses/ImageNotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '416':
           $ref: '#/components/responses/RangeNotSatisfiable'
         '422':
@@ -1528,6 +2620,8 @@ paths:
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
@@ -1535,7 +2629,7 @@ paths:
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
-          $ref: '#/components/responses/Invalid'
+          $ref: '#/components/responses/ImageInvalid'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -1565,18 +2659,80 @@ paths:
       responses:
         '204':
           $ref: '#/components/responses/Deleted'
+        '400':
+          $ref: '#/components/responses/BadRequest'
         '401':
           $ref: '#/components/responses/Unauthorized'
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
           $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '412':
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
         '422':
           $ref: '#/components/responses/Invalid'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [textures]
+      operationId: headTextureImage
+      summary: Download an image file, or a derivative of one, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - name: Range
+          in: header
+          description: One byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`.
+          schema:
+            type: string
+            examples: [bytes=0-1023]
+      responses:
+        '200':
+          $ref: '#/components/responses/ImageFileHead'
+        '206':
+          $ref: '#/components/responses/ImageFileHead'
+        '304':
+          $ref: '#/components/responses/ImageNotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '416':
+          $ref: '#/components/responses/HeadProblem'
+        '422':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [textures]
+      operationId: optionsTextureImage
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
 components:
@@ -1593,14 +2749,19 @@ components:
       name: project
       in: path
       required: true
-      description: The project's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      description: |
+        The project's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1
+        (longer than 128 characters: R-API-NAME-LENGTH).
       schema:
         $ref: './material-index.schema.json#/$defs/Name'
     EntityName:
       name: name
       in: path
       required: true
-      description: The entity's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1.
+      description: |
+        The entity's name, case-tolerant. A string that is not a valid name is 404 R-NAME-1 to
+        GET, HEAD and DELETE, and 422 R-NAME-1 to PUT (longer than 128 characters:
+        R-API-NAME-LENGTH).
       schema:
         $ref: './material-index.schema.json#/$defs/Name'
     ImageFile:
@@ -1608,12 +2769,16 @@ components:
       in: path
       required: true
       description: |
-        The spec's file name `<map>_<res>.<ext>` (R-TEX-5); another name is 422 R-TEX-5. GET
-        also takes `<map>_<res>` without an extension (the format is negotiated from `Accept`);
-        PUT and DELETE need the extension.
+        The spec's file name `<map>_<res>.<ext>` (R-TEX-5), `<map>` one of diffuse,
+        diffuse_delta, metalness, normals, roughness, roughness_delta, sheen, alpha, `<res>`
+        low, std or high, `<ext>` png, jpg, jpeg or webp; in any case: a file is stored under
+        its canonical name (lower case, `.jpg` for JPEG; an upload under another spelling gets
+        an R-TEX-5 warning) and every spelling finds it. A PUT to another name is 422
+        R-NAME-1; GET and DELETE of one 404. GET also takes `<map>_<res>` without an extension
+        (the format is negotiated from `Accept`); PUT and DELETE need the extension.
       schema:
         type: string
-        pattern: '^(diffuse|diffuse_delta|metalness|normals|roughness|roughness_delta|sheen|alpha)_(low|std|high)(\.(png|jpg|jpeg|webp))?$'
+        pattern: '^[A-Za-z_]+_[A-Za-z]+(\.[A-Za-z]+)?$'
         examples: [diffuse_std.jpg, diffuse_std]
     TokenId:
       name: id
@@ -1648,10 +2813,13 @@ components:
     Resolved:
       name: resolved
       in: query
-      description: '`true` (or `1`) adds `resolved`: the material with its metamaterial merged in.'
+      description: |
+        `true` or `1` adds `resolved`: the material with its metamaterial merged in; anything
+        else (`false`, `0`, absent) leaves it out.
       schema:
-        type: boolean
-        default: false
+        type: string
+        enum: ['true', 'false', '1', '0']
+        default: 'false'
     IfMatch:
       name: If-Match
       in: header
@@ -1677,7 +2845,8 @@ components:
         const: '*'
   headers:
     X-Request-Id:
-      description: The id of this request, as in the access log.
+      description: The id of this request, as in the access log; on every response.
+      required: true
       schema:
         type: string
         pattern: '^[A-Za-z0-9._-]{1,64}$'
@@ -1685,6 +2854,7 @@ components:
       description: |
         The strong entity tag of the version answered (project and revision); send it in
         If-Match to write conditionally, in If-None-Match to read conditionally.
+      required: true
       schema:
         type: string
         examples: ['"1.42"']
@@ -1728,35 +2898,101 @@ components:
     Cache-Control:
       description: |
         How long the answer may be kept: stored files `public, max-age=3600` (private projects
-        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`),
-        `/metrics` `no-store`. Refusals and 503 answers carry none.
+        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`);
+        `/openapi.yaml` and `/material-index.schema.json` `public, max-age=300`; `/healthz`,
+        `/metrics` and the token routes that list or create tokens `no-store`. Refusals and
+        503 answers carry none.
       schema:
         type: string
         examples: ['public, max-age=86400']
     Allow:
       description: The methods the resource allows.
+      required: true
       schema:
         type: string
         examples: ['GET, HEAD, PUT, PATCH, DELETE, OPTIONS']
     WWW-Authenticate:
-      description: A Bearer challenge (RFC 6750).
+      description: A Bearer challenge (RFC 6750); on every 401, and on the 400 of a token in the query.
       schema:
         type: string
         examples: ['Bearer realm="idmatd", error="invalid_token"']
+    Challenge:
+      description: The Bearer challenge (RFC 6750) of a 401, always sent.
+      required: true
+      schema:
+        type: string
+        examples: ['Bearer realm="idmatd", error="invalid_token"']
+    Accept-Ranges:
+      description: '`bytes` on a stored file: it can be fetched in ranges.'
+      schema:
+        type: string
+        enum: [bytes, none]
   requestBodies:
-    MergePatch:
+    MaterialMergePatch:
       required: true
       description: |
-        A JSON merge patch (RFC 7396) of the entity's document: members given replace (objects
-        merge member by member), `null` removes a member. The result must be a valid document
-        of the kind; a Name in it must equal the entity's, ignoring case.
+        A JSON merge patch (RFC 7396) of the material's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Material
+        document; a Name in it must equal the entity's, ignoring case.
       content:
         application/merge-patch+json:
           schema:
             $ref: '#/components/schemas/MergePatch'
           examples:
-            alpha:
-              value: {Alpha: 0.5, Specular: null}
+            patch:
+              summary: sets Shininess, removes Specular
+              value: {Shininess: 16, Specular: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    MetamaterialMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the metamaterial's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Metamaterial
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets DoNotRescale, removes SheenMapping
+              value: {DoNotRescale: true, SheenMapping: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    MappingMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the mapping's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Mapping
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets ScaleS, removes Rotation
+              value: {ScaleS: 2, Rotation: null}
+        application/json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+    TextureMergePatch:
+      required: true
+      description: |
+        A JSON merge patch (RFC 7396) of the texture's document: members given replace (objects
+        merge member by member), `null` removes a member. The result must be a valid Texture
+        document; a Name in it must equal the entity's, ignoring case.
+      content:
+        application/merge-patch+json:
+          schema:
+            $ref: '#/components/schemas/MergePatch'
+          examples:
+            patch:
+              summary: sets StdEdge and PatchSize
+              value: {StdEdge: 2048, PatchSize: {Width: 0.64, Height: 0.64}}
         application/json:
           schema:
             $ref: '#/components/schemas/MergePatch'
@@ -1847,6 +3083,16 @@ components:
               type: array
               items:
                 $ref: '#/components/schemas/Issue'
+    ImageProblem:
+      description: A 422 problem of an image; `errors` and `warnings` say where by `path`.
+      allOf:
+        - $ref: '#/components/schemas/Problem'
+        - type: object
+          properties:
+            warnings:
+              type: array
+              items:
+                $ref: '#/components/schemas/ProblemError'
     ReferencedProblem:
       description: A 409 problem of a delete refused because other entities refer to the entity.
       allOf:
@@ -1904,6 +3150,7 @@ components:
       description: public projects can be read anonymously; private ones need a read token.
     ProjectCreate:
       type: object
+      description: A new project; only Name is needed (Title defaults to "", Visibility to public).
       required: [Name]
       additionalProperties: false
       properties:
@@ -1912,7 +3159,7 @@ components:
         Title:
           type: string
           maxLength: 512
-          default: ''
+          description: Optional; the project's Title is "" when it is absent.
         Visibility:
           $ref: '#/components/schemas/Visibility'
     ProjectPatch:
@@ -1950,31 +3197,41 @@ components:
         links:
           type: object
           required: [self, index, materials, metamaterials, mappings, textures]
+          properties:
+            self:
+              type: string
+            index:
+              type: string
+            materials:
+              type: string
+            metamaterials:
+              type: string
+            mappings:
+              type: string
+            textures:
+              type: string
           additionalProperties:
             type: string
-    Page:
+    Next:
+      type: [string, 'null']
+      description: The next page's path with its cursor; null on the last page.
+      examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
+    ProjectPage:
       type: object
       required: [items, next]
       properties:
         items:
           type: array
+          items:
+            $ref: '#/components/schemas/Project'
         next:
-          type: [string, 'null']
-          description: The next page's path with its cursor; null on the last page.
-          examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
-    ProjectPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Project'
+          $ref: '#/components/schemas/Next'
     MergePatch:
       type: object
-      description: Members of the kind's document; null removes one.
-      examples:
-        - {Alpha: 0.5, Specular: null}
+      description: |
+        A JSON merge patch (RFC 7396): members of the kind's document, objects merged member by
+        member, `null` removing one. Open: the result is validated as a document of the kind.
+      additionalProperties: true
     Entity:
       type: object
       description: |
@@ -1996,9 +3253,14 @@ components:
           $ref: '#/components/schemas/Time'
         document:
           type: object
+          description: The document as stored; its schema is the kind's (see MaterialEntity, ...).
+          additionalProperties: true
         warnings:
           type: array
-          description: The should-rules the document breaks (kept from its last write).
+          description: |
+            The should-rules the document breaks: those found at its last write, and on a
+            material or metamaterial those found at read time (R-TEX-5: a map parameter naming
+            a texture without an image of that map).
           items:
             $ref: '#/components/schemas/Issue'
         links:
@@ -2071,13 +3333,15 @@ components:
               description: The secret, shown only in this answer.
               examples: [idmat_3q2-7wX…]
     TokenPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Token'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/Token'
+        next:
+          $ref: '#/components/schemas/Next'
     Image:
       type: object
       required: [file, map, res, format, width, height, channels, bytes, sha256, links]
@@ -2131,13 +3395,15 @@ components:
             self:
               type: string
     ImagePage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/Image'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/Image'
+        next:
+          $ref: '#/components/schemas/Next'
     IndexResult:
       type: object
       required: [project, revision, counts, warnings]
@@ -2165,19 +3431,77 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Material'
             resolved:
-              type: object
-              description: |
-                With `resolved=true`: the document with every member of its metamaterial but
-                Name and Extensions added where the material lacks it (R-META-1). Values are
-                copied as they are, so it is a view for reading, not a document to PUT.
+              $ref: '#/components/schemas/ResolvedMaterial'
+    ResolvedMaterial:
+      type: object
+      description: |
+        With `resolved=true`: the material as a renderer needs it, a Material document with
+        every member of its metamaterial but Name and Extensions added where the material lacks
+        it (R-META-1): the material parameters (Diffuse, Specular, ..., every map, Mapping,
+        Size), which the material's own values override, and the metamaterial's own
+        (DeltaMapping, SheenMapping, DoNotRescale, Overlay, Taxonomy). Values are copied as
+        they are, so it is a view for reading, not a document to PUT.
+      additionalProperties: false
+      properties:
+        Name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Ambient:
+          $ref: './material-index.schema.json#/$defs/Unit'
+        Diffuse:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Specular:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Shininess:
+          type: number
+          minimum: 1
+        Emission:
+          $ref: './material-index.schema.json#/$defs/Colour'
+        Alpha:
+          $ref: './material-index.schema.json#/$defs/Unit'
+        DiffuseMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        RoughnessMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        MetalnessMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        NormalMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        SheenMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        AlphaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        DiffuseDeltaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        RoughnessDeltaMap:
+          $ref: './material-index.schema.json#/$defs/TextureRef'
+        Mapping:
+          $ref: './material-index.schema.json#/$defs/MappingUse'
+        Size:
+          $ref: './material-index.schema.json#/$defs/Size'
+        Metamaterial:
+          $ref: './material-index.schema.json#/$defs/MetamaterialRef'
+        DeltaMapping:
+          $ref: './material-index.schema.json#/$defs/MappingRef'
+        SheenMapping:
+          $ref: './material-index.schema.json#/$defs/MappingRef'
+        DoNotRescale:
+          type: boolean
+        Overlay:
+          type: boolean
+        Taxonomy:
+          $ref: './material-index.schema.json#/$defs/Taxonomy'
+        Extensions:
+          $ref: './material-index.schema.json#/$defs/Extensions'
     MaterialPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MaterialEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MaterialEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     MetamaterialEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2188,13 +3512,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Metamaterial'
     MetamaterialPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MetamaterialEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MetamaterialEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     MappingEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2205,13 +3531,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Mapping'
     MappingPage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/MappingEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/MappingEntity'
+        next:
+          $ref: '#/components/schemas/Next'
     TextureEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -2222,13 +3550,15 @@ components:
             document:
               $ref: './material-index.schema.json#/$defs/Texture'
     TexturePage:
-      allOf:
-        - $ref: '#/components/schemas/Page'
-        - type: object
-          properties:
-            items:
-              items:
-                $ref: '#/components/schemas/TextureEntity'
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/TextureEntity'
+        next:
+          $ref: '#/components/schemas/Next'
   responses:
     MaterialStored:
       description: The material as stored now.
@@ -2366,30 +3696,11 @@ components:
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
-    Problem:
-      description: |
-        An error: 404 (R-API-ROUTE), 405 with `Allow` (R-API-METHOD), 413 (R-API-BODY-SIZE),
-        or another 4xx/5xx problem.
-      headers:
-        X-Request-Id:
-          $ref: '#/components/headers/X-Request-Id'
-        Allow:
-          $ref: '#/components/headers/Allow'
-      content:
-        application/problem+json:
-          schema:
-            $ref: '#/components/schemas/Problem'
     BadRequest:
-      description: The body is not JSON (R-API-JSON) or a query parameter is invalid (R-API-QUERY).
-      headers:
-        X-Request-Id:
-          $ref: '#/components/headers/X-Request-Id'
-      content:
-        application/problem+json:
-          schema:
-            $ref: '#/components/schemas/Problem'
-    Unauthorized:
-      description: The route needs a token and none, or an unknown, expired or revoked one was sent (R-API-AUTH).
+      description: |
+        The body is not JSON (R-API-JSON) or not UTF-8 (R-API-JSON-UTF8), a query parameter is
+        invalid (R-API-QUERY), a token was sent in the query string (R-API-AUTH, with a
+        `WWW-Authenticate` challenge), or the path holds `%00`.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
@@ -2399,11 +3710,64 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/Problem'
+    Unauthorized:
+      description: |
+        The route needs a token and none was sent, or an unknown, expired or revoked one, or
+        credentials that are not a bearer token (R-API-AUTH); also on a public route, where a
+        bad token is never ignored.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/Challenge'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    MethodNotAllowed:
+      description: |
+        The method is not one the resource allows (R-API-METHOD); `Allow` lists those it does.
+        Listed on every operation for the generated clients; it answers a request whose method
+        is none of the path's operations.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Allow:
+          $ref: '#/components/headers/Allow'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    Options:
+      description: The methods the resource allows; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Allow:
+          $ref: '#/components/headers/Allow'
+    HeadProblem:
+      description: |
+        The status and headers the GET's problem answer would have (`WWW-Authenticate` on 401
+        and 403, `Content-Range` on 416, `Retry-After` on 503), without the
+        body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/WWW-Authenticate'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+        Vary:
+          $ref: '#/components/headers/Vary'
     Forbidden:
       description: The token lacks the scope, or is bound to another project (R-API-SCOPE, `insufficient_scope`).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
+        WWW-Authenticate:
+          $ref: '#/components/headers/Challenge'
       content:
         application/problem+json:
           schema:
@@ -2412,7 +3776,7 @@ components:
       description: |
         No such project or entity (R-API-NOT-FOUND; also an entity of another kind than the
         path's; also a private project the caller may not read), or the name in the path is
-        not a valid name (R-NAME-1).
+        not a valid name (R-NAME-1, R-API-NAME-LENGTH).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
@@ -2468,7 +3832,8 @@ components:
     Invalid:
       description: |
         The document breaks must-rules: `errors` lists every one with its JSON pointer and rule
-        (R-PAR-1, R-ENT-2, R-IDX-1, R-API-SCHEMA, R-API-JSON-DEPTH, ...), `warnings` the
+        (R-PAR-1, R-ENT-2, R-IDX-1, R-NAME-1, R-API-NAME-LENGTH, R-API-SCHEMA, R-API-JSON-DEPTH,
+        R-API-JSON-NUL, R-API-JSON-DUPLICATE, R-API-JSON-NUMBER, ...), `warnings` the
         should-rules. Nothing was changed.
       headers:
         X-Request-Id:
@@ -2477,6 +3842,19 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/ValidationProblem'
+    ImageInvalid:
+      description: |
+        The image breaks must-rules of its map (R-PAR-1 grey maps grey, R-TEX-1, R-TEX-3,
+        R-API-IMAGE-SIZE, R-API-IMAGE-SCANS, ...) or the file name is not the spec's (R-TEX-5):
+        `errors` lists each, `warnings` the should-rules (R-TEX-2, R-TEX-6, ...); each names
+        the image by its `path`. Nothing was stored.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/ImageProblem'
     Unavailable:
       description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
       headers:
@@ -2510,6 +3888,8 @@ components:
           $ref: '#/components/headers/X-Request-Id'
         ETag:
           $ref: '#/components/headers/ETag'
+        Accept-Ranges:
+          $ref: '#/components/headers/Accept-Ranges'
         Cache-Control:
           $ref: '#/components/headers/Cache-Control'
         Content-Range:
@@ -2533,6 +3913,27 @@ components:
           schema:
             type: string
             contentMediaType: image/webp
+    ImageFileHead:
+      description: |
+        The headers of the image file, without its body; or the range of it asked for (206, with Content-Range, stored files
+        only). A stored file's ETag is its SHA-256; a derivative's is derived from its cache key.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Accept-Ranges:
+          $ref: '#/components/headers/Accept-Ranges'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
+        Content-Range:
+          $ref: '#/components/headers/Content-Range'
+        X-Image-Width:
+          $ref: '#/components/headers/X-Image-Width'
+        X-Image-Height:
+          $ref: '#/components/headers/X-Image-Height'
+        Vary:
+          $ref: '#/components/headers/Vary'
     RangeNotSatisfiable:
       description: The Range lies outside the file (R-API-RANGE); Content-Range gives its size.
       headers:
