@@ -5,3 +5,4 @@ idmat_unit_test(test_model_patch SOURCES test_patch.c LIBS idmat_model)
 # Every allocation made to fail in turn: malloc and friends wrapped at link time.
 idmat_unit_test(test_model_oom SOURCES test_oom.c
   LIBS idmat_model "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc" LABELS fault)
+idmat_unit_test(test_model_json SOURCES test_json.c LIBS idmat_model m)
