@@ -54,11 +54,12 @@ struct api_ctx {
     struct db *db;
     size_t max_json_bytes;     /* request body limit of JSON routes */
     int max_json_depth;        /* nesting limit of JSON bodies */
+    size_t max_json_nodes;     /* most values in a JSON body (413 beyond); 0 = no limit */
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;
     int icc_mode; /* enum img_icc_mode: what to do with embedded colour profiles */
-    struct api_derive_pool *derive;            /* the derivative workers */
+    struct api_derive_pool *derive;                         /* the derivative workers */
     int jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm; /* compute the standard derivatives of every upload right away */
     /* Uploads decoded at once at most (each may hold up to 4 bytes a pixel of

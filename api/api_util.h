@@ -22,6 +22,13 @@ const char *api_query(const struct api_request *req, const char *key);
  * On failure answers 415/400/422 and returns false. *out: caller frees with cJSON_Delete. */
 bool api_read_json(const struct api_request *req, struct api_response *res, cJSON **out);
 
+/* A JSON text this server stored (an entity document, warnings, image info, index
+ * Extensions), as a tree; NULL when text is NULL, is not JSON or memory is short. Read with
+ * the strict reader and no limits (what was stored passed them); a row written before the
+ * reader was strict and refused by it now is read as cJSON reads it, so that it can still be
+ * served (the writer prints its invalid UTF-8 as U+FFFD). Caller frees with cJSON_Delete. */
+cJSON *api_stored_json(const char *text);
+
 /* Validates a {name} path parameter (R-NAME-1); answers 404 and returns false when it is
  * not a valid name (nothing by that name can exist). */
 bool api_name_param(const struct api_request *req, struct api_response *res, size_t index,

@@ -7,6 +7,7 @@
  * metamaterial merged in (R-META-1).
  */
 #include "handlers.h"
+#include "idm_json.h"
 
 #include "idm_entity.h"
 #include "idm_name.h"
@@ -36,7 +37,7 @@ route_kind(const struct api_request *req)
 static cJSON *
 document_of(const struct db_entity *e)
 {
-    cJSON *stored = cJSON_Parse(e->doc);
+    cJSON *stored = api_stored_json(e->doc);
     cJSON *doc = cJSON_CreateObject();
     cJSON_AddStringToObject(doc, "Name", e->name);
     while (stored != NULL && stored->child != NULL) {
@@ -60,7 +61,7 @@ envelope(const char *project, const struct db_entity *e)
     api_time(t, sizeof t, e->updated_at);
     cJSON_AddStringToObject(env, "updated_at", t);
     cJSON_AddItemToObject(env, "document", document_of(e));
-    cJSON *w = cJSON_Parse(e->warnings);
+    cJSON *w = api_stored_json(e->warnings);
     cJSON_AddItemToObject(env, "warnings", w ? w : cJSON_CreateArray());
     cJSON *links = cJSON_AddObjectToObject(env, "links");
     snprintf(self, sizeof self, "/v1/projects/%s/%s/%s", project, kind_paths[e->kind], e->name);
@@ -224,9 +225,9 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         dbrefs[i] = (struct db_ref){refs.items[i].role, refs.items[i].target,
                                     (enum db_kind)refs.items[i].kind};
     cJSON_DeleteItemFromObjectCaseSensitive(doc, "Name");
-    text = cJSON_PrintUnformatted(doc);
+    text = idm_json_print(doc, NULL);
     cJSON *warnings = api_issues_json(&report, IDM_WARNING);
-    warn_text = warnings ? cJSON_PrintUnformatted(warnings) : NULL;
+    warn_text = warnings ? idm_json_print(warnings, NULL) : NULL;
     cJSON_Delete(warnings);
     if (dbrefs == NULL || text == NULL || warn_text == NULL) {
         api_db_failure(res, DB_NOMEM);

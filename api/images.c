@@ -8,6 +8,7 @@
  * R-TEX-2/4/6), made durable as a blob, and only then recorded.
  */
 #include "handlers.h"
+#include "idm_json.h"
 
 #include "api_upload.h"
 #include "db_images.h"
@@ -47,7 +48,7 @@ image_json(const char *project, const char *texture, const struct db_image *im)
     cJSON_AddNumberToObject(doc, "bytes", (double)im->bytes);
     cJSON_AddStringToObject(doc, "sha256", im->sha256);
     /* mean colour, warnings and the ICC action, as recorded at upload */
-    cJSON *info = cJSON_Parse(im->info);
+    cJSON *info = api_stored_json(im->info);
     cJSON *m;
     cJSON_ArrayForEach(m, info)
     {
@@ -252,7 +253,7 @@ info_text(const struct img_report *rep, const struct img_icc_outcome *oc)
     static const char *const actions[] = {
         "none", "stripped", "stripped-non-srgb", "stripped-unusable", "converted", "rejected"};
     cJSON_AddStringToObject(info, "icc", actions[oc->action]);
-    char *text = cJSON_PrintUnformatted(info);
+    char *text = idm_json_print(info, NULL);
     cJSON_Delete(info);
     return text;
 }
@@ -382,7 +383,7 @@ api_image_put(struct api_request *req, struct api_response *res)
         image_etag(etag, sizeof etag, im.sha256);
         const char *warm = api_query(req, "warm");
         if (req->ctx->warm || (warm != NULL && strcmp(warm, "1") == 0)) {
-            cJSON *doc = cJSON_Parse(tex.doc);
+            cJSON *doc = api_stored_json(tex.doc);
             const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
             uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
             cJSON_Delete(doc);

@@ -5,6 +5,7 @@
  * validated first and on any error nothing changes and every error is reported at once.
  */
 #include "handlers.h"
+#include "idm_json.h"
 
 #include "idm_index.h"
 #include "idm_name.h"
@@ -38,7 +39,7 @@ collect_one(void *arg, const struct db_entity *e)
         }
         c->cap = cap;
     }
-    cJSON *doc = cJSON_Parse(e->doc);
+    cJSON *doc = api_stored_json(e->doc);
     char *name = strdup(e->name);
     if (doc == NULL || name == NULL) {
         cJSON_Delete(doc);
@@ -71,7 +72,7 @@ api_index_get(struct api_request *req, struct api_response *res)
     } else if (idm_index_build(p.name, c.entries, c.n, &index) != IDM_OK) {
         api_db_failure(res, DB_NOMEM);
     } else {
-        cJSON *ext = extensions ? cJSON_Parse(extensions) : NULL;
+        cJSON *ext = extensions ? api_stored_json(extensions) : NULL;
         if (ext != NULL)
             cJSON_AddItemToObject(index, "Extensions", ext);
         api_json(res, 200, index);
@@ -197,9 +198,9 @@ build_items(cJSON *index, const struct idm_report *report, struct item_build *b)
             const char *name = idm_entity_name(el);
             /* the document without Name; Name stays readable through `name` until the end */
             cJSON *name_item = cJSON_DetachItemFromObjectCaseSensitive(el, "Name");
-            b->docs[slot] = cJSON_PrintUnformatted(el);
+            b->docs[slot] = idm_json_print(el, NULL);
             cJSON_AddItemToObject(el, "Name", name_item);
-            b->warning_texts[slot] = cJSON_PrintUnformatted(b->warnings[slot]);
+            b->warning_texts[slot] = idm_json_print(b->warnings[slot], NULL);
             if (b->docs[slot] == NULL || b->warning_texts[slot] == NULL)
                 return false;
             b->items[slot] = (struct db_index_item){
@@ -263,7 +264,7 @@ api_index_put(struct api_request *req, struct api_response *res)
         goto out;
     }
     const cJSON *ext = cJSON_GetObjectItemCaseSensitive(index, "Extensions");
-    ext_text = ext ? cJSON_PrintUnformatted(ext) : NULL;
+    ext_text = ext ? idm_json_print(ext, NULL) : NULL;
     struct db_conflict c;
     int64_t revision = 0;
     enum db_result r =

@@ -4,6 +4,7 @@
  * where a field is at fault, errors: [{pointer|header|query|path, rule, message}].
  */
 #include "api.h"
+#include "idm_json.h"
 
 #include <cjson/cJSON.h>
 #include <stdio.h>
@@ -68,7 +69,8 @@ out_of_memory(struct api_response *res)
 static void
 set_body(struct api_response *res, int status, const char *content_type, cJSON *doc)
 {
-    char *text = doc ? cJSON_PrintUnformatted(doc) : NULL;
+    size_t len = 0;
+    char *text = doc ? idm_json_print(doc, &len) : NULL;
     cJSON_Delete(doc);
     if (text == NULL) {
         out_of_memory(res);
@@ -79,7 +81,7 @@ set_body(struct api_response *res, int status, const char *content_type, cJSON *
     res->status = status;
     res->content_type = content_type;
     res->body = text;
-    res->body_len = strlen(text);
+    res->body_len = len;
 }
 
 void

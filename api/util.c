@@ -1,6 +1,7 @@
 /* Shared helpers of the resource handlers; see api_util.h. */
 #include "api_util.h"
 
+#include "idm_json.h"
 #include "idm_name.h"
 
 #include <inttypes.h>
@@ -25,18 +26,6 @@ api_query(const struct api_request *req, const char *key)
     return req->transport ? req->transport->query(req->conn, key) : NULL;
 }
 
-static int
-json_depth(const cJSON *item)
-{
-    int deepest = 0;
-    for (const cJSON *c = item ? item->child : NULL; c != NULL; c = c->next) {
-        int d = json_depth(c);
-        if (d > deepest)
-            deepest = d;
-    }
-    return deepest + 1;
-}
-
 static bool
 json_media_type(const char *ct)
 {
@@ -51,6 +40,53 @@ json_media_type(const char *ct)
     /* application/merge-patch+json and other +json types */
     return len > 17 && strncasecmp(ct, "application/", 12) == 0 &&
            strncasecmp(ct + len - 5, "+json", 5) == 0;
+}
+
+/* Answers the reader's fault: 400 for what is not JSON text (syntax, UTF-8), 422 for JSON this
+ * server does not store (NUL, duplicate names, numbers beyond a double, too deep), 413 for too
+ * many values, naming the pointer of the fault. */
+static void
+json_fault(struct api_response *res, const struct idm_json_error *err,
+           const struct idm_json_limits *limits)
+{
+    char detail[300];
+    int status = 422;
+    switch (err->fault) {
+    case IDM_JSON_NOMEM:
+        api_problem(res, 503, NULL, "out of memory");
+        api_header_add(res, "Retry-After", "1");
+        return;
+    case IDM_JSON_SYNTAX:
+        snprintf(detail, sizeof detail,
+                 "the body is not valid JSON: error at line %zu, column %zu: %s", err->line,
+                 err->column, err->message);
+        status = 400;
+        break;
+    case IDM_JSON_UTF8:
+        status = 400;
+        /* fall through */
+    case IDM_JSON_NUL:
+    case IDM_JSON_DUPLICATE:
+    case IDM_JSON_NUMBER:
+        snprintf(detail, sizeof detail, "%s (line %zu, column %zu)", err->message, err->line,
+                 err->column);
+        break;
+    case IDM_JSON_DEPTH:
+        snprintf(detail, sizeof detail, "the body nests deeper than %d levels", limits->max_depth);
+        break;
+    case IDM_JSON_NODES:
+        snprintf(detail, sizeof detail, "the body has more than %zu values", limits->max_nodes);
+        status = 413;
+        break;
+    case IDM_JSON_OK:
+        return;
+    }
+    if (err->pointer == NULL) { /* the pointer did not fit in memory */
+        api_problem(res, 503, NULL, "out of memory");
+        api_header_add(res, "Retry-After", "1");
+        return;
+    }
+    api_problem_at(res, status, idm_json_rule(err->fault), "pointer", err->pointer, detail);
 }
 
 bool
@@ -71,42 +107,30 @@ api_read_json(const struct api_request *req, struct api_response *res, cJSON **o
         api_problem_at(res, 400, "R-API-JSON", "pointer", "", "the request needs a JSON body");
         return false;
     }
-    const char *end = NULL;
-    cJSON *doc = cJSON_ParseWithLengthOpts(req->body, req->body_len, &end, false);
-    if (doc != NULL) { /* nothing but white space may follow the value */
-        while (end < req->body + req->body_len &&
-               (*end == ' ' || *end == '\t' || *end == '\r' || *end == '\n'))
-            end++;
-        if (end != req->body + req->body_len) {
-            cJSON_Delete(doc);
-            doc = NULL;
-        }
-    }
-    if (doc == NULL) {
-        size_t at = end && end >= req->body ? (size_t)(end - req->body) : 0;
-        size_t line = 1, col = 1;
-        for (size_t i = 0; i < at && i < req->body_len; i++) {
-            if (req->body[i] == '\n') {
-                line++;
-                col = 1;
-            } else {
-                col++;
-            }
-        }
-        snprintf(detail, sizeof detail, "the body is not valid JSON: error at line %zu, column %zu",
-                 line, col);
-        api_problem_at(res, 400, "R-API-JSON", "pointer", "", detail);
-        return false;
-    }
-    if (json_depth(doc) > req->ctx->max_json_depth) {
-        cJSON_Delete(doc);
-        snprintf(detail, sizeof detail, "the body nests deeper than %d levels",
-                 req->ctx->max_json_depth);
-        api_problem_at(res, 422, "R-API-JSON-DEPTH", "pointer", "", detail);
+    const struct idm_json_limits limits = {req->ctx->max_json_depth, req->ctx->max_json_nodes};
+    struct idm_json_error err;
+    cJSON *doc = NULL;
+    enum idm_json_fault f = idm_json_parse(req->body, req->body_len, &limits, &doc, &err);
+    if (f != IDM_JSON_OK) {
+        json_fault(res, &err, &limits);
+        idm_json_error_cleanup(&err);
         return false;
     }
     *out = doc;
     return true;
+}
+
+cJSON *
+api_stored_json(const char *text)
+{
+    if (text == NULL)
+        return NULL;
+    cJSON *doc = NULL;
+    size_t len = strlen(text);
+    enum idm_json_fault f = idm_json_parse(text, len, NULL, &doc, NULL);
+    if (f != IDM_JSON_OK && f != IDM_JSON_NOMEM)
+        doc = cJSON_ParseWithLength(text, len);
+    return doc;
 }
 
 void

@@ -127,8 +127,9 @@ buf_putc(struct buf *b, char c)
 struct frame {
     cJSON *node;
     char *key;        /* object: the name of the member being read (cJSON_malloc'd, owned) */
-    const char *name; /* object: that name, or the last one read (for the fault pointer) */
+    const char *name; /* object: that name (for the fault pointer) */
     size_t count;     /* members or elements attached so far */
+    bool reading;     /* a member or element is being read (else: between them) */
 };
 
 struct parser {
@@ -169,6 +170,8 @@ make_pointer(const struct parser *ps, const char *tail)
         const struct frame *f = &ps->stack[i];
         if (i + 1 == ps->depth && tail != NULL) {
             pointer_segment(&b, tail);
+        } else if (!f->reading) {
+            continue; /* between members: the fault is the container's */
         } else if (cJSON_IsArray(f->node)) {
             char idx[24];
             snprintf(idx, sizeof idx, "%zu", f->count);
@@ -520,6 +523,7 @@ attach(struct parser *ps, cJSON *item, cJSON **root)
     }
     cJSON_AddItemToArray(f->node, item);
     f->count++;
+    f->reading = false;
 }
 
 static void
@@ -550,6 +554,7 @@ read_key(struct parser *ps)
     memcpy(key, ps->scratch.b, ps->scratch.len);
     f->key = key;
     f->name = key;
+    f->reading = true;
     skip_space(ps);
     if (ps->p >= ps->end || *ps->p != ':')
         return unexpected(ps, "':' after the member name");
@@ -588,6 +593,7 @@ parse(struct parser *ps, cJSON **root)
             }
             if (c == '{' && (r = read_key(ps)) != IDM_JSON_OK)
                 return r;
+            ps->stack[ps->depth - 1].reading = true;
             continue;
         }
         if (c == '"') {
@@ -625,6 +631,7 @@ parse(struct parser *ps, cJSON **root)
                     if ((r = read_key(ps)) != IDM_JSON_OK)
                         return r;
                 }
+                f->reading = true;
                 break;
             }
             if (ps->p >= ps->end || *ps->p != (is_object ? '}' : ']'))

@@ -509,6 +509,10 @@ test_bad_requests(void **state)
     strcat(deep, "1");
     for (int i = 0; i < 41; i++)
         strcat(deep, "}");
+    /* the first value deeper than --max-json-depth (32): the body is level 1 */
+    char deep_at[200] = "/Extensions";
+    for (int i = 0; i < 31; i++)
+        strcat(deep_at, "/a");
     char long_name[200] = "/v1/projects/Checks/textures/";
     memset(long_name + strlen(long_name), 'x', 129);
     const struct {
@@ -517,7 +521,7 @@ test_bad_requests(void **state)
         const char *rule, *location, *where;
     } cases[] = {
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "{\"StdEdge\":", 400,
-         "R-API-JSON", "pointer", ""},
+         "R-API-JSON", "pointer", "/StdEdge"},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "{} {}", 400, "R-API-JSON",
          "pointer", ""},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "", 400, "R-API-JSON",
@@ -529,7 +533,7 @@ test_bad_requests(void **state)
         {"PATCH", "/v1/projects/Checks/materials/Dark", "application/xml", "{}", 415,
          "R-API-MEDIA-TYPE", "header", "Content-Type"},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", deep, 422, "R-API-JSON-DEPTH",
-         "pointer", ""},
+         "pointer", deep_at},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "[]", 422, "R-IDX-1",
          "pointer", ""},
         {"PUT", "/v1/projects/Checks/textures/T", "application/json", "{\"StdEdge\":300}", 422,

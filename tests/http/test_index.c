@@ -481,7 +481,7 @@ test_preconditions_and_faults(void **state)
          "{\"Version\":\"1.2\",\"Project\":\"Other\"}", 422, "R-IDX-1", "pointer", "/Project"},
         {"/v1/projects/Cond/index", "application/json", "[]", 422, "R-IDX-1", "pointer", ""},
         {"/v1/projects/Cond/index", "application/json", "{\"Version\":", 400, "R-API-JSON",
-         "pointer", ""},
+         "pointer", "/Version"},
         {"/v1/projects/Cond/index", "text/csv", "{\"Version\":\"1.2\"}", 415, "R-API-MEDIA-TYPE",
          "header", "Content-Type"},
         {"/v1/projects/NoSuch/index", "application/json", "{\"Version\":\"1.2\"}", 404,
