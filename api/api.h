@@ -226,6 +226,12 @@ void api_request_cleanup(struct api_request *req);
 void api_answer_unmatched(enum api_match_result r, const struct api_match *m, const char *method,
                           struct api_response *res);
 
+/* Checks the request target as sent (before percent-decoding): a path or query argument
+ * with %00 would reach the handlers cut at the NUL (PUT .../materials/Nul%00x would write
+ * Nul), so it is answered 400 (R-API-PATH at "path", R-API-QUERY at "query" naming the
+ * argument as sent) and false is returned. A NULL target passes. */
+bool api_target_check(const char *target, struct api_response *res);
+
 /* Answers the request before its handler runs, e.g. 404, 405 or 413 found by the server. */
 void api_problem(struct api_response *res, int status, const char *rule, const char *detail);
 

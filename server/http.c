@@ -380,6 +380,8 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     unsigned long long declared = cl ? strtoull(cl, NULL, 10) : 0;
     bool has_body = declared > 0 || te != NULL;
 
+    if (!api_target_check(r->target, &r->early))
+        return answer_early(r, conn, has_body);
     r->path = strdup(url);
     if (r->path == NULL)
         return problem_early(r, conn, has_body, 503, NULL, NULL, NULL, "out of memory");
