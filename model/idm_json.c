@@ -724,6 +724,21 @@ idm_json_rule(enum idm_json_fault fault)
     return NULL;
 }
 
+bool
+idm_json_utf8_valid(const char *s, size_t len)
+{
+    const unsigned char *p = (const unsigned char *)s, *end = p + len;
+    while (p < end) {
+        if (*p == 0)
+            return false;
+        size_t n = utf8_length(p, (size_t)(end - p));
+        if (n == 0)
+            return false;
+        p += n;
+    }
+    return true;
+}
+
 /* ---- the writer ------------------------------------------------------------------------ */
 
 /* %.*g of d in the C locale's form, with the exponent shortened ("1e+15" -> "1e15",

@@ -14,6 +14,7 @@
 #define IDM_JSON_H
 
 #include <cjson/cJSON.h>
+#include <stdbool.h>
 #include <stddef.h>
 
 enum idm_json_fault {
@@ -58,6 +59,10 @@ void idm_json_error_cleanup(struct idm_json_error *err);
 
 /* The server's rule id of a fault ("R-API-JSON-UTF8", ...); NULL for IDM_JSON_OK and NOMEM. */
 const char *idm_json_rule(enum idm_json_fault fault);
+
+/* True when len bytes at s are valid UTF-8 (RFC 3629) without U+0000: what the reader takes
+ * in a string, for text that arrives another way (a command-line argument). */
+bool idm_json_utf8_valid(const char *s, size_t len);
 
 /* Prints item compactly. Returns a malloc'd NUL-terminated string (caller frees with free()),
  * its length in *len when len is not NULL; NULL when out of memory or item is NULL. Invalid

@@ -7,6 +7,7 @@
 
 #include "db.h"
 #include "db_tokens.h"
+#include "idm_json.h"
 
 #include <stdio.h>
 #include <stdlib.h>
@@ -84,6 +85,11 @@ srv_cmd_token(int argc, char **argv)
     }
     if (data_dir == NULL || data_dir[0] == '\0')
         data_dir = "./var";
+    /* what POST /v1/tokens takes for a name, so that the token list stays valid JSON */
+    if (!idm_json_utf8_valid(label, strlen(label)) || strlen(label) > 128) {
+        fprintf(stderr, "idmatd token: --name must be valid UTF-8 of at most 128 bytes\n");
+        return 2;
+    }
 
     enum db_scope scope = DB_SCOPE_READ;
     if (strcmp(action, "create") == 0 && !db_scope_of(scope_name, &scope)) {

@@ -323,6 +323,34 @@ test_json_print_tree(void **state)
     assert_null(idm_json_print(NULL, NULL));
 }
 
+static void
+test_json_utf8_valid(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *s;
+        size_t len;
+        bool want;
+    } cases[] = {
+        {"", 0, true},
+        {"plain", 5, true},
+        {"W\xC3\xA4lder \xE2\x82\xAC \xF0\x9F\x98\x80", 16, true},
+        {"\xF4\x8F\xBF\xBF", 4, true},  /* U+10FFFF */
+        {"\xF4\x90\x80\x80", 4, false}, /* U+110000 */
+        {"\xED\xA0\x80", 3, false},     /* U+D800 */
+        {"\xC0\x80", 2, false},         /* overlong NUL */
+        {"\xE0\x9F\xBF", 3, false},     /* overlong U+07FF */
+        {"\xF0\x8F\xBF\xBF", 4, false}, /* overlong U+FFFF */
+        {"\xE2\x82", 2, false},         /* cut short */
+        {"\x80", 1, false},
+        {"\xFE", 1, false},
+        {"a\0b", 3, false},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++)
+        if (idm_json_utf8_valid(cases[i].s, cases[i].len) != cases[i].want)
+            fail_msg("case %zu: want %d", i, cases[i].want);
+}
+
 int
 main(void)
 {
@@ -335,6 +363,7 @@ main(void)
         cmocka_unit_test(test_json_numbers_round_trip),
         cmocka_unit_test(test_json_strings),
         cmocka_unit_test(test_json_print_tree),
+        cmocka_unit_test(test_json_utf8_valid),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
