@@ -63,3 +63,8 @@ target_include_directories(test_http_derivatives PRIVATE ${PROJECT_SOURCE_DIR}/t
 target_link_libraries(test_http_derivatives PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS Threads::Threads m)
 target_compile_options(test_http_derivatives PRIVATE -Wno-missing-field-initializers)
+
+# Stored is what was sent (issue 9): strict JSON bodies, %00 in the URL, the property test of
+# round trips through Extensions.
+idmat_http_test(test_http_json SOURCES test_json.c)
+target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
