@@ -41,10 +41,16 @@ info:
     | R-API-ROUTE | 404 | no resource at this path |
     | R-API-METHOD | 405 | the method is not allowed on this resource (see `Allow`) |
     | R-API-BODY-SIZE | 413 | the request body is larger than the route allows: `--max-json-bytes` on JSON routes, nothing on the others. A declared `Content-Length` is refused before the body is read; a chunked body as soon as it grows past the limit |
-    | R-API-JSON | 400 | the body is missing or is not JSON (the message gives line and column) |
+    | R-API-JSON | 400 | the body is missing or is not JSON (the message gives line and column, the pointer the member being read) |
     | R-API-JSON-DEPTH | 422 | the body nests deeper than `--max-json-depth` |
+    | R-API-JSON-UTF8 | 400 | a string or member name of the body is not valid UTF-8 (overlong forms, encoded surrogates, past U+10FFFF, cut short), or has a lone or mismatched `\u` surrogate escape |
+    | R-API-JSON-NUL | 422 | a string or member name of the body contains U+0000, raw or as `\u0000` |
+    | R-API-JSON-DUPLICATE | 422 | an object of the body names a member twice (I-JSON, RFC 7493); the pointer names the second |
+    | R-API-JSON-NUMBER | 422 | a number of the body is beyond the finite doubles (`1e400`) |
+    | R-API-JSON-NODES | 413 | the body has more values (objects, arrays, scalars) than the server's node limit |
+    | R-API-PATH | 400 | the path contains `%00`, which would cut a name at the NUL |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
-    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name |
+    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name, any argument with `%00` |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
     | R-API-PRECONDITION | 412 | `If-Match` names no current ETag of the resource, or `If-None-Match: *` on a resource that exists |
     | R-API-SCHEMA | 422 | a project or token description has an unknown member or a member of the wrong type |
