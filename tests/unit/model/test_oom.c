@@ -14,6 +14,7 @@
 
 #include "model_test.h"
 #include "idm_index.h"
+#include "idm_json.h"
 #include "idm_patch.h"
 
 void *__real_malloc(size_t size);
@@ -219,6 +220,46 @@ op_build(char **outcome)
                       "{'Extensions': {'v': [1, {'w': 2}]}}", make_build);
 }
 
+/* The strict reader then the writer, faults injected into both: a tree, a printed text and,
+ * for a faulty text, the fault and its pointer, or IDM_NOMEM. */
+static enum idm_result
+run_json_op(char **outcome, const char *text)
+{
+    cJSON *doc = NULL;
+    struct idm_json_error err;
+    struct idm_json_limits lim = {64, 1000};
+    enum idm_json_fault f = idm_json_parse(text, strlen(text), &lim, &doc, &err);
+    char *printed = f == IDM_JSON_OK ? idm_json_print(doc, NULL) : NULL;
+    bool nomem = f == IDM_JSON_NOMEM || (f == IDM_JSON_OK && printed == NULL) ||
+                 (f != IDM_JSON_OK && err.pointer == NULL);
+    pause_faults();
+    char extra[600];
+    snprintf(extra, sizeof extra, "%d %s %s", f, printed ? printed : "",
+             f != IDM_JSON_OK && err.pointer ? err.pointer : "");
+    *outcome = describe(nomem ? IDM_NOMEM : IDM_OK, NULL, NULL, extra);
+    if (f != IDM_JSON_OK)
+        idm_json_error_cleanup(&err);
+    free(printed);
+    cJSON_Delete(doc);
+    return nomem ? IDM_NOMEM : IDM_OK;
+}
+
+static enum idm_result
+op_json(char **outcome)
+{
+    return run_json_op(outcome, "{\"a\":[1,-0,0.30000000000000004,\"\\u00e4\\uD83D\\uDE00\\n\"],"
+                                "\"b\":{\"k1\":1,\"k2\":2,\"k3\":3,\"k4\":4,\"k5\":5,\"k6\":6,"
+                                "\"k7\":7,\"k8\":8,\"k9\":9,\"k10\":10,\"k11\":11,\"k12\":12,"
+                                "\"k13\":13,\"k14\":14,\"k15\":15,\"k16\":16,\"k17\":17},"
+                                "\"c\":[[[[[[[[[[[[[[[[[[[[true]]]]]]]]]]]]]]]]]]],\"d\":null}");
+}
+
+static enum idm_result
+op_json_fault(char **outcome)
+{
+    return run_json_op(outcome, "{\"x/y\":{\"z\":[1,{\"a\":1,\"a\":2}]}}");
+}
+
 static void
 check_op(op_fn op)
 {
@@ -281,6 +322,13 @@ test_oom_refs(void **state)
     check_op(op_refs);
 }
 
+static void
+test_oom_json(void **state)
+{
+    check_op(op_json);
+    check_op(op_json_fault);
+}
+
 int
 main(void)
 {
@@ -290,6 +338,7 @@ main(void)
         cmocka_unit_test(test_oom_validate), cmocka_unit_test(test_oom_index),
         cmocka_unit_test(test_oom_patch),    cmocka_unit_test(test_oom_resolve),
         cmocka_unit_test(test_oom_build),    cmocka_unit_test(test_oom_refs),
+        cmocka_unit_test(test_oom_json),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
