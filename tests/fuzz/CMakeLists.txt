@@ -18,3 +18,4 @@ endfunction()
 
 idmat_fuzz_target(fuzz_index index idmat_model PkgConfig::CJSON)
 idmat_fuzz_target(fuzz_route route idmat_api)
+idmat_fuzz_target(fuzz_json json idmat_model)

@@ -7,14 +7,16 @@
 #include <stdint.h>
 
 #include "idm_index.h"
+#include "idm_json.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 int
 LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    cJSON *doc = cJSON_ParseWithLength((const char *)data, size);
-    if (doc == NULL)
+    const struct idm_json_limits limits = {32, 0}; /* the server's default depth */
+    cJSON *doc = NULL;
+    if (idm_json_parse((const char *)data, size, &limits, &doc, NULL) != IDM_JSON_OK)
         return 0;
     struct idm_report report;
     idm_report_init(&report, 50);
