@@ -785,6 +785,23 @@ idm_json_format_number(double d, char buf[IDM_JSON_NUMBER_MAX])
         memcpy(buf, z, n + 1);
         return n;
     }
+    /* integers below 2^53 as plain digits, whatever their length: decoders into integer types
+     * refuse 1e6; every one of them is exact */
+    if (d == floor(d) && fabs(d) < 9007199254740992.0) {
+        char digits[IDM_JSON_NUMBER_MAX];
+        unsigned long long v = (unsigned long long)fabs(d);
+        size_t n = 0, o = 0;
+        do {
+            digits[n++] = (char)('0' + v % 10);
+            v /= 10;
+        } while (v != 0);
+        if (d < 0)
+            buf[o++] = '-';
+        while (n > 0)
+            buf[o++] = digits[--n];
+        buf[o] = '\0';
+        return o;
+    }
     size_t len = 0;
     int precision = 15;
     /* 15 digits always read back for a normal double when fewer would; subnormals have less
@@ -793,14 +810,6 @@ idm_json_format_number(double d, char buf[IDM_JSON_NUMBER_MAX])
         precision = 1;
     while (!format_g(d, precision, buf, &len) && precision < 17)
         precision++;
-    if (d == floor(d) && fabs(d) < 9007199254740992.0) { /* an integer below 2^53 */
-        char plain[IDM_JSON_NUMBER_MAX];
-        int n = snprintf(plain, sizeof plain, "%.0f", d);
-        if (n > 0 && (size_t)n <= len) {
-            memcpy(buf, plain, (size_t)n + 1);
-            len = (size_t)n;
-        }
-    }
     return len;
 }
 

@@ -70,8 +70,11 @@ bool idm_json_utf8_valid(const char *s, size_t len);
  * output is always valid JSON. */
 char *idm_json_print(const cJSON *item, size_t *len);
 
-/* The shortest text that strtod reads back as exactly d (locale-independent; "-0" for -0,
- * "null" for NaN and infinities) into buf; returns its length. */
+/* d as JSON into buf, returning its length: an integer below 2^53 in plain digits
+ * (1000000, not 1e6: integer decoders take it), any other number in the shortest %g form of
+ * 15, 16 or 17 digits (fewer for subnormals) that strtod reads back as exactly d, the exponent
+ * without '+' or leading zeros (1e-7, 1.2345678901234568e29); "-0" for -0, "null" for NaN and
+ * infinities. Locale-independent. */
 #define IDM_JSON_NUMBER_MAX 32
 size_t idm_json_format_number(double d, char buf[IDM_JSON_NUMBER_MAX]);
 
