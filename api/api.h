@@ -54,11 +54,12 @@ struct api_ctx {
     struct db *db;
     size_t max_json_bytes;     /* request body limit of JSON routes */
     int max_json_depth;        /* nesting limit of JSON bodies */
+    size_t max_json_nodes;     /* most values in a JSON body (413 beyond); 0 = no limit */
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;
     int icc_mode; /* enum img_icc_mode: what to do with embedded colour profiles */
-    struct api_derive_pool *derive;            /* the derivative workers */
+    struct api_derive_pool *derive;                         /* the derivative workers */
     int jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm; /* compute the standard derivatives of every upload right away */
     /* Uploads decoded at once at most (each may hold up to 4 bytes a pixel of
@@ -224,6 +225,12 @@ void api_request_cleanup(struct api_request *req);
  * or 204 with Allow for OPTIONS. method is the request's method token. */
 void api_answer_unmatched(enum api_match_result r, const struct api_match *m, const char *method,
                           struct api_response *res);
+
+/* Checks the request target as sent (before percent-decoding): a path or query argument
+ * with %00 would reach the handlers cut at the NUL (PUT .../materials/Nul%00x would write
+ * Nul), so it is answered 400 (R-API-PATH at "path", R-API-QUERY at "query" naming the
+ * argument as sent) and false is returned. A NULL target passes. */
+bool api_target_check(const char *target, struct api_response *res);
 
 /* Answers the request before its handler runs, e.g. 404, 405 or 413 found by the server. */
 void api_problem(struct api_response *res, int status, const char *rule, const char *detail);

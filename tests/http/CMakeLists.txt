@@ -78,3 +78,8 @@ target_compile_options(test_http_derivatives PRIVATE -Wno-missing-field-initiali
 
 # Every route with every error kind, recorded for contract_responses (tests/CMakeLists.txt).
 idmat_http_test(test_http_contract SOURCES test_contract.c LABELS contract)
+
+# Stored is what was sent (issue 9): strict JSON bodies, %00 in the URL, the property test of
+# round trips through Extensions.
+idmat_http_test(test_http_json SOURCES test_json.c)
+target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
