@@ -12,12 +12,18 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/random.h>
 #include <time.h>
 #include <unistd.h>
 
 #define REQUEST_MAGIC 0x1d4a7e91u
 #define REQUEST_ID_MAX 64
+/* A request target longer than this, or with more query arguments, is answered 414 before
+ * libmicrohttpd parses its query: no route takes more than a few arguments, and a query that
+ * fills the connection's memory pool makes the library drop the request without an answer. */
+#define TARGET_MAX 8192
+#define QUERY_ARGS_MAX 64
 
 struct srv_http {
     struct MHD_Daemon *daemon;
@@ -33,10 +39,21 @@ struct srv_http {
     char *tls_cert, *tls_key; /* PEM texts, kept while the daemon runs */
 };
 
-/* One HTTP request, from its request line to the completion callback. */
+/* One connection, from accept to close: it knows its request in progress, so that a request
+ * libmicrohttpd drops without calling the completion callback (it does when the request head
+ * overflows the connection's memory pool) is still logged and freed when the connection
+ * closes. Touched only by the connection's own thread. */
+struct srv_conn {
+    struct srv_request *current;
+};
+
+/* One HTTP request, from its request line to the completion callback (or, failing that, the
+ * close of its connection). */
 struct srv_request {
     unsigned magic;
     struct srv_http *http;
+    struct srv_conn *conn_state; /* NULL when the connection had none (out of memory) */
+    bool target_too_long;        /* answered 414: the query was cut before it was parsed */
     char request_id[REQUEST_ID_MAX + 1];
     char *target;    /* the request target as sent, for the log */
     const char *url; /* the decoded path; libmicrohttpd keeps it until completion */
@@ -101,18 +118,57 @@ request_id_acceptable(const char *s)
     return n > 0;
 }
 
+/* Cuts the query off a request target that is too long or has too many arguments, before
+ * libmicrohttpd parses it (it does right after the URI callback). uri is the library's own
+ * read buffer, which it writes NULs into itself; we only end the query just after its '?',
+ * so the library then parses an empty one. True when the target was cut. */
+static bool
+cut_oversized_query(const char *uri)
+{
+    const char *q = strchr(uri, '?');
+    if (q == NULL)
+        return false;
+    size_t args = 1;
+    for (const char *p = q + 1; *p; p++)
+        args += *p == '&';
+    if (strlen(uri) <= TARGET_MAX && args <= QUERY_ARGS_MAX)
+        return false;
+    ((char *)q)[1] = '\0';
+    return true;
+}
+
+static struct srv_conn *
+conn_state_of(struct MHD_Connection *conn)
+{
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(conn, MHD_CONNECTION_INFO_SOCKET_CONTEXT);
+    return ci != NULL ? ci->socket_context : NULL;
+}
+
 /* First callback of a request: called by libmicrohttpd with the raw request target, before
  * headers are parsed. What it returns becomes the request's *req_cls. */
 static void *
 on_request_line(void *cls, const char *uri, struct MHD_Connection *conn)
 {
     struct srv_http *http = cls;
+    uri = uri ? uri : "";
+    bool too_long = strlen(uri) > TARGET_MAX;
     struct srv_request *r = calloc(1, sizeof *r);
-    if (r == NULL)
+    char *target = strndup(uri, TARGET_MAX + 1); /* longer ones are refused */
+    if (cut_oversized_query(uri))
+        too_long = true;
+    if (r == NULL || target == NULL) {
+        free(r);
+        free(target);
         return NULL;
+    }
     r->magic = REQUEST_MAGIC;
     r->http = http;
-    r->target = strdup(uri ? uri : "");
+    r->target = target;
+    r->target_too_long = too_long;
+    r->conn_state = conn_state_of(conn);
+    if (r->conn_state != NULL)
+        r->conn_state->current = r;
     clock_gettime(CLOCK_MONOTONIC, &r->start);
     atomic_fetch_add(&http->in_flight, 1);
     return r;
@@ -121,6 +177,8 @@ on_request_line(void *cls, const char *uri, struct MHD_Connection *conn)
 static void
 request_free(struct srv_request *r)
 {
+    if (r->conn_state != NULL && r->conn_state->current == r)
+        r->conn_state->current = NULL;
     atomic_fetch_sub(&r->http->in_flight, 1);
     r->magic = 0;
     free(r->target);
@@ -149,6 +207,32 @@ client_address(struct MHD_Connection *conn, char *out, size_t outlen)
         inet_ntop(AF_INET6, &((const struct sockaddr_in6 *)sa)->sin6_addr, out, (socklen_t)outlen);
 }
 
+/* Logs r's access line and frees it. headers: the request's headers may still be read (not
+ * so once the connection is closing). */
+static void
+log_and_free(struct srv_request *r, struct MHD_Connection *conn, const char *outcome, bool headers)
+{
+    char remote[INET6_ADDRSTRLEN];
+    client_address(conn, remote, sizeof remote);
+    redact_target(&r->target);
+    struct srv_access a = {
+        .request_id = r->request_id[0] ? r->request_id : "-",
+        .remote = remote,
+        .method = r->method ? r->method : "-",
+        .target = r->target,
+        .status = r->status,
+        .bytes_in = r->bytes_in,
+        .bytes_out = r->bytes_out,
+        .duration_ms = ms_since(&r->start),
+        .user_agent = r->routed && headers
+                          ? MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "User-Agent")
+                          : NULL,
+        .outcome = outcome,
+    };
+    srv_log_access(&a);
+    request_free(r);
+}
+
 static void
 on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
              enum MHD_RequestTerminationCode toe)
@@ -165,23 +249,30 @@ on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
         [MHD_REQUEST_TERMINATED_READ_ERROR] = "read-error",
         [MHD_REQUEST_TERMINATED_CLIENT_ABORT] = "client-abort",
     };
-    char remote[INET6_ADDRSTRLEN];
-    client_address(conn, remote, sizeof remote);
-    redact_target(&r->target);
-    struct srv_access a = {
-        .request_id = r->request_id[0] ? r->request_id : "-",
-        .remote = remote,
-        .method = r->method ? r->method : "-",
-        .target = r->target,
-        .status = r->status,
-        .bytes_in = r->bytes_in,
-        .bytes_out = r->bytes_out,
-        .duration_ms = ms_since(&r->start),
-        .user_agent = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "User-Agent"),
-        .outcome = (size_t)toe < sizeof outcomes / sizeof outcomes[0] ? outcomes[toe] : "?",
-    };
-    srv_log_access(&a);
-    request_free(r);
+    log_and_free(r, conn, (size_t)toe < sizeof outcomes / sizeof outcomes[0] ? outcomes[toe] : "?",
+                 true);
+}
+
+/* Connection start and close. A request still current at close was dropped by the library
+ * (a head too large for the connection's pool: it answers that itself, if it can). */
+static void
+on_connection(void *cls, struct MHD_Connection *conn, void **socket_context,
+              enum MHD_ConnectionNotificationCode code)
+{
+    if (code == MHD_CONNECTION_NOTIFY_STARTED) {
+        *socket_context = calloc(1, sizeof(struct srv_conn));
+        return;
+    }
+    struct srv_conn *c = *socket_context;
+    *socket_context = NULL;
+    if (c == NULL)
+        return;
+    if (c->current != NULL) {
+        if (c->current->status == 0)
+            c->current->status = 431;
+        log_and_free(c->current, conn, "dropped", false);
+    }
+    free(c);
 }
 
 /* True when the query key k (len bytes, as sent) is what libmicrohttpd, and so the server,
@@ -358,10 +449,77 @@ problem_early(struct srv_request *r, struct MHD_Connection *conn, bool has_body,
     return answer_early(r, conn, has_body);
 }
 
+/* What the framing check saw of the request's headers, all of them (libmicrohttpd's look-up
+ * returns only the first of repeated headers). */
+struct framing {
+    unsigned content_length, transfer_encoding, authorization, host;
+    const char *cl_first;
+    bool cl_differ, cl_malformed, te_not_chunked;
+};
+
+static enum MHD_Result
+framing_header(void *cls, enum MHD_ValueKind kind, const char *key, const char *value)
+{
+    struct framing *f = cls;
+    value = value ? value : "";
+    if (strcasecmp(key, "Content-Length") == 0) {
+        if (f->content_length++ == 0)
+            f->cl_first = value;
+        else if (strcmp(value, f->cl_first) != 0)
+            f->cl_differ = true;
+        f->cl_malformed |=
+            value[0] == '\0' || value[strspn(value, "0123456789")] != '\0' || strlen(value) > 19;
+    } else if (strcasecmp(key, "Transfer-Encoding") == 0) {
+        f->transfer_encoding++;
+        f->te_not_chunked |= strcasecmp(value, "chunked") != 0;
+    } else if (strcasecmp(key, "Authorization") == 0) {
+        f->authorization++;
+    } else if (strcasecmp(key, "Host") == 0) {
+        f->host++;
+    }
+    return MHD_YES;
+}
+
+/* Message framing that two parties could read differently (RFC 9112 6.3: request smuggling
+ * behind a proxy that frames otherwise) is refused, and the connection closed; libmicrohttpd
+ * 0.9.75 accepts all of these. Returns the header at fault and a reason, or NULL. */
+static const char *
+framing_fault(struct MHD_Connection *conn, const char *version, const char **why)
+{
+    struct framing f = {0};
+    MHD_get_connection_values(conn, MHD_HEADER_KIND, framing_header, &f);
+    if (f.content_length && f.transfer_encoding) {
+        *why = "Content-Length and Transfer-Encoding must not both be sent";
+        return "Transfer-Encoding";
+    }
+    if (f.cl_malformed) {
+        *why = "Content-Length must be a decimal number of bytes";
+        return "Content-Length";
+    }
+    if (f.cl_differ) {
+        *why = "Content-Length is sent more than once with different values";
+        return "Content-Length";
+    }
+    if (f.transfer_encoding > 1 || f.te_not_chunked) {
+        *why = "the only Transfer-Encoding accepted is a single \"chunked\"";
+        return "Transfer-Encoding";
+    }
+    if (f.authorization > 1) {
+        *why = "Authorization is sent more than once";
+        return "Authorization";
+    }
+    if (f.host > 1 || (f.host == 0 && version != NULL && strcmp(version, "HTTP/1.0") != 0)) {
+        *why = f.host ? "Host is sent more than once" : "an HTTP/1.1 request needs a Host header";
+        return "Host";
+    }
+    return NULL;
+}
+
 /* Headers are in, the body is not: route, check the declared size against the route's limit,
  * answer now if the request cannot succeed. */
 static enum MHD_Result
-begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const char *method)
+begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const char *method,
+      const char *version)
 {
     struct srv_http *http = r->http;
     r->routed = true;
@@ -380,8 +538,25 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     unsigned long long declared = cl ? strtoull(cl, NULL, 10) : 0;
     bool has_body = declared > 0 || te != NULL;
 
+    const char *why = NULL, *fault = framing_fault(conn, version, &why);
+    if (fault != NULL) {
+        api_problem_at(&r->early, 400, "R-API-FRAMING", "header", fault, why);
+        api_header_add(&r->early, "Connection", "close");
+        return answer_early(r, conn, true);
+    }
+    if (r->target_too_long) {
+        char detail[160];
+        snprintf(detail, sizeof detail,
+                 "the request target is longer than %d bytes or has more than %d query arguments",
+                 TARGET_MAX, QUERY_ARGS_MAX);
+        api_problem_at(&r->early, 414, "R-API-URI-LENGTH", "path", "", detail);
+        api_header_add(&r->early, "Connection", "close");
+        return answer_early(r, conn, true);
+    }
+
     if (!api_target_check(r->target, &r->early))
         return answer_early(r, conn, has_body);
+
     r->path = strdup(url);
     if (r->path == NULL)
         return problem_early(r, conn, has_body, 503, NULL, NULL, NULL, "out of memory");
@@ -490,7 +665,7 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         return ret;
     }
     if (!r->routed)
-        return begin(r, conn, url, method);
+        return begin(r, conn, url, method, version);
     if (*upload_data_size > 0) {
         if (!r->queued)
             take_body(r, upload_data, *upload_data_size);
@@ -659,8 +834,8 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
         MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->connection_timeout,
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)cfg->connection_memory,
         MHD_OPTION_URI_LOG_CALLBACK, on_request_line, http, MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, http, MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_ARRAY, tls,
-        MHD_OPTION_END);
+        on_completed, http, MHD_OPTION_NOTIFY_CONNECTION, on_connection, http,
+        MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_ARRAY, tls, MHD_OPTION_END);
     if (http->daemon == NULL) {
         if (cfg->tls_cert[0] != '\0')
             snprintf(err, errlen,
