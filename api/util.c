@@ -381,6 +381,14 @@ api_db_failure(struct api_response *res, enum db_result r)
         api_header_add(res, "Retry-After", "1");
         return;
     }
+    if (r == DB_FULL) {
+        /* reads go on; writes succeed again once space is freed, without a restart */
+        api_problem(res, 507, NULL,
+                    "the server has no room to store this now; nothing was changed, try again "
+                    "later");
+        api_header_add(res, "Retry-After", "60");
+        return;
+    }
     char detail[96];
     snprintf(detail, sizeof detail, "the database failed (%s)", db_result_name(r));
     api_problem(res, 500, NULL, detail);

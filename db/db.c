@@ -58,8 +58,9 @@ db_result_of(int rc)
         return DB_BUSY;
     case SQLITE_NOMEM:
         return DB_NOMEM;
-    case SQLITE_IOERR:
     case SQLITE_FULL:
+        return DB_FULL;
+    case SQLITE_IOERR: /* the unix VFS reports a write that met ENOSPC as SQLITE_FULL */
     case SQLITE_CANTOPEN:
     case SQLITE_READONLY:
     case SQLITE_PERM:
@@ -90,6 +91,7 @@ db_result_name(enum db_result r)
         [DB_DANGLING] = "dangling reference",
         [DB_ERROR] = "error",
         [DB_REFUSED] = "refused",
+        [DB_FULL] = "no space left",
     };
     if ((size_t)r < sizeof names / sizeof names[0] && names[r] != NULL)
         return names[r];

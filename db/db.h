@@ -30,6 +30,7 @@ enum db_result {
     DB_DANGLING,     /* a reference names nothing of the right kind */
     DB_ERROR,        /* anything else (a bug: SQL error, misuse) */
     DB_REFUSED,      /* the caller's check inside the write refused it (db_put_check) */
+    DB_FULL,         /* no space left: the disk or the database file is full */
 };
 
 struct db_options {
