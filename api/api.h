@@ -66,6 +66,9 @@ struct api_ctx {
      * max_image_pixels): a counting semaphore, NULL for no bound. */
     struct api_slots *decode_slots;
     const char *version; /* idmatd's version string */
+    /* The key that makes ETags opaque (db_secret "etag"): a tag reveals neither a project's
+     * id nor its revision, so ids of private or deleted projects cannot be counted. */
+    unsigned char etag_key[32];
 };
 
 struct api_request;

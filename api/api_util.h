@@ -53,8 +53,15 @@ bool api_page_params(const struct api_request *req, struct api_response *res,
 /* The cursor for continuing after name, base64url. */
 void api_cursor(const char *name, char *out, size_t outlen);
 
-/* A strong ETag for version `revision` of something in project project_id: "\"p.r\"". */
-void api_etag(char *out, size_t outlen, int64_t project_id, int64_t revision);
+/* A strong ETag for version `revision` of something in project project_id: 22 base64url
+ * characters in quotes, the pair encrypted under ctx->etag_key, so only this server can read
+ * it back (api_if_match). */
+void api_etag(const struct api_ctx *ctx, char *out, size_t outlen, int64_t project_id,
+              int64_t revision);
+
+/* Extends the ETag in out (made by api_etag) by what else the answer depends on: tag names the
+ * kind of dependency ('t' textures, 'm' metamaterial), value its revision. Still opaque. */
+void api_etag_extend(const struct api_ctx *ctx, char *out, size_t outlen, char tag, int64_t value);
 
 /* What If-Match asks for, checked against the project the ETag must belong to. */
 enum api_precondition {

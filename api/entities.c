@@ -224,12 +224,10 @@ api_entity_get(struct api_request *req, struct api_response *res)
     bool resolved = resolved_q && (strcmp(resolved_q, "true") == 0 || strcmp(resolved_q, "1") == 0);
     cJSON *env = envelope(p.name, &e);
     char etag[64];
-    api_etag(etag, sizeof etag, p.id, e.revision);
+    api_etag(req->ctx, etag, sizeof etag, p.id, e.revision);
     int64_t trev = add_image_warnings(req, &e, env);
-    if (trev > 0) { /* the warnings change with the images of the textures */
-        size_t len = strlen(etag);
-        snprintf(etag + len - 1, sizeof etag - len + 1, ".t%lld\"", (long long)trev);
-    }
+    if (trev > 0) /* the warnings change with the images of the textures */
+        api_etag_extend(req->ctx, etag, sizeof etag, 't', trev);
     if (resolved && e.kind == DB_MATERIAL) {
         const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
         int64_t mrev = 0;
@@ -239,8 +237,7 @@ api_entity_get(struct api_request *req, struct api_response *res)
             cJSON_AddItemToObject(env, "resolved", view);
         cJSON_Delete(meta);
         /* the view changes with the metamaterial too */
-        size_t len = strlen(etag);
-        snprintf(etag + len - 1, sizeof etag - len + 1, ".m%lld\"", (long long)mrev);
+        api_etag_extend(req->ctx, etag, sizeof etag, 'm', mrev);
     }
     if (api_not_modified(req, etag)) {
         cJSON_Delete(env);
@@ -389,7 +386,7 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
     switch (r) {
     case DB_OK: {
         char etag[48], location[300];
-        api_etag(etag, sizeof etag, p->id, e.revision);
+        api_etag(req->ctx, etag, sizeof etag, p->id, e.revision);
         api_json(res, created ? 201 : 200, envelope(p->name, &e));
         api_header_add(res, "ETag", etag);
         if (created) {

@@ -64,7 +64,7 @@ api_index_get(struct api_request *req, struct api_response *res)
     cJSON *index = NULL;
     enum db_result r = db_entity_all(req->ctx->db, p.id, collect_one, &c, &revision, &extensions);
     char etag[48];
-    api_etag(etag, sizeof etag, p.id, revision);
+    api_etag(req->ctx, etag, sizeof etag, p.id, revision);
     if (r != DB_OK || c.nomem) {
         api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
     } else if (api_not_modified(req, etag)) {
@@ -282,7 +282,7 @@ api_index_put(struct api_request *req, struct api_response *res)
         api_db_failure(res, r);
     } else {
         char etag[48];
-        api_etag(etag, sizeof etag, p.id, revision);
+        api_etag(req->ctx, etag, sizeof etag, p.id, revision);
         cJSON *doc = cJSON_CreateObject();
         cJSON_AddStringToObject(doc, "project", p.name);
         cJSON_AddNumberToObject(doc, "revision", (double)revision);

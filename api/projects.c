@@ -51,10 +51,11 @@ project_json(const struct db_project *p, bool with_counts)
 
 /* Answers a project with its ETag. */
 static void
-answer_project(struct api_response *res, int status, const struct db_project *p)
+answer_project(const struct api_request *req, struct api_response *res, int status,
+               const struct db_project *p)
 {
     char etag[48];
-    api_etag(etag, sizeof etag, p->id, p->revision);
+    api_etag(req->ctx, etag, sizeof etag, p->id, p->revision);
     api_json(res, status, project_json(p, true));
     api_header_add(res, "ETag", etag);
 }
@@ -153,7 +154,7 @@ api_project_create(struct api_request *req, struct api_response *res)
         api_db_failure(res, r);
         goto out;
     }
-    answer_project(res, 201, &p);
+    answer_project(req, res, 201, &p);
     char location[200];
     snprintf(location, sizeof location, "/v1/projects/%s", p.name);
     api_header_add(res, "Location", location);
@@ -209,11 +210,11 @@ api_project_get(struct api_request *req, struct api_response *res)
         return;
     }
     char etag[48];
-    api_etag(etag, sizeof etag, p.id, p.revision);
+    api_etag(req->ctx, etag, sizeof etag, p.id, p.revision);
     if (api_not_modified(req, etag))
         api_answer_not_modified(res, etag);
     else
-        answer_project(res, 200, &p);
+        answer_project(req, res, 200, &p);
     db_project_cleanup(&p);
 }
 
@@ -288,7 +289,7 @@ api_project_patch(struct api_request *req, struct api_response *res)
     enum db_result r = db_project_update(req->ctx->db, p.name, if_revision,
                                          title ? title->valuestring : "", &is_private, &updated);
     if (!write_failed(res, r, p.name)) {
-        answer_project(res, 200, &updated);
+        answer_project(req, res, 200, &updated);
         db_project_cleanup(&updated);
     }
 out:

@@ -1,6 +1,7 @@
 /* Shared helpers of the resource handlers; see api_util.h. */
 #include "api_util.h"
 
+#include "db_sha256.h"
 #include "idm_json.h"
 #include "idm_name.h"
 
@@ -247,10 +248,121 @@ api_page_params(const struct api_request *req, struct api_response *res, struct 
     return true;
 }
 
-void
-api_etag(char *out, size_t outlen, int64_t project_id, int64_t revision)
+/* ETags are the pair (project id, revision) under a 4-round Feistel network whose round
+ * function is SHA-256 keyed with the server's secret: a pseudo-random permutation of 128 bits
+ * (Luby-Rackoff), so a tag reveals nothing, yet decodes back for If-Match. */
+#define ETAG_ROUNDS 4
+#define ETAG_CHARS 22 /* base64url of 16 bytes, unpadded */
+
+static uint64_t
+etag_round(const unsigned char key[32], unsigned round, uint64_t half)
 {
-    snprintf(out, outlen, "\"%" PRId64 ".%" PRId64 "\"", project_id, revision);
+    unsigned char in[32 + 1 + 8], digest[32];
+    memcpy(in, key, 32);
+    in[32] = (unsigned char)round;
+    for (int i = 0; i < 8; i++)
+        in[33 + i] = (unsigned char)(half >> (8 * i));
+    db_sha256(in, sizeof in, digest);
+    uint64_t v = 0;
+    for (int i = 0; i < 8; i++)
+        v |= (uint64_t)digest[i] << (8 * i);
+    return v;
+}
+
+static void
+etag_encode(const unsigned char key[32], uint64_t l, uint64_t r, char out[ETAG_CHARS + 1])
+{
+    for (unsigned i = 0; i < ETAG_ROUNDS; i++) {
+        uint64_t next = l ^ etag_round(key, i, r);
+        l = r;
+        r = next;
+    }
+    unsigned char bytes[16];
+    for (int i = 0; i < 8; i++) {
+        bytes[i] = (unsigned char)(l >> (8 * i));
+        bytes[8 + i] = (unsigned char)(r >> (8 * i));
+    }
+    size_t o = 0;
+    for (size_t i = 0; i < sizeof bytes; i += 3) {
+        uint32_t v = (uint32_t)bytes[i] << 16;
+        if (i + 1 < sizeof bytes)
+            v |= (uint32_t)bytes[i + 1] << 8;
+        if (i + 2 < sizeof bytes)
+            v |= bytes[i + 2];
+        out[o++] = b64url[(v >> 18) & 63];
+        out[o++] = b64url[(v >> 12) & 63];
+        if (i + 1 < sizeof bytes)
+            out[o++] = b64url[(v >> 6) & 63];
+        if (i + 2 < sizeof bytes)
+            out[o++] = b64url[v & 63];
+    }
+    out[o] = '\0';
+}
+
+/* The pair behind the ETAG_CHARS characters at in; false when they are not such a tag. */
+static bool
+etag_decode(const unsigned char key[32], const char *in, uint64_t *lp, uint64_t *rp)
+{
+    unsigned char bytes[16];
+    uint32_t acc = 0;
+    int bits = 0;
+    size_t o = 0;
+    for (size_t i = 0; i < ETAG_CHARS; i++) {
+        const char *at = in[i] ? strchr(b64url, in[i]) : NULL;
+        if (at == NULL)
+            return false;
+        acc = (acc << 6) | (uint32_t)(at - b64url);
+        bits += 6;
+        if (bits >= 8) {
+            bits -= 8;
+            bytes[o++] = (unsigned char)(acc >> bits);
+        }
+    }
+    if (o != sizeof bytes || (acc & ((1u << bits) - 1)) != 0)
+        return false;
+    uint64_t l = 0, r = 0;
+    for (int i = 0; i < 8; i++) {
+        l |= (uint64_t)bytes[i] << (8 * i);
+        r |= (uint64_t)bytes[8 + i] << (8 * i);
+    }
+    for (unsigned i = ETAG_ROUNDS; i-- > 0;) {
+        uint64_t prev = r ^ etag_round(key, i, l);
+        r = l;
+        l = prev;
+    }
+    *lp = l;
+    *rp = r;
+    return true;
+}
+
+void
+api_etag(const struct api_ctx *ctx, char *out, size_t outlen, int64_t project_id, int64_t revision)
+{
+    char tag[ETAG_CHARS + 1];
+    etag_encode(ctx->etag_key, (uint64_t)project_id, (uint64_t)revision, tag);
+    snprintf(out, outlen, "\"%s\"", tag);
+}
+
+void
+api_etag_extend(const struct api_ctx *ctx, char *out, size_t outlen, char tag, int64_t value)
+{
+    /* a keyed digest of the tag it extends, the kind and the value: 64 bits, opaque */
+    struct db_sha256 h;
+    unsigned char digest[32];
+    db_sha256_init(&h);
+    db_sha256_update(&h, ctx->etag_key, sizeof ctx->etag_key);
+    db_sha256_update(&h, out, strlen(out));
+    db_sha256_update(&h, &tag, 1);
+    db_sha256_update(&h, &value, sizeof value);
+    db_sha256_final(&h, digest);
+    char ext[12];
+    size_t o = 0;
+    for (size_t bit = 0; o < sizeof ext - 1; bit += 6, o++) /* 11 characters: 66 of 256 bits */
+        ext[o] = b64url[((digest[bit / 8] << 8 | digest[bit / 8 + 1]) >> (10 - bit % 8)) & 63];
+    ext[o] = '\0';
+    size_t len = strlen(out);
+    if (len >= 2 && out[len - 1] == '"' && len + 1 + o < outlen)
+        snprintf(out + len - 1, outlen - len + 1, ".%s\"", ext);
 }
 
 /* Calls fn for each entity-tag of a list header ("a", W/"b", *); stops when fn returns true. */
@@ -278,6 +390,7 @@ each_tag(const char *list, bool (*fn)(const char *tag, size_t len, void *arg), v
 }
 
 struct match_arg {
+    const unsigned char *key; /* for If-Match */
     int64_t project_id;
     int64_t revision;
     bool star, parsed;
@@ -292,22 +405,16 @@ parse_tag(const char *tag, size_t len, void *argp)
         a->star = true;
         return true;
     }
-    int64_t pid = 0, rev = 0;
-    char buf[64];
-    if (len >= sizeof buf)
+    /* "<tag>", or "<tag>.<extension>" of a read whose answer also depends on other entities
+     * (a material's textures and metamaterial): its document is still the tag's revision */
+    uint64_t pid, rev;
+    if (len < ETAG_CHARS + 2 || tag[0] != '"' || tag[len - 1] != '"' ||
+        (tag[ETAG_CHARS + 1] != '"' && tag[ETAG_CHARS + 1] != '.') ||
+        !etag_decode(a->key, tag + 1, &pid, &rev) || (int64_t)pid != a->project_id)
         return false;
-    memcpy(buf, tag, len);
-    buf[len] = '\0';
-    /* "p.r", or "p.r.<more>" of a read whose answer also depends on other entities (a
-     * material's textures and metamaterial): its document is still revision r */
-    char tail;
-    if (sscanf(buf, "\"%" SCNd64 ".%" SCNd64 "%c", &pid, &rev, &tail) == 3 &&
-        (tail == '"' || (tail == '.' && buf[len - 1] == '"')) && pid == a->project_id) {
-        a->revision = rev;
-        a->parsed = true;
-        return true;
-    }
-    return false;
+    a->revision = (int64_t)rev;
+    a->parsed = true;
+    return true;
 }
 
 enum api_precondition
@@ -318,7 +425,7 @@ api_if_match(const struct api_request *req, int64_t project_id, int64_t *revisio
         const char *inm = api_header(req, "If-None-Match");
         return inm && strcmp(inm, "*") == 0 ? API_PRE_ABSENT : API_PRE_NONE;
     }
-    struct match_arg a = {.project_id = project_id};
+    struct match_arg a = {.key = req->ctx->etag_key, .project_id = project_id};
     each_tag(im, parse_tag, &a);
     if (a.star)
         return API_PRE_EXISTS;

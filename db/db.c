@@ -7,6 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/random.h>
 #include <sys/stat.h>
 
 #define DB_FILE "idmat.db"
@@ -436,6 +437,42 @@ db_ping(struct db *db)
     r = db_result_of(read_user_version(conn, &version));
     db_reader_release(db, conn);
     return r;
+}
+
+enum db_result
+db_secret(struct db *db, const char *name, unsigned char out[32])
+{
+    unsigned char fresh[32];
+    if (getrandom(fresh, sizeof fresh, 0) != (ssize_t)sizeof fresh)
+        return DB_ERROR;
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_result_of(db_prepare(w,
+                                "INSERT INTO secrets(name, value) VALUES (?1, ?2) "
+                                "ON CONFLICT(name) DO NOTHING",
+                                &st));
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        sqlite3_bind_blob(st, 2, fresh, sizeof fresh, SQLITE_STATIC);
+        r = db_result_of(sqlite3_step(st));
+    }
+    db_finish(st);
+    st = NULL;
+    if (r == DB_OK)
+        r = db_result_of(db_prepare(w, "SELECT value FROM secrets WHERE name = ?1", &st));
+    if (r == DB_OK) {
+        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        r = db_row_result(sqlite3_step(st));
+        if (r == DB_OK && sqlite3_column_bytes(st, 0) == 32)
+            memcpy(out, sqlite3_column_blob(st, 0), 32);
+        else if (r == DB_OK)
+            r = DB_CORRUPT;
+    }
+    db_finish(st);
+    return db_write_end(db, w, r);
 }
 
 int

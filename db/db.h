@@ -56,6 +56,10 @@ enum db_result db_ping(struct db *db);
 /* The schema version in force (PRAGMA user_version). */
 int db_schema_version(const struct db *db);
 
+/* The 32-byte server secret called name (e.g. "etag"), made at random by the first call and
+ * kept in the database from then on, so that every restart (and every node) gets the same. */
+enum db_result db_secret(struct db *db, const char *name, unsigned char out[32]);
+
 /* A stable lower-case name for r ("ok", "busy", ...); static storage. */
 const char *db_result_name(enum db_result r);
 

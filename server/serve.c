@@ -172,6 +172,15 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    unsigned char etag_key[32];
+    dr = db_secret(db, "etag", etag_key);
+    if (dr != DB_OK) {
+        fprintf(stderr, "idmatd serve: cannot read the server's ETag key from the database: %s\n",
+                db_result_name(dr));
+        db_close(&db);
+        return 2;
+    }
+
     struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
                                 .max_edge = (uint32_t)cfg.max_image_edge};
     struct api_derive_pool *pool =
@@ -205,6 +214,7 @@ srv_cmd_serve(int argc, char **argv)
         .icc_mode = cfg.icc_mode,
         .version = IDMAT_VERSION,
     };
+    memcpy(ctx.etag_key, etag_key, sizeof etag_key);
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
