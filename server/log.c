@@ -1,9 +1,11 @@
 /* Log lines as text or JSON; see srv_log.h. */
 #include "srv_log.h"
 
+#include <ctype.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
+#include <strings.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -33,12 +35,47 @@ put(char *buf, size_t cap, size_t *used, const char *fmt, ...)
         *used += (size_t)n < cap - *used ? (size_t)n : cap - *used - 1;
 }
 
+/* Length of the token prefix "idmat_" at s (its '_' also as %5F, any case), or 0. */
+static size_t
+token_prefix(const char *s)
+{
+    if (strncasecmp(s, "idmat", 5) != 0)
+        return 0;
+    if (s[5] == '_')
+        return 6;
+    return s[5] == '%' && s[6] == '5' && (s[7] == 'f' || s[7] == 'F') ? 8 : 0;
+}
+
+/* Length of the run of token characters (base64url, or any %XX) at s. */
+static size_t
+token_body(const char *s)
+{
+    size_t n = 0;
+    for (;;) {
+        unsigned char c = (unsigned char)s[n];
+        if (isalnum(c) || c == '-' || c == '_')
+            n++;
+        else if (c == '%' && isxdigit((unsigned char)s[n + 1]) && isxdigit((unsigned char)s[n + 2]))
+            n += 3;
+        else
+            return n;
+    }
+}
+
 /* Appends s as the inside of a JSON string (quotes and control characters escaped). Text
- * lines use the same escaping, so that a client cannot forge log lines with a newline. */
+ * lines use the same escaping, so that a client cannot forge log lines with a newline.
+ * Anything shaped like a token (idmat_ and what follows), wherever a client put it (a query,
+ * a path, a User-Agent), is written as idmat_REDACTED: the log never carries a secret. */
 static void
 put_escaped(char *buf, size_t cap, size_t *used, const char *s)
 {
     for (; s != NULL && *s != '\0' && *used + 7 < cap; s++) {
+        size_t prefix = token_prefix(s);
+        if (prefix > 0 && token_body(s + prefix) > 0) {
+            put(buf, cap, used, "idmat_REDACTED");
+            s += prefix + token_body(s + prefix) - 1;
+            continue;
+        }
         unsigned char c = (unsigned char)*s;
         if (c == '"' || c == '\\')
             put(buf, cap, used, "\\%c", c);
