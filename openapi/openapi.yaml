@@ -49,6 +49,8 @@ info:
     | R-API-JSON-NUMBER | 422 | a number of the body is beyond the finite doubles (`1e400`) |
     | R-API-JSON-NODES | 413 | the body has more values (objects, arrays, scalars) than the server's node limit |
     | R-API-PATH | 400 | the path contains `%00`, which would cut a name at the NUL |
+    | R-API-FRAMING | 400 | the message framing is ambiguous and the connection is closed: `Content-Length` with `Transfer-Encoding`, differing `Content-Length`s, a `Transfer-Encoding` other than one `chunked`, HTTP/1.1 without `Host` or with two, two `Authorization` headers |
+    | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name, any argument with `%00` |
@@ -598,6 +600,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [projects]
       operationId: headListProjects
@@ -733,6 +737,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [projects]
       operationId: deleteProject
@@ -761,6 +767,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [projects]
       operationId: headProject
@@ -934,6 +942,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [index]
       operationId: headIndex
@@ -1066,6 +1076,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [tokens]
       operationId: headListTokens
@@ -1167,6 +1179,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [tokens]
       operationId: headToken
@@ -1400,6 +1414,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     patch:
       tags: [materials]
       operationId: patchMaterial
@@ -1437,6 +1453,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [materials]
       operationId: deleteMaterial
@@ -1467,6 +1485,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [materials]
       operationId: headMaterial
@@ -1701,6 +1721,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     patch:
       tags: [metamaterials]
       operationId: patchMetamaterial
@@ -1738,6 +1760,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [metamaterials]
       operationId: deleteMetamaterial
@@ -1768,6 +1792,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [metamaterials]
       operationId: headMetamaterial
@@ -1998,6 +2024,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     patch:
       tags: [mappings]
       operationId: patchMapping
@@ -2035,6 +2063,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [mappings]
       operationId: deleteMapping
@@ -2065,6 +2095,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [mappings]
       operationId: headMapping
@@ -2294,6 +2326,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     patch:
       tags: [textures]
       operationId: patchTexture
@@ -2331,6 +2365,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [textures]
       operationId: deleteTexture
@@ -2361,6 +2397,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [textures]
       operationId: headTexture
@@ -2635,17 +2673,7 @@ paths:
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
-          description: The server has no room for the upload now (disk full); try later.
-          headers:
-            Retry-After:
-              schema:
-                type: integer
-            X-Request-Id:
-              $ref: '#/components/headers/X-Request-Id'
-          content:
-            application/problem+json:
-              schema:
-                $ref: '#/components/schemas/Problem'
+          $ref: '#/components/responses/InsufficientStorage'
     delete:
       tags: [textures]
       operationId: deleteTextureImage
@@ -2679,6 +2707,8 @@ paths:
           $ref: '#/components/responses/Invalid'
         '503':
           $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
     head:
       tags: [textures]
       operationId: headTextureImage
@@ -2854,8 +2884,9 @@ components:
         pattern: '^[A-Za-z0-9._-]{1,64}$'
     ETag:
       description: |
-        The strong entity tag of the version answered (project and revision); send it in
-        If-Match to write conditionally, in If-None-Match to read conditionally.
+        The strong entity tag of the version answered: opaque (it reveals no project id and
+        no revision, and only this server can read it); send it in If-Match to write
+        conditionally, in If-None-Match to read conditionally.
       required: true
       schema:
         type: string
@@ -3859,6 +3890,17 @@ components:
             $ref: '#/components/schemas/ImageProblem'
     Unavailable:
       description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        Retry-After:
+          $ref: '#/components/headers/Retry-After'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    InsufficientStorage:
+      description: The server has no room to store this now (disk full); nothing was changed. Reads go on, and the same request succeeds once space is freed, without a restart; try again after Retry-After.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'

@@ -83,6 +83,7 @@ idmat_http_test(test_http_contract SOURCES test_contract.c LABELS contract)
 # round trips through Extensions.
 idmat_http_test(test_http_json SOURCES test_json.c)
 target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
+
 # Hostile clients: requests built to cost memory, slots or secrets (issue 10). Mounts a tmpfs
 # for the full-disk case where it may.
 idmat_http_test(test_http_hostile SOURCES test_hostile.c LABELS hostile)
