@@ -1985,7 +1985,7 @@ paths:
         must equal the URL's ignoring case. References (nothing (a mapping makes no references)) must name
         entities of the right kind in the same project (422 R-ENT-2); a name that another
         entity of any kind has, ignoring case, is 409 R-NAME-2. ScaleS and ScaleT may be
-        negative (a mirrored texture); 0 is refused (422 R-MAP-3).
+        negative (a mirrored texture); 0 is refused (422 R-MAP-1).
       security:
         - bearerAuth: [write]
       parameters:
