@@ -22,6 +22,12 @@ const char *api_query(const struct api_request *req, const char *key);
  * On failure answers 415/400/422 and returns false. *out: caller frees with cJSON_Delete. */
 bool api_read_json(const struct api_request *req, struct api_response *res, cJSON **out);
 
+/* True when a body of Content-Type ct (NULL: none sent) is taken as JSON. */
+bool api_json_media_type(const char *ct);
+
+/* Answers 415 naming the Content-Type a JSON route was sent. */
+void api_not_json(struct api_response *res, const char *ct);
+
 /* A JSON text this server stored (an entity document, warnings, image info, index
  * Extensions), as a tree; NULL when text is NULL, is not JSON or memory is short. Read with
  * the strict reader and no limits (what was stored passed them); a row written before the

@@ -17,10 +17,45 @@ api_handle(struct api_request *req, struct api_response *res)
         api_problem(res, 500, NULL, "the handler gave no answer");
 }
 
+/* What the handler would refuse in the path or the headers is refused now, before a byte of
+ * the body is read: names that cannot exist (404; 422 for the name a PUT creates), an image
+ * file name that is no spec file name, a body on a JSON route that is not JSON (415). */
+static bool
+refused_from_headers(struct api_request *req, struct api_response *res)
+{
+    const char *pattern = req->route->pattern, *name;
+    size_t index = 0;
+    for (const char *p = strchr(pattern, '{'); p != NULL; p = strchr(p + 1, '{'), index++) {
+        bool last = strchr(p, '}')[1] == '\0';
+        bool ok = true;
+        if (strncmp(p, "{project}", 9) == 0)
+            ok = api_name_param(req, res, index, &name);
+        else if (strncmp(p, "{name}", 6) == 0 && last && req->method == API_PUT)
+            ok = api_new_name_param(req, res, index, &name);
+        else if (strncmp(p, "{name}", 6) == 0)
+            ok = api_name_param(req, res, index, &name);
+        else if (strncmp(p, "{file}", 6) == 0)
+            ok = api_image_file_check(req, res);
+        if (!ok)
+            return true;
+    }
+    if (req->route->body == API_BODY_JSON) {
+        const char *cl = api_header(req, "Content-Length");
+        const char *te = api_header(req, "Transfer-Encoding");
+        const char *ct = api_header(req, "Content-Type");
+        if (((cl != NULL && strspn(cl, "0") != strlen(cl)) || te != NULL) &&
+            !api_json_media_type(ct)) {
+            api_not_json(res, ct);
+            return true;
+        }
+    }
+    return false;
+}
+
 bool
 api_admit(struct api_request *req, struct api_response *res)
 {
-    req->admitted = api_authorize(req, res);
+    req->admitted = api_authorize(req, res) && !refused_from_headers(req, res);
     return req->admitted;
 }
 

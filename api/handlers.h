@@ -44,6 +44,10 @@ api_handler_fn api_image_get;
 api_handler_fn api_image_put;
 api_handler_fn api_image_delete;
 
+/* The {file} of an image route as the handler will take it (a PUT needs <map>_<res>.<ext>,
+ * a read also takes <map>_<res>); answers 422 (PUT) or 404 and returns false otherwise. */
+bool api_image_file_check(struct api_request *req, struct api_response *res);
+
 /* derive.c */
 api_handler_fn api_metrics;
 struct db_image;

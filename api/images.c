@@ -168,6 +168,14 @@ file_param_ext(struct api_request *req, struct api_response *res, struct img_nam
     return false;
 }
 
+bool
+api_image_file_check(struct api_request *req, struct api_response *res)
+{
+    struct img_name name;
+    return req->method == API_PUT ? file_param(req, res, &name)
+                                  : file_param_ext(req, res, &name, true, NULL);
+}
+
 /* Answers an imaging failure with the status the issue gives it. */
 static void
 image_refused(struct api_response *res, enum img_result r, const struct img_info *info,

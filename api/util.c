@@ -27,8 +27,8 @@ api_query(const struct api_request *req, const char *key)
     return req->transport ? req->transport->query(req->conn, key) : NULL;
 }
 
-static bool
-json_media_type(const char *ct)
+bool
+api_json_media_type(const char *ct)
 {
     if (ct == NULL)
         return true; /* no Content-Type at all: take it as JSON (curl -d sends a form type,
@@ -90,18 +90,24 @@ json_fault(struct api_response *res, const struct idm_json_error *err,
     api_problem_at(res, status, idm_json_rule(err->fault), "pointer", err->pointer, detail);
 }
 
+void
+api_not_json(struct api_response *res, const char *ct)
+{
+    char detail[256];
+    snprintf(detail, sizeof detail,
+             "the body must be JSON (Content-Type: application/json; with curl: --json or "
+             "-H 'Content-Type: application/json'), not %.100s",
+             ct);
+    api_problem_at(res, 415, "R-API-MEDIA-TYPE", "header", "Content-Type", detail);
+}
+
 bool
 api_read_json(const struct api_request *req, struct api_response *res, cJSON **out)
 {
     *out = NULL;
     const char *ct = api_header(req, "Content-Type");
-    char detail[256];
-    if (!json_media_type(ct)) {
-        snprintf(detail, sizeof detail,
-                 "the body must be JSON (Content-Type: application/json; with curl: --json or "
-                 "-H 'Content-Type: application/json'), not %.100s",
-                 ct);
-        api_problem_at(res, 415, "R-API-MEDIA-TYPE", "header", "Content-Type", detail);
+    if (!api_json_media_type(ct)) {
+        api_not_json(res, ct);
         return false;
     }
     if (req->body == NULL || req->body_len == 0) {

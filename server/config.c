@@ -55,6 +55,12 @@ static const struct option_def options[] = {
              "64", 1, 1000000, "open connections per client address at most"),
     LONG_OPT("connection-timeout", "IDMATD_CONNECTION_TIMEOUT", connection_timeout, "30", 1, 86400,
              "seconds an idle connection is kept (never 0)"),
+    LONG_OPT("header-timeout", "IDMATD_HEADER_TIMEOUT", header_timeout, "10", 1, 3600,
+             "seconds a request head (request line and headers) may take in all; slower "
+             "connections are closed"),
+    LONG_OPT("min-body-rate", "IDMATD_MIN_BODY_RATE", min_body_rate, "1024", 0, 1073741824,
+             "bytes per second a request body must keep up over each --header-timeout window; "
+             "0 = no minimum"),
     LONG_OPT("connection-memory", "IDMATD_CONNECTION_MEMORY", connection_memory, "131072", 16384,
              16777216, "bytes per connection for the request line, headers and buffers"),
     LONG_OPT("max-json-bytes", "IDMATD_MAX_JSON_BYTES", max_json_bytes, "33554432", 1024,

@@ -6,6 +6,8 @@
 #include <arpa/inet.h>
 #include <ctype.h>
 #include <microhttpd.h>
+#include <pthread.h>
+#include <sys/socket.h>
 #include <netinet/in.h>
 #include <stdatomic.h>
 #include <stdbool.h>
@@ -25,8 +27,24 @@
 #define TARGET_MAX 8192
 #define QUERY_ARGS_MAX 64
 
+/* The slow-client guard: every open connection is listed with what it has done, so that a
+ * watchdog thread can close those that take too long over their request head or send their
+ * body too slowly (slowloris), and the accept policy can make room for a new client by
+ * closing the oldest connection that has not finished its head. Connections that are being
+ * served are never closed for a newcomer. All under guard.lock. */
+struct srv_guard {
+    pthread_mutex_t lock;
+    pthread_cond_t wake; /* the watchdog sleeps on it between sweeps; signalled to stop */
+    pthread_t thread;
+    bool running, stop;
+    struct srv_conn *head;                 /* every open connection, newest first */
+    long open;                             /* the list's length */
+    long cut_head, cut_body, cut_for_room; /* connections closed, by reason (for the log) */
+};
+
 struct srv_http {
     struct MHD_Daemon *daemon;
+    struct srv_guard guard;
     const struct api_ctx *ctx;
     const struct srv_config *cfg;
     atomic_long in_flight; /* requests begun and not yet completed */
@@ -45,6 +63,14 @@ struct srv_http {
  * closes. Touched only by the connection's own thread. */
 struct srv_conn {
     struct srv_request *current;
+    /* the rest is the guard's, under guard.lock */
+    struct srv_conn *prev, *next;
+    int fd;
+    double head_since;        /* ms (monotonic) the head being awaited began; 0: not awaiting */
+    double body_mark;         /* ms of the current body-rate window's start; 0: no body */
+    uint64_t body_bytes;      /* body bytes received so far */
+    uint64_t body_mark_bytes; /* body_bytes at body_mark */
+    bool cut;                 /* shut down by the guard; closing */
 };
 
 /* One HTTP request, from its request line to the completion callback (or, failing that, the
@@ -100,6 +126,135 @@ ms_since(const struct timespec *t0)
     struct timespec t1;
     clock_gettime(CLOCK_MONOTONIC, &t1);
     return (double)(t1.tv_sec - t0->tv_sec) * 1e3 + (double)(t1.tv_nsec - t0->tv_nsec) / 1e6;
+}
+
+static double
+now_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec / 1e6;
+}
+
+/* ---- the slow-client guard ---------------------------------------------------------------- */
+
+/* How often the watchdog looks, and how long a head must have been waited for before its
+ * connection may be closed to make room for a new client. */
+#define GUARD_SWEEP_MS 250
+#define GUARD_ROOM_AFTER_MS 100
+
+/* Closes c's socket for reading and writing: libmicrohttpd then sees the peer gone and closes
+ * the connection on its own thread. Under guard.lock, so c (and its fd) is still open: the
+ * close notification takes the same lock before libmicrohttpd closes the descriptor. */
+static void
+guard_cut(struct srv_conn *c)
+{
+    if (!c->cut && c->fd >= 0)
+        shutdown(c->fd, SHUT_RDWR);
+    c->cut = true;
+}
+
+static void *
+guard_main(void *arg)
+{
+    struct srv_http *http = arg;
+    struct srv_guard *g = &http->guard;
+    double head_ms = (double)http->cfg->header_timeout * 1e3;
+    double rate = (double)http->cfg->min_body_rate;
+    long logged_head = 0, logged_body = 0, logged_room = 0;
+    pthread_mutex_lock(&g->lock);
+    while (!g->stop) {
+        struct timespec until;
+        clock_gettime(CLOCK_REALTIME, &until);
+        until.tv_nsec += GUARD_SWEEP_MS * 1000000L;
+        until.tv_sec += until.tv_nsec / 1000000000L;
+        until.tv_nsec %= 1000000000L;
+        pthread_cond_timedwait(&g->wake, &g->lock, &until);
+        double now = now_ms();
+        for (struct srv_conn *c = g->head; c != NULL; c = c->next) {
+            if (c->cut)
+                continue;
+            if (c->head_since > 0 && now - c->head_since > head_ms) {
+                guard_cut(c);
+                g->cut_head++;
+            } else if (rate > 0 && c->body_mark > 0 && now - c->body_mark >= head_ms) {
+                if ((double)(c->body_bytes - c->body_mark_bytes) < rate * head_ms / 1e3) {
+                    guard_cut(c);
+                    g->cut_body++;
+                } else {
+                    c->body_mark = now;
+                    c->body_mark_bytes = c->body_bytes;
+                }
+            }
+        }
+        if (g->cut_head != logged_head || g->cut_body != logged_body ||
+            g->cut_for_room != logged_room) {
+            srv_log(SRV_LOG_WARN,
+                    "closed slow connections: %ld head past --header-timeout, %ld body below "
+                    "--min-body-rate, %ld unfinished head for a new client (in all since start)",
+                    g->cut_head, g->cut_body, g->cut_for_room);
+            logged_head = g->cut_head;
+            logged_body = g->cut_body;
+            logged_room = g->cut_for_room;
+        }
+    }
+    pthread_mutex_unlock(&g->lock);
+    return NULL;
+}
+
+/* libmicrohttpd's accept policy: below --max-connections everyone is let in; at it, the
+ * connection that has waited longest for an unfinished head is closed to make room, so that
+ * slow clients cannot keep a new one out; when there is none, the newcomer is refused. */
+static enum MHD_Result
+on_accept(void *cls, const struct sockaddr *addr, socklen_t addrlen)
+{
+    struct srv_http *http = cls;
+    struct srv_guard *g = &http->guard;
+    enum MHD_Result ok = MHD_YES;
+    pthread_mutex_lock(&g->lock);
+    long live = 0;
+    struct srv_conn *oldest = NULL;
+    double now = now_ms();
+    for (struct srv_conn *c = g->head; c != NULL; c = c->next) {
+        if (c->cut)
+            continue;
+        live++;
+        if (c->head_since > 0 && now - c->head_since > GUARD_ROOM_AFTER_MS &&
+            (oldest == NULL || c->head_since < oldest->head_since))
+            oldest = c;
+    }
+    if (live >= http->cfg->max_connections) {
+        if (oldest != NULL) {
+            guard_cut(oldest);
+            g->cut_for_room++;
+        } else {
+            ok = MHD_NO;
+        }
+    }
+    pthread_mutex_unlock(&g->lock);
+    return ok;
+}
+
+static void
+guard_body(struct srv_http *http, struct srv_conn *c, size_t bytes)
+{
+    if (c == NULL)
+        return;
+    pthread_mutex_lock(&http->guard.lock);
+    c->body_bytes += bytes;
+    pthread_mutex_unlock(&http->guard.lock);
+}
+
+static void
+guard_touch(struct srv_http *http, struct srv_conn *c, double head_since, double body_mark)
+{
+    if (c == NULL)
+        return;
+    pthread_mutex_lock(&http->guard.lock);
+    c->head_since = head_since;
+    c->body_mark = body_mark;
+    c->body_bytes = c->body_mark_bytes = 0;
+    pthread_mutex_unlock(&http->guard.lock);
 }
 
 /* A client's X-Request-Id is kept when it is a short token; anything else is replaced, so that
@@ -241,6 +396,7 @@ on_completed(void *cls, struct MHD_Connection *conn, void **req_cls,
     if (r == NULL || r->magic != REQUEST_MAGIC)
         return;
     *req_cls = NULL;
+    guard_touch(r->http, r->conn_state, now_ms(), 0); /* awaiting the next request's head */
     static const char *const outcomes[] = {
         [MHD_REQUEST_TERMINATED_COMPLETED_OK] = "ok",
         [MHD_REQUEST_TERMINATED_WITH_ERROR] = "error",
@@ -259,14 +415,39 @@ static void
 on_connection(void *cls, struct MHD_Connection *conn, void **socket_context,
               enum MHD_ConnectionNotificationCode code)
 {
+    struct srv_http *http = cls;
+    struct srv_guard *g = &http->guard;
     if (code == MHD_CONNECTION_NOTIFY_STARTED) {
-        *socket_context = calloc(1, sizeof(struct srv_conn));
+        struct srv_conn *c = calloc(1, sizeof *c);
+        *socket_context = c;
+        if (c == NULL)
+            return;
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(conn, MHD_CONNECTION_INFO_CONNECTION_FD);
+        c->fd = ci != NULL ? ci->connect_fd : -1;
+        c->head_since = now_ms();
+        pthread_mutex_lock(&g->lock);
+        c->next = g->head;
+        if (g->head != NULL)
+            g->head->prev = c;
+        g->head = c;
+        g->open++;
+        pthread_mutex_unlock(&g->lock);
         return;
     }
     struct srv_conn *c = *socket_context;
     *socket_context = NULL;
     if (c == NULL)
         return;
+    pthread_mutex_lock(&g->lock);
+    if (c->prev != NULL)
+        c->prev->next = c->next;
+    else
+        g->head = c->next;
+    if (c->next != NULL)
+        c->next->prev = c->prev;
+    g->open--;
+    pthread_mutex_unlock(&g->lock);
     if (c->current != NULL) {
         if (c->current->status == 0)
             c->current->status = 431;
@@ -537,6 +718,7 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     const char *te = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Transfer-Encoding");
     unsigned long long declared = cl ? strtoull(cl, NULL, 10) : 0;
     bool has_body = declared > 0 || te != NULL;
+    guard_touch(http, r->conn_state, 0, has_body ? now_ms() : 0); /* the head is in */
 
     const char *why = NULL, *fault = framing_fault(conn, version, &why);
     if (fault != NULL) {
@@ -610,6 +792,7 @@ static void
 take_body(struct srv_request *r, const char *data, size_t size)
 {
     r->bytes_in += size;
+    guard_body(r->http, r->conn_state, size);
     if (r->overflow || r->bytes_in > r->body_limit) {
         r->overflow = true;
         api_upload_abort(&r->upload); /* stop writing; the file goes now */
@@ -638,6 +821,47 @@ take_body(struct srv_request *r, const char *data, size_t size)
     memcpy(r->body + r->body_len, data, size);
     r->body_len += size;
     r->body[r->body_len] = '\0';
+}
+
+/* A body that passes its limit (or that the disk refuses) on the way is refused at once:
+ * reading the rest would cost what the limit is there to prevent. libmicrohttpd 0.9.75 lets
+ * no answer be queued while a body is being received, so on plain HTTP the problem is written
+ * to the socket directly, best effort; returning MHD_NO then makes the library close the
+ * connection without reading further. */
+static enum MHD_Result
+refuse_mid_body(struct srv_request *r, struct MHD_Connection *conn)
+{
+    struct api_response *res = &r->early;
+    api_response_cleanup(res);
+    response_init(r, res);
+    char detail[128];
+    if (r->upload_failed) {
+        api_problem(res, 507, NULL, "the server has no room for this upload now");
+    } else {
+        snprintf(detail, sizeof detail, "the request body is larger than the limit of %zu bytes",
+                 r->body_limit);
+        api_problem_at(res, 413, "R-API-BODY-SIZE", "header", "Transfer-Encoding", detail);
+    }
+    r->status = res->status;
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(conn, MHD_CONNECTION_INFO_CONNECTION_FD);
+    if (r->http->cfg->tls_cert[0] == '\0' && ci != NULL && res->body != NULL) {
+        char head[512];
+        int n =
+            snprintf(head, sizeof head,
+                     "HTTP/1.1 %d %s\r\nContent-Type: application/problem+json\r\n"
+                     "Content-Length: %zu\r\nX-Request-Id: %s\r\n%sConnection: close\r\n\r\n",
+                     res->status, MHD_get_reason_phrase_for((unsigned)res->status), res->body_len,
+                     r->request_id, res->status == 507 ? "Retry-After: 60\r\n" : "");
+        if (n > 0 && (size_t)n < sizeof head &&
+            send(ci->connect_fd, head, (size_t)n, MSG_NOSIGNAL | MSG_DONTWAIT) == n &&
+            send(ci->connect_fd, res->body, res->body_len, MSG_NOSIGNAL | MSG_DONTWAIT) ==
+                (ssize_t)res->body_len) {
+            r->bytes_out = res->body_len;
+            shutdown(ci->connect_fd, SHUT_WR);
+        }
+    }
+    return MHD_NO;
 }
 
 /* Called by a derivative worker when a parked request's answer is ready. */
@@ -670,11 +894,15 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
         if (!r->queued)
             take_body(r, upload_data, *upload_data_size);
         *upload_data_size = 0;
+        if (!r->queued && (r->overflow || r->upload_failed))
+            return refuse_mid_body(r, conn);
         return MHD_YES;
     }
     if (r->queued)
         return MHD_YES;
-    if (r->deferred != NULL) { /* resumed: the answer is ready */
+    if (r->conn_state != NULL && r->conn_state->body_mark > 0)
+        guard_touch(r->http, r->conn_state, 0, 0); /* the body is in */
+    if (r->deferred != NULL) {                     /* resumed: the answer is ready */
         struct api_deferred *d = r->deferred;
         r->deferred = NULL;
         d->finish(d, &r->areq, &r->early);
@@ -766,9 +994,20 @@ slurp(const char *path)
     return text;
 }
 
+/* Stops the guard's watchdog (when it runs) and frees http. */
 static void
 http_free(struct srv_http *http)
 {
+    struct srv_guard *g = &http->guard;
+    if (g->running) {
+        pthread_mutex_lock(&g->lock);
+        g->stop = true;
+        pthread_cond_signal(&g->wake);
+        pthread_mutex_unlock(&g->lock);
+        pthread_join(g->thread, NULL);
+    }
+    pthread_cond_destroy(&g->wake);
+    pthread_mutex_destroy(&g->lock);
     free(http->tls_cert);
     free(http->tls_key);
     free(http);
@@ -801,6 +1040,8 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
     }
     http->ctx = ctx;
     http->cfg = cfg;
+    pthread_mutex_init(&http->guard.lock, NULL);
+    pthread_cond_init(&http->guard.wake, NULL);
     if (getrandom(&http->id_prefix, sizeof http->id_prefix, 0) != sizeof http->id_prefix)
         http->id_prefix = (uint32_t)getpid() ^ (uint32_t)time(NULL);
 
@@ -826,16 +1067,21 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
         tls[1] = (struct MHD_OptionItem){MHD_OPTION_HTTPS_MEM_KEY, 0, http->tls_key};
     }
 
+    /* The guard's accept policy keeps the connections at --max-connections; libmicrohttpd's
+     * own limit leaves room for those the guard has closed and the library not yet freed, and
+     * is per pool thread (it divides it among them, however unevenly they accept). */
+    unsigned mhd_limit = (unsigned)((cfg->max_connections + cfg->max_connections / 4 + 16) *
+                                    (cfg->threads > 0 ? cfg->threads : 1));
     http->daemon = MHD_start_daemon(
-        flags, 0, NULL, NULL, on_request, http, MHD_OPTION_EXTERNAL_LOGGER, on_mhd_log, http,
+        flags, 0, on_accept, http, on_request, http, MHD_OPTION_EXTERNAL_LOGGER, on_mhd_log, http,
         MHD_OPTION_SOCK_ADDR, addr, MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->threads,
-        MHD_OPTION_CONNECTION_LIMIT, (unsigned)cfg->max_connections,
-        MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)cfg->max_connections_per_ip,
-        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->connection_timeout,
-        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)cfg->connection_memory,
-        MHD_OPTION_URI_LOG_CALLBACK, on_request_line, http, MHD_OPTION_NOTIFY_COMPLETED,
-        on_completed, http, MHD_OPTION_NOTIFY_CONNECTION, on_connection, http,
-        MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_ARRAY, tls, MHD_OPTION_END);
+        MHD_OPTION_CONNECTION_LIMIT, mhd_limit, MHD_OPTION_PER_IP_CONNECTION_LIMIT,
+        (unsigned)cfg->max_connections_per_ip, MHD_OPTION_CONNECTION_TIMEOUT,
+        (unsigned)cfg->connection_timeout, MHD_OPTION_CONNECTION_MEMORY_LIMIT,
+        (size_t)cfg->connection_memory, MHD_OPTION_URI_LOG_CALLBACK, on_request_line, http,
+        MHD_OPTION_NOTIFY_COMPLETED, on_completed, http, MHD_OPTION_NOTIFY_CONNECTION,
+        on_connection, http, MHD_OPTION_LISTEN_BACKLOG_SIZE, 512u, MHD_OPTION_ARRAY, tls,
+        MHD_OPTION_END);
     if (http->daemon == NULL) {
         if (cfg->tls_cert[0] != '\0')
             snprintf(err, errlen,
@@ -850,6 +1096,13 @@ srv_http_start(const struct srv_config *cfg, const struct api_ctx *ctx, struct s
     }
     const union MHD_DaemonInfo *info = MHD_get_daemon_info(http->daemon, MHD_DAEMON_INFO_BIND_PORT);
     http->port = info ? info->port : (uint16_t)cfg->port;
+    if (pthread_create(&http->guard.thread, NULL, guard_main, http) != 0) {
+        snprintf(err, errlen, "cannot start the slow-client watchdog thread");
+        MHD_stop_daemon(http->daemon);
+        http_free(http);
+        return -1;
+    }
+    http->guard.running = true;
     *out = http;
     return 0;
 }

@@ -30,6 +30,8 @@ struct srv_config {
     long max_connections;
     long max_connections_per_ip;
     long connection_timeout; /* seconds, >= 1 */
+    long header_timeout;     /* seconds a request head may take, from accept or the last answer */
+    long min_body_rate;      /* bytes a second a body must keep up, per header_timeout window */
     long connection_memory;  /* bytes per connection for headers and buffers */
     long max_json_bytes;
     long max_json_depth;

@@ -13,6 +13,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <sys/mount.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -182,6 +184,247 @@ test_strict_framing(void **state)
     assert_serving();
 }
 
+/* Deliver 2: whatever will be refused is refused from the headers: the answer comes although
+ * not a byte of the (400 MB) body is sent, and the connection is closed. */
+static void
+test_refused_from_headers(void **state)
+{
+    tf_project(&server, "Heads");
+    char auth[200];
+    snprintf(auth, sizeof auth, "Authorization: Bearer %s\r\n", server.token);
+    static const struct {
+        const char *method;
+        const char *target;
+        bool token;
+        const char *type;
+        const char *status;
+        const char *rule;
+    } cases[] = {
+        {"PUT", "/v1/projects/bad.name/textures/T/images/diffuse_std.jpg", false, "image/jpeg",
+         "404", "R-NAME-1"},
+        {"PUT", "/v1/projects/NoSuch/textures/T/images/diffuse_std.jpg", false, "image/jpeg", "404",
+         "R-API-NOT-FOUND"},
+        {"PUT", "/v1/projects/Heads/textures/T/images/diffuse_std.jpg", false, "image/jpeg", "401",
+         NULL},
+        {"PUT", "/v1/projects/Heads/textures/T/images/diffuse_medium.jpg", true, "image/jpeg",
+         "422", "R-TEX-5"},
+        {"PUT", "/v1/projects/Heads/materials/Eiche.Natur", true, "application/json", "422",
+         "R-NAME-1"},
+        {"PUT", "/v1/projects/Heads/materials/Oak", true, "text/plain", "415", "R-API-MEDIA-TYPE"},
+        {"PUT", "/v1/projects/Heads/index", true, "application/x-www-form-urlencoded", "415",
+         "R-API-MEDIA-TYPE"},
+        {"PUT", "/v1/projects/Heads/nothing/here", true, "application/json", "404", "R-API-ROUTE"},
+        {"PATCH", "/v1/projects/Heads", true, "application/json", "413", "R-API-BODY-SIZE"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char head[1024];
+        int n = snprintf(
+            head, sizeof head,
+            "%s %s HTTP/1.1\r\nHost: x\r\n%sContent-Type: %s\r\n"
+            "Content-Length: %s\r\n\r\n",
+            cases[i].method, cases[i].target, cases[i].token ? auth : "", cases[i].type,
+            /* within the route's limit, except where 413 is the answer */
+            strstr(cases[i].type, "image") || strcmp(cases[i].status, "413") == 0 ? "400000000"
+                                                                                  : "1000000");
+        bool closed;
+        char *answer = raw_exchange(head, (size_t)n, 10000, &closed);
+        char status[16], rule[64];
+        snprintf(status, sizeof status, "HTTP/1.1 %s", cases[i].status);
+        snprintf(rule, sizeof rule, "\"rule\":\"%s\"", cases[i].rule ? cases[i].rule : "");
+        if (strncmp(answer, status, strlen(status)) != 0 ||
+            (cases[i].rule != NULL && strstr(answer, rule) == NULL) || !closed)
+            fail_msg("case %zu (%s): want %s %s from the headers alone and the connection "
+                     "closed (closed: %d); got: %.300s",
+                     i, cases[i].target, cases[i].status, cases[i].rule ? cases[i].rule : "",
+                     closed, answer);
+        free(answer);
+    }
+    assert_serving();
+}
+
+/* Deliver 2: a chunked body is refused the moment it passes its limit, not after its last
+ * chunk: the client cannot even send the rest. */
+static void
+test_chunked_cut_at_the_limit(void **state)
+{
+    struct th_server small;
+    const char *extra[] = {"--max-json-bytes", "65536", NULL};
+    th_server_start(&small, NULL, extra);
+    tf_project(&small, "Chunks");
+    int fd = th_connect(&small);
+    assert_true(fd >= 0);
+    char head[512];
+    int n = snprintf(head, sizeof head,
+                     "PUT /v1/projects/Chunks/materials/M HTTP/1.1\r\nHost: x\r\n"
+                     "Authorization: Bearer %s\r\nContent-Type: application/json\r\n"
+                     "Transfer-Encoding: chunked\r\n\r\n",
+                     small.token);
+    assert_int_equal(send(fd, head, (size_t)n, MSG_NOSIGNAL), n);
+    static char chunk[16384 + 16];
+    int clen = sprintf(chunk, "4000\r\n");
+    memset(chunk + clen, ' ', 16384);
+    memcpy(chunk + clen + 16384, "\r\n", 2);
+    clen += 16384 + 2;
+    /* 48 MB offered; the server must stop taking them just past 64 KiB */
+    size_t sent = 0;
+    for (int i = 0; i < 3000; i++) {
+        ssize_t w = send(fd, chunk, (size_t)clen, MSG_NOSIGNAL);
+        if (w <= 0)
+            break;
+        sent += (size_t)w;
+    }
+    char answer[4096] = "";
+    ssize_t got = recv(fd, answer, sizeof answer - 1, 0);
+    close(fd);
+    if (sent >= (size_t)3000 * (size_t)clen)
+        fail_msg("the server took all %zu bytes of a body over its 64 KiB limit", sent);
+    if (got > 0 && strncmp(answer, "HTTP/1.1 413", 12) != 0)
+        fail_msg("want 413, got: %.300s", answer);
+    assert_true(th_log_wait(&small, "\"PUT /v1/projects/Chunks/materials/M\" 413", NULL, 5000));
+    struct th_response r;
+    assert_int_equal(th_request(&small, "GET", "/healthz", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&small), 0);
+    th_server_cleanup(&small);
+}
+
+/* A TCP connection to s from the loopback address src (127.0.0.2, ...). */
+static int
+connect_from(const struct th_server *s, const char *src)
+{
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    assert_true(fd >= 0);
+    struct sockaddr_in from = {.sin_family = AF_INET};
+    inet_pton(AF_INET, src, &from.sin_addr);
+    assert_int_equal(bind(fd, (struct sockaddr *)&from, sizeof from), 0);
+    struct sockaddr_in to = {.sin_family = AF_INET, .sin_port = htons((uint16_t)s->port)};
+    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    if (connect(fd, (struct sockaddr *)&to, sizeof to) != 0) {
+        close(fd);
+        return -1;
+    }
+    return fd;
+}
+
+/* True when the server has closed fd (a read sees the end, or the connection was reset). */
+static bool
+closed_by_server(int fd)
+{
+    struct pollfd p = {.fd = fd, .events = POLLIN};
+    if (poll(&p, 1, 0) <= 0)
+        return false;
+    char c;
+    return recv(fd, &c, 1, MSG_DONTWAIT) <= 0;
+}
+
+/* Deliver 3: slow clients from several addresses fill every slot, trickling their heads a
+ * byte at a time (so an idle timeout never fires): a fresh client is still served, the slow
+ * ones are closed by --header-timeout, and a body below --min-body-rate is cut. */
+static void
+test_slowloris(void **state)
+{
+    struct th_server s;
+    const char *extra[] = {"--max-connections",
+                           "32",
+                           "--max-connections-per-ip",
+                           "8",
+                           "--header-timeout",
+                           "2",
+                           "--min-body-rate",
+                           "4096",
+                           "--connection-timeout",
+                           "60",
+                           NULL};
+    th_server_start(&s, NULL, extra);
+    tf_project(&s, "Slow");
+    enum { ADDRS = 4, PER = 8 };
+    int fds[ADDRS * PER];
+    static const char head[] = "GET /v1 HTTP/1.1\r\nHost: x\r\nX-Slow: ";
+    for (int a = 0; a < ADDRS; a++) {
+        char src[32];
+        snprintf(src, sizeof src, "127.0.0.%d", a + 2);
+        for (int i = 0; i < PER; i++) {
+            /* a slot may still be held for a moment by the set-up's own connection, which
+             * the server has not seen closed yet: then this one is refused; try again */
+            int fd = -1;
+            for (int tries = 0; fd < 0 && tries < 50; tries++) {
+                fd = connect_from(&s, src);
+                if (fd >= 0 && send(fd, head, 1, MSG_NOSIGNAL) == 1) {
+                    usleep(20 * 1000);
+                    if (!closed_by_server(fd))
+                        break;
+                }
+                if (fd >= 0)
+                    close(fd);
+                fd = -1;
+            }
+            assert_true(fd >= 0);
+            fds[a * PER + i] = fd;
+        }
+    }
+    /* every slot is taken by a slow head that has been at it a while (the guard does not
+     * close a head younger than 100 ms for a newcomer): a fresh client gets in all the same */
+    usleep(300 * 1000);
+    for (int i = 0; i < ADDRS * PER; i++)
+        if (send(fds[i], head + 1, 1, MSG_NOSIGNAL) != 1) {
+            th_dump_log(&s);
+            fail_msg("slow connection %d was closed early", i);
+        }
+    struct th_response r;
+    assert_int_equal(th_request_as(&s, NULL, "GET", "/healthz", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+
+    /* a slow body on a connection of its own */
+    int body_fd = connect_from(&s, "127.0.0.9");
+    assert_true(body_fd >= 0);
+    char put[512];
+    int n = snprintf(put, sizeof put,
+                     "PUT /v1/projects/Slow/textures/T/images/diffuse_std.png HTTP/1.1\r\n"
+                     "Host: x\r\nAuthorization: Bearer %s\r\nContent-Length: 1000000\r\n\r\n",
+                     s.token);
+    tf_call(&s, "PUT", "/v1/projects/Slow/textures/T", "{}", NULL, 201, NULL);
+    assert_int_equal(send(body_fd, put, (size_t)n, MSG_NOSIGNAL), n);
+
+    /* trickle: a byte a head and 100 bytes of body every 200 ms, until the server has closed
+     * all of them (bounded: 150 rounds) */
+    int open_heads = ADDRS * PER;
+    bool body_open = true;
+    static const char filler[100] = {0};
+    for (int round = 0; round < 150 && (open_heads > 0 || body_open); round++) {
+        usleep(200 * 1000);
+        open_heads = 0;
+        for (int i = 0; i < ADDRS * PER; i++) {
+            if (fds[i] < 0)
+                continue;
+            if (closed_by_server(fds[i]) || send(fds[i], "a", 1, MSG_NOSIGNAL) != 1) {
+                close(fds[i]);
+                fds[i] = -1;
+            } else {
+                open_heads++;
+            }
+        }
+        if (body_open && (closed_by_server(body_fd) ||
+                          send(body_fd, filler, sizeof filler, MSG_NOSIGNAL) != sizeof filler))
+            body_open = false;
+    }
+    for (int i = 0; i < ADDRS * PER; i++)
+        if (fds[i] >= 0)
+            close(fds[i]);
+    close(body_fd);
+    if (open_heads > 0 || body_open)
+        fail_msg("%d slow heads and %s slow body still open", open_heads, body_open ? "the" : "no");
+    assert_true(th_log_wait(&s, "closed slow connections", "head past --header-timeout", 5000));
+    assert_true(th_log_wait(&s, "body below --min-body-rate", NULL, 0));
+    /* and the server goes on serving */
+    assert_int_equal(th_request_as(&s, NULL, "GET", "/healthz", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
 /* Deliver 8: ETags are opaque — no project id or revision in them — and still work for
  * If-Match and If-None-Match, in their own project only. */
 static void
@@ -339,9 +582,14 @@ int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_query_flood),      cmocka_unit_test(test_strict_framing),
-        cmocka_unit_test(test_opaque_etags),     cmocka_unit_test(test_tokens_never_logged),
+        cmocka_unit_test(test_query_flood),
+        cmocka_unit_test(test_strict_framing),
+        cmocka_unit_test(test_opaque_etags),
+        cmocka_unit_test(test_tokens_never_logged),
         cmocka_unit_test(test_disk_full_is_507),
+        cmocka_unit_test(test_refused_from_headers),
+        cmocka_unit_test(test_chunked_cut_at_the_limit),
+        cmocka_unit_test(test_slowloris),
     };
     return cmocka_run_group_tests(tests, start, stop);
 }
