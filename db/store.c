@@ -187,9 +187,11 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
         r = db_result_of(sqlite3_step(st));
         db_finish(st);
     }
-    if (r == DB_OK)
-        r = project_read(w, name, out, false);
-    return db_write_end(db, w, r);
+    bool read = r == DB_OK && (r = project_read(w, name, out, false)) == DB_OK;
+    r = db_write_end(db, w, r);
+    if (r != DB_OK && read) /* the commit failed (a full disk): out is not the caller's */
+        db_project_cleanup(out);
+    return r;
 }
 
 /* Reads the project's id and revision inside a write, and checks if_revision. */
@@ -230,9 +232,11 @@ db_project_update(struct db *db, const char *name, int64_t if_revision, const ch
         }
         db_project_cleanup(&cur);
     }
-    if (r == DB_OK)
-        r = project_read(w, name, out, true);
-    return db_write_end(db, w, r);
+    bool read = r == DB_OK && (r = project_read(w, name, out, true)) == DB_OK;
+    r = db_write_end(db, w, r);
+    if (r != DB_OK && read) /* the commit failed (a full disk): out is not the caller's */
+        db_project_cleanup(out);
+    return r;
 }
 
 enum db_result
@@ -511,10 +515,12 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = insert_refs(w, project_id, id, refs, n_refs, conflict);
     if (r == DB_OK && check != NULL)
         r = run_check(w, id, check);
-    if (r == DB_OK)
-        r = entity_read(w, project_id, name, out);
+    bool read = r == DB_OK && (r = entity_read(w, project_id, name, out)) == DB_OK;
+    r = db_write_end(db, w, r);
+    if (r != DB_OK && read) /* the commit failed (a full disk): out is not the caller's */
+        db_entity_cleanup(out);
     *created = r == DB_OK && !exists;
-    return db_write_end(db, w, r);
+    return r;
 }
 
 /* Lists who refers to entity id into conflict. Returns how many do. */

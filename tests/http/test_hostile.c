@@ -26,6 +26,14 @@
 
 static struct th_server server;
 
+/* What RSS may grow by where nothing is kept. Under AddressSanitizer freed memory sits in its
+ * quarantine for a while (a leak is LeakSanitizer's to find there). */
+#if defined(__SANITIZE_ADDRESS__)
+#define RSS_SLACK_KB (64 * 1024)
+#else
+#define RSS_SLACK_KB 4096
+#endif
+
 static int
 start(void **state)
 {
@@ -128,7 +136,7 @@ test_query_flood(void **state)
     }
     long rss_after = proc_kb(server.pid, "VmRSS");
     free(raw);
-    if (rss_after - rss_before > 4096)
+    if (rss_after - rss_before > RSS_SLACK_KB)
         fail_msg("RSS grew by %ld kB over 480 refused requests", rss_after - rss_before);
     assert_serving();
 }
