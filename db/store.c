@@ -128,13 +128,16 @@ project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_
         return r;
     r = prepare(conn, "SELECT kind, count(*) FROM entities WHERE project_id = ?1 GROUP BY kind",
                 &st);
-    if (r != DB_OK)
-        return r;
-    sqlite3_bind_int64(st, 1, out->id);
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW)
-        out->counts[kind_of(sqlite3_column_text(st, 0))] = sqlite3_column_int64(st, 1);
-    db_finish(st);
-    return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, out->id);
+        while ((rc = sqlite3_step(st)) == SQLITE_ROW)
+            out->counts[kind_of(sqlite3_column_text(st, 0))] = sqlite3_column_int64(st, 1);
+        db_finish(st);
+        r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+    }
+    if (r != DB_OK) /* callers own *out only on DB_OK */
+        db_project_cleanup(out);
+    return r;
 }
 
 enum db_result
@@ -192,13 +195,16 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
     return db_write_end(db, w, r);
 }
 
-/* Reads the project's id and revision inside a write, and checks if_revision. */
+/* Reads the project's id and revision inside a write, and checks if_revision. *p holds the row
+ * (the caller cleans it up) only when DB_OK is returned; on a mismatch it is cleaned up here. */
 static enum db_result
 project_check(sqlite3 *w, const char *name, int64_t if_revision, struct db_project *p)
 {
     enum db_result r = project_read(w, name, p, false);
-    if (r == DB_OK && if_revision > 0 && p->revision != if_revision)
+    if (r == DB_OK && if_revision > 0 && p->revision != if_revision) {
+        db_project_cleanup(p);
         r = DB_PRECONDITION;
+    }
     return r;
 }
 
