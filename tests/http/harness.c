@@ -57,6 +57,183 @@ read_admin_token(struct th_server *s)
     fclose(f);
 }
 
+/* The daemons th_server_start() started and whose exit has not been judged yet: a copy of what
+ * judging needs, since a test that fails half-way may leave its struct th_server behind on a
+ * stack that is gone. */
+#define TRACKED_MAX 64
+static struct tracked {
+    pid_t pid; /* 0: a free slot */
+    int expect_status;
+    char log_path[300];
+} tracked[TRACKED_MAX];
+
+/* Daemon failures judged since the last th_run_group_tests() folded them into its result;
+ * at_exit() turns any left into exit status 1. */
+static int unreported;
+static bool at_exit_registered;
+
+static struct tracked *
+tracked_of(pid_t pid)
+{
+    for (size_t i = 0; pid > 0 && i < TRACKED_MAX; i++)
+        if (tracked[i].pid == pid)
+            return &tracked[i];
+    return NULL;
+}
+
+/* True when the line is part of a report of ASan, LSan or UBSan (or another sanitizer). */
+static bool
+sanitizer_line(const char *line)
+{
+    if (strstr(line, ": runtime error: ") != NULL)
+        return true;
+    return strstr(line, "Sanitizer") != NULL &&
+           (strstr(line, "ERROR: ") != NULL || strstr(line, "SUMMARY: ") != NULL ||
+            strstr(line, "WARNING: ") != NULL);
+}
+
+/* Prints the log from its first sanitizer line on (at most 60 lines); false when it has none. */
+static bool
+print_sanitizer_report(const char *log_path)
+{
+    FILE *f = fopen(log_path, "r");
+    if (f == NULL)
+        return false;
+    char line[2048];
+    int printed = -1; /* -1: no report seen yet */
+    while (fgets(line, sizeof line, f) != NULL && printed < 60) {
+        if (printed < 0 && sanitizer_line(line)) {
+            fprintf(stderr, "---- sanitizer report in %s ----\n", log_path);
+            printed = 0;
+        }
+        if (printed >= 0) {
+            fputs(line, stderr);
+            printed++;
+        }
+    }
+    fclose(f);
+    if (printed >= 0)
+        fprintf(stderr, "---- end of report ----\n");
+    return printed >= 0;
+}
+
+/* Prints the last lines of the log (at most 30), for a daemon that exited as it should not. */
+static void
+print_log_tail(const char *log_path)
+{
+    FILE *f = fopen(log_path, "r");
+    if (f == NULL)
+        return;
+    static char lines[30][1024];
+    size_t n = 0;
+    while (fgets(lines[n % 30], sizeof lines[0], f) != NULL)
+        n++;
+    fclose(f);
+    fprintf(stderr, "---- last lines of idmatd log (%s) ----\n", log_path);
+    for (size_t i = n > 30 ? n - 30 : 0; i < n; i++)
+        fputs(lines[i % 30], stderr);
+    fprintf(stderr, "---- end of log ----\n");
+}
+
+/* Judges a daemon the harness reaped with this wait status (-1: reaped by somebody else, so
+ * unknown): a status other than the expected one, or a sanitizer report in its log, is a
+ * failure, printed now and counted for the program's exit status. Forgets the daemon. */
+static bool
+judge_exit(pid_t pid, int status)
+{
+    struct tracked *t = tracked_of(pid);
+    if (t == NULL)
+        return true;
+    bool ok = true;
+    if (status != t->expect_status) {
+        if (status < 0)
+            fprintf(stderr,
+                    "harness: idmatd (pid %ld) was reaped outside the harness: its exit "
+                    "was not checked; use th_server_stop/kill/wait\n",
+                    (long)pid);
+        else
+            fprintf(stderr, "harness: idmatd (pid %ld) exited with status %d, want %d\n", (long)pid,
+                    status, t->expect_status);
+        ok = false;
+    }
+    if (print_sanitizer_report(t->log_path)) {
+        fprintf(stderr, "harness: idmatd (pid %ld) reported a sanitizer error\n", (long)pid);
+        ok = false;
+    } else if (!ok) {
+        print_log_tail(t->log_path);
+    }
+    if (!ok)
+        unreported++;
+    memset(t, 0, sizeof *t);
+    return ok;
+}
+
+static int
+status_of(int wstatus)
+{
+    return WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : 128 + WTERMSIG(wstatus);
+}
+
+/* Waits up to timeout_ms for pid to exit: its status, -1 when still running, -2 when it is not
+ * our child (any more). */
+static int
+wait_exit(pid_t pid, int timeout_ms)
+{
+    for (int waited = 0;; waited += 10) {
+        int wstatus;
+        pid_t got = waitpid(pid, &wstatus, WNOHANG);
+        if (got == pid)
+            return status_of(wstatus);
+        if (got < 0 && errno == ECHILD)
+            return -2;
+        if (waited >= timeout_ms)
+            return -1;
+        sleep_ms(10);
+    }
+}
+
+/* A test that forgot its server, or failed before stopping it: stopped and judged here, and any
+ * failure not yet part of a th_run_group_tests() result becomes exit status 1. */
+static void
+at_exit(void)
+{
+    for (size_t i = 0; i < TRACKED_MAX; i++) {
+        pid_t pid = tracked[i].pid;
+        if (pid <= 0)
+            continue;
+        kill(pid, SIGTERM);
+        int status = wait_exit(pid, 30000);
+        if (status == -1) {
+            kill(pid, SIGKILL);
+            status = wait_exit(pid, 30000);
+        }
+        judge_exit(pid, status == -2 ? -1 : status);
+    }
+    if (unreported > 0) {
+        fprintf(stderr, "harness: %d idmatd failure(s) above: exit status 1\n", unreported);
+        fflush(NULL);
+        _exit(1);
+    }
+}
+
+static void
+track(const struct th_server *s)
+{
+    if (!at_exit_registered) {
+        atexit(at_exit);
+        at_exit_registered = true;
+    }
+    struct tracked *t = NULL;
+    for (size_t i = 0; t == NULL && i < TRACKED_MAX; i++)
+        if (tracked[i].pid == 0)
+            t = &tracked[i];
+    if (t == NULL)
+        fail_msg("the harness tracks at most %d running servers", TRACKED_MAX);
+    t->pid = s->pid;
+    t->expect_status = 0;
+    snprintf(t->log_path, sizeof t->log_path, "%s", s->log_path);
+}
+
 void
 th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
 {
@@ -95,6 +272,7 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
         _exit(127);
     }
     s->pid = pid;
+    track(s);
     for (int waited = 0; waited < 10000; waited += 10) {
         FILE *f = fopen(port_file, "r");
         if (f != NULL) {
@@ -108,16 +286,38 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
                 return;
             }
         }
-        int status;
-        if (waitpid(pid, &status, WNOHANG) == pid) {
+        int status = wait_exit(pid, 0);
+        if (status != -1) {
             s->pid = 0;
             th_dump_log(s);
-            fail_msg("idmatd exited during start-up (status %d)", WEXITSTATUS(status));
+            judge_exit(pid, status == -2 ? -1 : status);
+            fail_msg("idmatd exited during start-up (status %d)", status);
         }
         sleep_ms(10);
     }
     th_dump_log(s);
     fail_msg("idmatd did not write its port file within 10 s");
+}
+
+void
+th_server_expect_exit(struct th_server *s, int status)
+{
+    struct tracked *t = tracked_of(s->pid);
+    if (t != NULL)
+        t->expect_status = status;
+}
+
+int
+th_server_wait(struct th_server *s, int timeout_ms)
+{
+    if (s->pid <= 0)
+        return -1;
+    int status = wait_exit(s->pid, timeout_ms);
+    if (status == -1)
+        return -1;
+    judge_exit(s->pid, status == -2 ? -1 : status);
+    s->pid = 0;
+    return status == -2 ? -1 : status;
 }
 
 int
@@ -126,19 +326,23 @@ th_server_stop(struct th_server *s)
     if (s->pid <= 0)
         return -1;
     kill(s->pid, SIGTERM);
-    int status = 0;
-    for (int waited = 0; waited < 30000; waited += 10) {
-        if (waitpid(s->pid, &status, WNOHANG) == s->pid) {
-            s->pid = 0;
-            return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-        }
-        sleep_ms(10);
-    }
+    int status = th_server_wait(s, 30000);
+    if (s->pid <= 0)
+        return status;
     kill(s->pid, SIGKILL);
-    waitpid(s->pid, &status, 0);
-    s->pid = 0;
+    th_server_wait(s, 30000);
     fail_msg("idmatd did not stop within 30 s of SIGTERM");
     return -1;
+}
+
+int
+th_server_kill(struct th_server *s)
+{
+    if (s->pid <= 0)
+        return -1;
+    th_server_expect_exit(s, 128 + SIGKILL);
+    kill(s->pid, SIGKILL);
+    return th_server_wait(s, 30000);
 }
 
 /* Runs `idmatd ARGS...` to completion with its stdout on out_fd and its stderr on err_fd;
@@ -162,7 +366,7 @@ run_idmatd(const char *const *args, int out_fd, int err_fd)
     }
     int status = 0;
     waitpid(pid, &status, 0);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return status_of(status);
 }
 
 int
@@ -267,6 +471,41 @@ th_group_stop(void **state)
     int rc = th_server_stop(s);
     th_server_cleanup(s);
     return rc == 0 ? 0 : -1;
+}
+
+/* The group teardown of the running th_run_group(), and whether it failed: cmocka 1.1 prints
+ * "[  FAILED  ] GROUP TEARDOWN" but leaves it out of its result. */
+static int (*group_teardown)(void **state);
+static bool group_teardown_failed;
+
+static int
+judged_teardown(void **state)
+{
+    int rc = group_teardown != NULL ? group_teardown(state) : 0;
+    if (rc != 0)
+        group_teardown_failed = true;
+    return rc;
+}
+
+int
+th_run_group(const char *name, const struct CMUnitTest *tests, size_t n, int (*setup)(void **state),
+             int (*teardown)(void **state))
+{
+    group_teardown = teardown;
+    group_teardown_failed = false;
+    int failed = _cmocka_run_group_tests(name, tests, n, setup, judged_teardown);
+    group_teardown = NULL;
+    if (group_teardown_failed) {
+        fprintf(stderr, "harness: the teardown of group %s failed\n", name);
+        failed++;
+    }
+    if (unreported > 0) {
+        fprintf(stderr, "harness: %d idmatd failure(s) in group %s (see above)\n", unreported,
+                name);
+        failed += unreported;
+        unreported = 0;
+    }
+    return failed;
 }
 
 int

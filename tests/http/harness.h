@@ -7,6 +7,19 @@
  * With $IDMAT_CONTRACT_LOG set to a directory, every exchange of th_request*() is appended to
  * <dir>/<program>.<pid>.jsonl for the contract check (tests/tools/check-contract.mjs); ctest
  * sets it for every HTTP test. Raw connections (th_connect) are not recorded.
+ *
+ * Every daemon th_server_start() starts is tracked until the harness reaps it (th_server_stop,
+ * th_server_kill, th_server_wait, th_server_cleanup, or at exit for one a test left running).
+ * It then judges it: an exit status other than the expected one (0, unless the test declared
+ * another with th_server_expect_exit(); th_server_kill() expects SIGKILL's 137), or a sanitizer
+ * report in its log (lines "ERROR: AddressSanitizer", "ERROR: LeakSanitizer", "SUMMARY: ...
+ * Sanitizer", ": runtime error: " of UBSan), is a failure, printed at once with the report. A
+ * failure makes the test program exit non-zero even when every test passed: run the groups with
+ * th_run_group_tests(), which adds them (and a failed group teardown, which cmocka 1.1 leaves
+ * out of its result) to the count it returns, and an atexit handler exits 1 for any failure
+ * judged after the last group. A daemon reaped by the test itself (waitpid) is a failure too:
+ * its exit was not checked. Runs of th_run()/th_run_split() are not judged: the test asserts
+ * their exit status (a sanitizer report makes it non-zero).
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
@@ -30,8 +43,20 @@ struct th_server {
  * further arguments (may be NULL). Fails the test (cmocka) when the server does not come up. */
 void th_server_start(struct th_server *s, const char *data_dir, const char *const *extra);
 
-/* Sends SIGTERM and waits; returns the exit status (or 128+signal). */
+/* Sends SIGTERM and waits; returns the exit status (or 128+signal), which is judged (above). */
 int th_server_stop(struct th_server *s);
+
+/* Sends SIGKILL and waits, for a test of a crash; returns the status, 137 when the kill ended it
+ * (one that had died otherwise before is still a failure). */
+int th_server_kill(struct th_server *s);
+
+/* Waits up to timeout_ms for the server to exit by itself (after a signal the test sent, say),
+ * without sending anything; returns its status, judged, or -1 while it is still running. */
+int th_server_wait(struct th_server *s, int timeout_ms);
+
+/* Declares that the running server s is to exit with status (e.g. 3), not 0: that status is
+ * then no failure, any other is. */
+void th_server_expect_exit(struct th_server *s, int status);
 
 /* Runs `idmatd ARGS...` to completion; returns the exit status; the output (stdout and stderr
  * together) goes into out (malloc'd, caller frees) when out is not NULL. */
@@ -52,6 +77,17 @@ void th_server_cleanup(struct th_server *s);
  * (th_server_stop, th_server_cleanup); returns 0 when it stopped with status 0, else -1. */
 int th_group_start(void **state, struct th_server *s, const char *const *extra);
 int th_group_stop(void **state);
+
+/* cmocka_run_group_tests() that also fails on what cmocka leaves out: a failed group teardown
+ * and the daemon failures judged while the group ran (see above). Returns their count with the
+ * failed tests; main returns it. */
+struct CMUnitTest;
+int th_run_group(const char *name, const struct CMUnitTest *tests, size_t n,
+                 int (*setup)(void **state), int (*teardown)(void **state));
+#define th_run_group_tests_name(name, tests, setup, teardown)                                      \
+    th_run_group(name, tests, sizeof(tests) / sizeof((tests)[0]), setup, teardown)
+#define th_run_group_tests(tests, setup, teardown)                                                 \
+    th_run_group_tests_name(#tests, tests, setup, teardown)
 
 /* A raw TCP connection to the server (127.0.0.1, s->port), for requests that libcurl cannot
  * send (half a request, say); the caller closes it. -1 when it cannot be made. */

@@ -704,5 +704,5 @@ main(void)
         cmocka_unit_test(test_admin_token_not_recreated),
         cmocka_unit_test(test_no_secret_at_rest),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return th_run_group_tests(tests, setup, teardown);
 }

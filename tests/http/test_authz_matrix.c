@@ -652,5 +652,5 @@ main(void)
         cmocka_unit_test(test_every_route_has_rows),
         cmocka_unit_test(test_matrix),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return th_run_group_tests(tests, setup, teardown);
 }

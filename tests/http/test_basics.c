@@ -221,5 +221,5 @@ main(void)
         cmocka_unit_test(test_openapi_served),
         cmocka_unit_test(test_access_log_has_request_id),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -222,5 +222,5 @@ main(void)
         cmocka_unit_test(test_every_operation_refuses_bad_credentials),
         cmocka_unit_test(test_every_operation_refuses_bad_bodies),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -463,7 +463,7 @@ main(void)
         cmocka_unit_test_teardown(test_https_serves, stop_server),
         cmocka_unit_test_teardown(test_tls_refusals, stop_server),
     };
-    int failed = cmocka_run_group_tests_name("cors", cors, NULL, NULL);
-    failed += cmocka_run_group_tests_name("tls", tls, tls_setup, tls_teardown);
+    int failed = th_run_group_tests_name("cors", cors, NULL, NULL);
+    failed += th_run_group_tests_name("tls", tls, tls_setup, tls_teardown);
     return failed;
 }

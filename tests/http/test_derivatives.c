@@ -1097,5 +1097,5 @@ main(void)
         cmocka_unit_test_teardown(test_warm, other_stop),
         cmocka_unit_test_teardown(test_shutdown_while_parked, other_stop),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return th_run_group_tests(tests, setup, teardown);
 }

@@ -309,5 +309,5 @@ main(void)
         cmocka_unit_test(test_derive_outputs),
         cmocka_unit_test(test_derive_keeps_old_output),
     };
-    return cmocka_run_group_tests(tests, setup, teardown);
+    return th_run_group_tests(tests, setup, teardown);
 }

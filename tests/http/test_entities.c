@@ -800,5 +800,5 @@ main(void)
         cmocka_unit_test(test_lists_page_and_filter),
         cmocka_unit_test(test_resolved_material),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

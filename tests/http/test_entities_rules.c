@@ -539,5 +539,5 @@ main(void)
         cmocka_unit_test(test_alpha_map_needs_overlay),
         cmocka_unit_test(test_scales_and_name_length),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -343,5 +343,5 @@ main(void)
         cmocka_unit_test(test_opaque_etags),     cmocka_unit_test(test_tokens_never_logged),
         cmocka_unit_test(test_disk_full_is_507),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return th_run_group_tests(tests, start, stop);
 }

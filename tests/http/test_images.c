@@ -411,10 +411,7 @@ test_sigkill_mid_upload_leaves_nothing(void **state)
     assert_int_equal(write(fd, head, (size_t)n), n);
     assert_int_equal(write(fd, b.data, b.len / 2), (ssize_t)(b.len / 2));
     usleep(300 * 1000);
-    kill(s.pid, SIGKILL);
-    int status;
-    waitpid(s.pid, &status, 0);
-    s.pid = 0;
+    assert_int_equal(th_server_kill(&s), 128 + SIGKILL);
     close(fd);
 
     /* the store is sound, and no image row exists */
@@ -1049,5 +1046,5 @@ main(void)
         cmocka_unit_test(test_upload_preconditions),
         cmocka_unit_test(test_huge_body_memory_flat),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -569,5 +569,5 @@ main(void)
         cmocka_unit_test(test_replace_keeps_unchanged_versions),
         cmocka_unit_test(test_preconditions_and_faults),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -520,5 +520,5 @@ main(void)
         cmocka_unit_test(test_invalid_utf8_names),  cmocka_unit_test(test_numbers_round_trip),
         cmocka_unit_test(test_property_round_trip),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

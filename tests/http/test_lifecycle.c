@@ -172,8 +172,7 @@ test_graceful_shutdown_finishes_request_in_flight(void **state)
     usleep(300 * 1000);
 
     /* Still running, waiting for the request; but no longer accepting. */
-    int status;
-    assert_int_equal(waitpid(s.pid, &status, WNOHANG), 0);
+    assert_int_equal(th_server_wait(&s, 0), -1);
     int fd2 = th_connect(&s);
     if (fd2 >= 0)
         close(fd2);
@@ -192,10 +191,7 @@ test_graceful_shutdown_finishes_request_in_flight(void **state)
     assert_non_null(strstr(buf, "{\"status\":\"ok\"}"));
     assert_non_null(strcasestr(buf, "Connection: close"));
 
-    assert_int_equal(waitpid(s.pid, &status, 0), s.pid);
-    s.pid = 0;
-    assert_true(WIFEXITED(status));
-    assert_int_equal(WEXITSTATUS(status), 0);
+    assert_int_equal(th_server_wait(&s, 30000), 0);
     assert_true(th_log_wait(&s, "stopped cleanly", NULL, 0));
     /* A clean close checkpoints the WAL: nothing is left for recovery. */
     char wal[512];
@@ -215,5 +211,5 @@ main(void)
         cmocka_unit_test(test_restart_keeps_schema_and_refuses_newer),
         cmocka_unit_test(test_graceful_shutdown_finishes_request_in_flight),
     };
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return th_run_group_tests(tests, NULL, NULL);
 }

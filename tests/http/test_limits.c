@@ -137,5 +137,5 @@ main(void)
         cmocka_unit_test(test_json_body_limit),
         cmocka_unit_test(test_busy_database_is_503_with_retry_after),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

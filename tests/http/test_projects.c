@@ -307,5 +307,5 @@ main(void)
         cmocka_unit_test(test_patch_title_and_visibility),
         cmocka_unit_test(test_delete_removes_everything),
     };
-    return cmocka_run_group_tests(tests, start, th_group_stop);
+    return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -244,5 +244,5 @@ main(void)
         T(test_server_collects_periodically_and_stops_promptly),
     };
 #undef T
-    return cmocka_run_group_tests(tests, NULL, NULL);
+    return th_run_group_tests(tests, NULL, NULL);
 }
