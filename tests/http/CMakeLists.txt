@@ -88,3 +88,45 @@ target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
 # for the full-disk case where it may.
 idmat_http_test(test_http_hostile SOURCES test_hostile.c LABELS hostile)
 target_link_libraries(test_http_hostile PRIVATE idmat_test_fixtures)
+
+# The harness's own proof (label harness, tests/http/harness.h): test_harness_proof, whose one
+# test passes, against idmatd_test_hooks (idmatd plus the test-only faults of daemon_hooks.c; the
+# real idmatd has none) must exit non-zero, for the reason named, whenever its daemon exits
+# non-zero or reports a sanitizer error, even though the test ignores how the daemon stopped.
+add_executable(idmatd_test_hooks ${PROJECT_SOURCE_DIR}/server/main.c daemon_hooks.c)
+target_compile_definitions(idmatd_test_hooks PRIVATE IDMAT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(idmatd_test_hooks PRIVATE idmat_server)
+add_executable(test_harness_proof test_harness_proof.c)
+target_link_libraries(test_harness_proof PRIVATE idmat_test_harness)
+add_dependencies(test_harness_proof idmatd_test_hooks)
+set(IDMAT_EXPECT_FAILURE ${CMAKE_CURRENT_SOURCE_DIR}/expect-failure.sh)
+
+# idmat_harness_test(NAME HOOK ARGS... [EXPECT_FAILURE must must_not] [ENV vars...])
+function(idmat_harness_test name hook)
+  cmake_parse_arguments(T "" "" "ARGS;EXPECT_FAILURE;ENV" ${ARGN})
+  if(T_EXPECT_FAILURE)
+    add_test(NAME ${name} COMMAND ${IDMAT_EXPECT_FAILURE} ${T_EXPECT_FAILURE}
+      $<TARGET_FILE:test_harness_proof> ${T_ARGS})
+  else()
+    add_test(NAME ${name} COMMAND test_harness_proof ${T_ARGS})
+  endif()
+  set_tests_properties(${name} PROPERTIES LABELS harness TIMEOUT 120
+    ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd_test_hooks>;IDMAT_TEST_HOOK=${hook};${T_ENV}")
+endfunction()
+
+# Controls: without a fault, and with the exit status declared, the program passes.
+idmat_harness_test(harness_clean none)
+idmat_harness_test(harness_expected_exit exit-3 ARGS expect=3)
+# A daemon exiting 3 on SIGTERM fails the program, stopped by the test or left for the exit.
+idmat_harness_test(harness_exit_status exit-3
+  EXPECT_FAILURE "exited with status 3, want 0" "-")
+idmat_harness_test(harness_exit_status_at_exit exit-3 ARGS leave
+  EXPECT_FAILURE "exited with status 3, want 0" "-")
+if(IDMAT_SANITIZE)
+  # A leak fails it: by LeakSanitizer's exit status and its report, and by the report alone
+  # when LeakSanitizer is told to exit 0.
+  idmat_harness_test(harness_leak leak-on-exit
+    EXPECT_FAILURE "ERROR: LeakSanitizer" "-")
+  idmat_harness_test(harness_leak_report_only leak-on-exit ENV "LSAN_OPTIONS=exitcode=0"
+    EXPECT_FAILURE "reported a sanitizer error" "exited with status")
+endif()
