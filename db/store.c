@@ -192,7 +192,11 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
     }
     if (r == DB_OK)
         r = project_read(w, name, out, false);
-    return db_write_end(db, w, r);
+    bool filled = r == DB_OK;
+    r = db_write_end(db, w, r);
+    if (filled && r != DB_OK) /* the COMMIT failed (a full disk, say): *out is not the caller's */
+        db_project_cleanup(out);
+    return r;
 }
 
 /* Reads the project's id and revision inside a write, and checks if_revision. *p holds the row
@@ -238,7 +242,11 @@ db_project_update(struct db *db, const char *name, int64_t if_revision, const ch
     }
     if (r == DB_OK)
         r = project_read(w, name, out, true);
-    return db_write_end(db, w, r);
+    bool filled = r == DB_OK;
+    r = db_write_end(db, w, r);
+    if (filled && r != DB_OK) /* the COMMIT failed (a full disk, say): *out is not the caller's */
+        db_project_cleanup(out);
+    return r;
 }
 
 enum db_result
@@ -519,8 +527,12 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = run_check(w, id, check);
     if (r == DB_OK)
         r = entity_read(w, project_id, name, out);
+    bool filled = r == DB_OK;
+    r = db_write_end(db, w, r);
+    if (filled && r != DB_OK) /* the COMMIT failed (a full disk, say): *out is not the caller's */
+        db_entity_cleanup(out);
     *created = r == DB_OK && !exists;
-    return db_write_end(db, w, r);
+    return r;
 }
 
 /* Lists who refers to entity id into conflict. Returns how many do. */
