@@ -126,8 +126,16 @@ test_query_flood(void **state)
     }
     long rss_after = proc_kb(server.pid, "VmRSS");
     free(raw);
+#ifndef __SANITIZE_ADDRESS__
+    /* Under AddressSanitizer freed memory waits in its quarantine, so RSS grows whatever the
+     * server does; there LeakSanitizer, judged by the harness when the server stops, checks
+     * that nothing of the refused requests is kept. */
     if (rss_after - rss_before > 4096)
         fail_msg("RSS grew by %ld kB over 480 refused requests", rss_after - rss_before);
+#else
+    (void)rss_before;
+    (void)rss_after;
+#endif
     assert_serving();
 }
 
