@@ -599,5 +599,5 @@ main(void)
         cmocka_unit_test(test_chunked_cut_at_the_limit),
         cmocka_unit_test(test_slowloris),
     };
-    return cmocka_run_group_tests(tests, start, stop);
+    return th_run_group_tests(tests, start, stop);
 }
