@@ -21,6 +21,10 @@
 #include <time.h>
 
 #define DEFAULT_GRACE 86400
+/* The least grace period, the same as --gc-grace of the server: an upload's blob is in place
+ * a moment before the row that names it commits, and a running server may be committing one
+ * right now. */
+#define MIN_GRACE 60
 
 /* One sentence of what a pass freed. */
 static void
@@ -68,10 +72,10 @@ gc_usage(FILE *out)
             "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
-            "the grace period (default %d seconds). Safe while a server runs, as long as the\n"
-            "grace period is longer than an upload takes to commit (use 0 only with the server\n"
-            "stopped). --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
-            DEFAULT_GRACE);
+            "the grace period (default %d seconds, at least %d). Safe while a server runs:\n"
+            "an upload's blob is in place seconds before its row commits, far less than the\n"
+            "grace. --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+            DEFAULT_GRACE, MIN_GRACE);
 }
 
 int
@@ -91,8 +95,11 @@ srv_cmd_gc(int argc, char **argv)
             char *end = NULL;
             errno = 0;
             grace = strtol(v, &end, 10);
-            if (errno != 0 || end == v || *end != '\0' || grace < 0) {
-                fprintf(stderr, "idmatd gc: --grace takes a number of seconds, 0 or more\n");
+            if (errno != 0 || end == v || *end != '\0' || grace < MIN_GRACE) {
+                fprintf(stderr,
+                        "idmatd gc: --grace takes a number of seconds, %d or more (a running "
+                        "server may be about to commit a younger blob)\n",
+                        MIN_GRACE);
                 return 2;
             }
             i++;

@@ -58,22 +58,35 @@ make_dirs(const char *dir)
     return access(path, W_OK | X_OK);
 }
 
-/* Writes the port atomically (temp file + rename), so a reader never sees a partial number. */
+/* Writes text to path atomically: a new temporary file beside it (O_EXCL | O_NOFOLLOW: never
+ * one that someone else made or a symlink planted there), then rename over path (which
+ * replaces a symlink at path itself, never its target). A reader sees the whole text or
+ * nothing. mode: of the new file. */
 static int
-write_port_file(const char *file, unsigned port)
+write_file_atomically(const char *path, const char *text, mode_t mode)
 {
     char tmp[4200];
-    snprintf(tmp, sizeof tmp, "%s.tmp.%ld", file, (long)getpid());
-    FILE *f = fopen(tmp, "w");
-    if (f == NULL)
+    snprintf(tmp, sizeof tmp, "%s.tmp.%ld", path, (long)getpid());
+    int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, mode);
+    if (fd < 0)
         return -1;
-    int ok = fprintf(f, "%u\n", port) > 0;
-    ok = (fclose(f) == 0) && ok;
-    if (!ok || rename(tmp, file) != 0) {
+    size_t len = strlen(text);
+    int ok = fchmod(fd, mode) == 0 && write(fd, text, len) == (ssize_t)len && fsync(fd) == 0;
+    ok = close(fd) == 0 && ok;
+    if (!ok || rename(tmp, path) != 0) {
         unlink(tmp);
         return -1;
     }
     return 0;
+}
+
+/* Writes the port atomically, so a reader never sees a partial number. */
+static int
+write_port_file(const char *file, unsigned port)
+{
+    char text[16];
+    snprintf(text, sizeof text, "%u\n", port);
+    return write_file_atomically(file, text, 0644);
 }
 
 /* On the first start (no token was ever made) creates an admin token for every project and
@@ -86,26 +99,21 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
         return -1;
     if (count > 0)
         return 0;
-    char secret[DB_TOKEN_SECRET_MAX], path[4200];
+    char secret[DB_TOKEN_SECRET_MAX + 1], path[4200];
     struct db_token t;
     snprintf(path, sizeof path, "%s/admin.token", data_dir);
-    int fd = open(path, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW, 0600);
-    if (fd < 0)
+    if (db_token_create(db, DB_SCOPE_ADMIN, NULL, "initial admin", 0, secret, &t) != DB_OK)
         return -1;
-    if (fchmod(fd, 0600) != 0) { /* a file left from before may have had a looser mode */
-        close(fd);
-        return -1;
-    }
-    int ok = db_token_create(db, DB_SCOPE_ADMIN, NULL, "initial admin", 0, secret, &t) == DB_OK;
-    if (ok) {
-        size_t len = strlen(secret);
-        secret[len] = '\n';
-        ok = write(fd, secret, len + 1) == (ssize_t)(len + 1) && fsync(fd) == 0;
-        memset(secret, 0, sizeof secret);
-    }
-    ok = close(fd) == 0 && ok;
-    if (!ok) {
-        unlink(path);
+    /* a new file of mode 0600, whatever was at the path before (an old file with a looser
+     * mode, a symlink to somewhere else) */
+    strcat(secret, "\n");
+    int rc = write_file_atomically(path, secret, 0600);
+    memset(secret, 0, sizeof secret);
+    if (rc != 0) {
+        int saved = errno;
+        struct db_token gone;
+        db_token_revoke(db, t.id, &gone); /* nobody can have it */
+        errno = saved;
         return -1;
     }
     srv_log(SRV_LOG_INFO,

@@ -9,7 +9,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <signal.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 #include <cmocka.h>
@@ -124,6 +126,77 @@ test_check_of_a_fresh_store_is_clean(void **state)
     expect_run(gc, 0, "removed 0 blob files");
 }
 
+/* The files the server makes at start-up are new files it made itself: a symlink planted at
+ * the port file's or the admin token's path is replaced, its target left alone. */
+static void
+test_start_files_not_followed(void **state)
+{
+    char dir[] = "/tmp/idmatd-plant-XXXXXX", victim[] = "/tmp/idmatd-victim-XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    int vfd = mkstemp(victim);
+    assert_true(vfd >= 0);
+    assert_int_equal(write(vfd, "precious\n", 9), 9);
+    close(vfd);
+    char token_path[300], port_path[300];
+    snprintf(token_path, sizeof token_path, "%s/admin.token", dir);
+    snprintf(port_path, sizeof port_path, "%s/port", dir);
+    assert_int_equal(symlink(victim, token_path), 0);
+    assert_int_equal(symlink(victim, port_path), 0);
+
+    struct th_server s;
+    const char *extra[] = {NULL};
+    th_server_start(&s, dir, extra);
+    char text[64] = {0};
+    FILE *f = fopen(victim, "r");
+    assert_non_null(f);
+    assert_true(fread(text, 1, sizeof text - 1, f) == 9);
+    fclose(f);
+    assert_string_equal(text, "precious\n");
+    struct stat sb;
+    assert_int_equal(lstat(token_path, &sb), 0);
+    assert_true(S_ISREG(sb.st_mode));
+    assert_int_equal(sb.st_mode & 07777, 0600);
+    assert_true(s.token[0] != '\0'); /* and it holds the token the harness uses */
+    struct th_response r;
+    assert_int_equal(th_request(&s, "GET", "/v1/tokens", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+
+    /* the port file: a server of its own, since the harness names its port file itself */
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        execl(getenv("IDMATD_BIN"), "idmatd", "serve", "--port", "0", "--port-file", port_path,
+              "--data-dir", dir, (char *)NULL);
+        _exit(127);
+    }
+    bool regular = false;
+    for (int i = 0; i < 1000 && !regular; i++) { /* until it has written the file (10 s) */
+        regular = lstat(port_path, &sb) == 0 && S_ISREG(sb.st_mode);
+        if (!regular)
+            usleep(10000);
+    }
+    kill(pid, SIGTERM);
+    int status = 0;
+    assert_int_equal(waitpid(pid, &status, 0), pid);
+    assert_true(regular);
+    assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    f = fopen(victim, "r");
+    assert_non_null(f);
+    memset(text, 0, sizeof text);
+    assert_true(fread(text, 1, sizeof text - 1, f) == 9);
+    fclose(f);
+    assert_string_equal(text, "precious\n");
+    unlink(token_path);
+    unlink(port_path);
+    char db[300];
+    snprintf(db, sizeof db, "rm -rf '%s'", dir);
+    assert_int_equal(system(db), 0);
+    unlink(victim);
+}
+
 static void
 test_bad_usage_exits_2(void **state)
 {
@@ -135,6 +208,9 @@ test_bad_usage_exits_2(void **state)
         {"check", "--data-dir", "/nonexistent/idmatd", NULL},
         {"check", "--data-dir", empty, NULL},
         {"gc", "--grace", "-1", NULL},
+        /* below the server's floor: a running server may be about to commit a younger blob */
+        {"gc", "--grace", "0", NULL},
+        {"gc", "--grace", "59", NULL},
         {"gc", "--grace", "soon", NULL},
         {"gc", "--data-dir", empty, NULL},
     };
@@ -238,6 +314,7 @@ main(void)
     const struct CMUnitTest tests[] = {
         T(test_check_of_a_fresh_store_is_clean),
         T(test_bad_usage_exits_2),
+        cmocka_unit_test(test_start_files_not_followed),
         T(test_check_reports_a_damaged_blob_and_exits_1),
         T(test_check_of_a_damaged_database_exits_1),
         T(test_gc_collects_old_garbage_only),
