@@ -11,6 +11,7 @@
 #ifndef API_H
 #define API_H
 
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -49,6 +50,13 @@ enum api_body {
     API_BODY_STREAM,   /* streamed to a temporary file as it arrives, at most max_upload_bytes */
 };
 
+/* What the HTTP server counts, for GET /metrics: the server updates it, handlers only read. */
+struct api_server_stats {
+    atomic_long requests_in_flight; /* begun (request line in) and not yet completed */
+    atomic_long connections_open;
+    atomic_long slow_closed; /* connections closed by --header-timeout or --min-body-rate */
+};
+
 /* What every handler may read: built once at start-up, read-only afterwards. */
 struct api_ctx {
     struct db *db;
@@ -69,6 +77,7 @@ struct api_ctx {
     /* The key that makes ETags opaque (db_secret "etag"): a tag reveals neither a project's
      * id nor its revision, so ids of private or deleted projects cannot be counted. */
     unsigned char etag_key[32];
+    struct api_server_stats *server_stats; /* NULL: none kept */
 };
 
 struct api_request;

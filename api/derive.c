@@ -353,10 +353,10 @@ char *
 api_metrics_text(const struct api_ctx *ctx)
 {
     struct api_derive_stats *s = api_derive_pool_stats(ctx->derive);
-    char *text = malloc(2048);
+    char *text = malloc(4096);
     if (text == NULL)
         return NULL;
-    snprintf(text, 2048,
+    snprintf(text, 4096,
              "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
              "# TYPE idmatd_derive_computed_total counter\n"
              "idmatd_derive_computed_total %llu\n"
@@ -384,6 +384,7 @@ api_metrics_text(const struct api_ctx *ctx)
              (unsigned long long)atomic_load(&s->rejected),
              (unsigned long long)atomic_load(&s->failed), atomic_load(&s->queued),
              atomic_load(&s->running));
+    api_server_metrics(ctx, text + strlen(text), 4096 - strlen(text));
     return text;
 }
 

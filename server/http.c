@@ -189,6 +189,9 @@ guard_main(void *arg)
         }
         if (g->cut_head != logged_head || g->cut_body != logged_body ||
             g->cut_for_room != logged_room) {
+            if (http->ctx->server_stats != NULL)
+                atomic_store(&http->ctx->server_stats->slow_closed,
+                             g->cut_head + g->cut_body + g->cut_for_room);
             srv_log(SRV_LOG_WARN,
                     "closed slow connections: %ld head past --header-timeout, %ld body below "
                     "--min-body-rate, %ld unfinished head for a new client (in all since start)",
@@ -326,6 +329,8 @@ on_request_line(void *cls, const char *uri, struct MHD_Connection *conn)
         r->conn_state->current = r;
     clock_gettime(CLOCK_MONOTONIC, &r->start);
     atomic_fetch_add(&http->in_flight, 1);
+    if (http->ctx->server_stats != NULL)
+        atomic_fetch_add(&http->ctx->server_stats->requests_in_flight, 1);
     return r;
 }
 
@@ -335,6 +340,8 @@ request_free(struct srv_request *r)
     if (r->conn_state != NULL && r->conn_state->current == r)
         r->conn_state->current = NULL;
     atomic_fetch_sub(&r->http->in_flight, 1);
+    if (r->http->ctx->server_stats != NULL)
+        atomic_fetch_sub(&r->http->ctx->server_stats->requests_in_flight, 1);
     r->magic = 0;
     free(r->target);
     free(r->path);
@@ -432,6 +439,8 @@ on_connection(void *cls, struct MHD_Connection *conn, void **socket_context,
             g->head->prev = c;
         g->head = c;
         g->open++;
+        if (http->ctx->server_stats != NULL)
+            atomic_fetch_add(&http->ctx->server_stats->connections_open, 1);
         pthread_mutex_unlock(&g->lock);
         return;
     }
@@ -447,6 +456,8 @@ on_connection(void *cls, struct MHD_Connection *conn, void **socket_context,
     if (c->next != NULL)
         c->next->prev = c->prev;
     g->open--;
+    if (http->ctx->server_stats != NULL)
+        atomic_fetch_sub(&http->ctx->server_stats->connections_open, 1);
     pthread_mutex_unlock(&g->lock);
     if (c->current != NULL) {
         if (c->current->status == 0)

@@ -223,6 +223,8 @@ srv_cmd_serve(int argc, char **argv)
         .version = IDMAT_VERSION,
     };
     memcpy(ctx.etag_key, etag_key, sizeof etag_key);
+    static struct api_server_stats server_stats;
+    ctx.server_stats = &server_stats;
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);

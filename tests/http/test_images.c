@@ -10,6 +10,7 @@
 #include <stddef.h>
 #include <setjmp.h>
 #include <curl/curl.h>
+#include <dirent.h>
 #include <ftw.h>
 #include <inttypes.h>
 #include <signal.h>
@@ -315,11 +316,12 @@ test_delete(void **state)
 {
     struct gen_buf b;
     struct th_response r;
+    /* alpha is a grey map: the colour pattern is refused, a grey one accepted */
     make(&b, IMG_FORMAT_WEBP, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_NONE, 0);
     put_image(&server, "alpha_high.webp", &b, &r);
+    th_assert_problem(&r, 422, "R-PAR-1", NULL, NULL);
     th_response_free(&r);
     gen_buf_free(&b);
-    /* alpha is a grey map: the colour pattern is refused, a grey one accepted */
     make(&b, IMG_FORMAT_WEBP, 256, 256, 1, GEN_GREY, GEN_PROFILE_NONE, 0);
     put_image(&server, "alpha_high.webp", &b, &r);
     assert_int_equal(r.status, 201);
@@ -393,6 +395,27 @@ test_upload_limit_before_body(void **state)
     th_server_cleanup(&s);
 }
 
+/* The size of the largest file in <data-dir>/blobs/tmp: what an upload in progress wrote. */
+static long long
+largest_tmp_file(const struct th_server *s)
+{
+    char dir[400];
+    snprintf(dir, sizeof dir, "%s/blobs/tmp", s->data_dir);
+    DIR *d = opendir(dir);
+    long long largest = -1;
+    for (struct dirent *e; d != NULL && (e = readdir(d)) != NULL;) {
+        char path[700];
+        struct stat sb;
+        snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+        if (e->d_name[0] != '.' && stat(path, &sb) == 0 && S_ISREG(sb.st_mode) &&
+            sb.st_size > largest)
+            largest = (long long)sb.st_size;
+    }
+    if (d != NULL)
+        closedir(d);
+    return largest;
+}
+
 static void
 test_sigkill_mid_upload_leaves_nothing(void **state)
 {
@@ -410,7 +433,11 @@ test_sigkill_mid_upload_leaves_nothing(void **state)
                      s.token, b.len);
     assert_int_equal(write(fd, head, (size_t)n), n);
     assert_int_equal(write(fd, b.data, b.len / 2), (ssize_t)(b.len / 2));
-    usleep(300 * 1000);
+    /* killed while the half it has is in its temporary file (waited for, bounded) */
+    bool half = false;
+    for (int i = 0; i < 1000 && !(half = largest_tmp_file(&s) >= (long long)(b.len / 2)); i++)
+        usleep(10 * 1000);
+    assert_true(half);
     assert_int_equal(th_server_kill(&s), 128 + SIGKILL);
     close(fd);
 
