@@ -130,3 +130,12 @@ if(IDMAT_SANITIZE)
   idmat_harness_test(harness_leak_report_only leak-on-exit ENV "LSAN_OPTIONS=exitcode=0"
     EXPECT_FAILURE "reported a sanitizer error" "exited with status")
 endif()
+
+# README promises about images: If-Range, encoder flags in the ETag, 507 for an upload on a
+# full disk (a tmpfs where it may be mounted).
+idmat_http_test(test_http_image_promises SOURCES test_image_promises.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS fault)
+target_include_directories(test_http_image_promises PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_image_promises PRIVATE idmat_test_fixtures idmat_imaging
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_http_image_promises PRIVATE -Wno-missing-field-initializers)
