@@ -183,16 +183,20 @@ api_new_name_param(const struct api_request *req, struct api_response *res, size
 
 static const char b64url[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
 
-void
-api_cursor(const char *name, char *out, size_t outlen)
+/* n bytes as unpadded base64url into out (room for 4 * ceil(n / 3) + 1; cut to outlen). */
+static void
+b64url_encode(const unsigned char *in, size_t n, char *out, size_t outlen)
 {
-    size_t n = strlen(name), o = 0;
-    for (size_t i = 0; i < n && o + 5 < outlen; i += 3) {
-        uint32_t v = (uint32_t)(unsigned char)name[i] << 16;
+    size_t o = 0;
+    for (size_t i = 0; i < n; i += 3) {
+        size_t chars = n - i >= 3 ? 4 : n - i + 1; /* of this group */
+        if (o + chars >= outlen)
+            break;
+        uint32_t v = (uint32_t)in[i] << 16;
         if (i + 1 < n)
-            v |= (uint32_t)(unsigned char)name[i + 1] << 8;
+            v |= (uint32_t)in[i + 1] << 8;
         if (i + 2 < n)
-            v |= (unsigned char)name[i + 2];
+            v |= in[i + 2];
         out[o++] = b64url[(v >> 18) & 63];
         out[o++] = b64url[(v >> 12) & 63];
         if (i + 1 < n)
@@ -203,27 +207,45 @@ api_cursor(const char *name, char *out, size_t outlen)
     out[o] = '\0';
 }
 
-static bool
-cursor_decode(const char *in, char *out, size_t outlen)
+/* The bytes of the first len characters of unpadded base64url at in into out (at most cap);
+ * their count, or -1 when a character is not base64url, the bytes do not fit, or the unused
+ * low bits of the last character are not zero (so each byte string has one spelling). */
+static long
+b64url_decode(const char *in, size_t len, unsigned char *out, size_t cap)
 {
     size_t o = 0;
     uint32_t acc = 0;
     int bits = 0;
-    for (const char *p = in; *p; p++) {
-        const char *at = strchr(b64url, *p);
+    for (size_t i = 0; i < len; i++) {
+        const char *at = in[i] ? strchr(b64url, in[i]) : NULL;
         if (at == NULL)
-            return false;
+            return -1;
         acc = (acc << 6) | (uint32_t)(at - b64url);
         bits += 6;
         if (bits >= 8) {
             bits -= 8;
-            if (o + 1 >= outlen)
-                return false;
-            out[o++] = (char)((acc >> bits) & 0xff);
+            if (o >= cap)
+                return -1;
+            out[o++] = (unsigned char)(acc >> bits);
         }
     }
-    out[o] = '\0';
-    return o > 0 && idm_name_check(out, o) == IDM_NAME_OK;
+    return (acc & ((1u << bits) - 1)) == 0 ? (long)o : -1;
+}
+
+void
+api_cursor(const char *name, char *out, size_t outlen)
+{
+    b64url_encode((const unsigned char *)name, strlen(name), out, outlen);
+}
+
+static bool
+cursor_decode(const char *in, char *out, size_t outlen)
+{
+    long n = outlen > 0 ? b64url_decode(in, strlen(in), (unsigned char *)out, outlen - 1) : -1;
+    if (n <= 0)
+        return false;
+    out[n] = '\0';
+    return idm_name_check(out, (size_t)n) == IDM_NAME_OK;
 }
 
 bool
@@ -288,21 +310,7 @@ etag_encode(const unsigned char key[32], uint64_t l, uint64_t r, char out[ETAG_C
         bytes[i] = (unsigned char)(l >> (8 * i));
         bytes[8 + i] = (unsigned char)(r >> (8 * i));
     }
-    size_t o = 0;
-    for (size_t i = 0; i < sizeof bytes; i += 3) {
-        uint32_t v = (uint32_t)bytes[i] << 16;
-        if (i + 1 < sizeof bytes)
-            v |= (uint32_t)bytes[i + 1] << 8;
-        if (i + 2 < sizeof bytes)
-            v |= bytes[i + 2];
-        out[o++] = b64url[(v >> 18) & 63];
-        out[o++] = b64url[(v >> 12) & 63];
-        if (i + 1 < sizeof bytes)
-            out[o++] = b64url[(v >> 6) & 63];
-        if (i + 2 < sizeof bytes)
-            out[o++] = b64url[v & 63];
-    }
-    out[o] = '\0';
+    b64url_encode(bytes, sizeof bytes, out, ETAG_CHARS + 1);
 }
 
 /* The pair behind the ETAG_CHARS characters at in; false when they are not such a tag. */
@@ -310,21 +318,7 @@ static bool
 etag_decode(const unsigned char key[32], const char *in, uint64_t *lp, uint64_t *rp)
 {
     unsigned char bytes[16];
-    uint32_t acc = 0;
-    int bits = 0;
-    size_t o = 0;
-    for (size_t i = 0; i < ETAG_CHARS; i++) {
-        const char *at = in[i] ? strchr(b64url, in[i]) : NULL;
-        if (at == NULL)
-            return false;
-        acc = (acc << 6) | (uint32_t)(at - b64url);
-        bits += 6;
-        if (bits >= 8) {
-            bits -= 8;
-            bytes[o++] = (unsigned char)(acc >> bits);
-        }
-    }
-    if (o != sizeof bytes || (acc & ((1u << bits) - 1)) != 0)
+    if (b64url_decode(in, ETAG_CHARS, bytes, sizeof bytes) != (long)sizeof bytes)
         return false;
     uint64_t l = 0, r = 0;
     for (int i = 0; i < 8; i++) {
@@ -361,13 +355,10 @@ api_etag_extend(const struct api_ctx *ctx, char *out, size_t outlen, char tag, i
     db_sha256_update(&h, &tag, 1);
     db_sha256_update(&h, &value, sizeof value);
     db_sha256_final(&h, digest);
-    char ext[12];
-    size_t o = 0;
-    for (size_t bit = 0; o < sizeof ext - 1; bit += 6, o++) /* 11 characters: 66 of 256 bits */
-        ext[o] = b64url[((digest[bit / 8] << 8 | digest[bit / 8 + 1]) >> (10 - bit % 8)) & 63];
-    ext[o] = '\0';
+    char ext[12]; /* 8 of the digest's bytes: 11 characters */
+    b64url_encode(digest, 8, ext, sizeof ext);
     size_t len = strlen(out);
-    if (len >= 2 && out[len - 1] == '"' && len + 1 + o < outlen)
+    if (len >= 2 && out[len - 1] == '"' && len + 1 + strlen(ext) < outlen)
         snprintf(out + len - 1, outlen - len + 1, ".%s\"", ext);
 }
 

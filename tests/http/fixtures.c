@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/mount.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -234,4 +235,40 @@ int
 tf_validate_index_file(const char *file, char **output)
 {
     return tf_validate_index_files(&file, 1, NULL, output);
+}
+
+void
+tf_tmpfs_mount(const char *size, char *dir, size_t n)
+{
+    snprintf(dir, n, "/tmp/idmat-tmpfs-XXXXXX");
+    assert_non_null(mkdtemp(dir));
+    char opts[64];
+    snprintf(opts, sizeof opts, "size=%s", size);
+    if (mount("tmpfs", dir, "tmpfs", 0, opts) != 0) {
+        int saved = errno;
+        rmdir(dir);
+        print_message("cannot mount a tmpfs here (%s): skipped\n", strerror(saved));
+        skip();
+    }
+}
+
+void
+tf_tmpfs_unmount(const char *dir)
+{
+    umount2(dir, MNT_DETACH);
+    rmdir(dir);
+}
+
+void
+tf_fill_disk(const char *dir, size_t leave_free, char *ballast, size_t n)
+{
+    snprintf(ballast, n, "%s/ballast", dir);
+    FILE *f = fopen(ballast, "w");
+    assert_non_null(f);
+    static char block[65536];
+    size_t wrote = 0;
+    while (fwrite(block, 1, sizeof block, f) == sizeof block && fflush(f) == 0)
+        wrote += sizeof block;
+    fclose(f);
+    assert_int_equal(truncate(ballast, (off_t)(wrote > leave_free ? wrote - leave_free : 0)), 0);
 }

@@ -64,4 +64,14 @@ int tf_validate_index_file(const char *file, char **output);
  * files[i] passed. Returns 0 when all did, 1 when one did not. */
 int tf_validate_index_files(const char *const *files, size_t n, bool *valid, char **output);
 
+/* A small file system for full-disk tests: a tmpfs of size ("6m") mounted on a new temporary
+ * directory, whose path goes to dir (size n). Skips the test (cmocka skip) where mounting is
+ * not permitted. Undo with tf_tmpfs_unmount. */
+void tf_tmpfs_mount(const char *size, char *dir, size_t n);
+void tf_tmpfs_unmount(const char *dir);
+
+/* Fills the file system of dir with dir/ballast, then gives leave_free bytes of it back.
+ * The ballast's path goes to ballast (size n); unlinking it frees the space. */
+void tf_fill_disk(const char *dir, size_t leave_free, char *ballast, size_t n);
+
 #endif

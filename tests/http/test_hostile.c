@@ -509,13 +509,8 @@ test_tokens_never_logged(void **state)
 static void
 test_disk_full_is_507(void **state)
 {
-    char dir[] = "/tmp/idmat-full-XXXXXX";
-    assert_non_null(mkdtemp(dir));
-    if (mount("tmpfs", dir, "tmpfs", 0, "size=6m") != 0) {
-        rmdir(dir);
-        print_message("cannot mount a tmpfs here (%s): skipped\n", strerror(errno));
-        skip();
-    }
+    char dir[64];
+    tf_tmpfs_mount("6m", dir, sizeof dir);
     struct th_server full;
     th_server_start(&full, dir, NULL);
     tf_project(&full, "Full");
@@ -523,16 +518,8 @@ test_disk_full_is_507(void **state)
     tf_call(&full, "PUT", "/v1/projects/Full/materials/Kept", "{\"Shininess\":2}", NULL, 201, &r);
     th_response_free(&r);
 
-    /* fill what is left of the file system */
     char ballast[300];
-    snprintf(ballast, sizeof ballast, "%s/ballast", dir);
-    FILE *f = fopen(ballast, "w");
-    assert_non_null(f);
-    static char block[65536];
-    memset(block, 'x', sizeof block);
-    while (fwrite(block, 1, sizeof block, f) == sizeof block && fflush(f) == 0)
-        ;
-    fclose(f);
+    tf_fill_disk(dir, 0, ballast, sizeof ballast);
 
     /* a write big enough to need new pages: refused with 507, never 500 */
     size_t n = 200000;
@@ -567,8 +554,7 @@ test_disk_full_is_507(void **state)
     free(doc);
     assert_int_equal(th_server_stop(&full), 0);
     th_server_cleanup(&full);
-    umount2(dir, MNT_DETACH);
-    rmdir(dir);
+    tf_tmpfs_unmount(dir);
 }
 
 /* Deliver 1, last part: after all of the above, a SIGTERM finds no request in flight (a leaked

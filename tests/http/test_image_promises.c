@@ -168,13 +168,8 @@ test_encoder_flags_change_the_etag(void **state)
 static void
 test_upload_on_a_full_disk(void **state)
 {
-    char dir[] = "/tmp/idmat-upfull-XXXXXX";
-    assert_non_null(mkdtemp(dir));
-    if (mount("tmpfs", dir, "tmpfs", 0, "size=12m") != 0) {
-        rmdir(dir);
-        print_message("cannot mount a tmpfs here (%s): skipped\n", strerror(errno));
-        skip();
-    }
+    char dir[64];
+    tf_tmpfs_mount("12m", dir, sizeof dir);
     struct th_server s;
     th_server_start(&s, dir, NULL);
     fixture(&s);
@@ -187,16 +182,7 @@ test_upload_on_a_full_disk(void **state)
 
     /* fill the file system, then give back a quarter of what the big upload needs */
     char ballast[300];
-    snprintf(ballast, sizeof ballast, "%s/ballast", dir);
-    FILE *f = fopen(ballast, "w");
-    assert_non_null(f);
-    static char block[65536];
-    size_t wrote = 0;
-    while (fwrite(block, 1, sizeof block, f) == sizeof block && fflush(f) == 0)
-        wrote += sizeof block;
-    fclose(f);
-    size_t keep_free = big.len / 4;
-    assert_int_equal(truncate(ballast, (off_t)(wrote > keep_free ? wrote - keep_free : 0)), 0);
+    tf_fill_disk(dir, big.len / 4, ballast, sizeof ballast);
 
     long status = put_image(&s, "diffuse_std.png", &big, &r);
     if (status != 507)
@@ -217,8 +203,7 @@ test_upload_on_a_full_disk(void **state)
     gen_buf_free(&big);
     assert_int_equal(th_server_stop(&s), 0);
     th_server_cleanup(&s);
-    umount2(dir, MNT_DETACH);
-    rmdir(dir);
+    tf_tmpfs_unmount(dir);
 }
 
 int
