@@ -263,6 +263,11 @@ bool api_header_add(struct api_response *res, const char *name, const char *valu
 void api_file(struct api_response *res, int status, const char *content_type, int fd,
               uint64_t offset, uint64_t length);
 
+/* Records in the database the derivative settings ctx makes derivatives with (every map and
+ * format), so that gc collects the derivatives made with others. Once at start-up; false when
+ * they cannot be written. */
+bool api_derive_settings_record(const struct api_ctx *ctx);
+
 /* The body of GET /metrics (Prometheus text format); malloc'd, caller frees. */
 char *api_metrics_text(const struct api_ctx *ctx);
 

@@ -18,6 +18,7 @@
 #include "db_derivatives.h"
 #include "db_images.h"
 #include "derive_pool.h"
+#include "idm_entity.h"
 #include "img_derive.h"
 
 #include <stdio.h>
@@ -148,6 +149,9 @@ make_spec(const struct api_ctx *ctx, const char *source, enum img_map map, uint3
         return false;
     snprintf(spec->key, sizeof spec->key, "%s|%s|%u|%s|%s", source, img_map_name(map), edge,
              settings, pipeline);
+    int n = snprintf(spec->settings, sizeof spec->settings, "%s|%s", settings, pipeline);
+    if (n < 0 || (size_t)n >= sizeof spec->settings)
+        return false;
     snprintf(spec->source, sizeof spec->source, "%s", source);
     spec->map = map;
     spec->edge = edge;
@@ -165,27 +169,53 @@ derivative_etag(const char *key, char *out, size_t len)
     snprintf(out, len, "\"d%.40s\"", hex);
 }
 
-/* What a cache may do with a derivative: only an answer that is the derivative (200, 304) says
- * so, never a refusal (422) or a 503, which must not be kept for a day under the ETag. */
-static void
-add_cache_headers(struct api_response *res, const char *etag, bool is_private)
+const char *
+api_image_cache_control(bool is_private, bool versioned)
 {
-    api_header_add(res, "ETag", etag);
-    api_header_add(res, "Cache-Control",
-                   is_private ? "private, max-age=3600" : "public, max-age=86400");
+    if (versioned)
+        return is_private ? "private, max-age=31536000, immutable"
+                          : "public, max-age=31536000, immutable";
+    return is_private ? "private, no-cache" : "no-cache";
 }
 
-/* Answers a stored derivative: its blob by sendfile, with its real size. */
+bool
+api_image_version_check(struct api_request *req, struct api_response *res, const char *etag,
+                        bool *versioned)
+{
+    const char *v = api_query(req, "v");
+    *versioned = v != NULL;
+    size_t n = strlen(etag);
+    if (v == NULL || (n >= 2 && strlen(v) == n - 2 && memcmp(v, etag + 1, n - 2) == 0))
+        return true;
+    api_problem_at(res, 404, "R-API-VERSION", "query", "v",
+                   "this version of the image is no longer current: read the image's URL "
+                   "without ?v= (or the listing) for the current one");
+    return false;
+}
+
+/* What a cache may do with a derivative: only an answer that is the derivative (200, 304) says
+ * so, never a refusal (422) or a 503, which must not be kept under the ETag. */
 static void
+add_cache_headers(struct api_response *res, const char *etag, bool is_private, bool versioned)
+{
+    api_header_add(res, "ETag", etag);
+    api_header_add(res, "Cache-Control", api_image_cache_control(is_private, versioned));
+}
+
+/* Answers a stored derivative: its blob by sendfile, with its real size. DB_NOT_FOUND (nothing
+ * answered) when its file went since its row was read: evicted meanwhile. */
+static enum db_result
 answer_derivative(struct api_request *req, struct api_response *res, const struct db_derivative *d,
-                  enum img_format f, const char *etag, bool is_private)
+                  enum img_format f, const char *etag, bool is_private, bool versioned)
 {
     int fd = -1;
     uint64_t size = 0;
     enum db_result r = db_blob_open(req->ctx->db, d->sha256, &fd, &size);
+    if (r == DB_NOT_FOUND)
+        return r;
     if (r != DB_OK) {
-        api_db_failure(res, r == DB_NOT_FOUND ? DB_CORRUPT : r);
-        return;
+        api_db_failure(res, r);
+        return r;
     }
     char buf[32];
     api_file(res, 200, content_type(f), fd, 0, size);
@@ -193,7 +223,8 @@ answer_derivative(struct api_request *req, struct api_response *res, const struc
     api_header_add(res, "X-Image-Width", buf);
     snprintf(buf, sizeof buf, "%u", d->height);
     api_header_add(res, "X-Image-Height", buf);
-    add_cache_headers(res, etag, is_private);
+    add_cache_headers(res, etag, is_private, versioned);
+    return DB_OK;
 }
 
 /* A request parked until its derivative is made. */
@@ -202,7 +233,7 @@ struct parked {
     struct api_derive_job *job;
     enum img_format format;
     char etag[64];
-    bool is_private;
+    bool is_private, versioned;
 };
 
 static bool
@@ -217,8 +248,13 @@ parked_finish(struct api_deferred *d, struct api_request *req, struct api_respon
     struct parked *p = (struct parked *)d;
     struct db_derivative made;
     enum img_result r = api_derive_outcome(p->job, &made);
-    if (r == IMG_OK) {
-        answer_derivative(req, res, &made, p->format, p->etag, p->is_private);
+    if (r == IMG_OK && answer_derivative(req, res, &made, p->format, p->etag, p->is_private,
+                                         p->versioned) != DB_NOT_FOUND)
+        return;
+    if (r == IMG_OK) { /* made, and evicted before it was read: a cache far too small */
+        api_problem(res, 503, NULL,
+                    "the derivative was evicted before it could be sent; try again");
+        api_header_add(res, "Retry-After", "1");
         return;
     }
     if (r == IMG_NOMEM || r == IMG_IO || r == IMG_INVALID) {
@@ -247,85 +283,194 @@ parked_release(struct api_deferred *d)
     free(p);
 }
 
+/* What a derivative GET answers: the derivative's spec and ETag, or the upload that is the
+ * answer itself (exact: an upload of exactly this map and resolution). */
+struct pick {
+    struct candidate c;
+    const struct db_image *src;
+    struct api_derive_spec spec;
+    char etag[64];
+};
+
+/* Picks the source of tex's map at resolution and makes the spec for format f (UNKNOWN: the
+ * source's own). DB_NOT_FOUND when the texture has no image of that map; DB_ERROR when the
+ * settings cannot be described. */
+static enum db_result
+pick(const struct api_ctx *ctx, const struct db_entity *tex, enum img_map map,
+     enum img_res resolution, enum img_format f, struct pick *out)
+{
+    memset(out, 0, sizeof *out);
+    out->c = (struct candidate){.res = img_res_name(resolution),
+                                .target = img_derive_edge(resolution, std_edge_of(tex))};
+    enum db_result r = db_images_of_map(ctx->db, tex->id, img_map_name(map), consider, &out->c);
+    if (r != DB_OK)
+        return r;
+    if (!out->c.have && !out->c.have_largest)
+        return DB_NOT_FOUND;
+    const struct db_image *src = out->c.have ? &out->c.best : &out->c.largest;
+    out->src = src;
+    /* One resolution name, one size: the upload of exactly this resolution fixes it, and another
+     * format of it is a conversion at that size, never a resize to the nominal edge. */
+    uint32_t edge =
+        out->c.exact || out->c.target > longer_edge(src) ? longer_edge(src) : out->c.target;
+    if (f == IMG_FORMAT_UNKNOWN)
+        f = format_of(src->format);
+    if (!make_spec(ctx, src->sha256, map, edge, f, &out->spec))
+        return DB_ERROR;
+    derivative_etag(out->spec.key, out->etag, sizeof out->etag);
+    return DB_OK;
+}
+
 void
 api_derivative_get(struct api_request *req, struct api_response *res, const struct db_project *p,
                    const struct db_entity *tex, enum img_map map, enum img_res resolution,
                    const char *ext)
 {
-    /* 1. the source */
-    struct candidate c = {.res = img_res_name(resolution),
-                          .target = img_derive_edge(resolution, std_edge_of(tex))};
-    enum db_result r = db_images_of_map(req->ctx->db, tex->id, img_map_name(map), consider, &c);
-    if (r != DB_OK) {
-        api_db_failure(res, r);
+    /* 1. the format: named, or negotiated */
+    enum img_format f = IMG_FORMAT_UNKNOWN;
+    if (ext != NULL)
+        f = format_of(strcmp(ext, "jpg") == 0 ? "jpeg" : ext);
+    else if (api_accepts_webp(api_header(req, "Accept")))
+        f = IMG_FORMAT_WEBP;
+
+    /* 2. the source, the key, and with it the ETag: a revalidation needs no pixels */
+    struct pick *pk = malloc(sizeof *pk);
+    if (pk == NULL) {
+        api_db_failure(res, DB_NOMEM);
         return;
     }
-    if (!c.have && !c.have_largest) {
+    enum db_result r = pick(req->ctx, tex, map, resolution, f, pk);
+    if (r == DB_NOT_FOUND) {
         char detail[200];
         snprintf(detail, sizeof detail, "texture '%s' has no %s image to make this from", tex->name,
                  img_map_name(map));
         api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
-        return;
+        goto out;
     }
-    const struct db_image *src = c.have ? &c.best : &c.largest;
-    /* One resolution name, one size: the upload of exactly this resolution fixes it, and another
-     * format of it is a conversion at that size, never a resize to the nominal edge. */
-    uint32_t edge = c.exact || c.target > longer_edge(src) ? longer_edge(src) : c.target;
-
-    /* 2. the format: named, or negotiated */
-    enum img_format f = format_of(src->format);
-    if (ext != NULL)
-        f = strcmp(ext, "png") == 0    ? IMG_FORMAT_PNG
-            : strcmp(ext, "webp") == 0 ? IMG_FORMAT_WEBP
-                                       : IMG_FORMAT_JPEG;
-    else if (api_accepts_webp(api_header(req, "Accept")))
-        f = IMG_FORMAT_WEBP;
+    if (r == DB_ERROR) {
+        api_problem(res, 500, NULL, "cannot describe the derivative's settings");
+        goto out;
+    }
+    if (r != DB_OK) {
+        api_db_failure(res, r);
+        goto out;
+    }
+    f = pk->spec.opts.format;
     if (ext == NULL)
         api_header_add(res, "Vary", "Accept");
-
-    /* 3. the key, and with it the ETag: a revalidation needs no pixels */
-    struct api_derive_spec spec;
-    if (!make_spec(req->ctx, src->sha256, map, edge, f, &spec)) {
-        api_problem(res, 500, NULL, "cannot describe the derivative's settings");
-        return;
-    }
-    char etag[64];
-    derivative_etag(spec.key, etag, sizeof etag);
+    const char *etag = pk->etag;
+    bool versioned;
+    if (!api_image_version_check(req, res, etag, &versioned))
+        goto out;
     if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, NULL);
-        add_cache_headers(res, etag, p->is_private);
-        return;
+        add_cache_headers(res, etag, p->is_private, versioned);
+        goto out;
     }
     struct api_derive_stats *stats = api_derive_pool_stats(req->ctx->derive);
     struct db_derivative hit;
-    r = db_derivative_get(req->ctx->db, spec.key, &hit);
+    r = db_derivative_get(req->ctx->db, pk->spec.key, &hit);
     if (r == DB_OK) {
-        atomic_fetch_add(&stats->hits, 1);
-        answer_derivative(req, res, &hit, f, etag, p->is_private);
-        return;
-    }
-    if (r != DB_NOT_FOUND) {
+        r = answer_derivative(req, res, &hit, f, etag, p->is_private, versioned);
+        if (r != DB_NOT_FOUND) { /* else evicted since the row was read: made anew */
+            if (r == DB_OK)
+                atomic_fetch_add(&stats->hits, 1);
+            goto out;
+        }
+    } else if (r != DB_NOT_FOUND) {
         api_db_failure(res, r);
-        return;
+        goto out;
     }
-    /* 4. a miss: computed once, off this thread */
+    /* 3. a miss: computed once, off this thread */
     bool full = false;
     struct parked *park = calloc(1, sizeof *park);
     if (park != NULL)
-        park->job = api_derive_submit(req->ctx->derive, &spec, &full);
+        park->job = api_derive_submit(req->ctx->derive, &pk->spec, &full);
     if (park == NULL || park->job == NULL) {
         free(park);
         api_problem(res, 503, NULL,
                     full ? "every derivative worker is busy and the queue is full; try again"
                          : "out of memory");
         api_header_add(res, "Retry-After", "1");
-        return;
+        goto out;
     }
     park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
     park->format = f;
     snprintf(park->etag, sizeof park->etag, "%s", etag);
     park->is_private = p->is_private;
+    park->versioned = versioned;
     res->deferred = &park->base;
+out:
+    free(pk);
+}
+
+static const char *
+ext_of(enum img_format f)
+{
+    return f == IMG_FORMAT_PNG ? "png" : f == IMG_FORMAT_WEBP ? "webp" : "jpg";
+}
+
+static bool
+map_of(const char *name, enum img_map *out)
+{
+    for (int m = IMG_MAP_DIFFUSE; m <= IMG_MAP_ALPHA; m++)
+        if (strcmp(img_map_name((enum img_map)m), name) == 0) {
+            *out = (enum img_map)m;
+            return true;
+        }
+    return false;
+}
+
+void
+api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc, cJSON *links)
+{
+    cJSON *maps = NULL;
+    struct pick *pk = malloc(sizeof *pk);
+    for (size_t i = 0; pk != NULL && i < IDM_MAP_COUNT; i++) {
+        const char *param = idm_map_param(i);
+        const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, param);
+        enum img_map map;
+        if (!cJSON_IsString(v) || !map_of(idm_map_image(param), &map))
+            continue;
+        struct db_entity tex;
+        if (db_entity_get(req->ctx->db, p->id, v->valuestring, &tex) != DB_OK)
+            continue;
+        char url[800];
+        int n = -1;
+        bool ok = tex.kind == DB_TEXTURE &&
+                  pick(req->ctx, &tex, map, IMG_RES_STD, IMG_FORMAT_UNKNOWN, pk) == DB_OK;
+        if (ok && pk->c.exact) /* the upload answers for itself: its own name and ETag */
+            n = snprintf(url, sizeof url, "/v1/projects/%s/textures/%s/images/%s?v=%s", p->name,
+                         tex.name, pk->src->file_name, pk->src->sha256);
+        else if (ok)
+            n = snprintf(url, sizeof url, "/v1/projects/%s/textures/%s/images/%s_std.%s?v=%.*s",
+                         p->name, tex.name, img_map_name(map), ext_of(pk->spec.opts.format),
+                         (int)strlen(pk->etag) - 2, pk->etag + 1);
+        ok = ok && n > 0 && (size_t)n < sizeof url;
+        if (ok && (maps != NULL || (maps = cJSON_AddObjectToObject(links, "maps")) != NULL))
+            cJSON_AddStringToObject(maps, param, url);
+        db_entity_cleanup(&tex);
+    }
+    free(pk);
+}
+
+bool
+api_derive_settings_record(const struct api_ctx *ctx)
+{
+    enum { N = (IMG_MAP_ALPHA + 1) * 3 };
+    static char settings[N][DB_DERIVE_SETTINGS_MAX];
+    const char *list[N];
+    size_t n = 0;
+    for (int m = IMG_MAP_DIFFUSE; m <= IMG_MAP_ALPHA; m++)
+        for (int f = IMG_FORMAT_JPEG; f <= IMG_FORMAT_WEBP; f++) {
+            struct api_derive_spec spec;
+            if (!make_spec(ctx, "", (enum img_map)m, 1, (enum img_format)f, &spec))
+                return false;
+            snprintf(settings[n], sizeof settings[n], "%s", spec.settings);
+            list[n] = settings[n];
+            n++;
+        }
+    return db_derive_settings_set(ctx->db, list, n) == DB_OK;
 }
 
 void
@@ -342,7 +487,7 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
             return;
         struct db_derivative hit;
         if (db_derivative_get(ctx->db, spec.key, &hit) == DB_OK)
-            continue;
+            continue; /* (a file evicted meanwhile is made again on its first GET) */
         bool full;
         struct api_derive_job *job = api_derive_submit(ctx->derive, &spec, &full);
         api_derive_release(&job); /* nobody waits: the cache is the point */
@@ -353,37 +498,45 @@ char *
 api_metrics_text(const struct api_ctx *ctx)
 {
     struct api_derive_stats *s = api_derive_pool_stats(ctx->derive);
-    char *text = malloc(2048);
+    char *text = malloc(3072);
     if (text == NULL)
         return NULL;
-    snprintf(text, 2048,
-             "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
-             "# TYPE idmatd_derive_computed_total counter\n"
-             "idmatd_derive_computed_total %llu\n"
-             "# HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.\n"
-             "# TYPE idmatd_derive_cache_hits_total counter\n"
-             "idmatd_derive_cache_hits_total %llu\n"
-             "# HELP idmatd_derive_joined_total Requests that joined a computation in progress "
-             "(single flight).\n"
-             "# TYPE idmatd_derive_joined_total counter\n"
-             "idmatd_derive_joined_total %llu\n"
-             "# HELP idmatd_derive_rejected_total Requests refused because the queue was full.\n"
-             "# TYPE idmatd_derive_rejected_total counter\n"
-             "idmatd_derive_rejected_total %llu\n"
-             "# HELP idmatd_derive_failed_total Derivative computations that failed.\n"
-             "# TYPE idmatd_derive_failed_total counter\n"
-             "idmatd_derive_failed_total %llu\n"
-             "# HELP idmatd_derive_queued Derivative jobs waiting for a worker.\n"
-             "# TYPE idmatd_derive_queued gauge\n"
-             "idmatd_derive_queued %u\n"
-             "# HELP idmatd_derive_running Derivative jobs being computed.\n"
-             "# TYPE idmatd_derive_running gauge\n"
-             "idmatd_derive_running %u\n",
-             (unsigned long long)atomic_load(&s->computed),
-             (unsigned long long)atomic_load(&s->hits), (unsigned long long)atomic_load(&s->joined),
-             (unsigned long long)atomic_load(&s->rejected),
-             (unsigned long long)atomic_load(&s->failed), atomic_load(&s->queued),
-             atomic_load(&s->running));
+    snprintf(
+        text, 3072,
+        "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
+        "# TYPE idmatd_derive_computed_total counter\n"
+        "idmatd_derive_computed_total %llu\n"
+        "# HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.\n"
+        "# TYPE idmatd_derive_cache_hits_total counter\n"
+        "idmatd_derive_cache_hits_total %llu\n"
+        "# HELP idmatd_derive_joined_total Requests that joined a computation in progress "
+        "(single flight).\n"
+        "# TYPE idmatd_derive_joined_total counter\n"
+        "idmatd_derive_joined_total %llu\n"
+        "# HELP idmatd_derive_rejected_total Requests refused because the queue was full.\n"
+        "# TYPE idmatd_derive_rejected_total counter\n"
+        "idmatd_derive_rejected_total %llu\n"
+        "# HELP idmatd_derive_failed_total Derivative computations that failed.\n"
+        "# TYPE idmatd_derive_failed_total counter\n"
+        "idmatd_derive_failed_total %llu\n"
+        "# HELP idmatd_derive_evicted_total Derivatives evicted from the cache, least "
+        "recently used first (--derive-cache-bytes).\n"
+        "# TYPE idmatd_derive_evicted_total counter\n"
+        "idmatd_derive_evicted_total %llu\n"
+        "# HELP idmatd_derive_evicted_bytes_total Bytes of the derivatives evicted.\n"
+        "# TYPE idmatd_derive_evicted_bytes_total counter\n"
+        "idmatd_derive_evicted_bytes_total %llu\n"
+        "# HELP idmatd_derive_queued Derivative jobs waiting for a worker.\n"
+        "# TYPE idmatd_derive_queued gauge\n"
+        "idmatd_derive_queued %u\n"
+        "# HELP idmatd_derive_running Derivative jobs being computed.\n"
+        "# TYPE idmatd_derive_running gauge\n"
+        "idmatd_derive_running %u\n",
+        (unsigned long long)atomic_load(&s->computed), (unsigned long long)atomic_load(&s->hits),
+        (unsigned long long)atomic_load(&s->joined), (unsigned long long)atomic_load(&s->rejected),
+        (unsigned long long)atomic_load(&s->failed), (unsigned long long)atomic_load(&s->evicted),
+        (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
+        atomic_load(&s->running));
     return text;
 }
 

@@ -35,6 +35,7 @@ struct api_derive_pool {
     struct api_derive_job *head, *tail; /* the queue */
     struct api_derive_job *active;      /* every job not done yet, for joining */
     unsigned queued, capacity;
+    uint64_t cache_bytes; /* 0: no limit */
     unsigned jobs; /* jobs not freed yet: a parked request may hold one past the pool's free */
     bool stopping;
     bool freed; /* api_derive_pool_free has run: the last job to go frees the pool */
@@ -163,7 +164,8 @@ compute(struct api_derive_pool *pool, const struct api_derive_spec *s, struct db
         (db_blob_tmp_rehash(&tmp) != DB_OK || db_blob_commit(pool->db, &tmp, &blob, NULL) != DB_OK))
         r = IMG_IO;
     db_blob_tmp_discard(&tmp); /* gone already after a commit */
-    if (r == IMG_OK && db_derivative_put(pool->db, s->key, &blob, made.width, made.height) != DB_OK)
+    struct db_derivative_id id = {s->key, s->source, s->settings};
+    if (r == IMG_OK && db_derivative_put(pool->db, &id, &blob, made.width, made.height) != DB_OK)
         r = IMG_IO;
     if (r == IMG_OK) {
         memcpy(out->sha256, blob.sha256, sizeof out->sha256);
@@ -196,24 +198,39 @@ worker(void *arg)
          * job anew: the derivative is there now, and is not made twice. */
         struct db_derivative out;
         enum img_result r = IMG_OK;
+        bool stored = false;
         if (db_derivative_get(pool->db, job->spec.key, &out) == DB_OK) {
             atomic_fetch_add(&pool->stats.hits, 1);
         } else {
             r = compute(pool, &job->spec, &out);
+            stored = r == IMG_OK;
             atomic_fetch_add(r == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
         }
+        char keep[DB_CACHE_KEY_MAX];
+        memcpy(keep, job->spec.key, sizeof keep);
 
         pthread_mutex_lock(&pool->lock);
         atomic_fetch_sub(&pool->stats.running, 1);
         finish_locked(pool, job, r, r == IMG_OK ? &out : NULL);
         (void)job_unref_locked(job); /* the queue's reference; the pool is not freed yet */
+
+        /* The cache grew: once its requesters have their answer, make room (the one just made
+         * stays: its requesters are about to read it). */
+        if (stored && pool->cache_bytes > 0) {
+            pthread_mutex_unlock(&pool->lock);
+            struct db_evict_stats ev;
+            (void)db_derivative_evict(pool->db, pool->cache_bytes, keep, &ev); /* next time */
+            atomic_fetch_add(&pool->stats.evicted, ev.derivatives);
+            atomic_fetch_add(&pool->stats.evicted_bytes, ev.bytes);
+            pthread_mutex_lock(&pool->lock);
+        }
     }
     pthread_mutex_unlock(&pool->lock);
     return NULL;
 }
 
 struct api_derive_pool *
-api_derive_pool_new(struct db *db, unsigned workers, unsigned queue,
+api_derive_pool_new(struct db *db, unsigned workers, unsigned queue, uint64_t cache_bytes,
                     const struct img_limits *limits)
 {
     struct api_derive_pool *pool = calloc(1, sizeof *pool);
@@ -222,6 +239,7 @@ api_derive_pool_new(struct db *db, unsigned workers, unsigned queue,
     pool->db = db;
     pool->limits = limits ? *limits : (struct img_limits){0};
     pool->capacity = queue;
+    pool->cache_bytes = cache_bytes;
     pthread_mutex_init(&pool->lock, NULL);
     pthread_cond_init(&pool->work, NULL);
     pool->threads = calloc(workers ? workers : 1, sizeof *pool->threads);

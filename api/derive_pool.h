@@ -3,7 +3,9 @@
  * --derive-workers threads; a job is keyed by its cache key, and a request for a key that is
  * queued or running joins that job instead of starting another (single flight). A full queue
  * refuses new keys at once, so the HTTP threads never wait for pixels: cache hits keep being
- * served while the workers are busy. Internal to api/; thread-safe.
+ * served while the workers are busy. After a worker stored a derivative (and woke who waited
+ * for it) it evicts the least recently used ones beyond the cache's size, off every request's
+ * path (db_derivative_evict). Internal to api/; thread-safe.
  */
 #ifndef API_DERIVE_POOL_H
 #define API_DERIVE_POOL_H
@@ -19,10 +21,12 @@
 struct api_derive_pool;
 struct api_derive_job;
 
-/* What to make: the derivative of blob source for map at edge, under key. */
+/* What to make: the derivative of blob source for map at edge, under key, made with settings
+ * ("settings|pipeline", the key's tail). */
 struct api_derive_spec {
     char key[DB_CACHE_KEY_MAX];
     char source[DB_SHA256_HEX_LEN + 1];
+    char settings[DB_DERIVE_SETTINGS_MAX];
     enum img_map map;
     uint32_t edge;
     struct img_derive_opts opts;
@@ -36,13 +40,16 @@ struct api_derive_stats {
     atomic_ullong failed;   /* jobs that ended in an error */
     atomic_ullong hits;     /* answered from the cache: by the request, or by a job that found
                                its derivative made meanwhile */
-    atomic_uint queued;     /* jobs waiting now */
-    atomic_uint running;    /* jobs being computed now */
+    atomic_ullong evicted;  /* derivatives evicted, least recently used first */
+    atomic_ullong evicted_bytes;
+    atomic_uint queued;  /* jobs waiting now */
+    atomic_uint running; /* jobs being computed now */
 };
 
-/* Starts workers threads with room for queue waiting jobs. NULL on failure. */
+/* Starts workers threads with room for queue waiting jobs, keeping the cache's blobs at most
+ * cache_bytes (0: no limit). NULL on failure. */
 struct api_derive_pool *api_derive_pool_new(struct db *db, unsigned workers, unsigned queue,
-                                            const struct img_limits *limits);
+                                            uint64_t cache_bytes, const struct img_limits *limits);
 
 /* Fails the jobs still queued, waits for the running ones, stops the workers, frees the pool
  * and sets *pool NULL. Every job's waiters are woken. NULL-safe. */

@@ -239,6 +239,11 @@ api_entity_get(struct api_request *req, struct api_response *res)
         /* the view changes with the metamaterial too */
         api_etag_extend(req->ctx, etag, sizeof etag, 'm', mrev);
     }
+    if (e.kind == DB_MATERIAL || e.kind == DB_METAMATERIAL) { /* versioned URLs of the maps */
+        const cJSON *view = cJSON_GetObjectItemCaseSensitive(env, "resolved");
+        api_map_links(req, &p, view ? view : cJSON_GetObjectItemCaseSensitive(env, "document"),
+                      cJSON_GetObjectItemCaseSensitive(env, "links"));
+    }
     if (api_not_modified(req, etag)) {
         cJSON_Delete(env);
         api_answer_not_modified(res, etag);

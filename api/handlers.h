@@ -55,6 +55,25 @@ struct db_image;
 void api_derivative_get(struct api_request *req, struct api_response *res,
                         const struct db_project *p, const struct db_entity *tex, enum img_map map,
                         enum img_res resolution, const char *ext);
+/* Cache-Control of an image answer (stored file or derivative): a name-addressed URL may change
+ * on re-upload, "no-cache" (revalidating with the strong ETag is a cheap 304); a versioned URL
+ * (?v=<ETag without its quotes>) never changes, "max-age=31536000, immutable". "private, "
+ * instead of "public, " for a private project. Static storage. */
+const char *api_image_cache_control(bool is_private, bool versioned);
+
+/* Checks the request's ?v= against the image's current strong ETag (with its quotes): true when
+ * there is none (*versioned false) or it is current (*versioned true); otherwise answers 404
+ * R-API-VERSION and returns false. */
+bool api_image_version_check(struct api_request *req, struct api_response *res, const char *etag,
+                             bool *versioned);
+
+/* Adds links.maps to a material's or metamaterial's links: for each map parameter of doc naming
+ * a texture of project p that has an image of that map, the versioned URL of its std image as a
+ * GET answers it (the std upload itself, else the std derivative in the source's format).
+ * Nothing is added when no map has an image. */
+void api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc,
+                   cJSON *links);
+
 /* True when an Accept header takes image/webp (with a q above 0). */
 bool api_accepts_webp(const char *accept);
 

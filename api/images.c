@@ -36,7 +36,7 @@ content_type_of(const char *format)
 static cJSON *
 image_json(const char *project, const char *texture, const struct db_image *im)
 {
-    char self[400];
+    char self[480];
     cJSON *doc = cJSON_CreateObject();
     cJSON_AddStringToObject(doc, "file", im->file_name);
     cJSON_AddStringToObject(doc, "map", im->map);
@@ -59,6 +59,10 @@ image_json(const char *project, const char *texture, const struct db_image *im)
     snprintf(self, sizeof self, "/v1/projects/%s/textures/%s/images/%s", project, texture,
              im->file_name);
     cJSON_AddStringToObject(links, "self", self);
+    /* this very file for good: cacheable for a year, 404 once replaced */
+    size_t n = strlen(self);
+    snprintf(self + n, sizeof self - n, "?v=%s", im->sha256);
+    cJSON_AddStringToObject(links, "versioned", self);
     return doc;
 }
 
@@ -554,7 +558,10 @@ api_image_get(struct api_request *req, struct api_response *res)
     }
     char etag[80];
     image_etag(etag, sizeof etag, im.sha256);
-    const char *cache = p.is_private ? "private, max-age=60" : "public, max-age=3600";
+    bool versioned;
+    if (!api_image_version_check(req, res, etag, &versioned))
+        goto out;
+    const char *cache = api_image_cache_control(p.is_private, versioned);
     if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, etag);
         api_header_add(res, "Cache-Control", cache);

@@ -249,9 +249,12 @@ gc_tmp_file(void *arg, int dir_fd, const char *name, const struct stat *sb)
     }
 }
 
-/* Derivatives of a source that no image uses any more can never be asked for again (their key
- * names the source); their rows go, and with them the last reference to their blobs, which
- * gc_rows then collects in the same pass. */
+/* Derivatives that can never be asked for again go: those of a source that no image uses any
+ * more (created before the cutoff), and those made with settings the server no longer runs
+ * with (not used since the cutoff: during a rolling restart the old settings are still
+ * served), whose keys it never computes. Their rows go, and with them the last reference to
+ * their blobs, which gc_rows then collects in the same pass. No settings recorded (no server
+ * has started since migration 0003): none is judged stale. */
 static enum db_result
 gc_derivatives(struct db *db, int64_t cutoff_s, struct db_gc_stats *stats)
 {
@@ -262,8 +265,10 @@ gc_derivatives(struct db *db, int64_t cutoff_s, struct db_gc_stats *stats)
     sqlite3_stmt *st = NULL;
     r = db_result_of(sqlite3_prepare_v2(
         w,
-        "DELETE FROM derivatives WHERE created_at <= ?1 AND NOT EXISTS "
-        "(SELECT 1 FROM images i WHERE i.sha256 = substr(derivatives.cache_key, 1, 64))",
+        "DELETE FROM derivatives WHERE (created_at <= ?1 AND NOT EXISTS "
+        "(SELECT 1 FROM images i WHERE i.sha256 = derivatives.source_sha256)) "
+        "OR (used_at <= ?1 AND EXISTS (SELECT 1 FROM derive_settings) AND NOT EXISTS "
+        "(SELECT 1 FROM derive_settings s WHERE s.settings = derivatives.settings))",
         -1, &st, NULL));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, cutoff_s);

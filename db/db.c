@@ -404,6 +404,21 @@ db_write_begin(struct db *db, enum db_result *r)
     return w;
 }
 
+sqlite3 *
+db_write_try_begin(struct db *db, enum db_result *r)
+{
+    if (pthread_mutex_trylock(&db->writer_lock) != 0) {
+        *r = DB_BUSY;
+        return NULL;
+    }
+    *r = db_exec(db->writer, "BEGIN IMMEDIATE");
+    if (*r != DB_OK) {
+        db_writer_unlock(db);
+        return NULL;
+    }
+    return db->writer;
+}
+
 enum db_result
 db_write_end(struct db *db, sqlite3 *w, enum db_result r)
 {

@@ -45,6 +45,8 @@ enum db_result db_exec(sqlite3 *conn, const char *sql);
  * otherwise, gives the writer back and returns the outcome (DB_DANGLING when a deferred foreign
  * key fails at COMMIT). */
 sqlite3 *db_write_begin(struct db *db, enum db_result *r);
+/* db_write_begin() that does not wait for another thread's write: NULL and DB_BUSY then. */
+sqlite3 *db_write_try_begin(struct db *db, enum db_result *r);
 enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
 
 /* The blob store's part of struct db (blobs.c). */

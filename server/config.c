@@ -83,6 +83,10 @@ static const struct option_def options[] = {
              "threads computing derivatives; 0 = one per CPU core"),
     LONG_OPT("derive-queue", "IDMATD_DERIVE_QUEUE", derive_queue, "64", 1, 100000,
              "derivative jobs that may wait for a worker (503 with Retry-After beyond)"),
+    LONG_OPT("derive-cache-bytes", "IDMATD_DERIVE_CACHE_BYTES", derive_cache_bytes, "4294967296", 0,
+             (long)1 << 50,
+             "bytes the cached derivatives may take; beyond, the least recently used are evicted "
+             "(0 = no limit)"),
     LONG_OPT("max-decodes", "IDMATD_MAX_DECODES", max_decodes, "0", 0, 1024,
              "uploads decoded at once (each holds its pixels in memory); 0 = one per core"),
     LONG_OPT("jpeg-quality", "IDMATD_JPEG_QUALITY", jpeg_quality, "90", 1, 100,

@@ -8,6 +8,7 @@
 
 #include "db.h"
 #include "db_blobs.h"
+#include "db_derivatives.h"
 #include "srv_log.h"
 
 #include <errno.h>
@@ -127,6 +128,7 @@ srv_cmd_gc(int argc, char **argv)
 struct srv_gc {
     struct db *db;
     long interval_s, grace_s;
+    uint64_t cache_bytes;
     pthread_t thread;
     pthread_mutex_t lock;
     pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
@@ -145,6 +147,14 @@ run_pass(struct srv_gc *g)
     double ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6;
     char what[256];
     describe(&st, what, sizeof what);
+    struct db_evict_stats ev = {0};
+    if (r == DB_OK && g->cache_bytes > 0 &&
+        db_derivative_evict(g->db, g->cache_bytes, NULL, &ev) == DB_OK && ev.derivatives > 0)
+        srv_log(SRV_LOG_INFO,
+                "gc: evicted %llu least recently used derivatives (%llu bytes), the cache holds "
+                "%llu bytes",
+                (unsigned long long)ev.derivatives, (unsigned long long)ev.bytes,
+                (unsigned long long)ev.cache_bytes);
     if (r != DB_OK)
         srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
                 db_result_name(r), (unsigned long long)st.failures);
@@ -180,7 +190,8 @@ gc_main(void *arg)
 }
 
 int
-srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out)
+srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
+             struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -191,6 +202,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out)
     g->db = db;
     g->interval_s = interval_s;
     g->grace_s = grace_s;
+    g->cache_bytes = cache_bytes;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);

@@ -184,7 +184,8 @@ srv_cmd_serve(int argc, char **argv)
     struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
                                 .max_edge = (uint32_t)cfg.max_image_edge};
     struct api_derive_pool *pool =
-        api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue, &limits);
+        api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
+                            (uint64_t)cfg.derive_cache_bytes, &limits);
     if (pool == NULL) {
         fprintf(stderr, "idmatd serve: cannot start %ld derivative workers\n", cfg.derive_workers);
         db_close(&db);
@@ -215,6 +216,9 @@ srv_cmd_serve(int argc, char **argv)
         .version = IDMAT_VERSION,
     };
     memcpy(ctx.etag_key, etag_key, sizeof etag_key);
+    if (!api_derive_settings_record(&ctx))
+        srv_log(SRV_LOG_WARN, "cannot record the derivative settings: gc keeps derivatives made "
+                              "with other settings until they are recorded at a start");
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
@@ -239,7 +243,7 @@ srv_cmd_serve(int argc, char **argv)
     }
 
     struct srv_gc *gc = NULL;
-    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, &gc) != 0)
+    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes, &gc) != 0)
         srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
                 strerror(errno));
 

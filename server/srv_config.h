@@ -41,10 +41,11 @@ struct srv_config {
     int icc_mode;          /* 0 strip, 1 convert, 2 reject */
     long shutdown_timeout; /* seconds in-flight requests get on SIGTERM */
     long busy_timeout_ms;
-    long gc_interval;    /* seconds between blob store gc passes; 0 = off */
-    long derive_workers; /* threads computing derivatives; 0 = one per core */
-    long derive_queue;   /* derivative jobs that may wait; more get 503 */
-    long max_decodes;    /* uploads decoded at once; 0 = one per core */
+    long gc_interval;        /* seconds between blob store gc passes; 0 = off */
+    long derive_workers;     /* threads computing derivatives; 0 = one per core */
+    long derive_queue;       /* derivative jobs that may wait; more get 503 */
+    long derive_cache_bytes; /* what cached derivatives may take, LRU beyond; 0 = no limit */
+    long max_decodes;        /* uploads decoded at once; 0 = one per core */
     long jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm;     /* compute the standard derivatives right after every upload */
     long gc_grace; /* seconds what gc removes must have been there */

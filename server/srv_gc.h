@@ -6,13 +6,18 @@
 #ifndef SRV_GC_H
 #define SRV_GC_H
 
+#include <stdint.h>
+
 struct db;
 struct srv_gc;
 
 /* Starts the thread: a pass every interval_s seconds (the first one interval_s after the start),
- * collecting what is older than grace_s. *out is NULL when interval_s is 0 (off). 0 on success,
- * -1 (errno) when the thread cannot be started. */
-int srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out);
+ * collecting what is older than grace_s and evicting least recently used derivatives beyond
+ * cache_bytes (0: no limit; the derivative workers evict too, after each one they store). *out
+ * is NULL when interval_s is 0 (off). 0 on success, -1 (errno) when the thread cannot be
+ * started. */
+int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
+                 struct srv_gc **out);
 
 /* Wakes the thread, cancels a pass in progress (it stops between two files), waits for it and
  * frees everything; sets *gc to NULL. NULL-safe. */

@@ -4,3 +4,5 @@ idmat_unit_test(test_blobs SOURCES test_blobs.c LIBS idmat_db PkgConfig::SQLITE 
 target_include_directories(test_blobs PRIVATE ${PROJECT_SOURCE_DIR}/db)
 idmat_unit_test(test_store_checks SOURCES test_store_checks.c LIBS idmat_db PkgConfig::SQLITE)
 target_include_directories(test_store_checks PRIVATE ${PROJECT_SOURCE_DIR}/db)
+idmat_unit_test(test_derivative_cache SOURCES test_derivative_cache.c LIBS idmat_db PkgConfig::SQLITE)
+target_include_directories(test_derivative_cache PRIVATE ${PROJECT_SOURCE_DIR}/db)

@@ -609,8 +609,8 @@ test_gc_removes_only_old_unreferenced(void **state)
     assert_int_equal(gs.rows + gs.blobs + gs.tmp_files, 0);
 }
 
-/* A derivative whose source no image uses any more is collected with its blob; one whose
- * source is still an image stays. */
+/* A derivative whose source (its source_sha256) no image uses any more is collected with its
+ * blob; one whose source is still an image stays. */
 static void
 test_gc_removes_derivatives_of_gone_sources(void **state)
 {
@@ -622,11 +622,13 @@ test_gc_removes_derivatives_of_gone_sources(void **state)
     store("gone derivative", 15, &d_gone, NULL);
     put_image(oak, "diffuse", "high", &src_kept, 2048, NULL);
     put_image(oak, "normals", "high", &src_gone, 2048, NULL);
-    char key_kept[DB_CACHE_KEY_MAX], key_gone[DB_CACHE_KEY_MAX];
-    snprintf(key_kept, sizeof key_kept, "%s|diffuse|1024|jpeg q90|derive/1", src_kept.sha256);
-    snprintf(key_gone, sizeof key_gone, "%s|normals|1024|jpeg q90 444|derive/1", src_gone.sha256);
-    assert_int_equal(db_derivative_put(db, key_kept, &d_kept, 1024, 1024), DB_OK);
-    assert_int_equal(db_derivative_put(db, key_gone, &d_gone, 1024, 1024), DB_OK);
+    /* gc reads the source from its column, not off the key: these keys do not start with it */
+    const char *key_kept = "kept|diffuse|1024|jpeg q90|derive/1";
+    const char *key_gone = "gone|normals|1024|jpeg q90 444|derive/1";
+    struct db_derivative_id id_kept = {key_kept, src_kept.sha256, "jpeg q90|derive/1"};
+    struct db_derivative_id id_gone = {key_gone, src_gone.sha256, "jpeg q90 444|derive/1"};
+    assert_int_equal(db_derivative_put(db, &id_kept, &d_kept, 1024, 1024), DB_OK);
+    assert_int_equal(db_derivative_put(db, &id_gone, &d_gone, 1024, 1024), DB_OK);
     assert_int_equal(db_image_delete(db, oak, "normals", "high", NULL), DB_OK);
 
     struct db_gc_stats gs;
