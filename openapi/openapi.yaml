@@ -60,6 +60,7 @@ info:
     | R-API-AUTH | 401, 400 | the route needs a token and none, an unknown, expired or revoked one was sent (401 with `WWW-Authenticate`); a token in the query string (400) |
     | R-API-IMAGE-SIZE | 422 | an uploaded image has more pixels than `--max-image-pixels` or a longer side than `--max-image-edge` (refused before it is decoded) |
     | R-API-RANGE | 416 | the `Range` of an image download lies outside the file |
+    | R-API-VERSION | 404 | the `?v=` of an image URL is not the image's current version (it was replaced, or its derivative settings changed) |
     | R-API-IMAGE-SCANS | 422 | a progressive JPEG has more scans than the server decodes (100): save it as baseline |
     | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
 
@@ -779,6 +780,7 @@ paths:
         - bearerAuth: [read]
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/ImageVersion'
       responses:
         '200':
           description: The project.
@@ -2562,11 +2564,20 @@ paths:
         503 with `Retry-After`, at once, and cache hits keep being served meanwhile. 404 when
         the texture has no image of that map; 422 (R-TEX-1) when the derivative cannot be
         made in that format (a sheen with alpha as JPEG).
+
+        **Caching.** A name-addressed URL answers what is current, which changes when a file
+        is uploaded again: `Cache-Control: no-cache` (`private, no-cache` in a private
+        project), so caches revalidate, and the strong ETag makes that a cheap 304. The
+        **versioned URL** `…/images/diffuse_std.jpg?v=<ETag without its quotes>` (as listings
+        and material reads give it: `links.versioned`, `links.maps`) never changes: `public,
+        max-age=31536000, immutable` (`private, …` in a private project), and 404
+        R-API-VERSION once that version is no longer current.
       security:
         - {}
         - bearerAuth: [read]
       parameters:
         - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/ImageVersion'
         - name: Range
           in: header
           description: One byte range, `bytes=a-b`, `bytes=a-` or `bytes=-n`.
@@ -2587,7 +2598,7 @@ paths:
         '403':
           $ref: '#/components/responses/Forbidden'
         '404':
-          $ref: '#/components/responses/NotFound'
+          $ref: '#/components/responses/ImageNotFound'
         '405':
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
@@ -2812,6 +2823,17 @@ components:
         type: string
         pattern: '^[A-Za-z_]+_[A-Za-z]+(\.[A-Za-z]+)?$'
         examples: [diffuse_std.jpg, diffuse_std]
+    ImageVersion:
+      name: v
+      in: query
+      description: |
+        The version of the image asked for: its strong ETag without the quotes (a stored
+        file's SHA-256, a derivative's `d…`), as `links.versioned` and `links.maps` give it.
+        When current the answer is `Cache-Control: public, max-age=31536000, immutable`;
+        otherwise 404 R-API-VERSION.
+      schema:
+        type: string
+        examples: [d0123456789abcdef0123456789abcdef01234567]
     TokenId:
       name: id
       in: path
@@ -2928,10 +2950,19 @@ components:
       schema:
         type: string
         examples: [Accept]
+    ImageCacheControl:
+      description: |
+        Of an image file or derivative: `no-cache` for a name-addressed URL (it changes on
+        re-upload; revalidate with the ETag), `public, max-age=31536000, immutable` for a
+        versioned URL (`?v=`, current); in a private project `private, no-cache` and
+        `private, max-age=31536000, immutable`.
+      schema:
+        type: string
+        enum: [no-cache, 'private, no-cache', 'public, max-age=31536000, immutable',
+               'private, max-age=31536000, immutable']
     Cache-Control:
       description: |
-        How long the answer may be kept: stored files `public, max-age=3600` (private projects
-        `private, max-age=60`), derivatives `public, max-age=86400` (`private, max-age=3600`);
+        How long the answer may be kept: images see ImageCacheControl;
         `/openapi.yaml` and `/material-index.schema.json` `public, max-age=300`; `/healthz`,
         `/metrics` and the token routes that list or create tokens `no-store`. Refusals and
         503 answers carry none.
@@ -3302,6 +3333,18 @@ components:
           properties:
             self:
               type: string
+            maps:
+              type: object
+              description: |
+                Materials and metamaterials (of `resolved` with `?resolved=true`): for each map
+                parameter whose texture has an image of that map, the versioned URL of the
+                map's std image as a GET answers it: the std upload itself
+                (`diffuse_std.jpg?v=<sha256>`), else the std derivative in the source's
+                format (`normals_std.png?v=d…`). Absent when no map has an image.
+              additionalProperties:
+                type: string
+              examples:
+                - DiffuseMap: '/v1/projects/acme/textures/Oak/images/diffuse_std.jpg?v=9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08'
     Scope:
       type: string
       enum: [read, write, admin]
@@ -3423,10 +3466,16 @@ components:
           description: What was done to an embedded colour profile (R-TEX-3).
         links:
           type: object
-          required: [self]
+          required: [self, versioned]
           properties:
             self:
               type: string
+            versioned:
+              type: string
+              description: |
+                This very file for good: `self?v=<sha256>`, cacheable for a year
+                (`immutable`), 404 R-API-VERSION once the file is replaced.
+              examples: ['/v1/projects/acme/textures/Oak/images/diffuse_std.jpg?v=9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08']
     ImagePage:
       type: object
       required: [items, next]
@@ -3704,7 +3753,7 @@ components:
         ETag:
           $ref: '#/components/headers/ETag'
         Cache-Control:
-          $ref: '#/components/headers/Cache-Control'
+          $ref: '#/components/headers/ImageCacheControl'
         Vary:
           $ref: '#/components/headers/Vary'
     DerivativeUnavailable:
@@ -3810,6 +3859,19 @@ components:
         No such project or entity (R-API-NOT-FOUND; also an entity of another kind than the
         path's; also a private project the caller may not read), or the name in the path is
         not a valid name (R-NAME-1, R-API-NAME-LENGTH).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    ImageNotFound:
+      description: |
+        No such project, texture or image (R-API-NOT-FOUND, R-NAME-1, as for NotFound), no
+        image of that map to make a derivative from, or the `?v=` version asked for is not
+        the current one (R-API-VERSION: the file was replaced, or the derivative's settings
+        changed; read the listing for the current versioned URL).
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'
@@ -3935,7 +3997,7 @@ components:
         Accept-Ranges:
           $ref: '#/components/headers/Accept-Ranges'
         Cache-Control:
-          $ref: '#/components/headers/Cache-Control'
+          $ref: '#/components/headers/ImageCacheControl'
         Content-Range:
           $ref: '#/components/headers/Content-Range'
         X-Image-Width:
@@ -3969,7 +4031,7 @@ components:
         Accept-Ranges:
           $ref: '#/components/headers/Accept-Ranges'
         Cache-Control:
-          $ref: '#/components/headers/Cache-Control'
+          $ref: '#/components/headers/ImageCacheControl'
         Content-Range:
           $ref: '#/components/headers/Content-Range'
         X-Image-Width:

@@ -130,3 +130,12 @@ if(IDMAT_SANITIZE)
   idmat_harness_test(harness_leak_report_only leak-on-exit ENV "LSAN_OPTIONS=exitcode=0"
     EXPECT_FAILURE "reported a sanitizer error" "exited with status")
 endif()
+
+# The derivative cache (--derive-cache-bytes, LRU, gc of stale settings and sources) and the
+# caching headers and versioned URLs of images; images from gen.c, the database read with SQLite.
+idmat_http_test(test_http_derive_cache SOURCES test_derive_cache.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_derive_cache PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_derive_cache PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS PkgConfig::SQLITE)
+target_compile_options(test_http_derive_cache PRIVATE -Wno-missing-field-initializers)
