@@ -421,10 +421,12 @@ map_of(const char *name, enum img_map *out)
     return false;
 }
 
-void
+int64_t
 api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc, cJSON *links)
 {
     cJSON *maps = NULL;
+    struct db_sha256 h;
+    db_sha256_init(&h);
     struct pick *pk = malloc(sizeof *pk);
     for (size_t i = 0; pk != NULL && i < IDM_MAP_COUNT; i++) {
         const char *param = idm_map_param(i);
@@ -447,11 +449,19 @@ api_map_links(struct api_request *req, const struct db_project *p, const cJSON *
                          p->name, tex.name, img_map_name(map), ext_of(pk->spec.opts.format),
                          (int)strlen(pk->etag) - 2, pk->etag + 1);
         ok = ok && n > 0 && (size_t)n < sizeof url;
-        if (ok && (maps != NULL || (maps = cJSON_AddObjectToObject(links, "maps")) != NULL))
+        if (ok && (maps != NULL || (maps = cJSON_AddObjectToObject(links, "maps")) != NULL)) {
             cJSON_AddStringToObject(maps, param, url);
+            db_sha256_update(&h, url, (size_t)n + 1);
+        }
         db_entity_cleanup(&tex);
     }
     free(pk);
+    unsigned char d[32];
+    db_sha256_final(&h, d);
+    int64_t digest = 0;
+    for (int i = 0; i < 7; i++)
+        digest = digest << 8 | d[i];
+    return maps != NULL ? digest | 1 : 0;
 }
 
 bool

@@ -241,8 +241,11 @@ api_entity_get(struct api_request *req, struct api_response *res)
     }
     if (e.kind == DB_MATERIAL || e.kind == DB_METAMATERIAL) { /* versioned URLs of the maps */
         const cJSON *view = cJSON_GetObjectItemCaseSensitive(env, "resolved");
-        api_map_links(req, &p, view ? view : cJSON_GetObjectItemCaseSensitive(env, "document"),
-                      cJSON_GetObjectItemCaseSensitive(env, "links"));
+        int64_t links =
+            api_map_links(req, &p, view ? view : cJSON_GetObjectItemCaseSensitive(env, "document"),
+                          cJSON_GetObjectItemCaseSensitive(env, "links"));
+        if (links != 0) /* they change with the derivative settings too */
+            api_etag_extend(req->ctx, etag, sizeof etag, 'l', links);
     }
     if (api_not_modified(req, etag)) {
         cJSON_Delete(env);

@@ -70,9 +70,10 @@ bool api_image_version_check(struct api_request *req, struct api_response *res, 
 /* Adds links.maps to a material's or metamaterial's links: for each map parameter of doc naming
  * a texture of project p that has an image of that map, the versioned URL of its std image as a
  * GET answers it (the std upload itself, else the std derivative in the source's format).
- * Nothing is added when no map has an image. */
-void api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc,
-                   cJSON *links);
+ * Nothing is added when no map has an image. Returns a digest of the links (0: none), for the
+ * ETag: they change with the derivative settings too, not only with the textures' images. */
+int64_t api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc,
+                      cJSON *links);
 
 /* True when an Accept header takes image/webp (with a q above 0). */
 bool api_accepts_webp(const char *accept);

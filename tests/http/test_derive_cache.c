@@ -473,6 +473,19 @@ test_settings_change_collected(void **state)
     struct th_response r;
     get(&other, low, NULL, 200, &r);
     th_response_free(&r);
+    /* a material whose std diffuse is a derivative: its link changes with the settings */
+    must(&other, "PUT", ACME "materials/OakMat", "{\"DiffuseMap\":\"Oak\"}", 201);
+    const char *mat = ACME "materials/OakMat?resolved=true";
+    char etag[100], inm[120];
+    get(&other, mat, NULL, 200, &r);
+    assert_non_null(th_header(&r, "ETag", etag, sizeof etag));
+    cJSON *doc = th_json(&r);
+    char *link =
+        strdup(cJSON_GetObjectItem(cJSON_GetObjectItem(cJSON_GetObjectItem(doc, "links"), "maps"),
+                                   "DiffuseMap")
+                   ->valuestring);
+    cJSON_Delete(doc);
+    th_response_free(&r);
     assert_int_equal(th_server_stop(&other), 0);
     char before[4096], after[4096];
     derivative_blobs(other.data_dir, before);
@@ -483,6 +496,14 @@ test_settings_change_collected(void **state)
     get(&again, low, NULL, 200, &r);
     th_response_free(&r);
     assert_int_equal(metric(&again, COMPUTED), 1); /* other settings: made anew */
+    /* the material's ETag changed with its link: no 304 for the old one, whose link is stale */
+    snprintf(inm, sizeof inm, "If-None-Match: %s", etag);
+    get(&again, mat, inm, 200, &r);
+    th_response_free(&r);
+    get(&again, link, NULL, 404, &r);
+    th_assert_problem(&r, 404, "R-API-VERSION", "query", "v");
+    th_response_free(&r);
+    free(link);
     assert_int_equal(th_server_stop(&again), 0);
     run_gc(other.data_dir);
 
