@@ -69,7 +69,9 @@ gc_usage(FILE *out)
             "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
-            "the grace period (default %d seconds). Safe while a server runs, as long as the\n"
+            "the grace period (default %d seconds), and the derivatives of replaced uploads and\n"
+            "of settings other than those the server last started with, unused that long.\n"
+            "Safe while a server runs, as long as the\n"
             "grace period is longer than an upload takes to commit (use 0 only with the server\n"
             "stopped). --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
             DEFAULT_GRACE);
