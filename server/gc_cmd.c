@@ -8,6 +8,7 @@
 
 #include "db.h"
 #include "db_blobs.h"
+#include "db_derivatives.h"
 #include "srv_log.h"
 
 #include <errno.h>
@@ -72,9 +73,11 @@ gc_usage(FILE *out)
             "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
-            "the grace period (default %d seconds, at least %d). Safe while a server runs:\n"
-            "an upload's blob is in place seconds before its row commits, far less than the\n"
-            "grace. --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+            "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
+            "uploads and of settings other than those the server last started with, unused that\n"
+            "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
+            "commits, far less than the grace. --data-dir defaults to $IDMATD_DATA_DIR, then\n"
+            "./var.\n",
             DEFAULT_GRACE, MIN_GRACE);
 }
 
@@ -134,6 +137,7 @@ srv_cmd_gc(int argc, char **argv)
 struct srv_gc {
     struct db *db;
     long interval_s, grace_s;
+    uint64_t cache_bytes;
     pthread_t thread;
     pthread_mutex_t lock;
     pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
@@ -152,6 +156,14 @@ run_pass(struct srv_gc *g)
     double ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) / 1e6;
     char what[256];
     describe(&st, what, sizeof what);
+    struct db_evict_stats ev = {0};
+    if (r == DB_OK && g->cache_bytes > 0 &&
+        db_derivative_evict(g->db, g->cache_bytes, NULL, &ev) == DB_OK && ev.derivatives > 0)
+        srv_log(SRV_LOG_INFO,
+                "gc: evicted %llu least recently used derivatives (%llu bytes), the cache holds "
+                "%llu bytes",
+                (unsigned long long)ev.derivatives, (unsigned long long)ev.bytes,
+                (unsigned long long)ev.cache_bytes);
     if (r != DB_OK)
         srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
                 db_result_name(r), (unsigned long long)st.failures);
@@ -187,7 +199,8 @@ gc_main(void *arg)
 }
 
 int
-srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out)
+srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
+             struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -198,6 +211,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, struct srv_gc **out)
     g->db = db;
     g->interval_s = interval_s;
     g->grace_s = grace_s;
+    g->cache_bytes = cache_bytes;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);
