@@ -197,6 +197,13 @@ image_refused(struct api_response *res, enum img_result r, const struct img_info
                  "save it as baseline JPEG, or progressive with the encoder's standard script",
                  IMG_DEFAULT_MAX_SCANS);
         break;
+    case IMG_METADATA: /* a limit of this server too */
+        rule = "R-API-IMAGE-METADATA";
+        snprintf(detail, sizeof detail,
+                 "the file has more than %u chunks or marker segments before its pixels, more "
+                 "than this server reads: save it without its metadata (text, EXIF, XMP)",
+                 IMG_MAX_CHUNKS);
+        break;
     case IMG_NOMEM:
         api_db_failure(res, DB_NOMEM);
         return;

@@ -1,11 +1,17 @@
 /*
  * Colour metadata (R-TEX-3): sRGB measurement with lcms2, lossless strip over the container
- * walker, conversion to sRGB and re-encode; see img_icc.h.
+ * walker, conversion to sRGB and re-encode; see img_icc.h. Every lcms2 object lives in a
+ * context made per call whose allocator enforces a budget (ICC_MEM_BUDGET bytes live,
+ * ICC_MEM_ALLOCS allocations): a small hostile profile (a CLUT with huge grid, thousands of
+ * processing elements) makes the open or the transform fail cheaply instead of costing memory
+ * and, through lcms2's grid sampling, CPU.
  */
 #include "img_icc.h"
 #include "img_internal.h"
 
 #include <lcms2.h>
+#include <lcms2_plugin.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,24 +19,110 @@
 #define SRGB_TOLERANCE 655 /* 1% of 65535: the largest channel move that still counts as sRGB */
 #define GRID 17            /* samples per channel for the measurement */
 
+/* What lcms2 may take for one call: measuring a profile against sRGB (two profiles, a 16-bit
+ * transform) peaks at about 450 kB live in some 360 allocations; the profile itself is at most
+ * IMG_MAX_ICC_BYTES. The allocation count also bounds the pipeline stages that lcms2 samples
+ * on its 33^3 grid when it optimises a transform. */
+#define ICC_MEM_BUDGET (8u * 1024u * 1024u)
+#define ICC_MEM_ALLOCS 4000u
+
+/* The budget of the lcms2 calls running on this thread (NULL: none, allocations pass). Set for
+ * the duration of one public call; lcms2's allocator callbacks get no pointer of ours that
+ * would survive cmsCreateContext (the context itself is allocated through them first). */
+struct icc_budget {
+    size_t live;
+    unsigned allocs;
+    bool over; /* an allocation was refused for the budget */
+};
+static _Thread_local struct icc_budget *icc_budget_now;
+
+union icc_block { /* before every block: its size, for free and realloc */
+    size_t size;
+    max_align_t align;
+};
+
+static void *
+icc_malloc(cmsContext ctx, cmsUInt32Number size)
+{
+    struct icc_budget *b = icc_budget_now;
+    if (b != NULL && (size > ICC_MEM_BUDGET - b->live || ++b->allocs > ICC_MEM_ALLOCS)) {
+        b->over = true;
+        return NULL;
+    }
+    union icc_block *h = malloc(sizeof *h + size);
+    if (h == NULL)
+        return NULL;
+    h->size = size;
+    if (b != NULL)
+        b->live += size;
+    return h + 1;
+}
+
+static void
+icc_free(cmsContext ctx, void *ptr)
+{
+    if (ptr == NULL)
+        return;
+    union icc_block *h = (union icc_block *)ptr - 1;
+    struct icc_budget *b = icc_budget_now;
+    if (b != NULL)
+        b->live -= h->size < b->live ? h->size : b->live;
+    free(h);
+}
+
+static void *
+icc_realloc(cmsContext ctx, void *ptr, cmsUInt32Number size)
+{
+    void *n = icc_malloc(ctx, size);
+    if (n == NULL || ptr == NULL)
+        return n;
+    size_t old = ((union icc_block *)ptr - 1)->size;
+    memcpy(n, ptr, old < size ? old : size);
+    icc_free(ctx, ptr);
+    return n;
+}
+
+static void
+icc_log(cmsContext ctx, cmsUInt32Number code, const char *text)
+{
+    /* lcms2 reports and returns failure; nothing here may print or abort */
+}
+
+/* A fresh lcms2 context on the budget (NULL when out of memory); cmsDeleteContext after the
+ * last object made in it is freed. */
+static cmsContext
+icc_context(void)
+{
+    static cmsPluginMemHandler mem = {
+        .base = {cmsPluginMagicNumber, 2060, cmsPluginMemHandlerSig, NULL},
+        .MallocPtr = icc_malloc,
+        .FreePtr = icc_free,
+        .ReallocPtr = icc_realloc,
+    };
+    cmsContext ctx = cmsCreateContext(&mem, NULL);
+    if (ctx != NULL)
+        cmsSetLogErrorHandlerTHR(ctx, icc_log);
+    return ctx;
+}
+
 /* The sRGB transfer curve as an ICC parametric curve (type 4). */
 static cmsToneCurve *
-srgb_curve(void)
+srgb_curve(cmsContext ctx)
 {
     static const cmsFloat64Number p[5] = {2.4, 1 / 1.055, 0.055 / 1.055, 1 / 12.92, 0.04045};
-    return cmsBuildParametricToneCurve(NULL, 4, p);
+    return cmsBuildParametricToneCurve(ctx, 4, p);
 }
 
 /* sRGB for channels: lcms2's built-in sRGB, or a grey profile with the sRGB curve. */
 static cmsHPROFILE
-srgb_for(unsigned channels)
+srgb_for(cmsContext ctx, unsigned channels)
 {
     if (channels >= 3)
-        return cmsCreate_sRGBProfile();
-    cmsToneCurve *curve = srgb_curve();
+        return cmsCreate_sRGBProfileTHR(ctx);
+    cmsToneCurve *curve = srgb_curve(ctx);
     if (curve == NULL)
         return NULL;
-    cmsHPROFILE p = cmsCreateGrayProfile(cmsD50_xyY(), curve);
+    cmsHPROFILE p = cmsCreateGrayProfileTHR(ctx, cmsD50_xyY(), curve);
     cmsFreeToneCurve(curve);
     return p;
 }
@@ -44,14 +136,15 @@ pixel_type(unsigned channels)
 
 /* IMG_OK with *same, IMG_CORRUPT when src does not fit channels, IMG_NOMEM. */
 static enum img_result
-measure_srgb(cmsHPROFILE src, unsigned channels, bool *same)
+measure_srgb(cmsContext ctx, cmsHPROFILE src, unsigned channels, bool *same)
 {
-    cmsHPROFILE dst = srgb_for(channels);
+    cmsHPROFILE dst = srgb_for(ctx, channels);
     if (dst == NULL)
         return IMG_NOMEM;
     bool grey = channels < 3;
     cmsUInt32Number fmt = grey ? TYPE_GRAY_16 : TYPE_RGB_16;
-    cmsHTRANSFORM t = cmsCreateTransform(src, fmt, dst, fmt, INTENT_RELATIVE_COLORIMETRIC, 0);
+    cmsHTRANSFORM t =
+        cmsCreateTransformTHR(ctx, src, fmt, dst, fmt, INTENT_RELATIVE_COLORIMETRIC, 0);
     cmsCloseProfile(dst);
     if (t == NULL)
         return IMG_CORRUPT;
@@ -78,11 +171,20 @@ img_icc_is_srgb(const unsigned char *icc, size_t len, unsigned channels, bool *s
 {
     if (icc == NULL || len == 0 || len > UINT32_MAX || channels < 1 || channels > 4 || srgb == NULL)
         return IMG_INVALID;
-    cmsHPROFILE p = cmsOpenProfileFromMem(icc, (cmsUInt32Number)len);
-    if (p == NULL)
+    if (len > IMG_MAX_ICC_BYTES)
         return IMG_CORRUPT;
-    enum img_result r = measure_srgb(p, channels, srgb);
-    cmsCloseProfile(p);
+    struct icc_budget budget = {0};
+    icc_budget_now = &budget;
+    cmsContext ctx = icc_context();
+    enum img_result r = ctx == NULL ? IMG_NOMEM : IMG_CORRUPT;
+    cmsHPROFILE p = ctx == NULL ? NULL : cmsOpenProfileFromMemTHR(ctx, icc, (cmsUInt32Number)len);
+    if (p != NULL) {
+        r = measure_srgb(ctx, p, channels, srgb);
+        cmsCloseProfile(p);
+    }
+    if (ctx != NULL)
+        cmsDeleteContext(ctx);
+    icc_budget_now = NULL;
     return r;
 }
 
@@ -102,7 +204,7 @@ png_tags_srgb(const struct img_info *info)
 
 /* The profile PNG gAMA/cHRM describe: missing gamma is the sRGB curve, missing cHRM sRGB's. */
 static cmsHPROFILE
-png_tags_profile(const struct img_info *info, unsigned channels)
+png_tags_profile(cmsContext ctx, const struct img_info *info, unsigned channels)
 {
     cmsCIExyY white = {0.3127, 0.3290, 1.0};
     cmsCIExyYTRIPLE prim = {{0.64, 0.33, 1.0}, {0.30, 0.60, 1.0}, {0.15, 0.06, 1.0}};
@@ -116,12 +218,12 @@ png_tags_profile(const struct img_info *info, unsigned channels)
     if ((info->colour & IMG_TAG_GAMA) && info->png_gama == 0)
         return NULL;
     cmsToneCurve *curve =
-        (info->colour & IMG_TAG_GAMA) ? cmsBuildGamma(NULL, 1e5 / info->png_gama) : srgb_curve();
+        (info->colour & IMG_TAG_GAMA) ? cmsBuildGamma(ctx, 1e5 / info->png_gama) : srgb_curve(ctx);
     if (curve == NULL)
         return NULL;
     cmsToneCurve *curves[3] = {curve, curve, curve};
-    cmsHPROFILE p = channels >= 3 ? cmsCreateRGBProfile(&white, &prim, curves)
-                                  : cmsCreateGrayProfile(&white, curve);
+    cmsHPROFILE p = channels >= 3 ? cmsCreateRGBProfileTHR(ctx, &white, &prim, curves)
+                                  : cmsCreateGrayProfileTHR(ctx, &white, curve);
     cmsFreeToneCurve(curve);
     return p;
 }
@@ -199,14 +301,15 @@ strip_file(const struct img_in *in, enum img_format format, int out_fd)
 /* --- convert --- */
 
 static enum img_result
-convert_pixels(cmsHPROFILE src, struct img_pixels *px)
+convert_pixels(cmsContext ctx, cmsHPROFILE src, struct img_pixels *px)
 {
-    cmsHPROFILE dst = srgb_for(px->channels);
+    cmsHPROFILE dst = srgb_for(ctx, px->channels);
     if (dst == NULL)
         return IMG_NOMEM;
     cmsUInt32Number fmt = pixel_type(px->channels);
     cmsUInt32Number flags = px->channels % 2 == 0 ? cmsFLAGS_COPY_ALPHA : 0;
-    cmsHTRANSFORM t = cmsCreateTransform(src, fmt, dst, fmt, INTENT_RELATIVE_COLORIMETRIC, flags);
+    cmsHTRANSFORM t =
+        cmsCreateTransformTHR(ctx, src, fmt, dst, fmt, INTENT_RELATIVE_COLORIMETRIC, flags);
     cmsCloseProfile(dst);
     if (t == NULL)
         return IMG_NOMEM; /* the profile was already measured against these pixels */
@@ -218,9 +321,10 @@ convert_pixels(cmsHPROFILE src, struct img_pixels *px)
 }
 
 static enum img_result
-convert_file(cmsHPROFILE src, const struct img_info *info, struct img_pixels *px, int out_fd)
+convert_file(cmsContext ctx, cmsHPROFILE src, const struct img_info *info, struct img_pixels *px,
+             int out_fd)
 {
-    enum img_result r = convert_pixels(src, px);
+    enum img_result r = convert_pixels(ctx, src, px);
     if (r != IMG_OK)
         return r;
     struct img_encode_opts opts = {
@@ -238,26 +342,28 @@ enum kind {
 
 /* What the metadata means; for KIND_OTHER *src is the profile to convert from (caller closes). */
 static enum img_result
-classify(const struct img_info *info, const struct img_pixels *px, enum kind *kind,
+classify(cmsContext ctx, const struct img_info *info, const struct img_pixels *px, enum kind *kind,
          cmsHPROFILE *src)
 {
     *src = NULL;
     *kind = KIND_SRGB;
     if (info->colour & IMG_TAG_ICC) {
         *kind = KIND_UNUSABLE;
-        if (px->icc == NULL || px->icc_len > UINT32_MAX ||
-            (*src = cmsOpenProfileFromMem(px->icc, (cmsUInt32Number)px->icc_len)) == NULL)
+        if (px->icc == NULL || px->icc_len > IMG_MAX_ICC_BYTES ||
+            (*src = cmsOpenProfileFromMemTHR(ctx, px->icc, (cmsUInt32Number)px->icc_len)) == NULL)
             return IMG_OK;
     } else if (info->colour & IMG_TAG_SRGB) {
         return IMG_OK;
     } else if (png_tags_srgb(info)) {
         return IMG_OK;
-    } else if ((*src = png_tags_profile(info, px->channels)) == NULL) {
+    } else if ((*src = png_tags_profile(ctx, info, px->channels)) == NULL) {
         *kind = KIND_UNUSABLE;
         return IMG_OK;
     }
     bool same = false;
-    enum img_result r = measure_srgb(*src, px->channels, &same);
+    enum img_result r = measure_srgb(ctx, *src, px->channels, &same);
+    if (r == IMG_NOMEM && icc_budget_now != NULL && icc_budget_now->over)
+        r = IMG_CORRUPT; /* a profile that costs more than the budget is unusable */
     if (r == IMG_NOMEM)
         return r;
     *kind = r != IMG_OK ? KIND_UNUSABLE : same ? KIND_SRGB : KIND_OTHER;
@@ -302,13 +408,20 @@ img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px, enu
     enum img_result r = img_in_open(in_fd, &in);
     if (r != IMG_OK)
         return r;
+    struct icc_budget budget = {0};
+    icc_budget_now = &budget;
+    cmsContext ctx = icc_context();
     enum kind kind;
-    cmsHPROFILE src;
-    if ((r = classify(info, px, &kind, &src)) != IMG_OK)
-        return r;
+    cmsHPROFILE src = NULL;
+    if (ctx == NULL)
+        r = IMG_NOMEM;
+    else
+        r = classify(ctx, info, px, &kind, &src);
+    if (r != IMG_OK)
+        goto out;
 
     if (kind == KIND_OTHER && mode == IMG_ICC_CONVERT) {
-        r = convert_file(src, info, px, out_fd);
+        r = convert_file(ctx, src, info, px, out_fd);
         out->action = IMG_ICC_CONVERTED;
         snprintf(out->message, sizeof out->message,
                  "non-sRGB %s converted to sRGB; image re-encoded as %s%s", what,
@@ -331,7 +444,11 @@ img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px, enu
         snprintf(out->message, sizeof out->message, "%s %s removed; %s",
                  strip_table[kind].adjective, what, strip_table[kind].result);
     }
+out:
     if (src != NULL)
         cmsCloseProfile(src);
+    if (ctx != NULL)
+        cmsDeleteContext(ctx);
+    icc_budget_now = NULL;
     return r;
 }

@@ -6,8 +6,10 @@
  * (img_probe.h), so every limit holds before a pixel is allocated. A file is either decoded
  * completely or refused: truncation, CRC errors in critical PNG chunks, libjpeg warnings (except
  * metadata-only ones) and VP8/VP8L errors are all IMG_CORRUPT, never a half image. CMYK/YCCK
- * JPEG is refused with IMG_CMYK. JPEG and PNG are read through a 64 KiB window; a WebP file's RIFF
- * payload is read into memory whole (bounded, see img_decode_fd).
+ * JPEG is refused with IMG_CMYK. Files are read through a 64 KiB window (WebP: its image chunks
+ * are fed to libwebp's incremental decoder); ancillary chunks and segments other than the ICC
+ * profile are skipped unread (img_probe.h: IMG_MAX_ICC_BYTES), so decoding costs the pixel
+ * buffer plus a constant, in time linear in pixels and bytes.
  * The struct img_pixels owns its buffers (img_pixels_cleanup frees them). Thread-safe: all state
  * is per call (libjpeg and libpng errors are caught with a setjmp per call).
  */
@@ -42,8 +44,8 @@ struct img_decode_opts {
  * Probes and decodes the regular file at fd (pread; the offset is left alone) into *px (NULL
  * opts: full size). *info is filled as by img_probe_fd. On success *px owns the pixels; on
  * failure *px is empty and needs no cleanup. Results: those of img_probe_fd, plus IMG_CORRUPT
- * for bad image data, IMG_TOO_COMPLEX past limits->max_scans, IMG_TOO_LARGE for a WebP whose
- * RIFF payload exceeds 8 bytes per pixel + 32 MiB (it is read into memory), IMG_NOMEM.
+ * for bad image data (also a WebP bitstream over 8 bytes a pixel + 1 MiB, which no encoder
+ * makes), IMG_TOO_COMPLEX past limits->max_scans, IMG_NOMEM.
  */
 enum img_result img_decode_fd(int fd, const struct img_limits *limits,
                               const struct img_decode_opts *opts, struct img_info *info,

@@ -20,6 +20,15 @@
 #define IMG_DEFAULT_MAX_EDGE 16384u
 #define IMG_DEFAULT_MAX_SCANS 100u
 
+/* Fixed bounds on what a file may carry besides its pixels, so that decoding costs its pixels
+ * and bytes and no more. More chunks (PNG, WebP) or marker segments (JPEG) than IMG_MAX_CHUNKS
+ * before the image data is IMG_METADATA. An embedded ICC profile larger than IMG_MAX_ICC_BYTES
+ * (PNG: once inflated) is not read: the image decodes without it (img_pixels.icc NULL, the
+ * profile then counts as unusable, see img_icc.h). Every other ancillary chunk or segment (text,
+ * EXIF, XMP, ...) is skipped unread by every decoder. */
+#define IMG_MAX_CHUNKS 1024u
+#define IMG_MAX_ICC_BYTES (1024u * 1024u)
+
 /* Bounds enforced before any pixel allocation. A zero field takes its IMG_DEFAULT_*; a NULL
  * struct img_limits pointer takes all defaults. */
 struct img_limits {
@@ -59,7 +68,8 @@ struct img_info {
  * (NULL: defaults). *info is filled as far as the header was read, also on failure, so that an
  * IMG_TOO_LARGE message can name the size. Results: IMG_OK; IMG_UNSUPPORTED (unknown magic,
  * 12-bit or lossless JPEG); IMG_CORRUPT (malformed or truncated header); IMG_TOO_LARGE;
- * IMG_ANIMATED (animated WebP, APNG); IMG_CMYK; IMG_IO (read error, or fd is not a regular file).
+ * IMG_ANIMATED (animated WebP, APNG); IMG_CMYK; IMG_METADATA (over IMG_MAX_CHUNKS); IMG_IO (read
+ * error, or fd is not a regular file).
  */
 enum img_result img_probe_fd(int fd, const struct img_limits *limits, struct img_info *info);
 

@@ -14,6 +14,8 @@ enum img_result {
     IMG_CORRUPT,     /* malformed or truncated, including libjpeg warnings: 422 */
     IMG_TOO_LARGE,   /* over a struct img_limits bound (edge, pixels, WebP data): 413 or 422 */
     IMG_TOO_COMPLEX, /* progressive JPEG with more scans than img_limits.max_scans: 422 */
+    IMG_METADATA,    /* more chunks or marker segments before the image data than anyone needs
+                        (IMG_MAX_CHUNKS): a CPU sink, not a texture: 422 */
     IMG_ANIMATED,    /* animated WebP or APNG: a texture is one still image: 422 */
     IMG_CMYK,        /* CMYK or YCCK JPEG: pixels must be RGB (R-TEX-3): 422 */
     IMG_PROFILE,     /* IMG_ICC_REJECT and the file carries colour metadata (R-TEX-3): 422 */

@@ -2,8 +2,11 @@
  * JPEG decode and encode with libjpeg(-turbo). Every libjpeg error and every warning that can
  * mean damaged pixels (premature end of file, bad Huffman code, ...) longjmps back to the setjmp
  * of this call: a file decodes completely or not at all. A progress monitor counts scans and
- * stops past the cap (libjpeg-turbo 2.1 has no scan limit of its own). All state lives in a
- * heap job struct; libjpeg's message output is silenced.
+ * stops past the cap (libjpeg-turbo 2.1 has no scan limit of its own). No marker is saved by
+ * libjpeg (the ICC profile is read from the file by offset, capped), so every APPn and COM
+ * segment, wherever it is, is skipped unread; libjpeg's whole-image buffers are capped by what
+ * the header's size needs. All state lives in a heap job struct; libjpeg's message output is
+ * silenced.
  */
 #include "img_internal.h"
 
@@ -129,11 +132,78 @@ job_errors(struct jpeg_job *job)
     return &job->err;
 }
 
+/* The APP2 ICC_PROFILE segments before the first scan, by sequence number (1..count). */
+struct icc_parts {
+    unsigned count; /* what the segments say (all must agree); 0 while none was seen */
+    bool bad;       /* a segment out of range, repeated or disagreeing: no profile */
+    uint64_t total; /* profile bytes */
+    struct {
+        uint64_t off; /* of the profile bytes in the file; 0: not seen */
+        uint32_t len;
+    } part[256];
+};
+
+static enum img_result
+icc_part_visit(void *ctx, const struct img_chunk *c, bool *stop)
+{
+    struct icc_parts *p = ctx;
+    if (c->id == 0xda) { /* the first scan: an ICC profile comes before it */
+        *stop = true;
+        return IMG_OK;
+    }
+    if (c->id != 0xe2 || c->data_len < 14 || memcmp(c->head, "ICC_PROFILE", 12) != 0)
+        return IMG_OK;
+    unsigned seq = c->head[12], count = c->head[13];
+    if (seq == 0 || seq > count || (p->count != 0 && count != p->count) || p->part[seq].off != 0) {
+        p->bad = true;
+        return IMG_OK;
+    }
+    p->count = count;
+    p->part[seq].off = c->data_off + 14;
+    p->part[seq].len = c->data_len - 14;
+    p->total += c->data_len - 14;
+    return IMG_OK;
+}
+
+/*
+ * The embedded ICC profile into px->icc, assembled as jpeg_read_icc_profile does (all segments
+ * present and consistent, else none), but read by offset from the file and only when it is at
+ * most IMG_MAX_ICC_BYTES: libjpeg's jpeg_save_markers would keep every APP2 segment of the file
+ * in memory, up to 64 KiB each. No profile, a malformed or a too large one leaves px->icc NULL.
+ */
+static enum img_result
+jpeg_take_icc(const struct img_in *in, struct img_pixels *px)
+{
+    struct icc_parts *p = calloc(1, sizeof *p);
+    if (p == NULL)
+        return IMG_NOMEM;
+    enum img_result r = img_walk(in, IMG_FORMAT_JPEG, icc_part_visit, p);
+    bool usable = r == IMG_OK && !p->bad && p->total > 0 && p->total <= IMG_MAX_ICC_BYTES;
+    for (unsigned seq = 1; usable && seq <= p->count; seq++)
+        usable = p->part[seq].off != 0;
+    if (usable) {
+        if ((px->icc = malloc((size_t)p->total)) == NULL)
+            r = IMG_NOMEM;
+        size_t at = 0;
+        for (unsigned seq = 1; r == IMG_OK && seq <= p->count; seq++) {
+            r = img_in_read(in, p->part[seq].off, px->icc + at, p->part[seq].len);
+            at += p->part[seq].len;
+        }
+        px->icc_len = (size_t)p->total;
+        if (r != IMG_OK) {
+            free(px->icc);
+            px->icc = NULL;
+            px->icc_len = 0;
+        }
+    }
+    free(p);
+    return r;
+}
+
 /* Creates the decompressor and reads the header up to the output size (inside the caller's
- * setjmp). want_icc: keep APP2 segments so that the ICC profile can be read. */
+ * setjmp). */
 static void
-jpeg_decode_setup(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom,
-                  bool want_icc)
+jpeg_decode_setup(struct jpeg_job *job, const struct img_info *info, unsigned scale_denom)
 {
     j_decompress_ptr ci = &job->ci.d;
     ci->client_data = job; /* kept by jpeg_create_decompress, needed if it fails */
@@ -146,12 +216,17 @@ jpeg_decode_setup(struct jpeg_job *job, const struct img_info *info, unsigned sc
     ci->src = &job->io.src;
     job->progress.progress_monitor = job_progress;
     ci->progress = &job->progress;
-    if (want_icc)
-        jpeg_save_markers(ci, JPEG_APP0 + 2, 0xffff);
 
     if (jpeg_read_header(ci, TRUE) != JPEG_HEADER_OK || ci->image_width != info->width ||
         ci->image_height != info->height)
         job_fail((j_common_ptr)ci, IMG_CORRUPT);
+    /* A progressive or multi-scan file makes libjpeg buffer the whole image's coefficients
+     * (2 bytes a sample, each component at most full size, rows and columns padded to whole
+     * MCUs); everything else is a few rows. Without a backing store libjpeg refuses
+     * (JERR_NO_BACKING_STORE) what does not fit under this cap. */
+    uint64_t coef = ((uint64_t)info->width + 64) * ((uint64_t)info->height + 64) * 2u *
+                    (unsigned)ci->num_components;
+    ci->mem->max_memory_to_use = (long)(coef + 16u * 1024u * 1024u);
     if (ci->num_components == 4 || ci->jpeg_color_space == JCS_CMYK ||
         ci->jpeg_color_space == JCS_YCCK)
         job_fail((j_common_ptr)ci, IMG_CMYK);
@@ -180,15 +255,7 @@ jpeg_decode_job(struct jpeg_job *job, const struct img_info *info, unsigned scal
         jpeg_destroy_decompress(ci);
         return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
     }
-    jpeg_decode_setup(job, info, scale_denom, true);
-
-    JOCTET *icc = NULL;
-    unsigned icc_len = 0;
-    if (jpeg_read_icc_profile(ci, &icc, &icc_len)) { /* malloc'd by libjpeg */
-        px->icc = icc;
-        px->icc_len = icc_len;
-    }
-
+    jpeg_decode_setup(job, info, scale_denom);
     jpeg_decode_start(job, info);
     px->width = ci->output_width;
     px->height = ci->output_height;
@@ -216,6 +283,8 @@ img_jpeg_decode(const struct img_in *in, const struct img_info *info,
     img_reader_init(&job->rd, in, 0);
     enum img_result r = jpeg_decode_job(job, info, scale_denom, px);
     free(job);
+    if (r == IMG_OK && (info->colour & IMG_TAG_ICC))
+        r = jpeg_take_icc(in, px);
     return r;
 }
 
@@ -241,7 +310,7 @@ img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
         return job->fail != IMG_OK ? job->fail : IMG_CORRUPT;
     }
     job->created = true;
-    jpeg_decode_setup(job, info, scale_denom, false);
+    jpeg_decode_setup(job, info, scale_denom);
     jpeg_decode_start(job, info);
     rows->width = ci->output_width;
     rows->height = ci->output_height;

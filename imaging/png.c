@@ -1,7 +1,9 @@
 /*
  * PNG decode and encode with libpng. Errors come back through a longjmp to the setjmp in the
  * function that started the libpng call; all state lives in a heap job struct, never in locals
- * changed after setjmp. libpng's default handlers print to stderr: ours stay silent.
+ * changed after setjmp. libpng's default handlers print to stderr: ours stay silent. Every
+ * ancillary chunk but iCCP (when the profile is wanted) is skipped unread by libpng, so that
+ * text chunks are neither inflated nor kept: a file costs its pixels and its bytes.
  */
 #include "img_internal.h"
 
@@ -81,6 +83,26 @@ png_take_icc(png_structp png, png_infop pi, struct png_job *job)
     job->px->icc_len = len;
 }
 
+/*
+ * What libpng may spend besides the pixels. By default it inflates every zTXt/iTXt chunk (up
+ * to 8 MB each) and keeps every text chunk (up to 1000): a 2 MB file of zTXt chunks cost
+ * gigabytes. Here every chunk libpng knows, except the critical ones and tRNS, is discarded
+ * after its CRC is checked, unread (NEVER: no inflate, no copy); iCCP alone is processed when
+ * want_icc, its inflated profile capped at IMG_MAX_ICC_BYTES (a larger one is dropped with a
+ * warning, so the image decodes without it). The cache limit bounds what is kept should a
+ * chunk still be stored.
+ */
+static void
+png_job_bound(png_structp png, bool want_icc)
+{
+    static const png_byte iccp[] = "iCCP";
+    png_set_keep_unknown_chunks(png, PNG_HANDLE_CHUNK_NEVER, NULL, -1);
+    if (want_icc)
+        png_set_keep_unknown_chunks(png, PNG_HANDLE_CHUNK_AS_DEFAULT, iccp, 1);
+    png_set_chunk_cache_max(png, 32);
+    png_set_chunk_malloc_max(png, IMG_MAX_ICC_BYTES);
+}
+
 static enum img_result
 png_decode_job(struct png_job *job, const struct img_info *info)
 {
@@ -99,6 +121,7 @@ png_decode_job(struct png_job *job, const struct img_info *info)
     }
     png_set_read_fn(png, job, png_job_read);
     png_set_user_limits(png, info->width, info->height); /* the file cannot grow past the probe */
+    png_job_bound(png, (info->colour & IMG_TAG_ICC) != 0);
     png_read_info(png, pi);
     png_take_icc(png, pi, job);
 
@@ -168,6 +191,7 @@ img_png_rows_open(struct img_rows *rows, const struct img_info *info)
     }
     png_set_read_fn(png, job, png_job_read);
     png_set_user_limits(png, info->width, info->height);
+    png_job_bound(png, false); /* derivatives need no profile */
     png_read_info(png, pi);
     png_set_expand(png);
     png_set_scale_16(png);

@@ -8,9 +8,6 @@
 #include <string.h>
 #include <unistd.h>
 
-/* More chunks than this before the image data is not a texture but a CPU sink. */
-#define PROBE_MAX_CHUNKS 1024u
-
 struct probe {
     struct img_info *info;
     struct img_limits lim;
@@ -238,8 +235,8 @@ static enum img_result
 count_visit(void *ctx, const struct img_chunk *c, bool *stop)
 {
     struct probe *p = ctx;
-    if (++p->chunks > PROBE_MAX_CHUNKS)
-        return IMG_CORRUPT;
+    if (++p->chunks > IMG_MAX_CHUNKS)
+        return IMG_METADATA; /* not a texture but a CPU sink */
     return visit_table[p->info->format](ctx, c, stop);
 }
 

@@ -12,6 +12,7 @@ static const struct {
     [IMG_CORRUPT] = {"image data is corrupt or truncated", NULL},
     [IMG_TOO_LARGE] = {"image is larger than the configured limits", NULL},
     [IMG_TOO_COMPLEX] = {"progressive JPEG has more scans than allowed", NULL},
+    [IMG_METADATA] = {"image has more metadata chunks before its pixels than allowed", NULL},
     [IMG_ANIMATED] = {"animated images are not textures", NULL},
     [IMG_CMYK] = {"CMYK JPEG: texture pixels must be RGB", "R-TEX-3"},
     [IMG_PROFILE] = {"image carries a colour profile", "R-TEX-3"},

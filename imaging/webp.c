@@ -1,7 +1,9 @@
 /*
- * WebP decode and encode with libwebp. The RIFF payload is read into memory whole (libwebp
- * decodes from memory; bounded so that a small image cannot make us read a huge file) and
- * decoded straight into our own pixel buffer; the ICCP chunk is found with the walker.
+ * WebP decode and encode with libwebp. Only the image chunks (VP8 or VP8L, and ALPH next to a
+ * VP8) reach libwebp: they are found with the walker and fed to its incremental decoder in
+ * IMG_READER_BUF pieces, behind a RIFF header made up for them, straight into our own pixel
+ * buffer; EXIF, XMP, unknown chunks and trailing data are never read, and feeding stops once
+ * the image is complete. The ICCP chunk is read by offset, capped at IMG_MAX_ICC_BYTES.
  */
 #include "img_internal.h"
 
@@ -11,30 +13,55 @@
 #include <webp/decode.h>
 #include <webp/encode.h>
 
-/* More than this is not plausible for the pixel count (lossless worst case is ~4 per pixel). */
-#define WEBP_MAX_BYTES(pixels) (8u * (uint64_t)(pixels) + 32u * 1024u * 1024u)
+/* More than this is no plausible encoding of the pixel count (lossless worst case is ~4 per
+ * pixel): refused before libwebp, which holds what it has been fed, sees a byte. */
+#define WEBP_MAX_BITSTREAM(pixels) (8u * (uint64_t)(pixels) + 1024u * 1024u)
+#define WEBP_MAX_ALPH(pixels) (2u * (uint64_t)(pixels) + 1024u * 1024u)
+
+/* The chunks of a still WebP that decoding needs, up to the image bitstream. */
+struct webp_parts {
+    bool vp8x;
+    struct img_chunk alph;  /* data_off 0: none */
+    struct img_chunk iccp;  /* data_off 0: none */
+    struct img_chunk image; /* VP8 or VP8L */
+};
 
 static enum img_result
-iccp_visit(void *ctx, const struct img_chunk *c, bool *stop)
+parts_visit(void *ctx, const struct img_chunk *c, bool *stop)
 {
-    if (c->id == IMG_FOURCC('I', 'C', 'C', 'P')) {
-        *(struct img_chunk *)ctx = *c;
+    struct webp_parts *p = ctx;
+    switch (c->id) {
+    case IMG_FOURCC('V', 'P', '8', 'X'):
+        p->vp8x = true;
+        break;
+    case IMG_FOURCC('A', 'L', 'P', 'H'):
+        if (p->alph.data_off == 0)
+            p->alph = *c;
+        break;
+    case IMG_FOURCC('I', 'C', 'C', 'P'):
+        if (p->iccp.data_off == 0)
+            p->iccp = *c;
+        break;
+    case IMG_FOURCC('V', 'P', '8', ' '):
+    case IMG_FOURCC('V', 'P', '8', 'L'):
+        p->image = *c;
         *stop = true;
+        break;
     }
     return IMG_OK;
 }
 
+/* The profile into px->icc when there is one of at most IMG_MAX_ICC_BYTES (else none). */
 static enum img_result
-webp_take_icc(const struct img_in *in, struct img_pixels *px)
+webp_take_icc(const struct img_in *in, const struct webp_parts *parts, struct img_pixels *px)
 {
-    struct img_chunk c = {0};
-    enum img_result r = img_walk(in, IMG_FORMAT_WEBP, iccp_visit, &c);
-    if (r != IMG_OK || c.data_len == 0)
-        return r;
-    if ((px->icc = malloc(c.data_len)) == NULL)
+    const struct img_chunk *c = &parts->iccp;
+    if (c->data_off == 0 || c->data_len == 0 || c->data_len > IMG_MAX_ICC_BYTES)
+        return IMG_OK;
+    if ((px->icc = malloc(c->data_len)) == NULL)
         return IMG_NOMEM;
-    px->icc_len = c.data_len;
-    return img_in_read(in, c.data_off, px->icc, c.data_len);
+    px->icc_len = c->data_len;
+    return img_in_read(in, c->data_off, px->icc, c->data_len);
 }
 
 static enum img_result
@@ -52,54 +79,136 @@ webp_status(VP8StatusCode status)
     }
 }
 
-enum img_result
-img_webp_decode(const struct img_in *in, const struct img_info *info, struct img_pixels *px)
+static void
+put_le32(unsigned char *p, uint32_t v)
 {
-    unsigned char riff[8];
-    enum img_result r = img_in_read(in, 0, riff, sizeof riff);
-    if (r != IMG_OK)
-        return r;
-    uint64_t len = 8u + (uint64_t)img_le32(riff + 4);
-    if (len > WEBP_MAX_BYTES((uint64_t)info->width * info->height))
-        return IMG_TOO_LARGE;
-    if (len > in->size)
-        return IMG_CORRUPT;
-    unsigned char *file = malloc(len);
-    if (file == NULL)
-        return IMG_NOMEM;
-    WebPDecoderConfig cfg;
-    if ((r = img_in_read(in, 0, file, len)) != IMG_OK)
-        goto out;
-    r = IMG_INVALID;
-    if (!WebPInitDecoderConfig(&cfg))
-        goto out;
-    if ((r = webp_status(WebPGetFeatures(file, len, &cfg.input))) != IMG_OK)
-        goto out;
-    r = IMG_ANIMATED;
-    if (cfg.input.has_animation)
-        goto out;
-    r = IMG_CORRUPT;
-    if ((uint32_t)cfg.input.width != info->width || (uint32_t)cfg.input.height != info->height)
-        goto out;
+    for (int i = 0; i < 4; i++)
+        p[i] = (unsigned char)(v >> (8 * i));
+}
 
-    px->width = info->width;
-    px->height = info->height;
-    px->channels = info->channels;
+/* Chunk c of the file fed to idec: its header, data in pieces, pad byte. *done once libwebp
+ * has the whole image (the rest is not read). */
+static enum img_result
+feed_chunk(WebPIDecoder *idec, const struct img_in *in, const struct img_chunk *c,
+           unsigned char *buf, bool *done)
+{
+    unsigned char head[8];
+    for (int i = 0; i < 4; i++)
+        head[i] = (unsigned char)(c->id >> (24 - 8 * i));
+    put_le32(head + 4, c->data_len);
+    VP8StatusCode st = WebPIAppend(idec, head, sizeof head);
+    for (uint64_t at = 0; st == VP8_STATUS_SUSPENDED && at < c->data_len;) {
+        size_t n = c->data_len - at < IMG_READER_BUF ? (size_t)(c->data_len - at) : IMG_READER_BUF;
+        enum img_result r = img_in_read(in, c->data_off + at, buf, n);
+        if (r != IMG_OK)
+            return r;
+        st = WebPIAppend(idec, buf, n);
+        at += n;
+    }
+    static const uint8_t pad = 0;
+    if (st == VP8_STATUS_SUSPENDED && (c->data_len & 1u))
+        st = WebPIAppend(idec, &pad, 1);
+    *done = st == VP8_STATUS_OK;
+    return st == VP8_STATUS_SUSPENDED ? IMG_OK : webp_status(st);
+}
+
+/* The image chunks fed to libwebp's incremental decoder, which writes into px. */
+static enum img_result
+webp_feed(const struct img_in *in, const struct img_info *info, const struct webp_parts *parts,
+          struct img_pixels *px)
+{
+    const bool alpha = parts->vp8x && parts->alph.data_off != 0 &&
+                       parts->image.id == IMG_FOURCC('V', 'P', '8', ' ');
+    const uint32_t w = info->width - 1, h = info->height - 1;
+    uint64_t riff = 4u + 8u + parts->image.data_len + (parts->image.data_len & 1u);
+    if (alpha)
+        riff += 18u + 8u + parts->alph.data_len + (parts->alph.data_len & 1u);
+    unsigned char head[30] = {'R',
+                              'I',
+                              'F',
+                              'F',
+                              0,
+                              0,
+                              0,
+                              0,
+                              'W',
+                              'E',
+                              'B',
+                              'P',
+                              'V',
+                              'P',
+                              '8',
+                              'X',
+                              10,
+                              0,
+                              0,
+                              0,
+                              0x10,
+                              0,
+                              0,
+                              0,
+                              (unsigned char)w,
+                              (unsigned char)(w >> 8),
+                              (unsigned char)(w >> 16),
+                              (unsigned char)h,
+                              (unsigned char)(h >> 8),
+                              (unsigned char)(h >> 16)};
+    put_le32(head + 4, (uint32_t)riff);
+
+    WebPDecoderConfig cfg;
+    if (!WebPInitDecoderConfig(&cfg))
+        return IMG_INVALID;
     size_t stride = (size_t)px->width * px->channels;
-    r = IMG_NOMEM;
-    if ((px->data = malloc(stride * px->height)) == NULL)
-        goto out;
     cfg.output.colorspace = px->channels == 4 ? MODE_RGBA : MODE_RGB;
     cfg.output.is_external_memory = 1;
     cfg.output.u.RGBA.rgba = px->data;
     cfg.output.u.RGBA.stride = (int)stride;
     cfg.output.u.RGBA.size = stride * px->height;
-    r = webp_status(WebPDecode(file, len, &cfg));
-    WebPFreeDecBuffer(&cfg.output);
-    if (r == IMG_OK && (info->colour & IMG_TAG_ICC))
-        r = webp_take_icc(in, px);
+    WebPIDecoder *idec = WebPIDecode(NULL, 0, &cfg);
+    unsigned char *buf = malloc(IMG_READER_BUF);
+    enum img_result r = IMG_NOMEM;
+    bool done = false;
+    if (idec == NULL || buf == NULL)
+        goto out;
+    VP8StatusCode st = WebPIAppend(idec, head, alpha ? sizeof head : 12);
+    if (st != VP8_STATUS_SUSPENDED) {
+        r = webp_status(st);
+        goto out;
+    }
+    r = IMG_OK;
+    if (alpha)
+        r = feed_chunk(idec, in, &parts->alph, buf, &done);
+    if (r == IMG_OK && !done)
+        r = feed_chunk(idec, in, &parts->image, buf, &done);
+    if (r == IMG_OK && !done)
+        r = IMG_CORRUPT; /* the bitstream ended before the image */
 out:
-    free(file);
+    if (idec != NULL)
+        WebPIDelete(idec);
+    WebPFreeDecBuffer(&cfg.output);
+    free(buf);
+    return r;
+}
+
+enum img_result
+img_webp_decode(const struct img_in *in, const struct img_info *info, struct img_pixels *px)
+{
+    struct webp_parts parts = {0};
+    enum img_result r = img_walk(in, IMG_FORMAT_WEBP, parts_visit, &parts);
+    if (r != IMG_OK)
+        return r;
+    uint64_t pixels = (uint64_t)info->width * info->height;
+    if (parts.image.data_off == 0 || parts.image.data_len > WEBP_MAX_BITSTREAM(pixels) ||
+        parts.alph.data_len > WEBP_MAX_ALPH(pixels))
+        return IMG_CORRUPT;
+
+    px->width = info->width;
+    px->height = info->height;
+    px->channels = info->channels;
+    if ((px->data = malloc((size_t)px->width * px->channels * px->height)) == NULL)
+        return IMG_NOMEM;
+    if ((r = webp_feed(in, info, &parts, px)) == IMG_OK && (info->colour & IMG_TAG_ICC))
+        r = webp_take_icc(in, &parts, px);
     return r;
 }
 

@@ -61,6 +61,7 @@ info:
     | R-API-IMAGE-SIZE | 422 | an uploaded image has more pixels than `--max-image-pixels` or a longer side than `--max-image-edge` (refused before it is decoded) |
     | R-API-RANGE | 416 | the `Range` of an image download lies outside the file |
     | R-API-IMAGE-SCANS | 422 | a progressive JPEG has more scans than the server decodes (100): save it as baseline |
+    | R-API-IMAGE-METADATA | 422 | an uploaded image has more than 1024 chunks (PNG, WebP) or marker segments (JPEG) before its pixels: save it without its metadata. Other metadata (text, EXIF, XMP) is never read, and an embedded colour profile over 1 MiB is removed as unusable (an R-TEX-3 warning) |
     | R-API-SCOPE | 403 | the token lacks the scope, or is bound to another project |
 
     A GET, HEAD or DELETE of a name in the path that is not a valid name is answered 404 with
@@ -3878,7 +3879,8 @@ components:
     ImageInvalid:
       description: |
         The image breaks must-rules of its map (R-PAR-1 grey maps grey, R-TEX-1, R-TEX-3,
-        R-API-IMAGE-SIZE, R-API-IMAGE-SCANS, ...) or the file name is not the spec's (R-TEX-5):
+        R-API-IMAGE-SIZE, R-API-IMAGE-SCANS, R-API-IMAGE-METADATA, ...) or the file name is not
+        the spec's (R-TEX-5):
         `errors` lists each, `warnings` the should-rules (R-TEX-2, R-TEX-6, ...); each names
         the image by its `path`. Nothing was stored.
       headers:
