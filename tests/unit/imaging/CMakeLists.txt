@@ -12,3 +12,9 @@ endforeach()
 idmat_unit_test(test_imaging_resample SOURCES test_resample.c gen.c
   LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
 target_compile_options(test_imaging_resample PRIVATE -Wno-missing-field-initializers)
+
+# Hostile files: decoding costs the pixels and the bytes, not the metadata (peak RSS measured
+# in a forked child).
+idmat_unit_test(test_imaging_hostile SOURCES test_hostile.c gen.c LABELS hostile
+  LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_imaging_hostile PRIVATE -Wno-missing-field-initializers)

@@ -139,6 +139,16 @@ gen_profile(enum gen_profile which, struct gen_buf *out)
         curve = cmsBuildParametricToneCurve(NULL, 4, srgb_params);
         p = cmsCreateGrayProfile(cmsD50_xyY(), curve);
         break;
+    case GEN_PROFILE_HOSTILE: {
+        static const cmsFloat32Number table[8 * 3] = {0};
+        p = cmsCreate_sRGBProfile();
+        cmsPipeline *lut = cmsPipelineAlloc(NULL, 3, 3);
+        cmsPipelineInsertStage(lut, cmsAT_END, cmsStageAllocCLutFloat(NULL, 2, 3, 3, table));
+        cmsWriteTag(p, cmsSigDToB0Tag, lut);
+        cmsWriteTag(p, cmsSigDToB1Tag, lut);
+        cmsPipelineFree(lut);
+        break;
+    }
     case GEN_PROFILE_GARBAGE:
         out->len = 200;
         out->data = malloc(out->len);
@@ -154,6 +164,18 @@ gen_profile(enum gen_profile which, struct gen_buf *out)
         fail_msg("gen: profile %d", which);
     out->len = n;
     cmsCloseProfile(p);
+    if (which != GEN_PROFILE_HOSTILE)
+        return;
+    /* each 'clut' element: signature, reserved, 2 + 2 channel counts, then 16 grid sizes */
+    static const unsigned char clut[12] = {'c', 'l', 'u', 't', 0, 0, 0, 0, 0, 3, 0, 3};
+    int patched = 0;
+    for (size_t i = 0; i + 15 <= out->len; i++)
+        if (memcmp(out->data + i, clut, sizeof clut) == 0) {
+            memset(out->data + i + 12, 255, 3);
+            patched++;
+        }
+    if (patched != 2)
+        fail_msg("gen: hostile profile: %d CLUT elements found", patched);
 }
 
 /* --- PNG --- */
@@ -337,6 +359,108 @@ gen_webp_shorten(struct gen_buf *b, size_t n)
     }
 }
 
+/* The chunk of a PNG at off: type and data length; returns the offset of the next. */
+static size_t
+png_next_chunk(const struct gen_buf *b, size_t off, char type[5], uint32_t *len)
+{
+    if (off + 12 > b->len)
+        fail_msg("gen: PNG chunk at %zu overruns the file", off);
+    const unsigned char *p = b->data + off;
+    *len = (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+    memcpy(type, p + 4, 4);
+    type[4] = '\0';
+    return off + 12 + *len;
+}
+
+/* One zTXt chunk (with its frame) of bytes letters, compressed by libpng. */
+static void
+png_ztxt_chunk(size_t bytes, struct gen_buf *chunk)
+{
+    struct img_pixels px;
+    gen_pattern(&px, 1, 1, 3, GEN_COLOUR);
+    char *text = malloc(bytes + 1);
+    memset(text, 'z', bytes);
+    text[bytes] = '\0';
+    struct gen_buf b = {0};
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, png_gen_error, NULL);
+    png_infop pi = png_create_info_struct(png);
+    png_set_write_fn(png, &b, png_to_buf, png_flush_none);
+    png_set_IHDR(png, pi, 1, 1, 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_text t = {.compression = PNG_TEXT_COMPRESSION_zTXt,
+                  .key = "Comment",
+                  .text = text,
+                  .text_length = bytes};
+    png_set_text(png, pi, &t, 1);
+    png_write_info(png, pi);
+    png_write_row(png, px.data);
+    png_write_end(png, NULL);
+    png_destroy_write_struct(&png, &pi);
+    free(text);
+    img_pixels_cleanup(&px);
+    memset(chunk, 0, sizeof *chunk);
+    char type[5];
+    uint32_t len;
+    for (size_t off = 8, next; off < b.len; off = next) {
+        next = png_next_chunk(&b, off, type, &len);
+        if (strcmp(type, "zTXt") == 0)
+            buf_append(chunk, b.data + off, next - off);
+    }
+    gen_buf_free(&b);
+    if (chunk->len == 0)
+        fail_msg("gen: libpng wrote no zTXt chunk");
+}
+
+void
+gen_png_extra(uint32_t w, uint32_t h, const struct gen_png_extra *opts, struct gen_buf *out)
+{
+    struct img_pixels px;
+    gen_pattern(&px, w, h, 3, GEN_COLOUR);
+    struct gen_buf plain, idat = {0}, ztxt = {0};
+    gen_png(&px, &(struct gen_png){.icc = opts->icc}, &plain);
+    img_pixels_cleanup(&px);
+    if (opts->ztxt > 0)
+        png_ztxt_chunk(opts->ztxt_bytes, &ztxt);
+    unsigned char text[64];
+    memcpy(text, "Comment\0", 8);
+    memset(text + 8, 't', sizeof text - 8);
+
+    memset(out, 0, sizeof *out);
+    buf_append(out, plain.data, 8);
+    char type[5];
+    uint32_t len;
+    size_t off = 8, next;
+    for (; off < plain.len; off = next) { /* IHDR and whatever gen_png put before the image */
+        next = png_next_chunk(&plain, off, type, &len);
+        if (strcmp(type, "IDAT") == 0)
+            break;
+        buf_append(out, plain.data + off, next - off);
+    }
+    for (unsigned i = 0; i < opts->ztxt; i++)
+        buf_append(out, ztxt.data, ztxt.len);
+    for (unsigned i = 0; i < opts->text_before; i++)
+        png_chunk(out, "tEXt", text, sizeof text);
+    for (; off < plain.len; off = next) {
+        next = png_next_chunk(&plain, off, type, &len);
+        if (strcmp(type, "IDAT") == 0)
+            buf_append(&idat, plain.data + off + 8, len);
+    }
+    size_t piece = opts->idat_split > 0 ? opts->idat_split : idat.len;
+    for (size_t at = 0; at < idat.len; at += piece)
+        png_chunk(out, "IDAT", idat.data + at,
+                  (uint32_t)(idat.len - at < piece ? idat.len - at : piece));
+    for (unsigned i = 0; i < opts->text_after; i++)
+        png_chunk(out, "tEXt", text, sizeof text);
+    png_chunk(out, "IEND", NULL, 0);
+    for (size_t i = 0; i < opts->tail; i++) {
+        unsigned char g = (unsigned char)(i * 131 + 7);
+        buf_append(out, &g, 1);
+    }
+    gen_buf_free(&plain);
+    gen_buf_free(&idat);
+    gen_buf_free(&ztxt);
+}
+
 /* --- JPEG --- */
 
 static void
@@ -398,6 +522,60 @@ gen_jpeg(const struct img_pixels *px, const struct gen_jpeg *opts, struct gen_bu
     free(mem);
 }
 
+/* Appends a JPEG marker segment: ff, marker, length, payload (at most 65533 bytes). */
+static void
+jpeg_segment(struct gen_buf *out, unsigned char marker, const unsigned char *data, size_t len)
+{
+    unsigned char head[4] = {0xff, marker, (unsigned char)((len + 2) >> 8),
+                             (unsigned char)(len + 2)};
+    buf_append(out, head, sizeof head);
+    buf_append(out, data, len);
+}
+
+void
+gen_jpeg_extra(uint32_t w, uint32_t h, const struct gen_jpeg_extra *opts, struct gen_buf *out)
+{
+    struct img_pixels px;
+    gen_pattern(&px, w, h, 3, GEN_COLOUR);
+    struct gen_buf plain;
+    gen_jpeg(&px, &(struct gen_jpeg){.progressive = opts->progressive}, &plain);
+    img_pixels_cleanup(&px);
+    unsigned char *pad = calloc(1, 65533);
+    for (size_t i = 0; i < 65533; i++)
+        pad[i] = (unsigned char)(i * 7 + 1);
+
+    /* the segments before the first SOS as they are, the extras in front of the SOS */
+    size_t i = 2;
+    while (i + 4 <= plain.len && plain.data[i] == 0xff && plain.data[i + 1] != 0xda)
+        i += 2 + ((size_t)plain.data[i + 2] << 8 | plain.data[i + 3]);
+    memset(out, 0, sizeof *out);
+    buf_append(out, plain.data, i);
+    for (unsigned k = 0; k < opts->app_before; k++) {
+        jpeg_segment(out, opts->app_marker ? opts->app_marker : 0xe2, pad, opts->app_bytes);
+    }
+    for (unsigned k = 0; k < opts->icc_parts; k++) {
+        memcpy(pad, "ICC_PROFILE", 12);
+        pad[12] = (unsigned char)(k + 1);
+        pad[13] = (unsigned char)opts->icc_parts;
+        jpeg_segment(out, 0xe2, pad, 65533);
+    }
+    /* the scans: COM segments before every SOS but the first */
+    static unsigned char com[1000];
+    memset(com, 'c', sizeof com);
+    size_t from = i;
+    for (size_t j = i + 2; j + 1 < plain.len; j++) {
+        if (plain.data[j] != 0xff || plain.data[j + 1] != 0xda)
+            continue;
+        buf_append(out, plain.data + from, j - from);
+        for (unsigned k = 0; k < opts->com_between; k++)
+            jpeg_segment(out, 0xfe, com, sizeof com);
+        from = j;
+    }
+    buf_append(out, plain.data + from, plain.len - from);
+    free(pad);
+    gen_buf_free(&plain);
+}
+
 /* --- WebP --- */
 
 void
@@ -450,6 +628,75 @@ gen_webp(const struct img_pixels *px, const struct gen_webp *opts, struct gen_bu
     WebPDataClear(&assembled);
     WebPMuxDelete(mux);
     WebPMemoryWriterClear(&wr);
+}
+
+/* Appends a RIFF chunk (with its pad byte). */
+static void
+riff_chunk(struct gen_buf *out, const char id[4], const unsigned char *data, size_t len)
+{
+    unsigned char head[8];
+    memcpy(head, id, 4);
+    for (int i = 0; i < 4; i++)
+        head[4 + i] = (unsigned char)(len >> (8 * i));
+    buf_append(out, head, sizeof head);
+    buf_append(out, data, len);
+    if (len & 1)
+        buf_append(out, "", 1);
+}
+
+void
+gen_webp_extra(uint32_t w, uint32_t h, const struct gen_webp_extra *opts, struct gen_buf *out)
+{
+    struct img_pixels px;
+    gen_pattern(&px, w, h, 3, GEN_COLOUR);
+    struct gen_buf plain;
+    gen_webp(&px, &(struct gen_webp){.lossless = true}, &plain);
+    img_pixels_cleanup(&px);
+    if (plain.len < 25 || memcmp(plain.data + 12, "VP8L", 4) != 0)
+        fail_msg("gen: libwebp wrote no simple lossless file");
+    size_t vp8l_len = (size_t)plain.data[16] | (size_t)plain.data[17] << 8 |
+                      (size_t)plain.data[18] << 16 | (size_t)plain.data[19] << 24;
+    unsigned char *vp8l = plain.data + 20;
+    uint32_t cw = opts->claim_w ? opts->claim_w : w, chh = opts->claim_h ? opts->claim_h : h;
+    if (opts->claim_w || opts->claim_h) { /* 14 bits width - 1, 14 bits height - 1, then 4 more */
+        uint32_t bits = (uint32_t)vp8l[1] | (uint32_t)vp8l[2] << 8 | (uint32_t)vp8l[3] << 16 |
+                        (uint32_t)vp8l[4] << 24;
+        bits = (bits & 0xf0000000u) | ((chh - 1) & 0x3fff) << 14 | ((cw - 1) & 0x3fff);
+        for (int i = 0; i < 4; i++)
+            vp8l[1 + i] = (unsigned char)(bits >> (8 * i));
+    }
+    unsigned char vp8x[10] = {
+        (unsigned char)((opts->icc ? 0x20 : 0) | (opts->exif_bytes ? 0x08 : 0)),
+        0,
+        0,
+        0,
+        (unsigned char)(cw - 1),
+        (unsigned char)((cw - 1) >> 8),
+        (unsigned char)((cw - 1) >> 16),
+        (unsigned char)(chh - 1),
+        (unsigned char)((chh - 1) >> 8),
+        (unsigned char)((chh - 1) >> 16)};
+    struct gen_buf body = {0};
+    buf_append(&body, "WEBP", 4);
+    riff_chunk(&body, "VP8X", vp8x, sizeof vp8x);
+    if (opts->icc != NULL)
+        riff_chunk(&body, "ICCP", opts->icc->data, opts->icc->len);
+    if (opts->exif_bytes > 0) {
+        unsigned char *exif = malloc(opts->exif_bytes);
+        for (size_t i = 0; i < opts->exif_bytes; i++)
+            exif[i] = (unsigned char)(i * 13 + 5);
+        riff_chunk(&body, "EXIF", exif, opts->exif_bytes);
+        free(exif);
+    }
+    riff_chunk(&body, "VP8L", vp8l, vp8l_len);
+    memset(out, 0, sizeof *out);
+    unsigned char head[8] = {'R', 'I', 'F', 'F'};
+    for (int i = 0; i < 4; i++)
+        head[4 + i] = (unsigned char)(body.len >> (8 * i));
+    buf_append(out, head, sizeof head);
+    buf_append(out, body.data, body.len);
+    gen_buf_free(&body);
+    gen_buf_free(&plain);
 }
 
 void

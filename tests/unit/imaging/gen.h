@@ -43,6 +43,8 @@ enum gen_profile {
     GEN_PROFILE_ADOBE,      /* Adobe-RGB-like primaries, gamma 2.2: not sRGB */
     GEN_PROFILE_GREY_SRGB,  /* grey, sRGB curve */
     GEN_PROFILE_GARBAGE,    /* 200 bytes that are no profile */
+    GEN_PROFILE_HOSTILE,    /* sRGB with D2B0/D2B1 float CLUTs whose header claims 255^3 grid
+                               points (199 MB) that the few-kB profile does not hold */
 };
 void gen_profile(enum gen_profile which, struct gen_buf *out);
 
@@ -84,6 +86,39 @@ void gen_webp_animated(struct gen_buf *out);
 /* Cuts n bytes off a WebP's image bitstream and fixes the chunk and RIFF sizes, so that only
  * the VP8/VP8L decoder can tell. */
 void gen_webp_shorten(struct gen_buf *b, size_t n);
+
+/*
+ * Hostile files: few pixels, much else; what a decoder must not pay for. Each is a w x h
+ * GEN_COLOUR image with the extras described; the pixels decode as they are.
+ */
+struct gen_png_extra {
+    unsigned ztxt; /* zTXt chunks before IDAT, each inflating to ztxt_bytes */
+    size_t ztxt_bytes;
+    unsigned text_before;      /* tEXt chunks of 64 bytes before IDAT */
+    unsigned text_after;       /* and after it */
+    size_t idat_split;         /* > 0: the image data cut into IDAT chunks of this many bytes */
+    size_t tail;               /* bytes of garbage after IEND */
+    const struct gen_buf *icc; /* iCCP */
+};
+void gen_png_extra(uint32_t w, uint32_t h, const struct gen_png_extra *opts, struct gen_buf *out);
+
+struct gen_jpeg_extra {
+    bool progressive;
+    unsigned app_before;      /* APPn segments (never ICC) before the first scan */
+    unsigned char app_marker; /* their marker: 0 means APP2, which libjpeg would keep */
+    size_t app_bytes;         /* their payload, at most 65533 */
+    unsigned com_between;     /* COM segments of 1000 bytes before every scan after the first */
+    unsigned icc_parts;       /* an ICC_PROFILE of this many full APP2 segments of garbage */
+};
+void gen_jpeg_extra(uint32_t w, uint32_t h, const struct gen_jpeg_extra *opts, struct gen_buf *out);
+
+struct gen_webp_extra {
+    size_t exif_bytes;         /* an EXIF chunk before the image data */
+    const struct gen_buf *icc; /* an ICCP chunk */
+    uint32_t claim_w, claim_h; /* > 0: the VP8L header and the VP8X canvas claim this size */
+};
+/* Lossless; always with a VP8X chunk. */
+void gen_webp_extra(uint32_t w, uint32_t h, const struct gen_webp_extra *opts, struct gen_buf *out);
 
 /* A whole test file described in one table row: pattern, format options, profile, cut. */
 struct gen_recipe {
