@@ -88,3 +88,12 @@ target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
 # for the full-disk case where it may.
 idmat_http_test(test_http_hostile SOURCES test_hostile.c LABELS hostile)
 target_link_libraries(test_http_hostile PRIVATE idmat_test_fixtures)
+
+# Hostile images (point 4 of the hostile-clients issue): metadata bombs uploaded with a write
+# token, the daemon's peak RSS bounded on upload and derivative; images from gen.c.
+idmat_http_test(test_http_hostile_images SOURCES test_hostile_images.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS hostile)
+target_include_directories(test_http_hostile_images PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_hostile_images PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initializers)
