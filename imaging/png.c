@@ -22,8 +22,18 @@ struct png_job {
     png_infop pi;
     bool broken;
     unsigned char *row;
+    /* IDAT bytes read, and where they stood once the last row was decoded: what follows is
+     * the end of the zlib stream, which libpng inflates whole to check it. */
+    uint32_t height;
+    uint64_t idat;
+    uint64_t idat_at_end;
+    bool pixels_done;
     struct img_reader rd;
 };
+
+/* IDAT data allowed after the last row: the zlib stream's end is a few bytes; more is data
+ * no pixel needs, which libpng would still inflate (up to 1032 bytes per byte). */
+#define PNG_IDAT_TAIL_MAX (16u * 1024u)
 
 static void
 png_job_error(png_structp png, png_const_charp msg)
@@ -44,6 +54,21 @@ static void
 png_job_read(png_structp png, png_bytep data, size_t len)
 {
     struct png_job *job = png_get_io_ptr(png);
+    if ((png_get_io_state(png) & PNG_IO_MASK_LOC) == PNG_IO_CHUNK_DATA &&
+        png_get_io_chunk_type(png) == IMG_FOURCC('I', 'D', 'A', 'T')) {
+        /* libpng finishes the zlib stream from within the call that decodes the last row: past
+         * the last pass (interlaced) or the last row (not) */
+        if (!job->pixels_done && (png_get_current_pass_number(png) >= 7 ||
+                                  png_get_current_row_number(png) >= job->height)) {
+            job->pixels_done = true;
+            job->idat_at_end = job->idat;
+        }
+        job->idat += len;
+        if (job->pixels_done && job->idat - job->idat_at_end > PNG_IDAT_TAIL_MAX) {
+            job->fail = IMG_CORRUPT;
+            png_error(png, "image data past the last row");
+        }
+    }
     if (img_reader_read(&job->rd, data, len) < len) {
         job->fail = job->rd.io != IMG_OK ? IMG_IO : IMG_CORRUPT;
         png_error(png, "truncated");
@@ -161,6 +186,7 @@ img_png_decode(const struct img_in *in, const struct img_info *info, struct img_
     if (job == NULL)
         return IMG_NOMEM;
     job->px = px;
+    job->height = info->height;
     img_reader_init(&job->rd, in, 0);
     enum img_result r = png_decode_job(job, info);
     free(job->rows);
@@ -179,6 +205,7 @@ img_png_rows_open(struct img_rows *rows, const struct img_info *info)
     if (job == NULL)
         return IMG_NOMEM;
     rows->job = job;
+    job->height = info->height;
     img_reader_init(&job->rd, &rows->in, 0);
     job->png = png_create_read_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
     if (job->png == NULL || (job->pi = png_create_info_struct(job->png)) == NULL)

@@ -139,6 +139,8 @@ static const struct hostile_case {
      .status = 422, .rule = "R-API-IMAGE-METADATA"},
     {"PNG with 50000 tEXt chunks after the pixels and 8 MB after IEND", "diffuse_std.png", MAKE_PNG,
      .png = {.text_after = 50000, .tail = 8u << 20}, .status = 201, .derived = "diffuse_low.jpg"},
+    {"PNG whose IDAT stream goes on for 64 MB past the pixels", "diffuse_std.png", MAKE_PNG,
+     .png = {.idat_bomb = true}, .status = 422, .rule = "R-TEX-1"},
     {"PNG whose iCCP CLUT claims 199 MB", "diffuse_std.png", MAKE_PNG,
      .profile = GEN_PROFILE_HOSTILE, .status = 201, .rule = "R-TEX-3",
      .derived = "diffuse_high.png"},

@@ -411,13 +411,48 @@ png_ztxt_chunk(size_t bytes, struct gen_buf *chunk)
         fail_msg("gen: libpng wrote no zTXt chunk");
 }
 
+/* The file of an 8192 x 8192 black grey PNG, whose IDAT stream inflates to 64 MB of zeros. */
+static void
+png_black_8192(struct gen_buf *out)
+{
+    const uint32_t edge = 8192;
+    unsigned char *row = calloc(1, edge);
+    memset(out, 0, sizeof *out);
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, png_gen_error, NULL);
+    png_infop pi = png_create_info_struct(png);
+    png_set_write_fn(png, out, png_to_buf, png_flush_none);
+    png_set_IHDR(png, pi, edge, edge, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+                 PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_filter(png, 0, PNG_FILTER_NONE);
+    png_write_info(png, pi);
+    for (uint32_t y = 0; y < edge; y++)
+        png_write_row(png, row);
+    png_write_end(png, NULL);
+    png_destroy_write_struct(&png, &pi);
+    free(row);
+}
+
 void
 gen_png_extra(uint32_t w, uint32_t h, const struct gen_png_extra *opts, struct gen_buf *out)
 {
     struct img_pixels px;
     gen_pattern(&px, w, h, 3, GEN_COLOUR);
     struct gen_buf plain, idat = {0}, ztxt = {0};
-    gen_png(&px, &(struct gen_png){.icc = opts->icc}, &plain);
+    if (opts->idat_bomb) { /* the big file's stream behind a w x h grey header */
+        struct gen_buf big;
+        png_black_8192(&big);
+        memset(&plain, 0, sizeof plain);
+        buf_append(&plain, big.data, 8);
+        unsigned char ihdr[13] = {0};
+        put_be32(ihdr, w);
+        put_be32(ihdr + 4, h);
+        ihdr[8] = 8; /* 8-bit grey */
+        png_chunk(&plain, "IHDR", ihdr, sizeof ihdr);
+        buf_append(&plain, big.data + 33, big.len - 33); /* after the signature and IHDR */
+        gen_buf_free(&big);
+    } else {
+        gen_png(&px, &(struct gen_png){.icc = opts->icc}, &plain);
+    }
     img_pixels_cleanup(&px);
     if (opts->ztxt > 0)
         png_ztxt_chunk(opts->ztxt_bytes, &ztxt);

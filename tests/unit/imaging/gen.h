@@ -99,6 +99,8 @@ struct gen_png_extra {
     size_t idat_split;         /* > 0: the image data cut into IDAT chunks of this many bytes */
     size_t tail;               /* bytes of garbage after IEND */
     const struct gen_buf *icc; /* iCCP */
+    bool idat_bomb;            /* instead: a black grey image whose zlib stream goes on for 64 MB of
+                                  zeros after the last row (65 kB of IDAT) */
 };
 void gen_png_extra(uint32_t w, uint32_t h, const struct gen_png_extra *opts, struct gen_buf *out);
 

@@ -175,6 +175,8 @@ static const struct hostile_case cases[] = {
      .png = {.text_before = 1000, .text_after = 50000}, .want = IMG_OK},
     {"png 8 MB after IEND", MAKE_PNG, .png = {.tail = 8u << 20}, .want = IMG_OK},
     {"png one IDAT chunk a byte", MAKE_PNG, .png = {.idat_split = 1}, .want = IMG_OK},
+    {"png IDAT going on for 64 MB past the pixels", MAKE_PNG, .png = {.idat_bomb = true},
+     .want = IMG_CORRUPT},
     {"png hostile iCCP", MAKE_PNG, .profile = GEN_PROFILE_HOSTILE, .want = IMG_OK,
      .icc_action = IMG_ICC_STRIPPED_UNUSABLE},
     {"jpeg 3000 APP2 before the scan", MAKE_JPEG, .jpeg = {.app_before = 3000, .app_bytes = 100},
