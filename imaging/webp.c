@@ -123,36 +123,12 @@ webp_feed(const struct img_in *in, const struct img_info *info, const struct web
     uint64_t riff = 4u + 8u + parts->image.data_len + (parts->image.data_len & 1u);
     if (alpha)
         riff += 18u + 8u + parts->alph.data_len + (parts->alph.data_len & 1u);
-    unsigned char head[30] = {'R',
-                              'I',
-                              'F',
-                              'F',
-                              0,
-                              0,
-                              0,
-                              0,
-                              'W',
-                              'E',
-                              'B',
-                              'P',
-                              'V',
-                              'P',
-                              '8',
-                              'X',
-                              10,
-                              0,
-                              0,
-                              0,
-                              0x10,
-                              0,
-                              0,
-                              0,
-                              (unsigned char)w,
-                              (unsigned char)(w >> 8),
-                              (unsigned char)(w >> 16),
-                              (unsigned char)h,
-                              (unsigned char)(h >> 8),
-                              (unsigned char)(h >> 16)};
+    /* RIFF, then a VP8X chunk (10 bytes: the alpha flag, the canvas size less one) */
+    unsigned char head[30] = "RIFF\0\0\0\0WEBPVP8X\x0a\0\0\0\x10";
+    for (int i = 0; i < 3; i++) {
+        head[24 + i] = (unsigned char)(w >> (8 * i));
+        head[27 + i] = (unsigned char)(h >> (8 * i));
+    }
     put_le32(head + 4, (uint32_t)riff);
 
     WebPDecoderConfig cfg;

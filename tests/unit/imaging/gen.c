@@ -700,17 +700,13 @@ gen_webp_extra(uint32_t w, uint32_t h, const struct gen_webp_extra *opts, struct
         for (int i = 0; i < 4; i++)
             vp8l[1 + i] = (unsigned char)(bits >> (8 * i));
     }
+    /* flags (ICC 0x20, EXIF 0x08), 3 reserved bytes, canvas width and height less one */
     unsigned char vp8x[10] = {
-        (unsigned char)((opts->icc ? 0x20 : 0) | (opts->exif_bytes ? 0x08 : 0)),
-        0,
-        0,
-        0,
-        (unsigned char)(cw - 1),
-        (unsigned char)((cw - 1) >> 8),
-        (unsigned char)((cw - 1) >> 16),
-        (unsigned char)(chh - 1),
-        (unsigned char)((chh - 1) >> 8),
-        (unsigned char)((chh - 1) >> 16)};
+        (unsigned char)((opts->icc ? 0x20 : 0) | (opts->exif_bytes ? 0x08 : 0))};
+    for (int i = 0; i < 3; i++) {
+        vp8x[4 + i] = (unsigned char)((cw - 1) >> (8 * i));
+        vp8x[7 + i] = (unsigned char)((chh - 1) >> (8 * i));
+    }
     struct gen_buf body = {0};
     buf_append(&body, "WEBP", 4);
     riff_chunk(&body, "VP8X", vp8x, sizeof vp8x);
