@@ -24,6 +24,19 @@
  * bounded, the zTXt PNG alone raised it by 2.2 GB, on upload and on every uncached derivative. */
 #define MAX_GROWTH_KIB (6 * 1024)
 
+/* Under AddressSanitizer every allocation also costs its shadow, an eighth of its size: the
+ * pixel buffer a forged header claims is allocated (never touched) before the data runs out. */
+#if defined(__SANITIZE_ADDRESS__)
+#define SHADOW_KIB(bytes) ((long)((bytes) / 8 / 1024) + 1024)
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SHADOW_KIB(bytes) ((long)((bytes) / 8 / 1024) + 1024)
+#endif
+#endif
+#ifndef SHADOW_KIB
+#define SHADOW_KIB(bytes) 0L
+#endif
+
 static struct th_server server;
 static char write_token[128];
 
@@ -232,7 +245,8 @@ test_hostile_uploads(void **state)
         else if (c->rule != NULL && !warns(&r, c->rule))
             fail_msg("%s: no %s warning: %s", c->what, c->rule, r.body);
         th_response_free(&r);
-        if (growth > MAX_GROWTH_KIB)
+        long max = MAX_GROWTH_KIB + SHADOW_KIB((uint64_t)c->webp.claim_w * c->webp.claim_h * 3);
+        if (growth > max)
             fail_msg("%s: the upload raised the server's peak RSS by %ld KiB", c->what, growth);
         if (c->derived != NULL) {
             growth = derivative(tex, c->derived);

@@ -24,16 +24,22 @@ gen_buf_free(struct gen_buf *b)
     free(b->data);
     b->data = NULL;
     b->len = 0;
+    b->cap = 0;
 }
 
+/* Grows geometrically: the hostile files are made of 100000 small appends. */
 static void
 buf_append(struct gen_buf *b, const void *p, size_t n)
 {
-    unsigned char *d = realloc(b->data, b->len + n);
-    if (d == NULL)
-        fail_msg("gen: out of memory");
-    memcpy(d + b->len, p, n);
-    b->data = d;
+    if (b->len + n > b->cap) {
+        size_t cap = 2 * (b->len + n);
+        unsigned char *d = realloc(b->data, cap);
+        if (d == NULL)
+            fail_msg("gen: out of memory");
+        b->data = d;
+        b->cap = cap;
+    }
+    memcpy(b->data + b->len, p, n);
     b->len += n;
 }
 

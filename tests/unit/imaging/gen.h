@@ -17,6 +17,7 @@
 struct gen_buf {
     unsigned char *data;
     size_t len;
+    size_t cap; /* bytes allocated when the generators grew it (0: exactly len, or not ours) */
 };
 
 void gen_buf_free(struct gen_buf *b);

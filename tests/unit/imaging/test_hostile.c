@@ -26,6 +26,19 @@
  * cost from 4 MB to 2.2 GB. */
 #define MAX_GROWTH_KIB (3 * 1024)
 
+/* Under AddressSanitizer every allocation also costs its shadow, an eighth of its size: the
+ * pixel buffer a forged header claims is allocated (never touched) before the data runs out. */
+#if defined(__SANITIZE_ADDRESS__)
+#define SHADOW_KIB(bytes) ((long)((bytes) / 8 / 1024) + 1024)
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define SHADOW_KIB(bytes) ((long)((bytes) / 8 / 1024) + 1024)
+#endif
+#endif
+#ifndef SHADOW_KIB
+#define SHADOW_KIB(bytes) 0L
+#endif
+
 /* What the child does with the file and reports. */
 enum op {
     OP_DECODE, /* img_decode_fd, then img_icc_apply in strip mode when it has colour tags */
@@ -214,7 +227,8 @@ test_hostile_decode(void **state)
             fail_msg("%s: colour outcome %d, want %d", c->what, o.icc_action, c->icc_action);
         if (o.result == IMG_OK && c->icc_action != IMG_ICC_NONE && o.icc_result != IMG_OK)
             fail_msg("%s: img_icc_apply: %s", c->what, img_result_message(o.icc_result));
-        if (o.growth_kib > MAX_GROWTH_KIB)
+        long max = MAX_GROWTH_KIB + SHADOW_KIB((uint64_t)c->webp.claim_w * c->webp.claim_h * 3);
+        if (o.growth_kib > max)
             fail_msg("%s: decoding raised the peak RSS by %ld KiB", c->what, o.growth_kib);
         /* the derivative path (streamed rows) pays no more */
         if (c->want == IMG_OK) {
