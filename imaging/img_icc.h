@@ -21,9 +21,13 @@
  *   the source was lossless, else quality 95.
  * - IMG_ICC_REJECT: any colour metadata is IMG_PROFILE.
  * In strip and convert mode, a profile that lcms2 cannot read or that does not fit the pixels
- * (an RGB profile on a grey JPEG) is stripped with a warning (IMG_ICC_STRIPPED_UNUSABLE).
+ * (an RGB profile on a grey JPEG) is stripped with a warning (IMG_ICC_STRIPPED_UNUSABLE); so is
+ * one larger than IMG_MAX_ICC_BYTES (the decoders do not read it) and one whose transform lcms2
+ * cannot build within a fixed budget (8 MiB, 4000 allocations; measuring sRGB takes about
+ * 450 kB): a few-kB profile whose CLUT claims 199 MB costs nothing.
  *
- * Owns nothing; thread-safe (lcms2 objects are created per call; no plugins are registered).
+ * Owns nothing; thread-safe (an lcms2 context is created per call, with a memory plugin that
+ * enforces the budget of the calling thread; no global plugins are registered).
  */
 #ifndef IMG_ICC_H
 #define IMG_ICC_H
