@@ -1,7 +1,9 @@
 /*
  * PNG decode and encode with libpng. Errors come back through a longjmp to the setjmp in the
  * function that started the libpng call; all state lives in a heap job struct, never in locals
- * changed after setjmp. libpng's default handlers print to stderr: ours stay silent.
+ * changed after setjmp. libpng's default handlers print to stderr: ours stay silent. Every
+ * ancillary chunk but iCCP (when the profile is wanted) is skipped unread by libpng, so that
+ * text chunks are neither inflated nor kept: a file costs its pixels and its bytes.
  */
 #include "img_internal.h"
 
@@ -20,8 +22,18 @@ struct png_job {
     png_infop pi;
     bool broken;
     unsigned char *row;
+    /* IDAT bytes read, and where they stood once the last row was decoded: what follows is
+     * the end of the zlib stream, which libpng inflates whole to check it. */
+    uint32_t height;
+    uint64_t idat;
+    uint64_t idat_at_end;
+    bool pixels_done;
     struct img_reader rd;
 };
+
+/* IDAT data allowed after the last row: the zlib stream's end is a few bytes; more is data
+ * no pixel needs, which libpng would still inflate (up to 1032 bytes per byte). */
+#define PNG_IDAT_TAIL_MAX (16u * 1024u)
 
 static void
 png_job_error(png_structp png, png_const_charp msg)
@@ -42,6 +54,21 @@ static void
 png_job_read(png_structp png, png_bytep data, size_t len)
 {
     struct png_job *job = png_get_io_ptr(png);
+    if ((png_get_io_state(png) & PNG_IO_MASK_LOC) == PNG_IO_CHUNK_DATA &&
+        png_get_io_chunk_type(png) == IMG_FOURCC('I', 'D', 'A', 'T')) {
+        /* libpng finishes the zlib stream from within the call that decodes the last row: past
+         * the last pass (interlaced) or the last row (not) */
+        if (!job->pixels_done && (png_get_current_pass_number(png) >= 7 ||
+                                  png_get_current_row_number(png) >= job->height)) {
+            job->pixels_done = true;
+            job->idat_at_end = job->idat;
+        }
+        job->idat += len;
+        if (job->pixels_done && job->idat - job->idat_at_end > PNG_IDAT_TAIL_MAX) {
+            job->fail = IMG_CORRUPT;
+            png_error(png, "image data past the last row");
+        }
+    }
     if (img_reader_read(&job->rd, data, len) < len) {
         job->fail = job->rd.io != IMG_OK ? IMG_IO : IMG_CORRUPT;
         png_error(png, "truncated");
@@ -81,6 +108,26 @@ png_take_icc(png_structp png, png_infop pi, struct png_job *job)
     job->px->icc_len = len;
 }
 
+/*
+ * What libpng may spend besides the pixels. By default it inflates every zTXt/iTXt chunk (up
+ * to 8 MB each) and keeps every text chunk (up to 1000): a 2 MB file of zTXt chunks cost
+ * gigabytes. Here every chunk libpng knows, except the critical ones and tRNS, is discarded
+ * after its CRC is checked, unread (NEVER: no inflate, no copy); iCCP alone is processed when
+ * want_icc, its inflated profile capped at IMG_MAX_ICC_BYTES (a larger one is dropped with a
+ * warning, so the image decodes without it). The cache limit bounds what is kept should a
+ * chunk still be stored.
+ */
+static void
+png_job_bound(png_structp png, bool want_icc)
+{
+    static const png_byte iccp[] = "iCCP";
+    png_set_keep_unknown_chunks(png, PNG_HANDLE_CHUNK_NEVER, NULL, -1);
+    if (want_icc)
+        png_set_keep_unknown_chunks(png, PNG_HANDLE_CHUNK_AS_DEFAULT, iccp, 1);
+    png_set_chunk_cache_max(png, 32);
+    png_set_chunk_malloc_max(png, IMG_MAX_ICC_BYTES);
+}
+
 static enum img_result
 png_decode_job(struct png_job *job, const struct img_info *info)
 {
@@ -99,6 +146,7 @@ png_decode_job(struct png_job *job, const struct img_info *info)
     }
     png_set_read_fn(png, job, png_job_read);
     png_set_user_limits(png, info->width, info->height); /* the file cannot grow past the probe */
+    png_job_bound(png, (info->colour & IMG_TAG_ICC) != 0);
     png_read_info(png, pi);
     png_take_icc(png, pi, job);
 
@@ -138,6 +186,7 @@ img_png_decode(const struct img_in *in, const struct img_info *info, struct img_
     if (job == NULL)
         return IMG_NOMEM;
     job->px = px;
+    job->height = info->height;
     img_reader_init(&job->rd, in, 0);
     enum img_result r = png_decode_job(job, info);
     free(job->rows);
@@ -156,6 +205,7 @@ img_png_rows_open(struct img_rows *rows, const struct img_info *info)
     if (job == NULL)
         return IMG_NOMEM;
     rows->job = job;
+    job->height = info->height;
     img_reader_init(&job->rd, &rows->in, 0);
     job->png = png_create_read_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
     if (job->png == NULL || (job->pi = png_create_info_struct(job->png)) == NULL)
@@ -168,6 +218,7 @@ img_png_rows_open(struct img_rows *rows, const struct img_info *info)
     }
     png_set_read_fn(png, job, png_job_read);
     png_set_user_limits(png, info->width, info->height);
+    png_job_bound(png, false); /* derivatives need no profile */
     png_read_info(png, pi);
     png_set_expand(png);
     png_set_scale_16(png);

@@ -148,3 +148,12 @@ target_include_directories(test_http_derive_cache PRIVATE ${PROJECT_SOURCE_DIR}/
 target_link_libraries(test_http_derive_cache PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS PkgConfig::SQLITE)
 target_compile_options(test_http_derive_cache PRIVATE -Wno-missing-field-initializers)
+
+# Hostile images (point 4 of the hostile-clients issue): metadata bombs uploaded with a write
+# token, the daemon's peak RSS bounded on upload and derivative; images from gen.c.
+idmat_http_test(test_http_hostile_images SOURCES test_hostile_images.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS hostile)
+target_include_directories(test_http_hostile_images PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_hostile_images PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initializers)
