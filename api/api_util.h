@@ -29,6 +29,27 @@ bool api_read_json(const struct api_request *req, struct api_response *res, cJSO
  * served (the writer prints its invalid UTF-8 as U+FFFD). Caller frees with cJSON_Delete. */
 cJSON *api_stored_json(const char *text);
 
+/* A growing text an answer is written into without building a tree (an envelope around a
+ * stored document, a page of the index). oom is set by the first allocation that fails; the
+ * text is then incomplete and must not be sent. */
+struct api_text {
+    char *p; /* NUL-terminated once anything was written; the caller frees (or takes) it */
+    size_t len, cap;
+    bool oom;
+};
+void api_text_put(struct api_text *t, const char *s, size_t n);
+void api_text_puts(struct api_text *t, const char *s);
+void api_text_printf(struct api_text *t, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+/* s as a JSON string, quoted and escaped. */
+void api_text_string(struct api_text *t, const char *s);
+/* A JSON text this server stored, spliced in as it is: it is already the canonical compact
+ * print. A row that is not valid UTF-8 (written before the reader was strict) is read and
+ * printed again, as api_stored_json() does, so that the answer stays valid JSON. NULL: null. */
+void api_text_stored(struct api_text *t, const char *stored);
+/* Answers status with t as application/json (taking t->p), or 503 when t->oom. */
+void api_answer_text(struct api_response *res, int status, struct api_text *t);
+
 /* Validates a {name} path parameter (R-NAME-1) of something to be read, changed or deleted;
  * answers 404 and returns false when it is not a valid name (nothing by that name can exist).
  * *out points into the request. */

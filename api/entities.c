@@ -48,25 +48,96 @@ document_of(const struct db_entity *e)
     return doc;
 }
 
-static cJSON *
-envelope(const char *project, const struct db_entity *e)
+/* The stored text t as canonical JSON: itself, or for a row that is not valid UTF-8 a new
+ * print (see api_text_stored). Either *tmp is NULL and the text is stored, or the caller frees
+ * *tmp. NULL when memory is short. */
+static const char *
+canonical(const char *stored, char **tmp)
 {
-    char t[32], self[300];
-    cJSON *env = cJSON_CreateObject();
-    cJSON_AddStringToObject(env, "kind", db_kind_name(e->kind));
-    cJSON_AddStringToObject(env, "name", e->name);
-    cJSON_AddNumberToObject(env, "revision", (double)e->revision);
-    api_time(t, sizeof t, e->created_at);
-    cJSON_AddStringToObject(env, "created_at", t);
-    api_time(t, sizeof t, e->updated_at);
-    cJSON_AddStringToObject(env, "updated_at", t);
-    cJSON_AddItemToObject(env, "document", document_of(e));
-    cJSON *w = api_stored_json(e->warnings);
-    cJSON_AddItemToObject(env, "warnings", w ? w : cJSON_CreateArray());
-    cJSON *links = cJSON_AddObjectToObject(env, "links");
+    *tmp = NULL;
+    struct api_text t = {0};
+    if (stored == NULL || idm_json_utf8_valid(stored, strlen(stored)))
+        return stored;
+    api_text_stored(&t, stored);
+    if (t.oom) {
+        free(t.p);
+        return NULL;
+    }
+    *tmp = t.p;
+    return t.p;
+}
+
+/* Appends the members of the object text obj after what t holds (the opening brace and at
+ * least one member already written), then the closing brace. */
+static void
+splice_members(struct api_text *t, const char *obj)
+{
+    const char *p = obj ? obj + strspn(obj, " \t\r\n") : "";
+    if (*p != '{') { /* not an object: nothing to add */
+        api_text_puts(t, "}");
+        return;
+    }
+    p += 1 + strspn(p + 1, " \t\r\n");
+    if (*p != '}')
+        api_text_puts(t, ",");
+    api_text_puts(t, p);
+}
+
+/* The envelope of e as JSON text, without its closing brace (the caller may add members):
+ * the stored document and warnings are spliced in as text, never parsed; extra (a JSON array,
+ * may be NULL) is appended to the warnings. */
+static void
+envelope_text(struct api_text *t, const char *project, const struct db_entity *e,
+              const cJSON *extra)
+{
+    char ts[32], self[300], *tmp = NULL;
+    api_text_puts(t, "{\"kind\":");
+    api_text_string(t, db_kind_name(e->kind));
+    api_text_puts(t, ",\"name\":");
+    api_text_string(t, e->name);
+    api_text_printf(t, ",\"revision\":%lld", (long long)e->revision);
+    api_time(ts, sizeof ts, e->created_at);
+    api_text_puts(t, ",\"created_at\":");
+    api_text_string(t, ts);
+    api_time(ts, sizeof ts, e->updated_at);
+    api_text_puts(t, ",\"updated_at\":");
+    api_text_string(t, ts);
+    api_text_puts(t, ",\"document\":{\"Name\":");
+    api_text_string(t, e->name);
+    const char *doc = canonical(e->doc, &tmp);
+    if (doc == NULL && e->doc != NULL)
+        t->oom = true;
+    splice_members(t, doc);
+    free(tmp);
+
+    api_text_puts(t, ",\"warnings\":");
+    const char *w = canonical(e->warnings, &tmp);
+    if (w == NULL && e->warnings != NULL)
+        t->oom = true;
+    const char *wp = w ? w + strspn(w, " \t\r\n") : "";
+    char *more = extra && extra->child ? idm_json_print(extra, NULL) : NULL;
+    if (extra && extra->child && more == NULL)
+        t->oom = true;
+    if (*wp != '[') {
+        api_text_puts(t, more ? more : "[]");
+    } else if (more == NULL) {
+        api_text_puts(t, wp);
+    } else {
+        size_t wl = strlen(wp);
+        while (wl > 0 && wp[wl - 1] != ']')
+            wl--;
+        bool empty = wl > 0 && wp[1 + strspn(wp + 1, " \t\r\n")] == ']';
+        api_text_put(t, wp, wl > 0 ? wl - 1 : 0); /* without its ']' */
+        if (!empty)
+            api_text_puts(t, ",");
+        api_text_puts(t, more + 1); /* without its '[' */
+    }
+    free(more);
+    free(tmp);
     snprintf(self, sizeof self, "/v1/projects/%s/%s/%s", project, kind_paths[e->kind], e->name);
-    cJSON_AddStringToObject(links, "self", self);
-    return env;
+    api_text_puts(t, ",\"links\":{\"self\":");
+    api_text_string(t, self);
+    api_text_puts(t, "}");
 }
 
 static bool
@@ -171,19 +242,44 @@ gather_image(void *arg, const char *role, const char *texture, int64_t revision,
     }
 }
 
-/* Warnings that depend on the images of the textures a material or metamaterial names (a map
- * its texture lacks, R-TEX-5; Diffuse far from the diffuse image's mean, R-PAR-1), added to
- * env's warnings on every read, since images may arrive after the entity. One query. Returns
- * the largest revision of the referenced textures (0: none), for the ETag. */
-static int64_t
-add_image_warnings(struct api_request *req, const struct db_entity *e, cJSON *env)
+/* The members of a stored material or metamaterial that read-time warnings look at (the map
+ * parameters and Diffuse), picked out of its text without building the rest: a document with
+ * a million Extensions members costs no more to warn about than one without. NULL when there
+ * are none or the text cannot be read so. Caller frees with cJSON_Delete. */
+static cJSON *
+hint_members(const struct db_entity *e)
 {
+    const char *names[IDM_MAP_COUNT + 1];
+    size_t n = 0;
+    for (size_t i = 0; i < IDM_MAP_COUNT; i++)
+        names[n++] = idm_map_param(i);
+    names[n++] = "Diffuse";
+    /* a map parameter is a string, Diffuse an object of three numbers */
+    const struct idm_json_limits limits = {.max_depth = 4, .max_nodes = 256};
+    cJSON *doc = NULL;
+    if (e->doc == NULL ||
+        idm_json_pick(e->doc, strlen(e->doc), names, n, &limits, &doc, NULL) != IDM_JSON_OK)
+        return NULL;
+    return doc;
+}
+
+/* Warnings that depend on the images of the textures a material or metamaterial names (a map
+ * its texture lacks, R-TEX-5; Diffuse far from the diffuse image's mean, R-PAR-1), computed on
+ * every read, since images may arrive after the entity. One query. *found: the warnings (a
+ * JSON array, caller frees; NULL when none). Returns the largest revision of the referenced
+ * textures (0: none), for the ETag. */
+static int64_t
+image_warnings(struct api_request *req, const struct db_entity *e, cJSON **found)
+{
+    *found = NULL;
     if (e->kind != DB_MATERIAL && e->kind != DB_METAMATERIAL)
         return 0;
-    const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
-    struct image_facts *f = calloc(1, sizeof *f);
-    if (f == NULL)
+    cJSON *doc = hint_members(e);
+    struct image_facts *f = doc ? calloc(1, sizeof *f) : NULL;
+    if (f == NULL) {
+        cJSON_Delete(doc);
         return 0;
+    }
     for (size_t i = 0; i < IDM_MAP_COUNT; i++) {
         const char *param = idm_map_param(i);
         const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, param);
@@ -194,18 +290,13 @@ add_image_warnings(struct api_request *req, const struct db_entity *e, cJSON *en
     if (f->n > 0 && db_images_referenced(req->ctx->db, e->id, gather_image, f) == DB_OK) {
         struct idm_report report;
         idm_report_init(&report, 0);
-        cJSON *warnings = cJSON_GetObjectItemCaseSensitive(env, "warnings");
-        cJSON *found = NULL;
-        if (idm_image_hints(doc, f->facts, f->n, "", &report) == IDM_OK &&
-            (found = api_issues_json(&report, IDM_WARNING)) != NULL) {
-            while (found->child != NULL)
-                cJSON_AddItemToArray(warnings, cJSON_DetachItemViaPointer(found, found->child));
-        }
-        cJSON_Delete(found);
+        if (idm_image_hints(doc, f->facts, f->n, "", &report) == IDM_OK)
+            *found = api_issues_json(&report, IDM_WARNING);
         idm_report_cleanup(&report);
         revision = f->max_revision;
     }
     free(f);
+    cJSON_Delete(doc);
     return revision;
 }
 
@@ -222,30 +313,45 @@ api_entity_get(struct api_request *req, struct api_response *res)
     }
     const char *resolved_q = api_query(req, "resolved");
     bool resolved = resolved_q && (strcmp(resolved_q, "true") == 0 || strcmp(resolved_q, "1") == 0);
-    cJSON *env = envelope(p.name, &e);
     char etag[64];
     api_etag(req->ctx, etag, sizeof etag, p.id, e.revision);
-    int64_t trev = add_image_warnings(req, &e, env);
+    cJSON *found = NULL;
+    int64_t trev = image_warnings(req, &e, &found);
     if (trev > 0) /* the warnings change with the images of the textures */
         api_etag_extend(req->ctx, etag, sizeof etag, 't', trev);
+    cJSON *doc = NULL, *meta = NULL, *view = NULL;
     if (resolved && e.kind == DB_MATERIAL) {
-        const cJSON *doc = cJSON_GetObjectItemCaseSensitive(env, "document");
+        /* the one read that needs the document as a tree: merging it with its metamaterial */
+        doc = document_of(&e);
         int64_t mrev = 0;
-        cJSON *meta = metamaterial_of(req, &p, doc, &mrev);
-        cJSON *view = NULL;
-        if (idm_material_resolve(doc, meta, &view) == IDM_OK)
-            cJSON_AddItemToObject(env, "resolved", view);
-        cJSON_Delete(meta);
+        meta = metamaterial_of(req, &p, doc, &mrev);
+        if (idm_material_resolve(doc, meta, &view) != IDM_OK)
+            view = NULL;
         /* the view changes with the metamaterial too */
         api_etag_extend(req->ctx, etag, sizeof etag, 'm', mrev);
     }
     if (api_not_modified(req, etag)) {
-        cJSON_Delete(env);
         api_answer_not_modified(res, etag);
     } else {
-        api_json(res, 200, env);
-        api_header_add(res, "ETag", etag);
+        struct api_text t = {0};
+        envelope_text(&t, p.name, &e, found);
+        char *printed = view ? idm_json_print(view, NULL) : NULL;
+        if (view != NULL && printed == NULL)
+            t.oom = true;
+        if (printed != NULL) {
+            api_text_puts(&t, ",\"resolved\":");
+            api_text_puts(&t, printed);
+        }
+        free(printed);
+        api_text_puts(&t, "}");
+        api_answer_text(res, 200, &t);
+        if (res->status == 200)
+            api_header_add(res, "ETag", etag);
     }
+    cJSON_Delete(found);
+    cJSON_Delete(doc);
+    cJSON_Delete(meta);
+    cJSON_Delete(view);
     db_entity_cleanup(&e);
     db_project_cleanup(&p);
 }
@@ -387,7 +493,14 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
     case DB_OK: {
         char etag[48], location[300];
         api_etag(req->ctx, etag, sizeof etag, p->id, e.revision);
-        api_json(res, created ? 201 : 200, envelope(p->name, &e));
+        struct api_text t = {0};
+        envelope_text(&t, p->name, &e, NULL);
+        api_text_puts(&t, "}");
+        api_answer_text(res, created ? 201 : 200, &t);
+        if (res->status != 201 && res->status != 200) {
+            db_entity_cleanup(&e);
+            break;
+        }
         api_header_add(res, "ETag", etag);
         if (created) {
             snprintf(location, sizeof location, "/v1/projects/%s/%s/%s", p->name, kind_paths[kind],
@@ -600,7 +713,8 @@ out:
 struct list_ctx {
     struct api_request *req;
     const char *project;
-    cJSON *items;
+    struct api_text items; /* the envelopes so far, comma-separated */
+    size_t n;
     char last[DB_NAME_MAX + 1];
 };
 
@@ -608,9 +722,13 @@ static void
 list_one(void *arg, const struct db_entity *e)
 {
     struct list_ctx *c = arg;
-    cJSON *env = envelope(c->project, e);
-    add_image_warnings(c->req, e, env);
-    cJSON_AddItemToArray(c->items, env);
+    cJSON *found = NULL;
+    image_warnings(c->req, e, &found);
+    if (c->n++ > 0)
+        api_text_puts(&c->items, ",");
+    envelope_text(&c->items, c->project, e, found);
+    api_text_puts(&c->items, "}");
+    cJSON_Delete(found);
     snprintf(c->last, sizeof c->last, "%s", e->name);
 }
 
@@ -629,19 +747,29 @@ api_entity_list(struct api_request *req, struct api_response *res)
     }
     if (!api_page_params(req, res, &page))
         goto out;
-    struct list_ctx c = {.req = req, .project = p.name, .items = cJSON_CreateArray()};
+    struct list_ctx c = {.req = req, .project = p.name};
+    api_text_puts(&c.items, "{\"items\":[");
     bool more = false;
     enum db_result r =
         db_entity_list(req->ctx->db, p.id, route_kind(req), page.has_after ? page.after : NULL, q,
                        page.limit, list_one, &c, &more);
     if (r != DB_OK) {
-        cJSON_Delete(c.items);
+        free(c.items.p);
         api_db_failure(res, r);
         goto out;
     }
-    char base[300];
-    snprintf(base, sizeof base, "/v1/projects/%s/%s", p.name, kind_paths[route_kind(req)]);
-    api_answer_page(res, c.items, more, c.last, base, &page, q);
+    api_text_puts(&c.items, "],\"next\":");
+    if (more) {
+        char cursor[200], next[600];
+        api_cursor(c.last, cursor, sizeof cursor);
+        snprintf(next, sizeof next, "/v1/projects/%s/%s?limit=%zu&cursor=%s%s%s", p.name,
+                 kind_paths[route_kind(req)], page.limit, cursor, q ? "&q=" : "", q ? q : "");
+        api_text_string(&c.items, next);
+    } else {
+        api_text_puts(&c.items, "null");
+    }
+    api_text_puts(&c.items, "}");
+    api_answer_text(res, 200, &c.items);
 out:
     db_project_cleanup(&p);
 }

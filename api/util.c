@@ -6,6 +6,7 @@
 #include "idm_name.h"
 
 #include <inttypes.h>
+#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -132,6 +133,125 @@ api_stored_json(const char *text)
     if (f != IDM_JSON_OK && f != IDM_JSON_NOMEM)
         doc = cJSON_ParseWithLength(text, len);
     return doc;
+}
+
+static bool
+text_reserve(struct api_text *t, size_t more)
+{
+    if (t->oom)
+        return false;
+    if (t->len + more + 1 <= t->cap)
+        return true;
+    size_t cap = t->cap ? t->cap : 256;
+    while (cap < t->len + more + 1) {
+        if (cap > SIZE_MAX / 2) {
+            t->oom = true;
+            return false;
+        }
+        cap *= 2;
+    }
+    char *grown = realloc(t->p, cap);
+    if (grown == NULL) {
+        t->oom = true;
+        return false;
+    }
+    t->p = grown;
+    t->cap = cap;
+    return true;
+}
+
+void
+api_text_put(struct api_text *t, const char *s, size_t n)
+{
+    if (!text_reserve(t, n))
+        return;
+    memcpy(t->p + t->len, s, n);
+    t->len += n;
+    t->p[t->len] = '\0';
+}
+
+void
+api_text_puts(struct api_text *t, const char *s)
+{
+    api_text_put(t, s, strlen(s));
+}
+
+void
+api_text_printf(struct api_text *t, const char *fmt, ...)
+{
+    char small[512];
+    va_list ap;
+    va_start(ap, fmt);
+    int n = vsnprintf(small, sizeof small, fmt, ap);
+    va_end(ap);
+    if (n < 0) {
+        t->oom = true;
+        return;
+    }
+    if ((size_t)n < sizeof small) {
+        api_text_put(t, small, (size_t)n);
+        return;
+    }
+    if (!text_reserve(t, (size_t)n))
+        return;
+    va_start(ap, fmt);
+    vsnprintf(t->p + t->len, (size_t)n + 1, fmt, ap);
+    va_end(ap);
+    t->len += (size_t)n;
+}
+
+void
+api_text_string(struct api_text *t, const char *s)
+{
+    cJSON str = {.type = cJSON_String, .valuestring = (char *)(s ? s : "")};
+    size_t n = 0;
+    char *q = idm_json_print(&str, &n);
+    if (q == NULL) {
+        t->oom = true;
+        return;
+    }
+    api_text_put(t, q, n);
+    free(q);
+}
+
+void
+api_text_stored(struct api_text *t, const char *stored)
+{
+    if (stored == NULL) {
+        api_text_puts(t, "null");
+        return;
+    }
+    size_t len = strlen(stored);
+    if (idm_json_utf8_valid(stored, len)) {
+        api_text_put(t, stored, len);
+        return;
+    }
+    cJSON *doc = api_stored_json(stored);
+    size_t n = 0;
+    char *printed = doc ? idm_json_print(doc, &n) : NULL;
+    cJSON_Delete(doc);
+    if (printed == NULL)
+        t->oom = true;
+    else
+        api_text_put(t, printed, n);
+    free(printed);
+}
+
+void
+api_answer_text(struct api_response *res, int status, struct api_text *t)
+{
+    if (t->oom || t->p == NULL) {
+        free(t->p);
+        *t = (struct api_text){0};
+        api_db_failure(res, DB_NOMEM);
+        return;
+    }
+    free(res->body);
+    res->status = status;
+    res->content_type = "application/json";
+    res->body = t->p;
+    res->body_len = t->len;
+    *t = (struct api_text){0};
 }
 
 void

@@ -966,3 +966,122 @@ idm_json_print(const cJSON *item, size_t *len)
         *len = b.len - 1;
     return b.b;
 }
+
+/* ---- picking members without building the rest ---------------------------------------- */
+
+static const char *
+pick_space(const char *p, const char *end)
+{
+    while (p < end && (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r'))
+        p++;
+    return p;
+}
+
+/* Past the string that starts at p (at its '"'); NULL when it does not end. */
+static const char *
+pick_string_end(const char *p, const char *end)
+{
+    for (p++; p < end; p++) {
+        if (*p == '\\')
+            p++;
+        else if (*p == '"')
+            return p + 1;
+    }
+    return NULL;
+}
+
+/* Past the value that starts at p; NULL when it cannot be skipped. Only brackets and strings
+ * are followed: the value's own syntax is checked when it is picked, not when it is skipped. */
+static const char *
+pick_value_end(const char *p, const char *end)
+{
+    if (p >= end)
+        return NULL;
+    if (*p == '"')
+        return pick_string_end(p, end);
+    if (*p != '{' && *p != '[') {
+        while (p < end && *p != ',' && *p != '}' && *p != ']' && *p != ' ' && *p != '\t' &&
+               *p != '\n' && *p != '\r')
+            p++;
+        return p;
+    }
+    size_t depth = 0;
+    while (p < end) {
+        if (*p == '"') {
+            p = pick_string_end(p, end);
+            if (p == NULL)
+                return NULL;
+            continue;
+        }
+        if (*p == '{' || *p == '[')
+            depth++;
+        else if ((*p == '}' || *p == ']') && --depth == 0)
+            return p + 1;
+        p++;
+    }
+    return NULL;
+}
+
+enum idm_json_fault
+idm_json_pick(const char *text, size_t len, const char *const *names, size_t n,
+              const struct idm_json_limits *limits, cJSON **out, struct idm_json_error *err)
+{
+    *out = NULL;
+    const char *p = pick_space(text, text + len), *end = text + len;
+    if (p >= end || *p != '{')
+        return IDM_JSON_SYNTAX;
+    cJSON *obj = cJSON_CreateObject();
+    if (obj == NULL)
+        return IDM_JSON_NOMEM;
+    p = pick_space(p + 1, end);
+    if (p < end && *p == '}')
+        p = NULL; /* empty: done */
+    while (p != NULL) {
+        if (p >= end || *p != '"')
+            goto syntax;
+        const char *name = p + 1, *name_end = pick_string_end(p, end);
+        if (name_end == NULL)
+            goto syntax;
+        size_t name_len = (size_t)(name_end - 1 - name);
+        p = pick_space(name_end, end);
+        if (p >= end || *p != ':')
+            goto syntax;
+        const char *value = pick_space(p + 1, end), *value_end = pick_value_end(value, end);
+        if (value_end == NULL)
+            goto syntax;
+        for (size_t i = 0; i < n; i++) {
+            if (strlen(names[i]) != name_len || memcmp(names[i], name, name_len) != 0 ||
+                memchr(name, '\\', name_len) != NULL)
+                continue;
+            cJSON *v = NULL;
+            enum idm_json_fault f =
+                idm_json_parse(value, (size_t)(value_end - value), limits, &v, err);
+            if (f != IDM_JSON_OK) {
+                cJSON_Delete(obj);
+                return f;
+            }
+            if (cJSON_GetObjectItemCaseSensitive(obj, names[i]) != NULL ||
+                !cJSON_AddItemToObject(obj, names[i], v)) {
+                cJSON_Delete(v); /* a second member of that name: the first stands */
+                if (cJSON_GetObjectItemCaseSensitive(obj, names[i]) == NULL) {
+                    cJSON_Delete(obj);
+                    return IDM_JSON_NOMEM;
+                }
+            }
+            break;
+        }
+        p = pick_space(value_end, end);
+        if (p < end && *p == ',') {
+            p = pick_space(p + 1, end);
+        } else if (p < end && *p == '}') {
+            p = NULL;
+        } else {
+            goto syntax;
+        }
+    }
+    *out = obj;
+    return IDM_JSON_OK;
+syntax:
+    cJSON_Delete(obj);
+    return IDM_JSON_SYNTAX;
+}

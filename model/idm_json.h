@@ -64,6 +64,18 @@ const char *idm_json_rule(enum idm_json_fault fault);
  * in a string, for text that arrives another way (a command-line argument). */
 bool idm_json_utf8_valid(const char *s, size_t len);
 
+/* Reads only some top-level members of a JSON object: the members of text (len bytes, an
+ * object) whose names are among names[0..n-1] are parsed (within limits) into a new object
+ * *out, in text order; every other member is skipped without building anything, so that the
+ * cost is that of the members picked, however large the rest of the document is. Meant for
+ * text this server printed (a stored document): a member name with an escape never matches.
+ * IDM_JSON_SYNTAX when text is not an object or cannot be skipped through; a picked value's
+ * own fault as idm_json_parse reports it (err's offset relative to that value). Caller frees
+ * *out with cJSON_Delete. */
+enum idm_json_fault idm_json_pick(const char *text, size_t len, const char *const *names, size_t n,
+                                  const struct idm_json_limits *limits, cJSON **out,
+                                  struct idm_json_error *err);
+
 /* Prints item compactly. Returns a malloc'd NUL-terminated string (caller frees with free()),
  * its length in *len when len is not NULL; NULL when out of memory or item is NULL. Invalid
  * UTF-8 in a string of the tree is printed as U+FFFD, NaN and infinities as null, so that the
