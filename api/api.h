@@ -155,9 +155,20 @@ struct api_response {
     bool fd_set;
     int fd;
     uint64_t fd_offset, fd_length;
+    /* alternatively a body made while it is sent, of unknown length (sent chunked): read()
+     * writes up to max bytes of it at pos into buf and returns how many, 0 never, API_READ_END
+     * at its end, API_READ_ERROR to abort the answer (the connection is closed, so that the
+     * client sees a truncated body, never a wrong one). It is called on an I/O thread, one
+     * call at a time; free(read_cls) is called once when the answer is done or dropped. The
+     * response owns read_cls while read is set. */
+    ssize_t (*read)(void *read_cls, uint64_t pos, char *buf, size_t max);
+    void (*read_free)(void *read_cls);
+    void *read_cls;
     struct api_header headers[API_MAX_HEADERS];
     size_t n_headers;
 };
+#define API_READ_END ((ssize_t)-1)
+#define API_READ_ERROR ((ssize_t)-2)
 
 /* --- routing ------------------------------------------------------------------------- */
 

@@ -14,42 +14,125 @@
 #include <stdlib.h>
 #include <string.h>
 
-struct collect {
-    struct idm_index_entry *entries;
-    cJSON **docs;
-    size_t n, cap;
-    bool nomem;
+/* GET streams the index entity by entity: a page of entities is read from the db and written
+ * as text only when the client has taken the previous one, so memory is bounded by a page,
+ * not by the project. Every page is read with the project's revision; when that is no longer
+ * the revision of the ETag sent, the project changed while it was being sent, and the answer
+ * is cut off (the connection closed) rather than finished with a mix of two revisions. */
+#define INDEX_PAGE 64           /* entities read at once */
+#define INDEX_PIECE (64 * 1024) /* text prepared before the client gets it */
+
+struct index_stream {
+    const struct api_ctx *ctx;
+    int64_t project_id, revision;
+    char project[DB_NAME_MAX + 1];
+    int kind; /* the array being written; IDM_KIND_COUNT once they all are */
+    size_t in_kind;
+    char after[DB_NAME_MAX + 1];
+    bool has_after, done;
+    struct api_text text; /* prepared, from off on not yet sent */
+    size_t off;
 };
 
 static void
-collect_one(void *arg, const struct db_entity *e)
+stream_entity(void *arg, const struct db_entity *e)
 {
-    struct collect *c = arg;
-    if (c->n == c->cap) {
-        size_t cap = c->cap ? c->cap * 2 : 256;
-        struct idm_index_entry *ge = realloc(c->entries, cap * sizeof *ge);
-        if (ge != NULL)
-            c->entries = ge;
-        cJSON **gd = realloc(c->docs, cap * sizeof *gd);
-        if (gd != NULL)
-            c->docs = gd;
-        if (ge == NULL || gd == NULL) {
-            c->nomem = true;
-            return;
+    struct index_stream *s = arg;
+    struct api_text *t = &s->text;
+    api_text_puts(t, s->in_kind++ > 0 ? ",{\"Name\":" : "{\"Name\":");
+    api_text_string(t, e->name);
+    /* the stored document is the canonical print without Name: its members follow Name */
+    struct api_text doc = {0};
+    api_text_stored(&doc, e->doc);
+    const char *p = doc.p ? doc.p + strspn(doc.p, " \t\r\n") : "";
+    if (doc.oom)
+        t->oom = true;
+    if (*p == '{') {
+        p += 1 + strspn(p + 1, " \t\r\n");
+        if (*p != '}')
+            api_text_puts(t, ",");
+        api_text_puts(t, p);
+    } else {
+        api_text_puts(t, "}");
+    }
+    free(doc.p);
+    snprintf(s->after, sizeof s->after, "%s", e->name);
+    s->has_after = true;
+}
+
+/* Prepares the next piece of text; false when the answer must be cut off. */
+static bool
+stream_fill(struct index_stream *s)
+{
+    if (s->off == s->text.len)
+        s->text.len = s->off = 0;
+    struct api_text *t = &s->text;
+    int64_t revision = 0;
+    bool more = false;
+    enum db_result r;
+    while (!s->done && t->len - s->off < INDEX_PIECE && !t->oom) {
+        if (s->kind < IDM_KIND_COUNT) {
+            r = db_entity_page(s->ctx->db, s->project_id, (enum db_kind)s->kind,
+                               s->has_after ? s->after : NULL, INDEX_PAGE, stream_entity, s, &more,
+                               &revision, NULL);
+            if (r != DB_OK || revision != s->revision)
+                return false;
+            if (more)
+                continue;
+            api_text_puts(t, "]");
+            s->kind++;
+            s->in_kind = 0;
+            s->has_after = false;
+            if (s->kind < IDM_KIND_COUNT) {
+                api_text_puts(t, ",");
+                api_text_string(t, idm_kind_key((enum idm_kind)s->kind));
+                api_text_puts(t, ":[");
+            }
+            continue;
         }
-        c->cap = cap;
+        char *extensions = NULL;
+        r = db_entity_page(s->ctx->db, s->project_id, DB_MATERIAL, NULL, 0, stream_entity, s, &more,
+                           &revision, &extensions);
+        if (r != DB_OK || revision != s->revision) {
+            free(extensions);
+            return false;
+        }
+        if (extensions != NULL) {
+            api_text_puts(t, ",\"Extensions\":");
+            api_text_stored(t, extensions);
+            free(extensions);
+        }
+        api_text_puts(t, "}");
+        s->done = true;
     }
-    cJSON *doc = api_stored_json(e->doc);
-    char *name = strdup(e->name);
-    if (doc == NULL || name == NULL) {
-        cJSON_Delete(doc);
-        free(name);
-        c->nomem = true;
-        return;
+    return !t->oom;
+}
+
+static ssize_t
+stream_read(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    (void)pos; /* read in order, once */
+    struct index_stream *s = cls;
+    while (s->off == s->text.len) {
+        if (s->done)
+            return API_READ_END;
+        if (!stream_fill(s))
+            return API_READ_ERROR;
     }
-    c->docs[c->n] = doc;
-    c->entries[c->n] = (struct idm_index_entry){(enum idm_kind)e->kind, name, doc};
-    c->n++;
+    size_t n = s->text.len - s->off;
+    if (n > max)
+        n = max;
+    memcpy(buf, s->text.p + s->off, n);
+    s->off += n;
+    return (ssize_t)n;
+}
+
+static void
+stream_free(void *cls)
+{
+    struct index_stream *s = cls;
+    free(s->text.p);
+    free(s);
 }
 
 void
@@ -58,33 +141,41 @@ api_index_get(struct api_request *req, struct api_response *res)
     struct db_project p;
     if (!api_find_project(req, res, &p))
         return;
-    struct collect c = {0};
     int64_t revision = 0;
-    char *extensions = NULL;
-    cJSON *index = NULL;
-    enum db_result r = db_entity_all(req->ctx->db, p.id, collect_one, &c, &revision, &extensions);
+    bool more = false;
+    enum db_result r = db_entity_page(req->ctx->db, p.id, DB_MATERIAL, NULL, 0, NULL, NULL, &more,
+                                      &revision, NULL);
     char etag[48];
     api_etag(req->ctx, etag, sizeof etag, p.id, revision);
-    if (r != DB_OK || c.nomem) {
-        api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
+    struct index_stream *s = NULL;
+    if (r != DB_OK) {
+        api_db_failure(res, r);
     } else if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, etag);
-    } else if (idm_index_build(p.name, c.entries, c.n, &index) != IDM_OK) {
+    } else if ((s = calloc(1, sizeof *s)) == NULL) {
         api_db_failure(res, DB_NOMEM);
     } else {
-        cJSON *ext = extensions ? api_stored_json(extensions) : NULL;
-        if (ext != NULL)
-            cJSON_AddItemToObject(index, "Extensions", ext);
-        api_json(res, 200, index);
-        api_header_add(res, "ETag", etag);
+        *s = (struct index_stream){.ctx = req->ctx, .project_id = p.id, .revision = revision};
+        snprintf(s->project, sizeof s->project, "%s", p.name);
+        api_text_puts(&s->text, "{\"Version\":");
+        api_text_string(&s->text, IDM_INDEX_VERSION);
+        api_text_puts(&s->text, ",\"Project\":");
+        api_text_string(&s->text, p.name);
+        api_text_puts(&s->text, ",");
+        api_text_string(&s->text, idm_kind_key((enum idm_kind)0));
+        api_text_puts(&s->text, ":[");
+        if (s->text.oom) {
+            stream_free(s);
+            api_db_failure(res, DB_NOMEM);
+        } else {
+            res->status = 200;
+            res->content_type = "application/json";
+            res->read = stream_read;
+            res->read_free = stream_free;
+            res->read_cls = s;
+            api_header_add(res, "ETag", etag);
+        }
     }
-    for (size_t i = 0; i < c.n; i++) {
-        cJSON_Delete(c.docs[i]);
-        free((char *)c.entries[i].name);
-    }
-    free(c.entries);
-    free(c.docs);
-    free(extensions);
     db_project_cleanup(&p);
 }
 

@@ -186,6 +186,8 @@ api_response_cleanup(struct api_response *res)
     if (res->fd_set)
         close(res->fd);
     free(res->body);
+    if (res->read != NULL && res->read_free != NULL)
+        res->read_free(res->read_cls);
     for (size_t i = 0; i < res->n_headers; i++)
         free(res->headers[i].value);
     memset(res, 0, sizeof *res);

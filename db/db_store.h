@@ -162,6 +162,15 @@ enum db_result db_entity_list(struct db *db, int64_t project_id, enum db_kind ki
 enum db_result db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
                              int64_t *project_revision, char **extensions);
 
+/* A page of the project for reading it in pieces (the index, streamed): up to limit entities
+ * of kind whose names sort after `after` (NULL: from the start), in name order, and in the same
+ * read transaction the project's revision and, when extensions is not NULL, its root
+ * Extensions (as db_entity_all). A revision that differs from the previous page's says that
+ * the project changed in between. limit 0 reads only the revision (and extensions). */
+enum db_result db_entity_page(struct db *db, int64_t project_id, enum db_kind kind,
+                              const char *after, size_t limit, db_entity_fn *fn, void *arg,
+                              bool *more, int64_t *project_revision, char **extensions);
+
 /* One entity of a whole-project replacement. */
 struct db_index_item {
     enum db_kind kind;

@@ -663,6 +663,60 @@ db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
     return r;
 }
 
+enum db_result
+db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char *after,
+               size_t limit, db_entity_fn *fn, void *arg, bool *more, int64_t *project_revision,
+               char **extensions)
+{
+    *more = false;
+    if (extensions != NULL)
+        *extensions = NULL;
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_exec(c, "BEGIN");
+    if (r == DB_OK)
+        r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        int rc = sqlite3_step(st);
+        r = db_row_result(rc);
+        if (r == DB_OK) {
+            *project_revision = sqlite3_column_int64(st, 0);
+            if (extensions != NULL && sqlite3_column_type(st, 1) != SQLITE_NULL &&
+                (*extensions = dup_text(st, 1)) == NULL)
+                r = DB_NOMEM;
+        }
+        db_finish(st);
+        st = NULL;
+    }
+    if (r == DB_OK && limit > 0)
+        r = prepare(c,
+                    "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 AND kind = ?2 "
+                    "AND (?3 IS NULL OR name > ?3 COLLATE NOCASE) "
+                    "ORDER BY name COLLATE NOCASE LIMIT ?4",
+                    &st);
+    if (r == DB_OK && limit > 0) {
+        sqlite3_bind_int64(st, 1, project_id);
+        sqlite3_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
+        if (after != NULL)
+            sqlite3_bind_text(st, 3, after, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 4, (int64_t)limit + 1);
+        r = each_entity(st, limit, fn, arg, more);
+    }
+    db_finish(st);
+    if (!sqlite3_get_autocommit(c))
+        db_exec(c, "COMMIT");
+    db_reader_release(db, c);
+    if (r != DB_OK && extensions != NULL) {
+        free(*extensions);
+        *extensions = NULL;
+    }
+    return r;
+}
+
 /* ---- whole-project replacement ------------------------------------------------------------ */
 
 struct named {

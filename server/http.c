@@ -382,12 +382,61 @@ add_cors(struct srv_http *http, struct MHD_Connection *conn, struct MHD_Response
     MHD_add_response_header(resp, "Access-Control-Max-Age", "600");
 }
 
-/* Hands res to libmicrohttpd. Takes over res->body. */
+/* A body made while it is sent (api_response.read), and where to count its bytes for the
+ * access line: the request outlives every read, since libmicrohttpd reads no more once the
+ * request completed; the stream itself may outlive the request, and is freed by
+ * stream_free. */
+struct body_stream {
+    ssize_t (*read)(void *cls, uint64_t pos, char *buf, size_t max);
+    void (*free)(void *cls);
+    void *cls;
+    uint64_t *bytes_out;
+};
+
+static ssize_t
+stream_read(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    struct body_stream *s = cls;
+    ssize_t n = s->read(s->cls, pos, buf, max);
+    if (n == API_READ_END)
+        return MHD_CONTENT_READER_END_OF_STREAM;
+    if (n < 0)
+        return MHD_CONTENT_READER_END_WITH_ERROR;
+    *s->bytes_out += (uint64_t)n;
+    return n;
+}
+
+static void
+stream_free(void *cls)
+{
+    struct body_stream *s = cls;
+    if (s->free != NULL)
+        s->free(s->cls);
+    free(s);
+}
+
+/* Hands res to libmicrohttpd. Takes over res->body (and res->read_cls). */
 static enum MHD_Result
 send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_response *res)
 {
     struct MHD_Response *resp;
-    if (res->fd >= 0 && res->fd_set) { /* a stored file: sendfile(2) from its descriptor */
+    struct body_stream *stream = NULL;
+    bool streamed = res->read != NULL && res->status != 304 && res->status != 204;
+    if (streamed && (stream = malloc(sizeof *stream)) == NULL) {
+        resp = NULL; /* no memory for the stream: answered like any failure to respond */
+    } else if (streamed) {
+        *stream = (struct body_stream){res->read, res->read_free, res->read_cls, &r->bytes_out};
+        /* pieces of 32 KiB: what one read() may write at most */
+        resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 32 * 1024, stream_read, stream,
+                                                 stream_free);
+        if (resp != NULL) {
+            res->read = NULL; /* the stream owns read_cls now */
+            res->read_free = NULL;
+            res->read_cls = NULL;
+        } else {
+            free(stream);
+        }
+    } else if (res->fd >= 0 && res->fd_set) { /* a stored file: sendfile(2) from its descriptor */
         resp = MHD_create_response_from_fd_at_offset64(res->fd_length, res->fd,
                                                        (uint64_t)res->fd_offset);
         if (resp != NULL)
@@ -414,7 +463,7 @@ send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_res
     if (atomic_load(&r->http->stopping))
         MHD_add_response_header(resp, MHD_HTTP_HEADER_CONNECTION, "close");
     r->status = res->status;
-    r->bytes_out = res->body_len;
+    r->bytes_out = stream != NULL ? 0 : res->body_len; /* a stream counts as it is read */
     enum MHD_Result ret = MHD_queue_response(conn, (unsigned)res->status, resp);
     MHD_destroy_response(resp);
     r->queued = ret == MHD_YES;
