@@ -18,6 +18,7 @@
 
 struct db;
 struct api_derive_pool;
+struct api_json_pool;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -52,9 +53,15 @@ enum api_body {
 /* What every handler may read: built once at start-up, read-only afterwards. */
 struct api_ctx {
     struct db *db;
-    size_t max_json_bytes;     /* request body limit of JSON routes */
-    int max_json_depth;        /* nesting limit of JSON bodies */
-    size_t max_json_nodes;     /* most values in a JSON body (413 beyond); 0 = no limit */
+    size_t max_json_bytes; /* request body limit of JSON routes */
+    int max_json_depth;    /* nesting limit of JSON bodies */
+    size_t max_json_nodes; /* most values in a JSON body (413 beyond); 0 = no limit */
+    /* Largest stored document of one entity (its canonical print without Name; the index's
+     * root Extensions likewise): 413 R-API-ENTITY-SIZE beyond; 0 = no limit. */
+    size_t max_entity_bytes;
+    /* Where JSON bodies of API_JSON_POOL_MIN_BYTES and more are handled (off the HTTP
+     * threads, a bounded number at once); NULL: inline. */
+    struct api_json_pool *json_pool;
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;

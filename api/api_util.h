@@ -105,8 +105,14 @@ void api_answer_not_modified(struct api_response *res, const char *etag);
 void api_time(char *out, size_t outlen, int64_t unix_seconds);
 
 /* Answers a db failure that is not the caller's to explain: 503 for busy or out of memory
- * (with Retry-After), 500 otherwise. */
+ * (with Retry-After), 507 for a full disk (Retry-After) or a project at its limit
+ * (R-API-PROJECT-SIZE), 500 otherwise. */
 void api_db_failure(struct api_response *res, enum db_result r);
+
+/* True when a document of len bytes (its canonical print) may be stored; otherwise answers
+ * 413 R-API-ENTITY-SIZE at pointer (the entity's place in the body) and returns false. */
+bool api_entity_size_ok(const struct api_request *req, struct api_response *res, size_t len,
+                        const char *pointer);
 
 /* Answers 412 Precondition Failed (R-API-PRECONDITION) naming the If-Match header. */
 void api_precondition_failed(struct api_response *res);

@@ -18,6 +18,7 @@
 #include "db_derivatives.h"
 #include "db_images.h"
 #include "derive_pool.h"
+#include "json_pool.h"
 #include "img_derive.h"
 
 #include <stdio.h>
@@ -353,37 +354,58 @@ char *
 api_metrics_text(const struct api_ctx *ctx)
 {
     struct api_derive_stats *s = api_derive_pool_stats(ctx->derive);
-    char *text = malloc(2048);
+    char *text = malloc(4096);
     if (text == NULL)
         return NULL;
-    snprintf(text, 2048,
-             "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
-             "# TYPE idmatd_derive_computed_total counter\n"
-             "idmatd_derive_computed_total %llu\n"
-             "# HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.\n"
-             "# TYPE idmatd_derive_cache_hits_total counter\n"
-             "idmatd_derive_cache_hits_total %llu\n"
-             "# HELP idmatd_derive_joined_total Requests that joined a computation in progress "
-             "(single flight).\n"
-             "# TYPE idmatd_derive_joined_total counter\n"
-             "idmatd_derive_joined_total %llu\n"
-             "# HELP idmatd_derive_rejected_total Requests refused because the queue was full.\n"
-             "# TYPE idmatd_derive_rejected_total counter\n"
-             "idmatd_derive_rejected_total %llu\n"
-             "# HELP idmatd_derive_failed_total Derivative computations that failed.\n"
-             "# TYPE idmatd_derive_failed_total counter\n"
-             "idmatd_derive_failed_total %llu\n"
-             "# HELP idmatd_derive_queued Derivative jobs waiting for a worker.\n"
-             "# TYPE idmatd_derive_queued gauge\n"
-             "idmatd_derive_queued %u\n"
-             "# HELP idmatd_derive_running Derivative jobs being computed.\n"
-             "# TYPE idmatd_derive_running gauge\n"
-             "idmatd_derive_running %u\n",
-             (unsigned long long)atomic_load(&s->computed),
-             (unsigned long long)atomic_load(&s->hits), (unsigned long long)atomic_load(&s->joined),
-             (unsigned long long)atomic_load(&s->rejected),
-             (unsigned long long)atomic_load(&s->failed), atomic_load(&s->queued),
-             atomic_load(&s->running));
+    int n = snprintf(
+        text, 4096,
+        "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
+        "# TYPE idmatd_derive_computed_total counter\n"
+        "idmatd_derive_computed_total %llu\n"
+        "# HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.\n"
+        "# TYPE idmatd_derive_cache_hits_total counter\n"
+        "idmatd_derive_cache_hits_total %llu\n"
+        "# HELP idmatd_derive_joined_total Requests that joined a computation in progress "
+        "(single flight).\n"
+        "# TYPE idmatd_derive_joined_total counter\n"
+        "idmatd_derive_joined_total %llu\n"
+        "# HELP idmatd_derive_rejected_total Requests refused because the queue was full.\n"
+        "# TYPE idmatd_derive_rejected_total counter\n"
+        "idmatd_derive_rejected_total %llu\n"
+        "# HELP idmatd_derive_failed_total Derivative computations that failed.\n"
+        "# TYPE idmatd_derive_failed_total counter\n"
+        "idmatd_derive_failed_total %llu\n"
+        "# HELP idmatd_derive_queued Derivative jobs waiting for a worker.\n"
+        "# TYPE idmatd_derive_queued gauge\n"
+        "idmatd_derive_queued %u\n"
+        "# HELP idmatd_derive_running Derivative jobs being computed.\n"
+        "# TYPE idmatd_derive_running gauge\n"
+        "idmatd_derive_running %u\n",
+        (unsigned long long)atomic_load(&s->computed), (unsigned long long)atomic_load(&s->hits),
+        (unsigned long long)atomic_load(&s->joined), (unsigned long long)atomic_load(&s->rejected),
+        (unsigned long long)atomic_load(&s->failed), atomic_load(&s->queued),
+        atomic_load(&s->running));
+    if (ctx->json_pool != NULL && n > 0 && n < 4096) {
+        struct api_json_pool_stats *j = api_json_pool_stats(ctx->json_pool);
+        snprintf(text + n, 4096 - (size_t)n,
+                 "# HELP idmatd_json_parses_total Large JSON bodies handed to a parse worker.\n"
+                 "# TYPE idmatd_json_parses_total counter\n"
+                 "idmatd_json_parses_total %llu\n"
+                 "# HELP idmatd_json_parses_rejected_total Large JSON bodies refused because "
+                 "every parse worker was busy and the queue full.\n"
+                 "# TYPE idmatd_json_parses_rejected_total counter\n"
+                 "idmatd_json_parses_rejected_total %llu\n"
+                 "# HELP idmatd_json_parses_queued Large JSON bodies waiting for a parse worker.\n"
+                 "# TYPE idmatd_json_parses_queued gauge\n"
+                 "idmatd_json_parses_queued %u\n"
+                 "# HELP idmatd_json_parses_running Large JSON bodies being parsed, validated and "
+                 "stored.\n"
+                 "# TYPE idmatd_json_parses_running gauge\n"
+                 "idmatd_json_parses_running %u\n",
+                 (unsigned long long)atomic_load(&j->started),
+                 (unsigned long long)atomic_load(&j->rejected), atomic_load(&j->queued),
+                 atomic_load(&j->running));
+    }
     return text;
 }
 

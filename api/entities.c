@@ -480,6 +480,8 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         api_db_failure(res, DB_NOMEM);
         goto out;
     }
+    if (!api_entity_size_ok(req, res, strlen(text), ""))
+        goto out;
     struct db_entity e;
     struct db_conflict c;
     bool created = false;

@@ -208,6 +208,8 @@ struct item_build {
     cJSON **warnings;
     char **warning_texts;
     size_t n;
+    size_t max_doc;       /* ctx->max_entity_bytes */
+    size_t too_large_len; /* of the first document beyond it */
 };
 
 static void
@@ -231,7 +233,7 @@ item_build_free(struct item_build *b)
 /* Turns the validated index into db items: per entity its name, canonical document without
  * Name, references and own warnings (pointers relative to the entity). */
 static bool
-build_items(cJSON *index, const struct idm_report *report, struct item_build *b)
+build_items(cJSON *index, const struct idm_report *report, struct item_build *b, char too_large[64])
 {
     size_t total = 0, first[IDM_KIND_COUNT];
     for (int k = 0; k < IDM_KIND_COUNT; k++) {
@@ -294,6 +296,10 @@ build_items(cJSON *index, const struct idm_report *report, struct item_build *b)
             b->warning_texts[slot] = idm_json_print(b->warnings[slot], NULL);
             if (b->docs[slot] == NULL || b->warning_texts[slot] == NULL)
                 return false;
+            if (too_large[0] == '\0' && b->max_doc > 0 && strlen(b->docs[slot]) > b->max_doc) {
+                snprintf(too_large, 64, "%s", prefix);
+                b->too_large_len = strlen(b->docs[slot]);
+            }
             b->items[slot] = (struct db_index_item){
                 .kind = (enum db_kind)k,
                 .name = cJSON_GetObjectItemCaseSensitive(el, "Name")->valuestring,
@@ -350,12 +356,22 @@ api_index_put(struct api_request *req, struct api_response *res)
         api_answer_invalid(res, &report, detail);
         goto out;
     }
-    if (!build_items(index, &report, &b)) {
+    char too_large[64] = "";
+    b.max_doc = req->ctx->max_entity_bytes;
+    if (!build_items(index, &report, &b, too_large)) {
         api_db_failure(res, DB_NOMEM);
         goto out;
     }
+    if (too_large[0] != '\0' && !api_entity_size_ok(req, res, b.too_large_len, too_large))
+        goto out;
     const cJSON *ext = cJSON_GetObjectItemCaseSensitive(index, "Extensions");
     ext_text = ext ? idm_json_print(ext, NULL) : NULL;
+    if (ext != NULL && ext_text == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    if (ext_text != NULL && !api_entity_size_ok(req, res, strlen(ext_text), "/Extensions"))
+        goto out;
     struct db_conflict c;
     int64_t revision = 0;
     enum db_result r =

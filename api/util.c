@@ -616,9 +616,33 @@ api_db_failure(struct api_response *res, enum db_result r)
         api_header_add(res, "Retry-After", "60");
         return;
     }
+    if (r == DB_QUOTA) {
+        /* the project's own limit: it does not clear by waiting, so no Retry-After */
+        api_problem(res, 507, "R-API-PROJECT-SIZE",
+                    "the project would store more document bytes than its limit "
+                    "(--max-project-bytes); nothing was changed: delete or shrink entities "
+                    "first");
+        return;
+    }
     char detail[96];
     snprintf(detail, sizeof detail, "the database failed (%s)", db_result_name(r));
     api_problem(res, 500, NULL, detail);
+}
+
+bool
+api_entity_size_ok(const struct api_request *req, struct api_response *res, size_t len,
+                   const char *pointer)
+{
+    size_t max = req->ctx->max_entity_bytes;
+    if (max == 0 || len <= max)
+        return true;
+    char detail[200];
+    snprintf(detail, sizeof detail,
+             "this document takes %zu bytes stored (compact JSON, without Name), more than the "
+             "limit of %zu (--max-entity-bytes)",
+             len, max);
+    api_problem_at(res, 413, "R-API-ENTITY-SIZE", "pointer", pointer, detail);
+    return false;
 }
 
 void

@@ -26,6 +26,7 @@ struct db {
     sqlite3 **idle; /* reader connections not in use */
     size_t n_idle;
     size_t max_readers;
+    int64_t max_project_bytes;
 
     struct db_blobstore blobs;
 };
@@ -93,10 +94,17 @@ db_result_name(enum db_result r)
         [DB_ERROR] = "error",
         [DB_REFUSED] = "refused",
         [DB_FULL] = "no space left",
+        [DB_QUOTA] = "project too large",
     };
     if ((size_t)r < sizeof names / sizeof names[0] && names[r] != NULL)
         return names[r];
     return "unknown";
+}
+
+int64_t
+db_max_project_bytes(const struct db *db)
+{
+    return db->max_project_bytes;
 }
 
 enum db_result
@@ -306,6 +314,7 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     db->path = malloc(plen);
     db->busy_timeout_ms = opt.busy_timeout_ms > 0 ? opt.busy_timeout_ms : DEFAULT_BUSY_MS;
     db->max_readers = opt.max_readers > 0 ? opt.max_readers : DEFAULT_MAX_READERS;
+    db->max_project_bytes = opt.max_project_bytes > 0 ? opt.max_project_bytes : 0;
     db->idle = calloc(db->max_readers, sizeof *db->idle);
     pthread_mutex_init(&db->writer_lock, NULL);
     pthread_mutex_init(&db->pool_lock, NULL);

@@ -31,11 +31,15 @@ enum db_result {
     DB_ERROR,        /* anything else (a bug: SQL error, misuse) */
     DB_REFUSED,      /* the caller's check inside the write refused it (db_put_check) */
     DB_FULL,         /* no space left: the disk or the database file is full */
+    DB_QUOTA,        /* the write would take its project past max_project_bytes */
 };
 
 struct db_options {
     int busy_timeout_ms; /* how long a statement waits for a lock; 0 = 5000 */
     size_t max_readers;  /* reader connections kept open at most; 0 = 16 */
+    /* Most bytes of stored documents per project (entity documents and the index's root
+     * Extensions): a write that would grow a project past it fails with DB_QUOTA; 0 = none. */
+    int64_t max_project_bytes;
     /* The migrations to apply, in version order; NULL = db_embedded_migrations. */
     const struct db_migration *migrations;
     size_t n_migrations;

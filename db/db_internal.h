@@ -47,6 +47,9 @@ enum db_result db_exec(sqlite3 *conn, const char *sql);
 sqlite3 *db_write_begin(struct db *db, enum db_result *r);
 enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
 
+/* db_options.max_project_bytes (0: none). */
+int64_t db_max_project_bytes(const struct db *db);
+
 /* The blob store's part of struct db (blobs.c). */
 struct db_blobstore {
     char *root;           /* <data-dir>/blobs */

@@ -86,6 +86,40 @@ touch_project(sqlite3 *w, int64_t project_id, int64_t *revision)
     return r;
 }
 
+/* The bytes project_id stores: its documents and its index Extensions. */
+static enum db_result
+project_bytes(sqlite3 *w, int64_t project_id, int64_t *bytes)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(w,
+                               "SELECT doc_bytes + coalesce(length(CAST(extensions AS BLOB)), 0) "
+                               "FROM projects WHERE id = ?1",
+                               &st);
+    if (r != DB_OK)
+        return r;
+    sqlite3_bind_int64(st, 1, project_id);
+    int rc = sqlite3_step(st);
+    r = db_row_result(rc);
+    if (r == DB_OK)
+        *bytes = sqlite3_column_int64(st, 0);
+    db_finish(st);
+    return r;
+}
+
+/* After a write: DB_QUOTA when it grew the project (from before bytes) past the cap. A write
+ * that shrinks a project over the cap (one made before the cap was lowered) goes through. */
+static enum db_result
+check_quota(struct db *db, sqlite3 *w, int64_t project_id, int64_t before)
+{
+    int64_t cap = db_max_project_bytes(db), after = 0;
+    if (cap <= 0)
+        return DB_OK;
+    enum db_result r = project_bytes(w, project_id, &after);
+    if (r == DB_OK && after > cap && after > before)
+        r = DB_QUOTA;
+    return r;
+}
+
 /* ---- projects --------------------------------------------------------------------------- */
 
 void
@@ -471,7 +505,9 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = DB_PRECONDITION;
     }
     sqlite3_stmt *st = NULL;
-    int64_t now = (int64_t)time(NULL), id = exists ? cur.id : 0, rev = 0;
+    int64_t now = (int64_t)time(NULL), id = exists ? cur.id : 0, rev = 0, before = 0;
+    if (r == DB_OK)
+        r = project_bytes(w, project_id, &before);
     if (r == DB_OK)
         r = touch_project(w, project_id, &rev);
     if (r == DB_OK && exists) {
@@ -509,6 +545,8 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = exec_ids(w, "DELETE FROM refs WHERE from_id = ?1", id, 0);
     if (r == DB_OK)
         r = insert_refs(w, project_id, id, refs, n_refs, conflict);
+    if (r == DB_OK)
+        r = check_quota(db, w, project_id, before);
     if (r == DB_OK && check != NULL)
         r = run_check(w, id, check);
     if (r == DB_OK)
@@ -844,7 +882,9 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     if (r == DB_OK)
         r = prepare(
             w, "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (?1, ?2, ?3, ?4)", &ref);
-    int64_t now = (int64_t)time(NULL), rev = 0;
+    int64_t now = (int64_t)time(NULL), rev = 0, before = 0;
+    if (r == DB_OK)
+        r = project_bytes(w, project_id, &before);
     if (r == DB_OK && if_revision > 0) {
         r = project_revision(w, project_id, &rev);
         if (r == DB_OK && rev != if_revision)
@@ -944,6 +984,8 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
             r = db_result_of(sqlite3_step(ref));
         }
     }
+    if (r == DB_OK)
+        r = check_quota(db, w, project_id, before);
     db_finish(upd);
     db_finish(ins);
     db_finish(del);

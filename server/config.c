@@ -61,6 +61,20 @@ static const struct option_def options[] = {
              1073741824, "largest JSON request body in bytes (413 beyond)"),
     LONG_OPT("max-json-depth", "IDMATD_MAX_JSON_DEPTH", max_json_depth, "32", 4, 1000,
              "deepest nesting of a JSON request body"),
+    LONG_OPT("max-json-nodes", "IDMATD_MAX_JSON_NODES", max_json_nodes, "1000000", 1000, 100000000,
+             "most values (objects, arrays, scalars) in a JSON request body (413 beyond); each "
+             "costs about 100 bytes of memory while the body is read"),
+    LONG_OPT("max-entity-bytes", "IDMATD_MAX_ENTITY_BYTES", max_entity_bytes, "1048576", 1024,
+             1073741824,
+             "largest stored document of one entity, as printed canonically (413 beyond)"),
+    LONG_OPT("max-project-bytes", "IDMATD_MAX_PROJECT_BYTES", max_project_bytes, "268435456", 0,
+             (long)1 << 40,
+             "most bytes of stored documents in one project (507 beyond); 0 = no limit"),
+    LONG_OPT("max-parses", "IDMATD_MAX_PARSES", max_parses, "0", 0, 1024,
+             "JSON bodies of 64 KiB or more parsed, validated and stored at once, off the HTTP "
+             "threads; 0 = one per core"),
+    LONG_OPT("parse-queue", "IDMATD_PARSE_QUEUE", parse_queue, "64", 1, 100000,
+             "large JSON bodies that may wait for a parse worker (503 with Retry-After beyond)"),
     LONG_OPT("max-upload-bytes", "IDMATD_MAX_UPLOAD_BYTES", max_upload_bytes, "536870912", 1024,
              (long)1 << 40, "largest image upload in bytes (413 beyond, before it is read)"),
     LONG_OPT("max-image-pixels", "IDMATD_MAX_IMAGE_PIXELS", max_image_pixels, "67108864", 1,
@@ -258,6 +272,10 @@ srv_config_parse(struct srv_config *cfg, int argc, char **argv, srv_getenv_fn *g
     if (cfg->max_decodes == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
         cfg->max_decodes = n > 0 ? n : 1;
+    }
+    if (cfg->max_parses == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        cfg->max_parses = n > 0 ? n : 1;
     }
     if (cfg->derive_workers == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);

@@ -8,6 +8,7 @@
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
+#include "json_pool.h"
 #include "srv_config.h"
 #include "srv_gc.h"
 #include "srv_http.h"
@@ -115,11 +116,19 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
     return 0;
 }
 
-/* Before connections close: the derivative workers stop, waking every request they parked. */
+struct workers {
+    struct api_json_pool *json;
+    struct api_derive_pool *derive;
+};
+
+/* Before connections close: the JSON and derivative workers stop, waking every request they
+ * parked. */
 static void
 stop_workers(void *arg)
 {
-    api_derive_pool_free(arg);
+    struct workers *w = arg;
+    api_json_pool_free(&w->json);
+    api_derive_pool_free(&w->derive);
 }
 
 int
@@ -157,6 +166,7 @@ srv_cmd_serve(int argc, char **argv)
     struct db_options dbo = {
         .busy_timeout_ms = (int)cfg.busy_timeout_ms,
         .max_readers = (size_t)cfg.threads * 2,
+        .max_project_bytes = (int64_t)cfg.max_project_bytes,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);
@@ -197,7 +207,19 @@ srv_cmd_serve(int argc, char **argv)
         db_close(&db);
         return 2;
     }
+    struct workers workers = {.derive = pool};
+    workers.json = api_json_pool_new((unsigned)cfg.max_parses, (unsigned)cfg.parse_queue);
+    if (workers.json == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start %ld JSON parse workers\n", cfg.max_parses);
+        api_slots_free(&decode_slots);
+        api_derive_pool_free(&pool);
+        db_close(&db);
+        return 2;
+    }
     struct api_ctx ctx = {
+        .json_pool = workers.json,
+        .max_json_nodes = (size_t)cfg.max_json_nodes,
+        .max_entity_bytes = (size_t)cfg.max_entity_bytes,
         .decode_slots = decode_slots,
         .derive = pool,
         .jpeg_quality = (int)cfg.jpeg_quality,
@@ -218,6 +240,7 @@ srv_cmd_serve(int argc, char **argv)
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
+        api_json_pool_free(&workers.json);
         api_derive_pool_free(&pool);
         api_slots_free(&decode_slots);
         db_close(&db);
@@ -232,7 +255,7 @@ srv_cmd_serve(int argc, char **argv)
     if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
-        srv_http_stop_with(&http, 0, stop_workers, &pool);
+        srv_http_stop_with(&http, 0, stop_workers, &workers);
         api_slots_free(&decode_slots);
         db_close(&db);
         return 2;
@@ -247,7 +270,7 @@ srv_cmd_serve(int argc, char **argv)
     sigwait(&stop_signals, &sig);
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
-    srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &pool);
+    srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &workers);
     api_slots_free(&decode_slots);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");

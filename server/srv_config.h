@@ -33,7 +33,12 @@ struct srv_config {
     long connection_memory;  /* bytes per connection for headers and buffers */
     long max_json_bytes;
     long max_json_depth;
-    long max_upload_bytes; /* image uploads (413 beyond, before the body is read) */
+    long max_json_nodes;    /* values in one JSON body */
+    long max_entity_bytes;  /* stored document of one entity */
+    long max_project_bytes; /* stored documents of one project, together */
+    long max_parses;        /* large JSON bodies handled at once; 0 = one per core */
+    long parse_queue;       /* large JSON bodies that may wait; more get 503 */
+    long max_upload_bytes;  /* image uploads (413 beyond, before the body is read) */
     long max_image_pixels;
     long max_image_edge;
     int icc_mode;          /* 0 strip, 1 convert, 2 reject */
