@@ -42,11 +42,14 @@ stream_entity(void *arg, const struct db_entity *e)
     api_text_puts(t, s->in_kind++ > 0 ? ",{\"Name\":" : "{\"Name\":");
     api_text_string(t, e->name);
     /* the stored document is the canonical print without Name: its members follow Name */
-    struct api_text doc = {0};
-    api_text_stored(&doc, e->doc);
-    const char *p = doc.p ? doc.p + strspn(doc.p, " \t\r\n") : "";
-    if (doc.oom)
-        t->oom = true;
+    struct api_text legacy = {0}; /* a row that is not valid UTF-8, printed again */
+    const char *p = e->doc ? e->doc : "";
+    if (!idm_json_utf8_valid(p, strlen(p))) {
+        api_text_stored(&legacy, p);
+        t->oom |= legacy.oom;
+        p = legacy.p ? legacy.p : "";
+    }
+    p += strspn(p, " \t\r\n");
     if (*p == '{') {
         p += 1 + strspn(p + 1, " \t\r\n");
         if (*p != '}')
@@ -55,7 +58,7 @@ stream_entity(void *arg, const struct db_entity *e)
     } else {
         api_text_puts(t, "}");
     }
-    free(doc.p);
+    free(legacy.p);
     snprintf(s->after, sizeof s->after, "%s", e->name);
     s->has_after = true;
 }

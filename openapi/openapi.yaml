@@ -47,7 +47,9 @@ info:
     | R-API-JSON-NUL | 422 | a string or member name of the body contains U+0000, raw or as `\u0000` |
     | R-API-JSON-DUPLICATE | 422 | an object of the body names a member twice (I-JSON, RFC 7493); the pointer names the second |
     | R-API-JSON-NUMBER | 422 | a number of the body is beyond the finite doubles (`1e400`) |
-    | R-API-JSON-NODES | 413 | the body has more values (objects, arrays, scalars) than the server's node limit |
+    | R-API-JSON-NODES | 413 | the body has more values (objects, arrays, scalars) than `--max-json-nodes` (default 1 000 000); the pointer names the value being read when the limit was reached |
+    | R-API-ENTITY-SIZE | 413 | a document to be stored is larger than `--max-entity-bytes` (default 1 MiB) as the server stores it (compact JSON, without Name); the pointer names the entity (`""` for an entity PUT or PATCH, `/Materials/12` or `/Extensions` in an index) |
+    | R-API-PROJECT-SIZE | 507 | the write would take the project's stored documents past `--max-project-bytes` (default 256 MiB); nothing was changed. Unlike a full disk (507 with `Retry-After`) it does not pass by waiting: delete or shrink entities first. A write that makes an over-limit project smaller is let through |
     | R-API-PATH | 400 | the path contains `%00`, which would cut a name at the NUL |
     | R-API-FRAMING | 400 | the message framing is ambiguous and the connection is closed: `Content-Length` with `Transfer-Encoding`, differing `Content-Length`s, a `Transfer-Encoding` other than one `chunked`, HTTP/1.1 without `Host` or with two, two `Authorization` headers |
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
@@ -67,7 +69,8 @@ info:
     rule R-NAME-1; a PUT to one (entity or image file) 422 R-NAME-1. A path holding `%00` is
     answered 400. Nothing by
     that name can exist. When the database is busy or the server is out of memory the answer
-    is 503 with `Retry-After`.
+    is 503 with `Retry-After`; so is a JSON body of 64 KiB or more when every worker that
+    parses large bodies (`--max-parses`) is busy and `--parse-queue` of them wait already.
 
     ## JSON
     Bodies are UTF-8 JSON (RFC 8259) read strictly: no U+0000 in strings or member names
@@ -831,7 +834,10 @@ paths:
         Version, Project and all four arrays (empty ones too), each sorted by name ignoring
         case, every entity with its Name in the stored spelling; the index's Extensions when
         the last PUT had them. The ETag is the project's revision: a GET of an unchanged
-        project with `If-None-Match` costs a 304.
+        project with `If-None-Match` costs a 304. The answer is streamed (chunked), a page of
+        entities at a time; should the project change while it is being sent, the answer is
+        cut off (the connection closed before the last chunk) rather than mix two revisions:
+        GET it again.
       security:
         - {}
         - bearerAuth: [read]
