@@ -88,3 +88,7 @@ target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
 # for the full-disk case where it may.
 idmat_http_test(test_http_hostile SOURCES test_hostile.c LABELS hostile)
 target_link_libraries(test_http_hostile PRIVATE idmat_test_fixtures)
+# Hostile JSON (issue 10, point 5): bodies and stored documents that cost far more than their
+# bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
+idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
+target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
