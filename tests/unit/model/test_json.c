@@ -354,6 +354,59 @@ test_json_utf8_valid(void **state)
             fail_msg("case %zu: want %d", i, cases[i].want);
 }
 
+/* idm_json_pick: the named top-level members, parsed; everything else skipped unread. */
+static void
+test_json_pick(void **state)
+{
+    (void)state;
+    static const char *const names[] = {"DiffuseMap", "Diffuse"};
+    static const struct {
+        const char *text;
+        enum idm_json_fault want;
+        const char *picked; /* printed, when OK */
+    } cases[] = {
+        {"{}", IDM_JSON_OK, "{}"},
+        {" { } ", IDM_JSON_OK, "{}"},
+        {"{\"Diffuse\":{\"Red\":0.5,\"Green\":0.5,\"Blue\":0.5},\"X\":[1,{\"a\":\"}]\"}],"
+         "\"DiffuseMap\":\"Oak\"}",
+         IDM_JSON_OK,
+         "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.5,\"Blue\":0.5},\"DiffuseMap\":\"Oak\"}"},
+        /* skipped values may hold brackets and escaped quotes in strings */
+        {"{\"Ext\":{\"s\":\"\\\"{[\",\"t\":[[[]]]},\"DiffuseMap\":\"T\"}", IDM_JSON_OK,
+         "{\"DiffuseMap\":\"T\"}"},
+        {"{ \"n\" : 1 , \"DiffuseMap\" : \"A\" }", IDM_JSON_OK, "{\"DiffuseMap\":\"A\"}"},
+        /* a name with an escape never matches */
+        {"{\"Diffuse\\u004dap\":\"A\"}", IDM_JSON_OK, "{}"},
+        /* the first of two members of one name stands */
+        {"{\"DiffuseMap\":\"A\",\"DiffuseMap\":\"B\"}", IDM_JSON_OK, "{\"DiffuseMap\":\"A\"}"},
+        {"[1]", IDM_JSON_SYNTAX, NULL},
+        {"{\"a\":[1,2}", IDM_JSON_SYNTAX, NULL},
+        {"{\"a\":\"open", IDM_JSON_SYNTAX, NULL},
+        {"{\"a\" 1}", IDM_JSON_SYNTAX, NULL},
+        {"{\"a\":1 \"b\":2}", IDM_JSON_SYNTAX, NULL},
+        /* a picked value is read strictly, within the limits */
+        {"{\"Diffuse\":{\"Red\":1e400}}", IDM_JSON_NUMBER, NULL},
+        {"{\"Diffuse\":[1,2,3,4,5,6,7,8,9]}", IDM_JSON_NODES, NULL},
+    };
+    const struct idm_json_limits limits = {.max_depth = 4, .max_nodes = 8};
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        cJSON *out = NULL;
+        enum idm_json_fault f =
+            idm_json_pick(cases[i].text, strlen(cases[i].text), names, 2, &limits, &out, NULL);
+        if (f != cases[i].want)
+            fail_msg("case %zu: fault %d, want %d", i, (int)f, (int)cases[i].want);
+        if (f != IDM_JSON_OK) {
+            assert_null(out);
+            continue;
+        }
+        char *printed = idm_json_print(out, NULL);
+        if (strcmp(printed, cases[i].picked) != 0)
+            fail_msg("case %zu: picked %s, want %s", i, printed, cases[i].picked);
+        free(printed);
+        cJSON_Delete(out);
+    }
+}
+
 int
 main(void)
 {
@@ -367,6 +420,7 @@ main(void)
         cmocka_unit_test(test_json_strings),
         cmocka_unit_test(test_json_print_tree),
         cmocka_unit_test(test_json_utf8_valid),
+        cmocka_unit_test(test_json_pick),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
