@@ -25,6 +25,19 @@
 #define READ_CONSTANT (64 * MB)
 #define WRITE_CONSTANT (160 * MB)
 
+/* Under AddressSanitizer the daemon's RSS says nothing about what it allocates (quarantine of
+ * freed memory, shadow pages, red zones): the answers are checked, the bounds are not. */
+#if defined(__SANITIZE_ADDRESS__)
+#define CHECK_BOUNDS false
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CHECK_BOUNDS false
+#endif
+#endif
+#ifndef CHECK_BOUNDS
+#define CHECK_BOUNDS true
+#endif
+
 /* A /proc/<pid>/status field in bytes ("VmHWM", "VmRSS"); fails the test when absent. */
 static long
 proc_bytes(pid_t pid, const char *field)
@@ -115,7 +128,7 @@ test_eleven_million_objects(void **state)
     th_response_free(&r);
     free(body);
     long peak = proc_bytes(s.pid, "VmHWM");
-    if (peak > 8 * (long)len + WRITE_CONSTANT)
+    if (CHECK_BOUNDS && peak > 8 * (long)len + WRITE_CONSTANT)
         fail_msg("a %zu-byte body peaked at %ld MB (bound %ld MB)", len, peak / MB,
                  (8 * (long)len + WRITE_CONSTANT) / MB);
     assert_serving(&s);
@@ -202,7 +215,7 @@ test_large_material_reads(void **state)
     cJSON_Delete(index);
     for (int i = 0; i < 2; i++)
         th_response_free(&jobs[i].r);
-    if (peak - idle > 8 * (long)answers + READ_CONSTANT)
+    if (CHECK_BOUNDS && peak - idle > 8 * (long)answers + READ_CONSTANT)
         fail_msg("two GETs answering %zu bytes grew the peak by %ld MB (bound %ld MB)", answers,
                  (peak - idle) / MB, (8 * (long)answers + READ_CONSTANT) / MB);
     assert_serving(&s);
@@ -263,7 +276,7 @@ test_big_index_streamed(void **state)
     assert_int_equal(cJSON_GetArraySize(tf_member(doc, "Textures")), 0);
     assert_string_equal(tf_str(doc, "Project"), "Many");
     cJSON_Delete(doc);
-    if (growth > 2 * (long)r.body_len)
+    if (CHECK_BOUNDS && growth > 2 * (long)r.body_len)
         fail_msg("GET /index of %zu bytes grew the peak by %ld kB", r.body_len, growth / 1024);
     th_response_free(&r);
     /* the ETag is still the cheap one: a conditional GET is a 304 */
