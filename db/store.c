@@ -730,11 +730,15 @@ db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char 
         db_finish(st);
         st = NULL;
     }
+    /* two statements, so that a page after a name is a seek in entities_by_kind, not a scan
+     * from the first name (which made reading a project page by page quadratic) */
     if (r == DB_OK && limit > 0)
         r = prepare(c,
-                    "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 AND kind = ?2 "
-                    "AND (?3 IS NULL OR name > ?3 COLLATE NOCASE) "
-                    "ORDER BY name COLLATE NOCASE LIMIT ?4",
+                    after != NULL ? "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                    "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
+                                    "ORDER BY name COLLATE NOCASE LIMIT ?4"
+                                  : "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                    "AND kind = ?2 ORDER BY name COLLATE NOCASE LIMIT ?4",
                     &st);
     if (r == DB_OK && limit > 0) {
         sqlite3_bind_int64(st, 1, project_id);
