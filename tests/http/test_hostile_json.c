@@ -434,16 +434,21 @@ metric(const struct th_server *s, const char *name)
 
 /* With one HTTP thread, a 30 MB index is parsed, validated and stored on a worker: while it
  * is (its parse has begun and not ended, as /metrics says), that one thread still answers
- * /metrics and /healthz. Inline, it would answer nothing until the PUT was done. */
+ * /metrics and /healthz. Inline, it would answer nothing until the PUT was done. With one
+ * worker and a queue of one, a second large body waits and a third is refused with 503. */
 static void
 test_large_body_off_the_io_thread(void **state)
 {
     (void)state;
     struct th_server s;
-    const char *const extra[] = {"--threads", "1", "--max-parses", "1", "--max-json-nodes",
-                                 "5000000",   NULL};
+    const char *const extra[] = {
+        "--threads",        "1",       "--max-parses", "1", "--parse-queue", "1",
+        "--max-json-nodes", "5000000", NULL,
+    };
     th_server_start(&s, NULL, extra);
     tf_project(&s, "Bulk");
+    tf_project(&s, "Bulk2");
+    tf_project(&s, "Bulk3");
     size_t len = 0;
     char *index = materials_index(215000, &len);
     assert_true(len > 30000000);
@@ -453,14 +458,41 @@ test_large_body_off_the_io_thread(void **state)
     bool seen_running = false;
     while (!job.done && !seen_running)
         seen_running = metric(&s, "idmatd_json_parses_running") == 1 && !job.done;
+    /* while it runs, a second large body waits in the queue (--parse-queue 1) and a third is
+     * refused at once with 503 and Retry-After */
+    size_t small_len = 0;
+    char *small = materials_index(2000, &small_len);
+    assert_true(small_len >= 64 * 1024);
+    struct put_job second = {.s = &s, .path = "/v1/projects/Bulk2/index", .body = small};
+    pthread_t t2;
+    bool seen_queued = false, refused = false;
     if (seen_running) { /* answered while the one HTTP thread's PUT is being handled */
         struct th_response r;
         assert_int_equal(th_request(&s, "GET", "/healthz", NULL, NULL, 0, &r), 0);
         assert_int_equal(r.status, 200);
         th_response_free(&r);
+        assert_int_equal(pthread_create(&t2, NULL, put_thread, &second), 0);
+        while (!job.done && !second.done && !seen_queued)
+            seen_queued = metric(&s, "idmatd_json_parses_queued") == 1 && !job.done;
+        if (seen_queued) {
+            assert_int_equal(th_json_request(&s, "PUT", "/v1/projects/Bulk3/index", small, &r), 0);
+            th_assert_problem(&r, 503, NULL, NULL, NULL);
+            char retry[16];
+            refused = th_header(&r, "Retry-After", retry, sizeof retry) != NULL;
+            th_response_free(&r);
+        }
+        pthread_join(t2, NULL);
+        assert_int_equal(second.rc, 0);
+        if (second.r.status != 200)
+            fail_msg("PUT of the queued index: %ld %.300s", second.r.status, second.r.body);
+        th_response_free(&second.r);
     }
+    free(small);
     pthread_join(t, NULL);
     assert_true(seen_running);
+    assert_true(seen_queued);
+    assert_true(refused);
+    assert_true(metric(&s, "idmatd_json_parses_rejected_total") >= 1);
     assert_int_equal(job.rc, 0);
     if (job.r.status != 200)
         fail_msg("PUT of the bulk index: %ld %.300s", job.r.status, job.r.body);
