@@ -14,6 +14,7 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/random.h>
+#include <sys/socket.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -391,6 +392,7 @@ struct body_stream {
     void (*free)(void *cls);
     void *cls;
     uint64_t *bytes_out;
+    struct MHD_Connection *conn;
 };
 
 static ssize_t
@@ -400,8 +402,16 @@ stream_read(void *cls, uint64_t pos, char *buf, size_t max)
     ssize_t n = s->read(s->cls, pos, buf, max);
     if (n == API_READ_END)
         return MHD_CONTENT_READER_END_OF_STREAM;
-    if (n < 0)
+    if (n < 0) {
+        /* The client must see the cut at once: with MHD_USE_TURBO libmicrohttpd does not shut
+         * the socket down when it drops the connection, and the close would wait for the next
+         * event of this thread or the connection timeout. */
+        const union MHD_ConnectionInfo *ci =
+            MHD_get_connection_info(s->conn, MHD_CONNECTION_INFO_CONNECTION_FD);
+        if (ci != NULL)
+            (void)shutdown(ci->connect_fd, SHUT_WR);
         return MHD_CONTENT_READER_END_WITH_ERROR;
+    }
     *s->bytes_out += (uint64_t)n;
     return n;
 }
@@ -425,7 +435,8 @@ send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_res
     if (streamed && (stream = malloc(sizeof *stream)) == NULL) {
         resp = NULL; /* no memory for the stream: answered like any failure to respond */
     } else if (streamed) {
-        *stream = (struct body_stream){res->read, res->read_free, res->read_cls, &r->bytes_out};
+        *stream =
+            (struct body_stream){res->read, res->read_free, res->read_cls, &r->bytes_out, conn};
         /* pieces of 32 KiB: what one read() may write at most */
         resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 32 * 1024, stream_read, stream,
                                                  stream_free);

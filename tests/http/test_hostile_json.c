@@ -9,7 +9,9 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
+#include <poll.h>
 #include <pthread.h>
+#include <sys/socket.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -291,6 +293,75 @@ test_big_index_streamed(void **state)
     th_server_cleanup(&w);
 }
 
+/* An index being streamed while its project changes is cut off (the connection closed before
+ * the last chunk), never finished with entities of two revisions under the first's ETag. The
+ * client reads a little, a write lands, then it reads on: the server prepares a page only when
+ * the client took the previous one, so most of the answer is still to be read from the db. */
+static void
+test_index_cut_off_on_change(void **state)
+{
+    (void)state;
+    struct th_server s;
+    const char *const extra[] = {"--max-json-nodes", "3000000", NULL};
+    th_server_start(&s, NULL, extra);
+    tf_project(&s, "Cut");
+    size_t len = 0;
+    char *index = materials_index(150000, &len);
+    tf_put_index(&s, "Cut", index, 200);
+    free(index);
+
+    int fd = th_connect(&s);
+    assert_true(fd >= 0);
+    static const char get[] = "GET /v1/projects/Cut/index HTTP/1.1\r\nHost: x\r\n\r\n";
+    assert_int_equal(send(fd, get, sizeof get - 1, MSG_NOSIGNAL), (ssize_t)(sizeof get - 1));
+    size_t cap = 64 * MB, used = 0;
+    char *got = malloc(cap + 1);
+    assert_non_null(got);
+    while (used < 65536) {
+        ssize_t n = recv(fd, got + used, cap - used, 0);
+        assert_true(n > 0);
+        used += (size_t)n;
+    }
+    got[used] = '\0';
+    assert_int_equal(strncmp(got, "HTTP/1.1 200", 12), 0);
+    tf_call(&s, "PUT", "/v1/projects/Cut/materials/Zz", "{\"Ambient\":0.5}", NULL, 201, NULL);
+    bool closed = false;
+    for (;;) {
+        struct pollfd p = {.fd = fd, .events = POLLIN};
+        if (poll(&p, 1, 10000) <= 0)
+            break;
+        ssize_t n = recv(fd, got + used, cap - used, 0);
+        if (n <= 0) {
+            closed = true;
+            break;
+        }
+        used += (size_t)n;
+        if (used == cap)
+            break;
+    }
+    close(fd);
+    got[used] = '\0';
+    if (!closed)
+        fail_msg("not closed after %zu bytes, ending %.40s", used, used > 40 ? got + used - 40 : got);
+    /* no last chunk: the client knows the answer is incomplete */
+    assert_false(used >= 5 && memcmp(got + used - 5, "0\r\n\r\n", 5) == 0);
+    assert_null(strstr(got, "\"Zz\""));
+    free(got);
+    /* asked again, it is whole, with the new entity */
+    struct th_response r;
+    assert_int_equal(th_request(&s, "GET", "/v1/projects/Cut/index", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    cJSON *doc = th_json(&r);
+    const cJSON *mats = tf_member(doc, "Materials");
+    assert_int_equal(cJSON_GetArraySize(mats), 150001);
+    assert_string_equal(tf_str(cJSON_GetArrayItem(mats, 150000), "Name"), "Zz");
+    cJSON_Delete(doc);
+    th_response_free(&r);
+    assert_serving(&s);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+}
+
 /* --max-entity-bytes: a document larger than the cap is refused naming the entity, in a PUT
  * and in an index; smaller ones still go in. */
 static void
@@ -515,6 +586,7 @@ main(void)
         cmocka_unit_test(test_eleven_million_objects),
         cmocka_unit_test(test_large_material_reads),
         cmocka_unit_test(test_big_index_streamed),
+        cmocka_unit_test(test_index_cut_off_on_change),
         cmocka_unit_test(test_entity_cap),
         cmocka_unit_test(test_project_cap),
         cmocka_unit_test(test_large_body_off_the_io_thread),
