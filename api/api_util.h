@@ -50,6 +50,11 @@ void api_text_stored(struct api_text *t, const char *stored);
 /* Answers status with t as application/json (taking t->p), or 503 when t->oom. */
 void api_answer_text(struct api_response *res, int status, struct api_text *t);
 
+/* Only the top-level members names[0..n-1] of a stored JSON object text, each at most a few
+ * hundred values (idm_json_pick): what a handler needs of a document, without a tree of the
+ * rest. NULL when none can be read so. Caller frees with cJSON_Delete. */
+cJSON *api_stored_members(const char *text, const char *const *names, size_t n);
+
 /* Validates a {name} path parameter (R-NAME-1) of something to be read, changed or deleted;
  * answers 404 and returns false when it is not a valid name (nothing by that name can exist).
  * *out points into the request. */

@@ -116,7 +116,8 @@ api_accepts_webp(const char *accept)
 static uint32_t
 std_edge_of(const struct db_entity *tex)
 {
-    cJSON *doc = api_stored_json(tex->doc);
+    static const char *const names[] = {"StdEdge"};
+    cJSON *doc = api_stored_members(tex->doc, names, 1);
     const cJSON *e = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
     uint32_t edge = cJSON_IsNumber(e) && e->valuedouble >= 1 ? (uint32_t)e->valuedouble : 0;
     cJSON_Delete(doc);

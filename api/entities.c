@@ -255,12 +255,7 @@ hint_members(const struct db_entity *e)
         names[n++] = idm_map_param(i);
     names[n++] = "Diffuse";
     /* a map parameter is a string, Diffuse an object of three numbers */
-    const struct idm_json_limits limits = {.max_depth = 4, .max_nodes = 256};
-    cJSON *doc = NULL;
-    if (e->doc == NULL ||
-        idm_json_pick(e->doc, strlen(e->doc), names, n, &limits, &doc, NULL) != IDM_JSON_OK)
-        return NULL;
-    return doc;
+    return api_stored_members(e->doc, names, n);
 }
 
 /* Warnings that depend on the images of the textures a material or metamaterial names (a map

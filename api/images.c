@@ -403,7 +403,8 @@ api_image_put(struct api_request *req, struct api_response *res)
         image_etag(etag, sizeof etag, im.sha256);
         const char *warm = api_query(req, "warm");
         if (req->ctx->warm || (warm != NULL && strcmp(warm, "1") == 0)) {
-            cJSON *doc = api_stored_json(tex.doc);
+            static const char *const names[] = {"StdEdge"};
+            cJSON *doc = api_stored_members(tex.doc, names, 1);
             const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
             uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
             cJSON_Delete(doc);

@@ -254,6 +254,17 @@ api_answer_text(struct api_response *res, int status, struct api_text *t)
     *t = (struct api_text){0};
 }
 
+cJSON *
+api_stored_members(const char *text, const char *const *names, size_t n)
+{
+    const struct idm_json_limits limits = {.max_depth = 4, .max_nodes = 256};
+    cJSON *doc = NULL;
+    if (text == NULL ||
+        idm_json_pick(text, strlen(text), names, n, &limits, &doc, NULL) != IDM_JSON_OK)
+        return NULL;
+    return doc;
+}
+
 void
 api_not_found(struct api_response *res, const char *what, const char *name)
 {
