@@ -551,8 +551,12 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = run_check(w, id, check);
     if (r == DB_OK)
         r = entity_read(w, project_id, name, out);
-    *created = r == DB_OK && !exists;
-    return db_write_end(db, w, r);
+    /* the COMMIT itself may fail (a full disk): then out, read before it, is not the answer */
+    enum db_result end = db_write_end(db, w, r);
+    if (r == DB_OK && end != DB_OK)
+        db_entity_cleanup(out);
+    *created = end == DB_OK && !exists;
+    return end;
 }
 
 /* Lists who refers to entity id into conflict. Returns how many do. */
