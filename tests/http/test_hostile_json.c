@@ -58,6 +58,32 @@ proc_bytes(pid_t pid, const char *field)
     return kb * 1024;
 }
 
+/* The servers a test started, stopped by its teardown even when the test failed half-way. */
+static struct th_server *started[4];
+
+static void
+start_server(struct th_server *s, const char *data_dir, const char *const *extra)
+{
+    for (size_t i = 0; i < sizeof started / sizeof started[0]; i++)
+        if (started[i] == NULL) {
+            started[i] = s;
+            break;
+        }
+    th_server_start(s, data_dir, extra);
+}
+
+static int
+teardown(void **state)
+{
+    (void)state;
+    for (size_t i = sizeof started / sizeof started[0]; i-- > 0;) /* the first made the dir */
+        if (started[i] != NULL) {
+            th_server_cleanup(started[i]);
+            started[i] = NULL;
+        }
+    return 0;
+}
+
 static void
 assert_serving(const struct th_server *s)
 {
@@ -117,9 +143,9 @@ static void
 test_eleven_million_objects(void **state)
 {
     (void)state;
-    struct th_server s;
+    static struct th_server s; /* static: the teardown may reach it after a failure */
     const char *const extra[] = {"--threads", "1", NULL};
-    th_server_start(&s, NULL, extra);
+    start_server(&s, NULL, extra);
     tf_project(&s, "Objects");
     size_t len = 0;
     char *body = empty_objects_material(11000000, &len);
@@ -165,8 +191,8 @@ test_large_material_reads(void **state)
     const size_t members = 1000000;
     const char *const extra[] = {"--max-json-nodes", "3000000", "--max-entity-bytes", "67108864",
                                  NULL};
-    struct th_server w;
-    th_server_start(&w, NULL, extra);
+    static struct th_server w;
+    start_server(&w, NULL, extra);
     tf_project(&w, "Wide");
     struct big b = {0};
     big_puts(&b, "{\"Diffuse\":{\"Red\":0.5,\"Green\":0.5,\"Blue\":0.5},\"Extensions\":{");
@@ -185,8 +211,8 @@ test_large_material_reads(void **state)
     assert_int_equal(th_server_stop(&w), 0);
 
     /* a fresh process on the same data: its peak is that of the reads */
-    struct th_server s;
-    th_server_start(&s, w.data_dir, extra);
+    static struct th_server s; /* static: the teardown may reach it after a failure */
+    start_server(&s, w.data_dir, extra);
     long idle = proc_bytes(s.pid, "VmHWM");
     struct get_job jobs[2] = {{.s = &s, .path = "/v1/projects/Wide/materials/Wide"},
                               {.s = &s, .path = "/v1/projects/Wide/index"}};
@@ -252,8 +278,8 @@ test_big_index_streamed(void **state)
 {
     (void)state;
     const size_t n = 20000;
-    struct th_server w;
-    th_server_start(&w, NULL, NULL);
+    static struct th_server w;
+    start_server(&w, NULL, NULL);
     tf_project(&w, "Many");
     size_t len = 0;
     char *index = materials_index(n, &len);
@@ -261,8 +287,8 @@ test_big_index_streamed(void **state)
     free(index);
     assert_int_equal(th_server_stop(&w), 0);
 
-    struct th_server s;
-    th_server_start(&s, w.data_dir, NULL);
+    static struct th_server s; /* static: the teardown may reach it after a failure */
+    start_server(&s, w.data_dir, NULL);
     long idle = proc_bytes(s.pid, "VmHWM");
     struct th_response r;
     assert_int_equal(th_request(&s, "GET", "/v1/projects/Many/index", NULL, NULL, 0, &r), 0);
@@ -301,9 +327,9 @@ static void
 test_index_cut_off_on_change(void **state)
 {
     (void)state;
-    struct th_server s;
+    static struct th_server s; /* static: the teardown may reach it after a failure */
     const char *const extra[] = {"--max-json-nodes", "3000000", NULL};
-    th_server_start(&s, NULL, extra);
+    start_server(&s, NULL, extra);
     tf_project(&s, "Cut");
     size_t len = 0;
     char *index = materials_index(150000, &len);
@@ -342,7 +368,8 @@ test_index_cut_off_on_change(void **state)
     close(fd);
     got[used] = '\0';
     if (!closed)
-        fail_msg("not closed after %zu bytes, ending %.40s", used, used > 40 ? got + used - 40 : got);
+        fail_msg("not closed after %zu bytes, ending %.40s", used,
+                 used > 40 ? got + used - 40 : got);
     /* no last chunk: the client knows the answer is incomplete */
     assert_false(used >= 5 && memcmp(got + used - 5, "0\r\n\r\n", 5) == 0);
     assert_null(strstr(got, "\"Zz\""));
@@ -368,9 +395,9 @@ static void
 test_entity_cap(void **state)
 {
     (void)state;
-    struct th_server s;
+    static struct th_server s; /* static: the teardown may reach it after a failure */
     const char *const extra[] = {"--max-entity-bytes", "4096", NULL};
-    th_server_start(&s, NULL, extra);
+    start_server(&s, NULL, extra);
     tf_project(&s, "Capped");
     struct big b = {0};
     big_puts(&b, "{\"Extensions\":{\"blob\":\"");
@@ -415,9 +442,9 @@ static void
 test_project_cap(void **state)
 {
     (void)state;
-    struct th_server s;
+    static struct th_server s; /* static: the teardown may reach it after a failure */
     const char *const extra[] = {"--max-project-bytes", "4000", NULL};
-    th_server_start(&s, NULL, extra);
+    start_server(&s, NULL, extra);
     tf_project(&s, "Quota");
     tf_project(&s, "Other");
     char pad[1001];
@@ -511,12 +538,12 @@ static void
 test_large_body_off_the_io_thread(void **state)
 {
     (void)state;
-    struct th_server s;
+    static struct th_server s; /* static: the teardown may reach it after a failure */
     const char *const extra[] = {
         "--threads",        "1",       "--max-parses", "1", "--parse-queue", "1",
         "--max-json-nodes", "5000000", NULL,
     };
-    th_server_start(&s, NULL, extra);
+    start_server(&s, NULL, extra);
     tf_project(&s, "Bulk");
     tf_project(&s, "Bulk2");
     tf_project(&s, "Bulk3");
@@ -583,13 +610,13 @@ int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_eleven_million_objects),
-        cmocka_unit_test(test_large_material_reads),
-        cmocka_unit_test(test_big_index_streamed),
-        cmocka_unit_test(test_index_cut_off_on_change),
-        cmocka_unit_test(test_entity_cap),
-        cmocka_unit_test(test_project_cap),
-        cmocka_unit_test(test_large_body_off_the_io_thread),
+        cmocka_unit_test_teardown(test_eleven_million_objects, teardown),
+        cmocka_unit_test_teardown(test_large_material_reads, teardown),
+        cmocka_unit_test_teardown(test_big_index_streamed, teardown),
+        cmocka_unit_test_teardown(test_index_cut_off_on_change, teardown),
+        cmocka_unit_test_teardown(test_entity_cap, teardown),
+        cmocka_unit_test_teardown(test_project_cap, teardown),
+        cmocka_unit_test_teardown(test_large_body_off_the_io_thread, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
