@@ -19,6 +19,7 @@
 
 struct db;
 struct api_derive_pool;
+struct api_json_pool;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -60,9 +61,15 @@ struct api_server_stats {
 /* What every handler may read: built once at start-up, read-only afterwards. */
 struct api_ctx {
     struct db *db;
-    size_t max_json_bytes;     /* request body limit of JSON routes */
-    int max_json_depth;        /* nesting limit of JSON bodies */
-    size_t max_json_nodes;     /* most values in a JSON body (413 beyond); 0 = no limit */
+    size_t max_json_bytes; /* request body limit of JSON routes */
+    int max_json_depth;    /* nesting limit of JSON bodies */
+    size_t max_json_nodes; /* most values in a JSON body (413 beyond); 0 = no limit */
+    /* Largest stored document of one entity (its canonical print without Name; the index's
+     * root Extensions likewise): 413 R-API-ENTITY-SIZE beyond; 0 = no limit. */
+    size_t max_entity_bytes;
+    /* Where JSON bodies of API_JSON_POOL_MIN_BYTES and more are handled (off the HTTP
+     * threads, a bounded number at once); NULL: inline. */
+    struct api_json_pool *json_pool;
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;
@@ -164,9 +171,20 @@ struct api_response {
     bool fd_set;
     int fd;
     uint64_t fd_offset, fd_length;
+    /* alternatively a body made while it is sent, of unknown length (sent chunked): read()
+     * writes up to max bytes of it at pos into buf and returns how many, 0 never, API_READ_END
+     * at its end, API_READ_ERROR to abort the answer (the connection is closed, so that the
+     * client sees a truncated body, never a wrong one). It is called on an I/O thread, one
+     * call at a time; free(read_cls) is called once when the answer is done or dropped. The
+     * response owns read_cls while read is set. */
+    ssize_t (*read)(void *read_cls, uint64_t pos, char *buf, size_t max);
+    void (*read_free)(void *read_cls);
+    void *read_cls;
     struct api_header headers[API_MAX_HEADERS];
     size_t n_headers;
 };
+#define API_READ_END ((ssize_t)-1)
+#define API_READ_ERROR ((ssize_t)-2)
 
 /* --- routing ------------------------------------------------------------------------- */
 

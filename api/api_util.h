@@ -35,6 +35,32 @@ void api_not_json(struct api_response *res, const char *ct);
  * served (the writer prints its invalid UTF-8 as U+FFFD). Caller frees with cJSON_Delete. */
 cJSON *api_stored_json(const char *text);
 
+/* A growing text an answer is written into without building a tree (an envelope around a
+ * stored document, a page of the index). oom is set by the first allocation that fails; the
+ * text is then incomplete and must not be sent. */
+struct api_text {
+    char *p; /* NUL-terminated once anything was written; the caller frees (or takes) it */
+    size_t len, cap;
+    bool oom;
+};
+void api_text_put(struct api_text *t, const char *s, size_t n);
+void api_text_puts(struct api_text *t, const char *s);
+void api_text_printf(struct api_text *t, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+/* s as a JSON string, quoted and escaped. */
+void api_text_string(struct api_text *t, const char *s);
+/* A JSON text this server stored, spliced in as it is: it is already the canonical compact
+ * print. A row that is not valid UTF-8 (written before the reader was strict) is read and
+ * printed again, as api_stored_json() does, so that the answer stays valid JSON. NULL: null. */
+void api_text_stored(struct api_text *t, const char *stored);
+/* Answers status with t as application/json (taking t->p), or 503 when t->oom. */
+void api_answer_text(struct api_response *res, int status, struct api_text *t);
+
+/* Only the top-level members names[0..n-1] of a stored JSON object text, each at most a few
+ * hundred values (idm_json_pick): what a handler needs of a document, without a tree of the
+ * rest. NULL when none can be read so. Caller frees with cJSON_Delete. */
+cJSON *api_stored_members(const char *text, const char *const *names, size_t n);
+
 /* Validates a {name} path parameter (R-NAME-1) of something to be read, changed or deleted;
  * answers 404 and returns false when it is not a valid name (nothing by that name can exist).
  * *out points into the request. */
@@ -90,8 +116,14 @@ void api_answer_not_modified(struct api_response *res, const char *etag);
 void api_time(char *out, size_t outlen, int64_t unix_seconds);
 
 /* Answers a db failure that is not the caller's to explain: 503 for busy or out of memory
- * (with Retry-After), 500 otherwise. */
+ * (with Retry-After), 507 for a full disk (Retry-After) or a project at its limit
+ * (R-API-PROJECT-SIZE), 500 otherwise. */
 void api_db_failure(struct api_response *res, enum db_result r);
+
+/* True when a document of len bytes (its canonical print) may be stored; otherwise answers
+ * 413 R-API-ENTITY-SIZE at pointer (the entity's place in the body) and returns false. */
+bool api_entity_size_ok(const struct api_request *req, struct api_response *res, size_t len,
+                        const char *pointer);
 
 /* Answers 412 Precondition Failed (R-API-PRECONDITION) naming the If-Match header. */
 void api_precondition_failed(struct api_response *res);

@@ -19,6 +19,7 @@
 #include "db_images.h"
 #include "derive_pool.h"
 #include "idm_entity.h"
+#include "json_pool.h"
 #include "img_derive.h"
 
 #include <stdio.h>
@@ -116,7 +117,8 @@ api_accepts_webp(const char *accept)
 static uint32_t
 std_edge_of(const struct db_entity *tex)
 {
-    cJSON *doc = api_stored_json(tex->doc);
+    static const char *const names[] = {"StdEdge"};
+    cJSON *doc = api_stored_members(tex->doc, names, 1);
     const cJSON *e = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
     uint32_t edge = cJSON_IsNumber(e) && e->valuedouble >= 1 ? (uint32_t)e->valuedouble : 0;
     cJSON_Delete(doc);
@@ -504,15 +506,18 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
     }
 }
 
+/* Room for the whole /metrics text. */
+#define METRICS_MAX 8192
+
 char *
 api_metrics_text(const struct api_ctx *ctx)
 {
     struct api_derive_stats *s = api_derive_pool_stats(ctx->derive);
-    char *text = malloc(4096);
+    char *text = malloc(METRICS_MAX);
     if (text == NULL)
         return NULL;
-    snprintf(
-        text, 4096,
+    int n = snprintf(
+        text, METRICS_MAX,
         "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
         "# TYPE idmatd_derive_computed_total counter\n"
         "idmatd_derive_computed_total %llu\n"
@@ -547,7 +552,28 @@ api_metrics_text(const struct api_ctx *ctx)
         (unsigned long long)atomic_load(&s->failed), (unsigned long long)atomic_load(&s->evicted),
         (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
         atomic_load(&s->running));
-    api_server_metrics(ctx, text + strlen(text), 4096 - strlen(text));
+    if (ctx->json_pool != NULL && n > 0 && n < METRICS_MAX) {
+        struct api_json_pool_stats *j = api_json_pool_stats(ctx->json_pool);
+        snprintf(text + n, METRICS_MAX - (size_t)n,
+                 "# HELP idmatd_json_parses_total Large JSON bodies handed to a parse worker.\n"
+                 "# TYPE idmatd_json_parses_total counter\n"
+                 "idmatd_json_parses_total %llu\n"
+                 "# HELP idmatd_json_parses_rejected_total Large JSON bodies refused because "
+                 "every parse worker was busy and the queue full.\n"
+                 "# TYPE idmatd_json_parses_rejected_total counter\n"
+                 "idmatd_json_parses_rejected_total %llu\n"
+                 "# HELP idmatd_json_parses_queued Large JSON bodies waiting for a parse worker.\n"
+                 "# TYPE idmatd_json_parses_queued gauge\n"
+                 "idmatd_json_parses_queued %u\n"
+                 "# HELP idmatd_json_parses_running Large JSON bodies being parsed, validated and "
+                 "stored.\n"
+                 "# TYPE idmatd_json_parses_running gauge\n"
+                 "idmatd_json_parses_running %u\n",
+                 (unsigned long long)atomic_load(&j->started),
+                 (unsigned long long)atomic_load(&j->rejected), atomic_load(&j->queued),
+                 atomic_load(&j->running));
+    }
+    api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
     return text;
 }
 

@@ -157,3 +157,8 @@ target_include_directories(test_http_hostile_images PRIVATE ${PROJECT_SOURCE_DIR
 target_link_libraries(test_http_hostile_images PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS m)
 target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initializers)
+
+# Hostile JSON (issue 10, point 5): bodies and stored documents that cost far more than their
+# bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
+idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
+target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
