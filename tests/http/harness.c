@@ -823,3 +823,21 @@ th_assert_problem(const struct th_response *r, long status, const char *rule, co
     }
     cJSON_Delete(doc);
 }
+
+long
+th_proc_kb(pid_t pid, const char *field)
+{
+    char path[64], line[256];
+    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
+    FILE *f = fopen(path, "r");
+    assert_non_null(f);
+    long kb = -1;
+    size_t n = strlen(field);
+    while (fgets(line, sizeof line, f) != NULL)
+        if (strncmp(line, field, n) == 0 && line[n] == ':')
+            kb = strtol(line + n + 1, NULL, 10);
+    fclose(f);
+    if (kb < 0)
+        fail_msg("no %s in %s", field, path);
+    return kb;
+}

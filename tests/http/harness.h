@@ -97,6 +97,10 @@ int th_connect(const struct th_server *s);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
 bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);
 
+/* A field of /proc/<pid>/status in kB ("VmHWM": the peak resident set, "VmRSS"); fails the
+ * test when the process or the field is not there. */
+long th_proc_kb(pid_t pid, const char *field);
+
 /* Appends the server's log to the test output, for a failing test. */
 void th_dump_log(const struct th_server *s);
 

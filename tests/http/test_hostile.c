@@ -42,24 +42,6 @@ start(void **state)
     return 0;
 }
 
-/* A /proc/<pid>/status field in kB ("VmHWM", "VmRSS"); fails the test when absent. */
-static long
-proc_kb(pid_t pid, const char *field)
-{
-    char path[64], line[256];
-    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
-    FILE *f = fopen(path, "r");
-    assert_non_null(f);
-    long kb = -1;
-    size_t n = strlen(field);
-    while (fgets(line, sizeof line, f) != NULL)
-        if (strncmp(line, field, n) == 0 && line[n] == ':')
-            kb = strtol(line + n + 1, NULL, 10);
-    fclose(f);
-    assert_true(kb >= 0);
-    return kb;
-}
-
 /* Sends raw on a fresh connection and reads the answer until the server closes the connection
  * or timeout_ms passes without data; returns the bytes read (malloc'd, NUL-terminated). */
 static char *
@@ -132,9 +114,9 @@ test_query_flood(void **state)
             fail_msg("request %d: want a 414 problem, got: %.300s", i, answer);
         free(answer);
         if (i == 19) /* after the first few, so that pools and caches are warm */
-            rss_before = proc_kb(server.pid, "VmRSS");
+            rss_before = th_proc_kb(server.pid, "VmRSS");
     }
-    long rss_after = proc_kb(server.pid, "VmRSS");
+    long rss_after = th_proc_kb(server.pid, "VmRSS");
     free(raw);
     if (rss_after - rss_before > RSS_SLACK_KB)
         fail_msg("RSS grew by %ld kB over 480 refused requests", rss_after - rss_before);

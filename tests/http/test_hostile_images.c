@@ -69,23 +69,6 @@ start(void **state)
     return 0;
 }
 
-/* VmHWM (peak resident set) of the daemon, in KiB. */
-static long
-peak_kib(void)
-{
-    char path[64], line[256];
-    snprintf(path, sizeof path, "/proc/%d/status", (int)server.pid);
-    FILE *f = fopen(path, "r");
-    assert_non_null(f);
-    long kib = -1;
-    while (fgets(line, sizeof line, f) != NULL)
-        if (sscanf(line, "VmHWM: %ld kB", &kib) == 1)
-            break;
-    fclose(f);
-    assert_true(kib > 0);
-    return kib;
-}
-
 /* PUTs file as texture tex's image name with the write token; the answer into *r. */
 static long
 upload(const char *tex, const char *name, const struct gen_buf *file, struct th_response *r)
@@ -94,11 +77,11 @@ upload(const char *tex, const char *name, const struct gen_buf *file, struct th_
     snprintf(path, sizeof path, PROJECT "/textures/%s", tex);
     must("PUT", path, "{}", 201, NULL);
     snprintf(path, sizeof path, PROJECT "/textures/%s/images/%s", tex, name);
-    long before = peak_kib();
+    long before = th_proc_kb(server.pid, "VmHWM");
     assert_int_equal(th_request_as(&server, write_token, "PUT", path, NULL,
                                    (const char *)file->data, file->len, r),
                      0);
-    return peak_kib() - before;
+    return th_proc_kb(server.pid, "VmHWM") - before;
 }
 
 /* An anonymous GET of a derivative of tex (computed now: nothing is cached yet). */
@@ -107,10 +90,10 @@ derivative(const char *tex, const char *name)
 {
     char path[256];
     snprintf(path, sizeof path, PROJECT "/textures/%s/images/%s", tex, name);
-    long before = peak_kib();
+    long before = th_proc_kb(server.pid, "VmHWM");
     struct th_response r;
     assert_int_equal(th_request_as(&server, NULL, "GET", path, NULL, NULL, 0, &r), 0);
-    long growth = peak_kib() - before;
+    long growth = th_proc_kb(server.pid, "VmHWM") - before;
     if (r.status != 200)
         fail_msg("GET %s: %ld %s", path, r.status, r.body);
     char width[32];

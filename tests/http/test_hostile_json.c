@@ -40,24 +40,6 @@
 #define CHECK_BOUNDS true
 #endif
 
-/* A /proc/<pid>/status field in bytes ("VmHWM", "VmRSS"); fails the test when absent. */
-static long
-proc_bytes(pid_t pid, const char *field)
-{
-    char path[64], line[256];
-    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
-    FILE *f = fopen(path, "r");
-    assert_non_null(f);
-    long kb = -1;
-    size_t n = strlen(field);
-    while (fgets(line, sizeof line, f) != NULL)
-        if (strncmp(line, field, n) == 0 && line[n] == ':')
-            kb = strtol(line + n + 1, NULL, 10);
-    fclose(f);
-    assert_true(kb >= 0);
-    return kb * 1024;
-}
-
 /* The servers a test started, stopped by its teardown even when the test failed half-way. */
 static struct th_server *started[4];
 
@@ -155,7 +137,7 @@ test_eleven_million_objects(void **state)
     th_assert_problem(&r, 413, "R-API-JSON-NODES", NULL, NULL);
     th_response_free(&r);
     free(body);
-    long peak = proc_bytes(s.pid, "VmHWM");
+    long peak = (th_proc_kb(s.pid, "VmHWM") * 1024);
     if (CHECK_BOUNDS && peak > 8 * (long)len + WRITE_CONSTANT)
         fail_msg("a %zu-byte body peaked at %ld MB (bound %ld MB)", len, peak / MB,
                  (8 * (long)len + WRITE_CONSTANT) / MB);
@@ -213,7 +195,7 @@ test_large_material_reads(void **state)
     /* a fresh process on the same data: its peak is that of the reads */
     static struct th_server s; /* static: the teardown may reach it after a failure */
     start_server(&s, w.data_dir, extra);
-    long idle = proc_bytes(s.pid, "VmHWM");
+    long idle = (th_proc_kb(s.pid, "VmHWM") * 1024);
     struct get_job jobs[2] = {{.s = &s, .path = "/v1/projects/Wide/materials/Wide"},
                               {.s = &s, .path = "/v1/projects/Wide/index"}};
     pthread_t t[2];
@@ -221,7 +203,7 @@ test_large_material_reads(void **state)
         assert_int_equal(pthread_create(&t[i], NULL, get_thread, &jobs[i]), 0);
     for (int i = 0; i < 2; i++)
         pthread_join(t[i], NULL);
-    long peak = proc_bytes(s.pid, "VmHWM");
+    long peak = (th_proc_kb(s.pid, "VmHWM") * 1024);
     size_t answers = 0;
     for (int i = 0; i < 2; i++) {
         assert_int_equal(jobs[i].rc, 0);
@@ -289,11 +271,11 @@ test_big_index_streamed(void **state)
 
     static struct th_server s; /* static: the teardown may reach it after a failure */
     start_server(&s, w.data_dir, NULL);
-    long idle = proc_bytes(s.pid, "VmHWM");
+    long idle = (th_proc_kb(s.pid, "VmHWM") * 1024);
     struct th_response r;
     assert_int_equal(th_request(&s, "GET", "/v1/projects/Many/index", NULL, NULL, 0, &r), 0);
     assert_int_equal(r.status, 200);
-    long growth = proc_bytes(s.pid, "VmHWM") - idle;
+    long growth = (th_proc_kb(s.pid, "VmHWM") * 1024) - idle;
     char etag[64];
     assert_non_null(tf_etag(&r, etag, sizeof etag));
     cJSON *doc = th_json(&r);

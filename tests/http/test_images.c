@@ -749,23 +749,6 @@ test_upload_preconditions(void **state)
     gen_buf_free(&second);
 }
 
-/* VmHWM (peak resident set) of process pid, in KiB. */
-static long
-peak_rss_kib(pid_t pid)
-{
-    char path[64], line[256];
-    snprintf(path, sizeof path, "/proc/%d/status", (int)pid);
-    FILE *f = fopen(path, "r");
-    assert_non_null(f);
-    long kib = -1;
-    while (fgets(line, sizeof line, f) != NULL)
-        if (sscanf(line, "VmHWM: %ld kB", &kib) == 1)
-            break;
-    fclose(f);
-    assert_true(kib > 0);
-    return kib;
-}
-
 /* A request body made up as libcurl asks for it: head, then filler up to total bytes. */
 struct big_body {
     const unsigned char *head;
@@ -873,7 +856,7 @@ test_huge_body_memory_flat(void **state)
     };
     const uint64_t total = 200ull * 1000 * 1000;
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        long before = peak_rss_kib(s.pid);
+        long before = th_proc_kb(s.pid, "VmHWM");
         struct big_body bb = {.total = total, .junk = cases[i].junk, .rng = 2463534242u};
         if (cases[i].jpeg_head) {
             bb.head = jpg.data;
@@ -882,7 +865,7 @@ test_huge_body_memory_flat(void **state)
         char path[256];
         snprintf(path, sizeof path, TEX "/images/%s", cases[i].file);
         long status = put_big(&s, path, &bb, cases[i].chunked);
-        long after = peak_rss_kib(s.pid);
+        long after = th_proc_kb(s.pid, "VmHWM");
         if (status != cases[i].status)
             fail_msg("%s: %ld, want %ld", cases[i].file, status, cases[i].status);
         assert_int_equal(bb.sent, total); /* the server read it all before answering */
