@@ -187,7 +187,8 @@ test_graceful_shutdown_finishes_request_in_flight(void **state)
         usleep(10 * 1000);
     assert_true(begun);
     kill(s.pid, SIGTERM);
-    assert_true(th_log_wait(&s, "for 1 request(s) in flight", NULL, 10000));
+    /* (the GET /metrics above may still count, its completion a moment after its answer) */
+    assert_true(th_log_wait(&s, "request(s) in flight", NULL, 10000));
 
     /* Still running, waiting for the request; but no longer accepting. */
     assert_int_equal(th_server_wait(&s, 0), -1);
