@@ -462,8 +462,10 @@ build_material(struct builder *b, cJSON *mat)
         cJSON *sheen = ext ? cJSON_AddObjectToObject(ext, "KHR_materials_sheen") : NULL;
         const double white[3] = {1, 1, 1};
         const cJSON *mapping = get(smap, "Mapping");
+        if (!sheen)
+            return IDM_NOMEM;
         cJSON *colour = texture_info(b, "sheen", stex, NULL, mapping);
-        if (!sheen || !add_info(sheen, "sheenColorTexture", colour) ||
+        if (!add_info(sheen, "sheenColorTexture", colour) ||
             !idm_json_add(sheen, "sheenColorFactor", numbers(white, 3)) ||
             !add_info(sheen, "sheenRoughnessTexture",
                       cJSON_Duplicate(get(sheen, "sheenColorTexture"), true)) ||
@@ -612,8 +614,10 @@ idm_gltf_material_asset(const cJSON *effective, const struct idm_gltf_options *o
             goto fail;
         bool ok = idm_json_add(root, "images", b.images);
         b.images = NULL;
-        ok = ok && idm_json_add(root, "textures", b.textures);
-        b.textures = NULL;
+        if (ok) {
+            ok = idm_json_add(root, "textures", b.textures);
+            b.textures = NULL;
+        }
         if (!ok)
             goto fail;
     }

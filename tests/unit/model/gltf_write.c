@@ -50,7 +50,8 @@ chunk(unsigned char *p, const char *type, const unsigned char *data, size_t n)
 {
     be32(p, (uint32_t)n);
     memcpy(p + 4, type, 4);
-    memcpy(p + 8, data, n);
+    if (n)
+        memcpy(p + 8, data, n);
     be32(p + 8 + n, crc32_png(p + 4, n + 4));
     return 12 + n;
 }

@@ -16,6 +16,8 @@
 #include "idm_index.h"
 #include "idm_json.h"
 #include "idm_patch.h"
+#include "idm_gltf.h"
+#include "render_fixture.h"
 
 void *__real_malloc(size_t size);
 void *__real_calloc(size_t n, size_t size);
@@ -309,6 +311,94 @@ op_json_fault(char **outcome)
     return run_json_op(outcome, "{\"x/y\":{\"z\":[1,{\"a\":1,\"a\":2}]}}");
 }
 
+static char *
+gltf_uri(void *ctx, const struct idm_gltf_image *image)
+{
+    char *s = malloc(strlen(image->image) + 5);
+    if (s)
+        snprintf(s, strlen(image->image) + 5, "%s.png", image->image);
+    return s;
+}
+
+/* The effective material (idm_render.h) and its glTF asset and .glb (idm_gltf.h). */
+static const char *const render_material =
+    "{'Name': 'Full', 'DiffuseMap': 'Oak', 'RoughnessMap': 'Oak', 'NormalMap': 'Missing', "
+    "'SheenMap': 'Sheen', 'AlphaMap': 'Sheen', 'Overlay': true, 'DiffuseDeltaMap': 'Delta', "
+    "'MetalnessMap': 'OakMapped', 'Mapping': 'MatMap', 'Metamaterial': 'W'}";
+static const char *const render_meta =
+    "{'DeltaMapping': 'DeltaMap', 'Taxonomy': {'mat': 'velv'}, 'Size': {'Width': 1, 'Height': "
+    "2}, 'Emission': {'Red': 0.1, 'Green': 0, 'Blue': 0}, 'SheenMapping': 'Nope'}";
+
+static enum idm_result
+run_effective(char **outcome, enum idm_profile profile, bool gltf)
+{
+    long left = pause_faults();
+    struct fixture f;
+    fixture_init(&f);
+    struct idm_render_lookup lookup = fixture_lookup(&f);
+    struct idm_render_options opt = {profile, true, {0.5, 0.5}};
+    cJSON *m = parse_q(render_material), *meta = parse_q(render_meta), *out = NULL;
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    if (gltf)
+        assert_int_equal(idm_material_effective(m, meta, &lookup, &opt, &out, &r), IDM_OK);
+    countdown = left;
+    enum idm_result res = IDM_OK;
+    char extra[64] = "";
+    cJSON *shown = out;
+    struct idm_gltf_asset asset = {0};
+    if (!gltf) {
+        res = idm_material_effective(m, meta, &lookup, &opt, &out, &r);
+        if (res != IDM_OK)
+            assert_null(out);
+        shown = out;
+    } else {
+        struct idm_gltf_options gopt = {gltf_uri, NULL};
+        res = idm_gltf_material_asset(out, &gopt, &asset, &r);
+        if (res == IDM_OK) {
+            const unsigned char png[4] = {1, 2, 3, 4};
+            struct idm_glb_image images[8];
+            for (size_t i = 0; i < asset.image_count && i < 8; i++)
+                images[i] = (struct idm_glb_image){png, 4, "image/png"};
+            unsigned char *glb = NULL;
+            size_t len = 0;
+            res = idm_glb_pack(&asset, images, asset.image_count, &glb, &len);
+            snprintf(extra, sizeof extra, "glb %zu", len);
+            free(glb);
+        } else {
+            assert_null(asset.json);
+        }
+        shown = asset.json;
+    }
+    pause_faults();
+    *outcome = describe(res, &r, res == IDM_OK ? shown : NULL, extra);
+    idm_gltf_asset_cleanup(&asset);
+    idm_report_cleanup(&r);
+    cJSON_Delete(out);
+    cJSON_Delete(m);
+    cJSON_Delete(meta);
+    fixture_cleanup(&f);
+    return res;
+}
+
+static enum idm_result
+op_effective(char **outcome)
+{
+    return run_effective(outcome, IDM_PROFILE_ALL, false);
+}
+
+static enum idm_result
+op_effective_phong(char **outcome)
+{
+    return run_effective(outcome, IDM_PROFILE_PHONG, false);
+}
+
+static enum idm_result
+op_gltf(char **outcome)
+{
+    return run_effective(outcome, IDM_PROFILE_ALL, true);
+}
+
 static void
 check_op(op_fn op)
 {
@@ -379,6 +469,14 @@ test_oom_refs(void **state)
 }
 
 static void
+test_oom_render(void **state)
+{
+    check_op(op_effective);
+    check_op(op_effective_phong);
+    check_op(op_gltf);
+}
+
+static void
 test_oom_json(void **state)
 {
     check_op(op_json);
@@ -394,7 +492,7 @@ main(void)
         cmocka_unit_test(test_oom_validate), cmocka_unit_test(test_oom_index),
         cmocka_unit_test(test_oom_across),   cmocka_unit_test(test_oom_patch),
         cmocka_unit_test(test_oom_resolve),  cmocka_unit_test(test_oom_build),
-        cmocka_unit_test(test_oom_refs),
+        cmocka_unit_test(test_oom_refs),     cmocka_unit_test(test_oom_render),
         cmocka_unit_test(test_oom_json),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
