@@ -9,7 +9,7 @@
  * report. An asset owns its JSON, its mesh buffer and its image list (idm_gltf_asset_cleanup).
  *
  * Decisions (tests/unit/model/test_gltf.c, validated by the Khronos glTF-Validator in
- * tests/unit/model/gltf_validate.c):
+ * tests/unit/model/gltf_write.c):
  * - Colours: IDM colours are values / 255 of sRGB-encoded pixels (R-TEX-3 recommends sRGB,
  *   R-TEX-8 decodes value / 255, and Diffuse should be the diffuse texture's mean), so Diffuse
  *   and Emission are sRGB-encoded; glTF's baseColorFactor and emissiveFactor are linear: they

@@ -104,7 +104,9 @@ struct idm_render_options {
  *   Size (when effective), Taxonomy (resolved with its defaults, when effective), Defaults
  *   (the members filled in, in that order), and per effective map parameter ("DiffuseMap", ...)
  *   an object {Texture, Map, Mapping: {TranslationS, TranslationT, Rotation, ScaleS, ScaleT},
- *   MappingSource, MappingName (when the mapping was named), Images: [{Res, Width, Height}]}.
+ *   MappingSource, MappingName (when the mapping was named; the stored spelling), GeneratedFrom
+ *   ("Size" or "PatchSize", when generated), Images: [{Res, Width, Height}]}. The HTTP layer adds
+ *   the images' versioned URLs.
  * Warnings go to report (pointers into the material, rules as in the header comment), among
  * them the Phong-profile one (R-PROF-1, at /DiffuseMap): a Phong material, or a Phong view,
  * with a DiffuseMap and no way to true scale (no Size, no Mapping on the material or the
