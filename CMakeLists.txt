@@ -1,7 +1,8 @@
 cmake_minimum_required(VERSION 3.25)
 project(idmatd VERSION 0.1.0 LANGUAGES C)
 
-# One static library per folder (see ../shared/design.md): server -> api -> (model, imaging, db).
+# One static library per folder (see ../shared/design.md): server -> api -> (model, imaging, db,
+# dataset); dataset -> (imaging, model).
 option(IDMAT_WERROR "Treat compiler warnings as errors" OFF)
 option(IDMAT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(IDMAT_FUZZ "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
@@ -52,6 +53,7 @@ endif()
 add_subdirectory(model)
 add_subdirectory(imaging)
 add_subdirectory(db)
+add_subdirectory(dataset)
 add_subdirectory(api)
 add_subdirectory(server)
 

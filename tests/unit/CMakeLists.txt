@@ -1,5 +1,6 @@
 add_subdirectory(model)
 add_subdirectory(imaging)
 add_subdirectory(db)
+add_subdirectory(dataset)
 add_subdirectory(api)
 add_subdirectory(server)
