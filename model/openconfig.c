@@ -181,10 +181,15 @@ warn(struct conv *c, const char *rule, const char *pointer, const char *fmt, ...
     va_end(ap);
 }
 
-/* base + "/" + seg escaped; malloc'd, NULL (and c->nomem) when out of memory. */
+/* base + "/" + seg escaped; malloc'd, NULL (and c->nomem) when out of memory. A NULL base is
+ * an earlier join that ran out of memory. */
 static char *
 ptr_join(struct conv *c, const char *base, const char *seg)
 {
+    if (!base || !seg) {
+        c->nomem = true;
+        return NULL;
+    }
     size_t bl = strlen(base);
     char *p = malloc(bl + 2 * strlen(seg) + 2);
     if (!p) {
@@ -479,14 +484,21 @@ flat_colour(struct conv *c, const cJSON *obj, const char *prefix, const char *po
     return out;
 }
 
+/* Sets doc's key to value (taken over); a NULL value can only come from out of memory. */
 static void
 put(struct conv *c, cJSON *doc, const char *key, cJSON *value)
 {
-    if (!value)
-        return;
     cJSON_DeleteItemFromObjectCaseSensitive(doc, key);
     if (!idm_json_add(doc, key, value))
         c->nomem = true;
+}
+
+/* put for a value that is NULL when it was dropped with a warning (colour, flat_colour). */
+static void
+put_opt(struct conv *c, cJSON *doc, const char *key, cJSON *value)
+{
+    if (value)
+        put(c, doc, key, value);
 }
 
 /* The map slots: source member -> map parameter, map within the texture. */
@@ -734,7 +746,7 @@ convert_material(struct conv *c, const char *source, const cJSON *obj, const cha
                     convert_map(c, mat, f, fhere, slots[slot].param, slots[slot].image);
                     alpha_map |= strcmp(slots[slot].param, "AlphaMap") == 0;
                 } else if (strcmp(f->string, "color") == 0 && param && param[0] == 'D') {
-                    put(c, doc, "Diffuse", colour(c, f, fhere));
+                    put_opt(c, doc, "Diffuse", colour(c, f, fhere));
                 } else if (strcmp(f->string, "value") == 0 && param && param[0] == 'A' &&
                            cJSON_IsNumber(f)) {
                     put(c, doc, "Alpha", cJSON_CreateNumber(f->valuedouble));
@@ -760,7 +772,8 @@ convert_material(struct conv *c, const char *source, const cJSON *obj, const cha
             }
             if (col) {
                 char *cp = ptr_join(c, here, "color");
-                put(c, doc, k[0] == 's' ? "Specular" : "Emission", colour(c, col, cp ? cp : here));
+                put_opt(c, doc, k[0] == 's' ? "Specular" : "Emission",
+                        colour(c, col, cp ? cp : here));
                 free(cp);
             } else {
                 warn(c, "R-PAR-2", here, "%s needs a color object; dropped", k);
@@ -825,9 +838,9 @@ convert_material(struct conv *c, const char *source, const cJSON *obj, const cha
         free(mp);
     }
     doc = c->pends[mat].doc;
-    put(c, doc, "Diffuse", flat_colour(c, ig, "diffuse", base));
-    put(c, doc, "Specular", flat_colour(c, ig, "specular", base));
-    put(c, doc, "Emission", flat_colour(c, ig, "emission", base));
+    put_opt(c, doc, "Diffuse", flat_colour(c, ig, "diffuse", base));
+    put_opt(c, doc, "Specular", flat_colour(c, ig, "specular", base));
+    put_opt(c, doc, "Emission", flat_colour(c, ig, "emission", base));
     size_t meta = SIZE_MAX;
     if (taxonomy || params) {
         meta = metamaterial_for(c, taxonomy, params, tax_ptr, par_ptr);

@@ -15,6 +15,7 @@
 #include "model_test.h"
 #include "idm_index.h"
 #include "idm_json.h"
+#include "idm_openconfig.h"
 #include "idm_patch.h"
 
 void *__real_malloc(size_t size);
@@ -309,6 +310,44 @@ op_json_fault(char **outcome)
     return run_json_op(outcome, "{\"x/y\":{\"z\":[1,{\"a\":1,\"a\":2}]}}");
 }
 
+/* OpenConfiguration import: names mapped and suffixed, a texture, a metamaterial, the flat form,
+ * warnings, images. */
+static const char *const openconfig =
+    "{'materials': {'A.b': {'ig': {'diffuse': {'color': {'red': 0.5, 'green': 0.5, 'blue': 0.5}, "
+    "'map': {'map': 'X/A.tex/standard.jpeg'}}, 'shininess': 0, 'normal': {'map': "
+    "'X/A.tex/normals_standard.png'}, 'taxonomy': {'mat': 'oak', 'coa': 'oi'}, 'parameters': "
+    "{'Overlay': true}, 'mapping': {'scaleS': 2, 'scaleT': 0}, 'foo': 1}}, 'A_b': {'ig': "
+    "{'alpha': {'value': 0.5, 'map': 'Y/A.tex/alpha_low.png'}}}, 'Flat': {'diffuseR': 0.1, "
+    "'diffuseG': 0.2, 'diffuseB': 0.3, 'transparency': 0.5, 'ambient': {'color': {'red': 1, "
+    "'green': 1, 'blue': 1}}}}}";
+
+static enum idm_result
+op_openconfig(char **outcome)
+{
+    long left = pause_faults();
+    cJSON *doc = parse_q(openconfig);
+    const char *reserved[] = {"flat"};
+    struct idm_oc_options opt = {.project = "P", .reserved = reserved, .reserved_count = 1};
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    countdown = left;
+    struct idm_oc_result out;
+    enum idm_result res = idm_oc_convert(doc, &opt, &out, &r);
+    pause_faults();
+    char images[1024] = "";
+    for (size_t i = 0; i < out.image_count; i++)
+        snprintf(images + strlen(images), sizeof images - strlen(images), "%s %s %s %s;",
+                 out.images[i].path, out.images[i].pointer, out.images[i].texture,
+                 out.images[i].file);
+    if (res != IDM_OK)
+        assert_null(out.index);
+    *outcome = describe(res, &r, out.index, images);
+    idm_oc_result_cleanup(&out);
+    idm_report_cleanup(&r);
+    cJSON_Delete(doc);
+    return res;
+}
+
 static void
 check_op(op_fn op)
 {
@@ -379,6 +418,12 @@ test_oom_refs(void **state)
 }
 
 static void
+test_oom_openconfig(void **state)
+{
+    check_op(op_openconfig);
+}
+
+static void
 test_oom_json(void **state)
 {
     check_op(op_json);
@@ -391,11 +436,11 @@ main(void)
     cJSON_Hooks hooks = {__wrap_malloc, free};
     cJSON_InitHooks(&hooks);
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_oom_validate), cmocka_unit_test(test_oom_index),
-        cmocka_unit_test(test_oom_across),   cmocka_unit_test(test_oom_patch),
-        cmocka_unit_test(test_oom_resolve),  cmocka_unit_test(test_oom_build),
-        cmocka_unit_test(test_oom_refs),
-        cmocka_unit_test(test_oom_json),
+        cmocka_unit_test(test_oom_validate),   cmocka_unit_test(test_oom_index),
+        cmocka_unit_test(test_oom_across),     cmocka_unit_test(test_oom_patch),
+        cmocka_unit_test(test_oom_resolve),    cmocka_unit_test(test_oom_build),
+        cmocka_unit_test(test_oom_refs),       cmocka_unit_test(test_oom_json),
+        cmocka_unit_test(test_oom_openconfig),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
