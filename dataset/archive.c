@@ -228,6 +228,7 @@ struct ds_reader {
     uint64_t pass_bytes;
     struct ds_problems *problems;
     bool refused;
+    bool stopped; /* a sink said stop */
     char *buf;
 };
 
@@ -594,6 +595,7 @@ ds_reader_each(struct ds_reader *r, ds_entry_fn fn, void *ctx, struct ds_problem
     r->pass_bytes = 0;
     r->problems = problems;
     r->refused = false;
+    r->stopped = false;
     enum ds_result res = DS_OK;
     size_t k = 0;
     struct archive_entry *ae;
@@ -630,6 +632,10 @@ ds_reader_each(struct ds_reader *r, ds_entry_fn fn, void *ctx, struct ds_problem
         r->cur = NULL;
         if (r->refused) {
             res = DS_REFUSED;
+            break;
+        }
+        if (r->stopped) {
+            res = DS_SINK;
             break;
         }
         if (next == DS_EACH_STOP)
@@ -691,8 +697,10 @@ ds_reader_data(struct ds_reader *r, ds_sink_fn sink, void *ctx)
             r->refused = true;
             return DS_REFUSED;
         }
-        if (!sink(ctx, r->buf, (size_t)n))
+        if (!sink(ctx, r->buf, (size_t)n)) {
+            r->stopped = true;
             return DS_SINK;
+        }
     }
     if (rec->size_known && got != rec->e.size) {
         problem_add(p, rec->original, DS_RULE_FORMAT,

@@ -223,6 +223,43 @@ test_large_entry_chunks(void **state)
     }
 }
 
+static bool
+refuse_sink(void *ctx, const void *data, size_t len)
+{
+    ++*(int *)ctx;
+    return false;
+}
+
+static enum ds_each
+take_refusing(void *ctx, struct ds_reader *r, const struct ds_entry *e)
+{
+    assert_int_equal(ds_reader_data(r, refuse_sink, ctx), DS_SINK);
+    /* Data is taken once per entry. */
+    assert_int_equal(ds_reader_data(r, refuse_sink, ctx), DS_BADARG);
+    return DS_EACH_NEXT;
+}
+
+/* A sink that says stop ends the pass with DS_SINK; outside a pass there is no data. */
+static void
+test_sink_stops(void **state)
+{
+    char *path = t_tmpname();
+    t_write(path, F_ZIP, good);
+    struct ds_problems p;
+    ds_problems_init(&p, 0);
+    struct ds_reader *r = NULL;
+    assert_int_equal(ds_reader_open(path, NULL, &p, &r), DS_OK);
+    int calls = 0;
+    assert_int_equal(ds_reader_each(r, take_refusing, &calls, &p), DS_SINK);
+    assert_int_equal(calls, 1);
+    assert_int_equal(p.count, 0);
+    assert_int_equal(ds_reader_data(r, refuse_sink, &calls), DS_BADARG);
+    ds_reader_free(&r);
+    ds_problems_cleanup(&p);
+    unlink(path);
+    free(path);
+}
+
 /* ---- writer ----------------------------------------------------------------------------- */
 
 static bool
@@ -353,13 +390,39 @@ test_writer_short_source(void **state)
     free(path);
 }
 
+static bool
+gone_write(void *ctx, const void *data, size_t len)
+{
+    return false; /* the client went away */
+}
+
+/* A receiver that stops fails the entry with DS_SINK; freeing the unfinished writer sends
+ * nothing more. */
+static void
+test_writer_receiver_gone(void **state)
+{
+    struct ds_writer *w = NULL;
+    assert_int_equal(ds_writer_new(gone_write, NULL, 0, &w), DS_OK);
+    struct source s = {.size = 1u << 20, .seed = 3};
+    assert_int_equal(ds_writer_add(w, "A.tex/diffuse_std.jpg", s.size, DS_STORE, source_read, &s),
+                     DS_SINK);
+    assert_int_equal(ds_writer_add(w, "index.json", 0, DS_DEFLATE, source_read, &s), DS_BADARG);
+    ds_writer_free(&w);
+    assert_null(w);
+}
+
 int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_zip),         cmocka_unit_test(test_tgz_wrapped),
-        cmocka_unit_test(test_index_first), cmocka_unit_test(test_large_entry_chunks),
-        cmocka_unit_test(test_writer),      cmocka_unit_test(test_writer_short_source),
+        cmocka_unit_test(test_zip),
+        cmocka_unit_test(test_tgz_wrapped),
+        cmocka_unit_test(test_index_first),
+        cmocka_unit_test(test_large_entry_chunks),
+        cmocka_unit_test(test_sink_stops),
+        cmocka_unit_test(test_writer),
+        cmocka_unit_test(test_writer_short_source),
+        cmocka_unit_test(test_writer_receiver_gone),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
