@@ -394,12 +394,14 @@ validate(struct ds_reader *r, struct ds_problems *p)
         return DS_NOMEM;
     enum ds_result res = DS_OK;
     uint64_t entries = 0, bytes = 0;
-    bool bytes_reported = false;
+    bool complete = false; /* every header was read */
     struct archive_entry *ae;
     for (;;) {
         int rc = archive_read_next_header(a, &ae);
-        if (rc == ARCHIVE_EOF)
+        if (rc == ARCHIVE_EOF) {
+            complete = true;
             break;
+        }
         if (rc == ARCHIVE_RETRY)
             continue;
         if (rc < ARCHIVE_WARN) {
@@ -463,11 +465,24 @@ validate(struct ds_reader *r, struct ds_problems *p)
         bool known = archive_entry_size_is_set(ae) && archive_entry_size(ae) >= 0;
         uint64_t size = known ? (uint64_t)archive_entry_size(ae) : 0;
         bytes = size > UINT64_MAX - bytes ? UINT64_MAX : bytes + size;
-        if (bytes > r->lim.max_bytes && !bytes_reported) {
-            bytes_reported = true;
+        /* Both stop the pass: skipping the data of a tar.gz decompresses it, so the work of
+         * this pass stays within the limits too. */
+        if (bytes > r->lim.max_bytes) {
             problem_add(p, name, DS_RULE_BYTES,
                         "the entries' declared sizes exceed %llu bytes in all (at this entry)",
                         (unsigned long long)r->lim.max_bytes);
+            free(norm);
+            break;
+        }
+        if (bytes > r->lim.ratio_floor &&
+            (double)bytes > r->lim.max_ratio * (double)r->archive_size) {
+            problem_add(p, name, DS_RULE_RATIO,
+                        "the entries declare %llu bytes (up to this one) from an archive of %llu "
+                        "bytes, more than %g times its size",
+                        (unsigned long long)bytes, (unsigned long long)r->archive_size,
+                        r->lim.max_ratio);
+            free(norm);
+            break;
         }
         if (r->count == r->cap) {
             size_t cap = r->cap ? 2 * r->cap : 64;
@@ -499,13 +514,9 @@ validate(struct ds_reader *r, struct ds_problems *p)
     archive_read_free(a);
     if (res != DS_OK)
         return res;
-    if (bytes > r->lim.ratio_floor && (double)bytes > r->lim.max_ratio * (double)r->archive_size)
-        problem_add(p, "", DS_RULE_RATIO,
-                    "the entries declare %llu bytes from an archive of %llu bytes, more than "
-                    "%g times its size",
-                    (unsigned long long)bytes, (unsigned long long)r->archive_size,
-                    r->lim.max_ratio);
-    if (!classify(r, p))
+    /* Layout rules (index, duplicates) only on the whole list: a partial one would report a
+     * missing index that may lie beyond the point where reading stopped. */
+    if (complete && !classify(r, p))
         return DS_NOMEM;
     if (p->nomem)
         return DS_NOMEM;

@@ -32,12 +32,15 @@
  *   R-API-ARCHIVE-LINK      a symbolic or hard link
  *   R-API-ARCHIVE-TYPE      a device, fifo or socket: not a regular file or directory
  *   R-API-ARCHIVE-DUPLICATE a file name given twice, also when differing only in ASCII case
- *   R-API-ARCHIVE-ENTRIES   more than max_entries entries (counting stops there)
+ *   R-API-ARCHIVE-ENTRIES   more than max_entries entries
  *   R-API-ARCHIVE-BYTES     more than max_bytes expanded, by declared sizes, or while streaming
  *                           by actual bytes; an entry yielding more than its declared size
  *   R-API-ARCHIVE-RATIO     expanded / archive size over max_ratio (declared and actual), and per
  *                           entry actual / compressed bytes read, once over ratio_floor bytes
  *   R-API-ARCHIVE-INDEX     no index JSON, or more than one
+ * -FORMAT, -ENTRIES, -BYTES and -RATIO stop the validation where they are found (so that its
+ * work stays within the limits); the index and duplicate rules are then not checked. All other
+ * problems are collected over the whole archive.
  * The server answers 413 for -BYTES and 422 for all others.
  *
  * Thread-safety: a reader or writer is used by one thread at a time; separate ones are

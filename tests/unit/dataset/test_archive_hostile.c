@@ -8,6 +8,7 @@
 #include <stddef.h>
 #include <setjmp.h>
 #include <stdint.h>
+#include <zlib.h>
 #include <cmocka.h>
 
 #include "ds_test.h"
@@ -276,6 +277,51 @@ stream_all(void *ctx, struct ds_reader *r, const struct ds_entry *e)
     return DS_EACH_NEXT;
 }
 
+/* A tar.gz bomb: validation stops at the header that breaks the ratio and does not go on to
+ * skip its data (skipping in a tar.gz means decompressing it). The archive is one ustar header
+ * declaring 1 GiB, then only 64 KiB of data: reading past the header would find the tar
+ * truncated and add an R-API-ARCHIVE-FORMAT problem, so the single RATIO problem shows that the
+ * reader stopped at the header. */
+static void
+test_tgz_bomb(void **state)
+{
+    unsigned char h[512] = {0};
+    strcpy((char *)h, "Bomb.tex/diffuse_std.png");
+    memcpy(h + 100, "0000644", 8);
+    memcpy(h + 108, "0000000", 8);
+    memcpy(h + 116, "0000000", 8);
+    snprintf((char *)h + 124, 12, "%011llo", (unsigned long long)BOMB_SIZE);
+    memcpy(h + 136, "14537266000", 12);
+    h[156] = '0';
+    memcpy(h + 257, "ustar", 6);
+    memcpy(h + 263, "00", 2);
+    memset(h + 148, ' ', 8);
+    unsigned sum = 0;
+    for (int i = 0; i < 512; i++)
+        sum += h[i];
+    snprintf((char *)h + 148, 8, "%06o", sum);
+    h[155] = ' ';
+    char *path = t_tmpname();
+    gzFile gz = gzopen(path, "wb");
+    assert_non_null(gz);
+    assert_int_equal(gzwrite(gz, h, 512), 512);
+    static unsigned char zeros[65536];
+    assert_int_equal(gzwrite(gz, zeros, sizeof zeros), (int)sizeof zeros);
+    assert_int_equal(gzclose(gz), Z_OK);
+
+    struct ds_problems p;
+    ds_problems_init(&p, 0);
+    struct ds_reader *r = NULL;
+    assert_int_equal(ds_reader_open(path, NULL, &p, &r), DS_REFUSED);
+    if (p.count != 1 || !t_find(&p, DS_RULE_RATIO, "Bomb.tex/diffuse_std.png")) {
+        t_dump(&p);
+        fail();
+    }
+    ds_problems_cleanup(&p);
+    unlink(path);
+    free(path);
+}
+
 static void
 test_zip_bomb(void **state)
 {
@@ -293,7 +339,7 @@ test_zip_bomb(void **state)
     struct ds_reader *r = NULL;
     assert_int_equal(ds_reader_open(path, NULL, &p, &r), DS_REFUSED);
     assert_int_equal(p.count, 1);
-    assert_non_null(t_find(&p, DS_RULE_RATIO, ""));
+    assert_non_null(t_find(&p, DS_RULE_RATIO, "Bomb.tex/diffuse_std.png"));
     ds_problems_cleanup(&p);
 
     /* Lying: the central directory says 1000 bytes. Validation passes; the stream stops at the
@@ -399,11 +445,9 @@ int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_cases),
-        cmocka_unit_test(test_formats),
-        cmocka_unit_test(test_problem_bound),
-        cmocka_unit_test(test_zip_bomb),
-        cmocka_unit_test(test_actual_bytes_bound),
+        cmocka_unit_test(test_cases),         cmocka_unit_test(test_formats),
+        cmocka_unit_test(test_problem_bound), cmocka_unit_test(test_zip_bomb),
+        cmocka_unit_test(test_tgz_bomb),      cmocka_unit_test(test_actual_bytes_bound),
         cmocka_unit_test(test_entry_ratio),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
