@@ -23,3 +23,6 @@ add_test(NAME gltf_validator
 '$<TARGET_FILE:gltf_write>' '${IDMAT_GLTF_DIR}' && \
 '${IDMAT_NODE}' '${PROJECT_SOURCE_DIR}/tests/tools/validate-gltf.mjs' --no-warnings '${IDMAT_GLTF_DIR}'/*.gltf '${IDMAT_GLTF_DIR}'/*.glb")
 set_tests_properties(gltf_validator PROPERTIES LABELS lint TIMEOUT 120)
+idmat_unit_test(test_model_openconfig SOURCES test_openconfig.c LIBS idmat_model m)
+target_compile_definitions(test_model_openconfig PRIVATE
+  IDMAT_OC_FIXTURES="${PROJECT_SOURCE_DIR}/tests/data/openconfig")
