@@ -9,6 +9,8 @@ not disturb each other, and stops it afterwards. Only the standard library; loop
 """
 import argparse
 import os
+import struct
+import zlib
 import shutil
 import signal
 import socket
@@ -189,6 +191,42 @@ def case_slowloris(binary, addrs, per):
             f"{'answered' if ok else 'NOT answered'} in {took:.2f} s, VmHWM {hwm} kB")
 
 
+def ztxt_png(chunks=300, each=7_500_000):
+    """A 64 x 64 grey PNG carrying chunks zTXt chunks that inflate to each bytes apiece."""
+    def chunk(kind, data):
+        body = kind + data
+        return struct.pack(">I", len(data)) + body + struct.pack(">I", zlib.crc32(body))
+    ihdr = struct.pack(">IIBBBBB", 64, 64, 8, 0, 0, 0, 0)
+    text = chunk(b"zTXt", b"Comment\0\0" + zlib.compress(b"\0" * each, 9))
+    idat = chunk(b"IDAT", zlib.compress(b"".join(b"\0" + bytes(range(64)) for _ in range(64))))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + text * chunks + idat +
+            chunk(b"IEND", b""))
+
+
+def case_ztxt_png(binary):
+    srv = Server(binary, [])
+    png = ztxt_png()
+    srv.json("POST", "/v1/projects", '{"Name":"Z","Visibility":"public"}')
+    srv.json("PUT", "/v1/projects/Z/textures/T", "{}")
+    head = (f"PUT /v1/projects/Z/textures/T/images/roughness_std.png HTTP/1.1\r\nHost: x\r\n"
+            f"Authorization: Bearer {srv.token}\r\nContent-Length: {len(png)}\r\n"
+            f"Connection: close\r\n\r\n").encode()
+    hwm0 = kb(srv.proc.pid, "VmHWM")
+    t0 = time.monotonic()
+    line, _ = srv.request(head + png, timeout=120)
+    took = time.monotonic() - t0
+    hwm1 = kb(srv.proc.pid, "VmHWM")
+    t0 = time.monotonic()
+    get, _ = srv.request(b"GET /v1/projects/Z/textures/T/images/roughness_low.webp HTTP/1.1\r\n"
+                         b"Host: x\r\nConnection: close\r\n\r\n", timeout=120)
+    took_get = time.monotonic() - t0
+    hwm2 = kb(srv.proc.pid, "VmHWM")
+    srv.stop()
+    return (f"{len(png) >> 10} kB 64x64 PNG with 300 zTXt: upload {line}, {took:.2f} s, VmHWM "
+            f"+{hwm1 - hwm0} kB; anonymous derivative GET {get}, {took_get:.2f} s, VmHWM "
+            f"+{hwm2 - hwm1} kB")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--idmatd", required=True)
@@ -200,6 +238,7 @@ def main():
         "refused-upload": lambda: case_refused_upload(a.idmatd, 400 << 20),
         "chunked-over-limit": lambda: case_chunked_over_limit(a.idmatd, 300 << 20),
         "slowloris": lambda: case_slowloris(a.idmatd, 16, 64),
+        "ztxt-png": lambda: case_ztxt_png(a.idmatd),
     }
     for name, run in cases.items():
         if a.only and name not in a.only:
