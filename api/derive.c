@@ -412,8 +412,8 @@ ext_of(enum img_format f)
     return f == IMG_FORMAT_PNG ? "png" : f == IMG_FORMAT_WEBP ? "webp" : "jpg";
 }
 
-static bool
-map_of(const char *name, enum img_map *out)
+bool
+api_img_map_of(const char *name, enum img_map *out)
 {
     for (int m = IMG_MAP_DIFFUSE; m <= IMG_MAP_ALPHA; m++)
         if (strcmp(img_map_name((enum img_map)m), name) == 0) {
@@ -423,41 +423,54 @@ map_of(const char *name, enum img_map *out)
     return false;
 }
 
+enum db_result
+api_image_url(const struct api_ctx *ctx, const char *project, const struct db_entity *tex,
+              enum img_map map, enum img_res resolution, enum img_format f, char *url, size_t len)
+{
+    struct pick *pk = malloc(sizeof *pk);
+    if (pk == NULL)
+        return DB_NOMEM;
+    enum db_result r = pick(ctx, tex, map, resolution, f, pk);
+    int n = -1;
+    /* the upload answers for itself, in its own format: its own name and ETag */
+    if (r == DB_OK && pk->c.exact && pk->spec.opts.format == format_of(pk->src->format))
+        n = snprintf(url, len, "/v1/projects/%s/textures/%s/images/%s?v=%s", project, tex->name,
+                     pk->src->file_name, pk->src->sha256);
+    else if (r == DB_OK)
+        n = snprintf(url, len, "/v1/projects/%s/textures/%s/images/%s_%s.%s?v=%.*s", project,
+                     tex->name, img_map_name(map), img_res_name(resolution),
+                     ext_of(pk->spec.opts.format), (int)strlen(pk->etag) - 2, pk->etag + 1);
+    if (r == DB_OK && (n < 0 || (size_t)n >= len))
+        r = DB_ERROR;
+    free(pk);
+    return r;
+}
+
 int64_t
 api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc, cJSON *links)
 {
     cJSON *maps = NULL;
     struct db_sha256 h;
     db_sha256_init(&h);
-    struct pick *pk = malloc(sizeof *pk);
-    for (size_t i = 0; pk != NULL && i < IDM_MAP_COUNT; i++) {
+    for (size_t i = 0; i < IDM_MAP_COUNT; i++) {
         const char *param = idm_map_param(i);
         const cJSON *v = cJSON_GetObjectItemCaseSensitive(doc, param);
         enum img_map map;
-        if (!cJSON_IsString(v) || !map_of(idm_map_image(param), &map))
+        if (!cJSON_IsString(v) || !api_img_map_of(idm_map_image(param), &map))
             continue;
         struct db_entity tex;
         if (db_entity_get(req->ctx->db, p->id, v->valuestring, &tex) != DB_OK)
             continue;
         char url[800];
-        int n = -1;
-        bool ok = tex.kind == DB_TEXTURE &&
-                  pick(req->ctx, &tex, map, IMG_RES_STD, IMG_FORMAT_UNKNOWN, pk) == DB_OK;
-        if (ok && pk->c.exact) /* the upload answers for itself: its own name and ETag */
-            n = snprintf(url, sizeof url, "/v1/projects/%s/textures/%s/images/%s?v=%s", p->name,
-                         tex.name, pk->src->file_name, pk->src->sha256);
-        else if (ok)
-            n = snprintf(url, sizeof url, "/v1/projects/%s/textures/%s/images/%s_std.%s?v=%.*s",
-                         p->name, tex.name, img_map_name(map), ext_of(pk->spec.opts.format),
-                         (int)strlen(pk->etag) - 2, pk->etag + 1);
-        ok = ok && n > 0 && (size_t)n < sizeof url;
+        bool ok =
+            tex.kind == DB_TEXTURE && api_image_url(req->ctx, p->name, &tex, map, IMG_RES_STD,
+                                                    IMG_FORMAT_UNKNOWN, url, sizeof url) == DB_OK;
         if (ok && (maps != NULL || (maps = cJSON_AddObjectToObject(links, "maps")) != NULL)) {
             cJSON_AddStringToObject(maps, param, url);
-            db_sha256_update(&h, url, (size_t)n + 1);
+            db_sha256_update(&h, url, strlen(url) + 1);
         }
         db_entity_cleanup(&tex);
     }
-    free(pk);
     unsigned char d[32];
     db_sha256_final(&h, d);
     int64_t digest = 0;

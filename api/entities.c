@@ -12,11 +12,13 @@
 #include "idm_entity.h"
 #include "idm_name.h"
 #include "idm_patch.h"
+#include "idm_render.h"
 #include "db_images.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 static const char *const kind_paths[DB_KIND_COUNT] = {"materials", "metamaterials", "mappings",
                                                       "textures"};
@@ -88,13 +90,17 @@ splice_members(struct api_text *t, const char *obj)
  * may be NULL) is appended to the warnings. */
 static void
 envelope_text(struct api_text *t, const char *project, const struct db_entity *e,
-              const cJSON *extra, const cJSON *more_links)
+              const char *profile, const cJSON *extra, const cJSON *more_links)
 {
     char ts[32], self[300], *tmp = NULL;
     api_text_puts(t, "{\"kind\":");
     api_text_string(t, db_kind_name(e->kind));
     api_text_puts(t, ",\"name\":");
     api_text_string(t, e->name);
+    if (profile != NULL) {
+        api_text_puts(t, ",\"profile\":");
+        api_text_string(t, profile);
+    }
     api_text_printf(t, ",\"revision\":%lld", (long long)e->revision);
     api_time(ts, sizeof ts, e->created_at);
     api_text_puts(t, ",\"created_at\":");
@@ -203,9 +209,8 @@ struct image_facts {
     int64_t max_revision; /* of the referenced textures: the warnings change with it */
 };
 
-/* The mean colour recorded in an image's info ({"mean": {Red, Green, Blue} or {Grey}}). */
-static bool
-image_mean(const struct db_image *im, double mean[3])
+bool
+api_image_mean(const struct db_image *im, double mean[3])
 {
     cJSON *info = api_stored_json(im->info);
     const cJSON *m = cJSON_GetObjectItemCaseSensitive(info, "mean");
@@ -241,7 +246,7 @@ gather_image(void *arg, const char *role, const char *texture, int64_t revision,
         /* the std image, else the largest: rows come smallest first */
         bool is_std = strcmp(im->res, "std") == 0;
         if (strcmp(fact->param, "DiffuseMap") == 0 && (is_std || !f->std_seen[i]) &&
-            image_mean(im, fact->mean)) {
+            api_image_mean(im, fact->mean)) {
             fact->has_mean = true;
             f->std_seen[i] = is_std;
             snprintf(f->files[i], sizeof f->files[i], "%s", im->file_name);
@@ -303,6 +308,77 @@ image_warnings(struct api_request *req, const struct db_entity *e, cJSON **found
     return revision;
 }
 
+/* Metamaterials read for the profiles of one answer (a listing page), by name: each distinct
+ * one is read once. Their map members only. */
+#define PROFILE_CACHE_MAX 32
+struct profile_cache {
+    char names[PROFILE_CACHE_MAX][DB_NAME_MAX + 1];
+    cJSON *maps[PROFILE_CACHE_MAX]; /* NULL: none of that name, or no map */
+    size_t n;
+};
+
+static void
+profile_cache_cleanup(struct profile_cache *c)
+{
+    for (size_t i = 0; i < c->n; i++)
+        cJSON_Delete(c->maps[i]);
+    c->n = 0;
+}
+
+/* The map members (and Metamaterial) of a stored document text. Caller frees. */
+static cJSON *
+map_members(const char *text)
+{
+    const char *names[IDM_MAP_COUNT + 1];
+    size_t n = 0;
+    for (size_t i = 0; i < IDM_MAP_COUNT; i++)
+        names[n++] = idm_map_param(i);
+    names[n++] = "Metamaterial";
+    return api_stored_members(text, names, n);
+}
+
+/* The profile (R-PROF, idm_material_profile) of material e: from its own maps, and when they do
+ * not make it "pbr", with its metamaterial's (read once per name through cache, which may be
+ * NULL). NULL for other kinds. */
+static const char *
+profile_of(struct api_request *req, int64_t project_id, const struct db_entity *e,
+           struct profile_cache *cache)
+{
+    if (e->kind != DB_MATERIAL)
+        return NULL;
+    cJSON *doc = map_members(e->doc);
+    const char *profile = idm_material_profile(doc, NULL);
+    const cJSON *m = cJSON_GetObjectItemCaseSensitive(doc, "Metamaterial");
+    if (strcmp(profile, "pbr") == 0 || !cJSON_IsString(m)) {
+        cJSON_Delete(doc);
+        return profile;
+    }
+    cJSON *meta = NULL;
+    bool cached = false;
+    for (size_t i = 0; cache != NULL && i < cache->n && !cached; i++)
+        if (strcasecmp(cache->names[i], m->valuestring) == 0) {
+            meta = cache->maps[i];
+            cached = true;
+        }
+    if (!cached) {
+        struct db_entity me;
+        if (db_entity_get(req->ctx->db, project_id, m->valuestring, &me) == DB_OK) {
+            if (me.kind == DB_METAMATERIAL)
+                meta = map_members(me.doc);
+            db_entity_cleanup(&me);
+        }
+    }
+    profile = idm_material_profile(doc, meta);
+    if (!cached && cache != NULL && cache->n < PROFILE_CACHE_MAX) {
+        snprintf(cache->names[cache->n], sizeof cache->names[0], "%s", m->valuestring);
+        cache->maps[cache->n++] = meta;
+    } else if (!cached) {
+        cJSON_Delete(meta);
+    }
+    cJSON_Delete(doc);
+    return profile;
+}
+
 void
 api_entity_get(struct api_request *req, struct api_response *res)
 {
@@ -346,7 +422,7 @@ api_entity_get(struct api_request *req, struct api_response *res)
         api_answer_not_modified(res, etag);
     } else {
         struct api_text t = {0};
-        envelope_text(&t, p.name, &e, found, links);
+        envelope_text(&t, p.name, &e, profile_of(req, p.id, &e, NULL), found, links);
         char *printed = view ? idm_json_print(view, NULL) : NULL;
         if (view != NULL && printed == NULL)
             t.oom = true;
@@ -509,7 +585,7 @@ store_entity(struct api_request *req, struct api_response *res, const struct db_
         char etag[48], location[300];
         api_etag(req->ctx, etag, sizeof etag, p->id, e.revision);
         struct api_text t = {0};
-        envelope_text(&t, p->name, &e, NULL, NULL);
+        envelope_text(&t, p->name, &e, profile_of(req, p->id, &e, NULL), NULL, NULL);
         api_text_puts(&t, "}");
         api_answer_text(res, created ? 201 : 200, &t);
         if (res->status != 201 && res->status != 200) {
@@ -728,7 +804,9 @@ out:
 struct list_ctx {
     struct api_request *req;
     const char *project;
-    struct api_text items; /* the envelopes so far, comma-separated */
+    int64_t project_id;
+    struct profile_cache profiles; /* the page's metamaterials, each read once */
+    struct api_text items;         /* the envelopes so far, comma-separated */
     size_t n;
     char last[DB_NAME_MAX + 1];
 };
@@ -741,7 +819,8 @@ list_one(void *arg, const struct db_entity *e)
     image_warnings(c->req, e, &found);
     if (c->n++ > 0)
         api_text_puts(&c->items, ",");
-    envelope_text(&c->items, c->project, e, found, NULL);
+    envelope_text(&c->items, c->project, e, profile_of(c->req, c->project_id, e, &c->profiles),
+                  found, NULL);
     api_text_puts(&c->items, "}");
     cJSON_Delete(found);
     snprintf(c->last, sizeof c->last, "%s", e->name);
@@ -762,29 +841,37 @@ api_entity_list(struct api_request *req, struct api_response *res)
     }
     if (!api_page_params(req, res, &page))
         goto out;
-    struct list_ctx c = {.req = req, .project = p.name};
-    api_text_puts(&c.items, "{\"items\":[");
+    struct list_ctx *c = calloc(1, sizeof *c); /* the profile cache is a few kB */
+    if (c == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    *c = (struct list_ctx){.req = req, .project = p.name, .project_id = p.id};
+    api_text_puts(&c->items, "{\"items\":[");
     bool more = false;
     enum db_result r =
         db_entity_list(req->ctx->db, p.id, route_kind(req), page.has_after ? page.after : NULL, q,
-                       page.limit, list_one, &c, &more);
+                       page.limit, list_one, c, &more);
+    profile_cache_cleanup(&c->profiles);
     if (r != DB_OK) {
-        free(c.items.p);
+        free(c->items.p);
+        free(c);
         api_db_failure(res, r);
         goto out;
     }
-    api_text_puts(&c.items, "],\"next\":");
+    api_text_puts(&c->items, "],\"next\":");
     if (more) {
         char cursor[200], next[600];
-        api_cursor(c.last, cursor, sizeof cursor);
+        api_cursor(c->last, cursor, sizeof cursor);
         snprintf(next, sizeof next, "/v1/projects/%s/%s?limit=%zu&cursor=%s%s%s", p.name,
                  kind_paths[route_kind(req)], page.limit, cursor, q ? "&q=" : "", q ? q : "");
-        api_text_string(&c.items, next);
+        api_text_string(&c->items, next);
     } else {
-        api_text_puts(&c.items, "null");
+        api_text_puts(&c->items, "null");
     }
-    api_text_puts(&c.items, "}");
-    api_answer_text(res, 200, &c.items);
+    api_text_puts(&c->items, "}");
+    api_answer_text(res, 200, &c->items);
+    free(c);
 out:
     db_project_cleanup(&p);
 }

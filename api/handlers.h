@@ -32,6 +32,14 @@ api_handler_fn api_entity_put;
 api_handler_fn api_entity_patch;
 api_handler_fn api_entity_delete;
 
+/* The mean colour recorded in an image's info ({"mean": {Red, Green, Blue} or {Grey}}), R-TEX-8
+ * values in [0, 1]; false when none was recorded. */
+struct db_image;
+bool api_image_mean(const struct db_image *im, double mean[3]);
+
+/* render.c: what clients render, of a material */
+api_handler_fn api_material_resolved;
+
 /* tokens.c */
 api_handler_fn api_token_list;
 api_handler_fn api_token_create;
@@ -78,6 +86,18 @@ bool api_image_version_check(struct api_request *req, struct api_response *res, 
  * ETag: they change with the derivative settings too, not only with the textures' images. */
 int64_t api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc,
                       cJSON *links);
+
+/* The versioned URL (absolute path on this server, ?v= its current ETag: cacheable forever) of
+ * texture tex's map image at resolution in format f (IMG_FORMAT_UNKNOWN: the source's), as a
+ * GET answers it: the upload of exactly that map and resolution in its own format, else the
+ * derivative. project: the stored spelling. DB_NOT_FOUND when tex has no image of that map;
+ * DB_ERROR when the URL does not fit len or the settings cannot be described. */
+enum db_result api_image_url(const struct api_ctx *ctx, const char *project,
+                             const struct db_entity *tex, enum img_map map, enum img_res resolution,
+                             enum img_format f, char *url, size_t len);
+
+/* The map of an image name as images are named ("diffuse", "normals", ...); false for none. */
+bool api_img_map_of(const char *name, enum img_map *out);
 
 /* True when an Accept header takes image/webp (with a q above 0). */
 bool api_accepts_webp(const char *accept);

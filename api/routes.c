@@ -43,6 +43,8 @@ static const struct api_route routes[] = {
     {API_DELETE, P "/textures/{name}/images/{file}", API_ACCESS_WRITE, API_BODY_NONE,
      api_image_delete, 0},
     ENTITY_ROUTES("materials", DB_MATERIAL),
+    {API_GET, P "/materials/{name}/resolved", API_ACCESS_READ, API_BODY_NONE, api_material_resolved,
+     0},
     ENTITY_ROUTES("metamaterials", DB_METAMATERIAL),
     ENTITY_ROUTES("mappings", DB_MAPPING),
     ENTITY_ROUTES("textures", DB_TEXTURE),

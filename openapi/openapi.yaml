@@ -1548,6 +1548,66 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/materials/{name}/resolved:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [materials]
+      operationId: getResolvedMaterial
+      summary: The effective material, as a renderer needs it
+      description: |
+        The material on the movement-data level: its metamaterial merged in, the material's own
+        values winning (R-META-1); every parameter present, absent ones with their defaults
+        (listed in `Defaults`); the taxonomy with its defaults (R-TAX-1); for every map the
+        texture, the mapping that applies and where it came from (`MappingSource`: R-MAP-4,
+        R-META-2, R-META-3, or `generated` from `Size` or the texture's `PatchSize` with `patch`,
+        unless `DoNotRescale`, R-META-4), the images the texture holds of it, and `Url`: the
+        versioned URL (`?v=`, cacheable forever) of its image at `res` in `format`. `Overlay`
+        is passed through (R-META-5). `Profile` is the material's class (R-PROF); with
+        `profile=phong` only what the Phong profile carries is answered. The ETag changes with
+        everything the answer depends on (material, metamaterial, textures and their images,
+        mappings, derivative settings). Warnings: maps that cannot be rendered (R-ENT-2,
+        R-TEX-5), a Phong material with a DiffuseMap and no way to true scale (R-PROF-1).
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/RenderRes'
+        - $ref: '#/components/parameters/RenderFormat'
+        - $ref: '#/components/parameters/RenderPatch'
+        - $ref: '#/components/parameters/RenderProfile'
+      responses:
+        '200':
+          description: The effective material.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ResolvedAnswer'
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '503':
+          $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/metamaterials:
     parameters:
       - $ref: '#/components/parameters/Project'
@@ -2881,6 +2941,43 @@ components:
         type: string
         enum: ['true', 'false', '1', '0']
         default: 'false'
+    RenderRes:
+      name: res
+      in: query
+      description: The resolution of the image URLs answered (R-TEX-6).
+      schema:
+        type: string
+        enum: [low, std, high]
+        default: std
+    RenderFormat:
+      name: format
+      in: query
+      description: The format of the image URLs answered; by default each source's own.
+      schema:
+        type: string
+        enum: [jpg, jpeg, png, webp]
+    RenderPatch:
+      name: patch
+      in: query
+      description: |
+        `W,H`: the geometry's patch size in metres, two decimals above 0 and at most 1000000.
+        Where no Mapping applies, a mapping is generated from the material's Size, else the
+        texture's PatchSize (ScaleS = Width / W, ScaleT = Height / H), unless DoNotRescale is
+        true (R-META-4, R-SIZE-1, R-TEX-7).
+      schema:
+        type: string
+        pattern: '^[0-9.eE+-]+,[0-9.eE+-]+$'
+        examples: ['0.5,0.5']
+    RenderProfile:
+      name: profile
+      in: query
+      description: |
+        `phong`: only what the Phong profile carries (R-PROF-1: the scalar parameters and the
+        DiffuseMap); `pbr` (default): everything (R-PROF-2).
+      schema:
+        type: string
+        enum: [phong, pbr]
+        default: pbr
     IfMatch:
       name: If-Match
       in: header
@@ -3510,13 +3607,160 @@ components:
           description: The should-rules broken, with pointers into the index.
           items:
             $ref: '#/components/schemas/Issue'
+    Profile:
+      type: string
+      enum: [phong, pbr]
+      description: |
+        The material's profile (R-PROF): `phong` when it (with its metamaterial) has no map but
+        a DiffuseMap, else `pbr`.
+    ResolvedAnswer:
+      type: object
+      required: [name, resolved, warnings, links]
+      properties:
+        name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        resolved:
+          $ref: '#/components/schemas/EffectiveMaterial'
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/Issue'
+        links:
+          type: object
+          required: [self, material]
+          properties:
+            self:
+              type: string
+            material:
+              type: string
+    EffectiveMaterial:
+      type: object
+      description: |
+        Every parameter with its effective value (R-PAR defaults for absent ones: Alpha 1,
+        Emission and Specular black, Shininess 1, Diffuse the DiffuseMap image's mean or 0.8
+        grey, Ambient from Diffuse), and one entry per map that can be rendered.
+      required: [Profile, Ambient, Diffuse, Specular, Shininess, Emission, Alpha, Overlay,
+                 DoNotRescale, Defaults]
+      properties:
+        Name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Profile:
+          $ref: '#/components/schemas/Profile'
+        Ambient:
+          type: number
+        Diffuse:
+          $ref: '#/components/schemas/EffectiveColour'
+        Specular:
+          $ref: '#/components/schemas/EffectiveColour'
+        Shininess:
+          type: number
+        Emission:
+          $ref: '#/components/schemas/EffectiveColour'
+        Alpha:
+          type: number
+        Overlay:
+          type: boolean
+        DoNotRescale:
+          type: boolean
+        Size:
+          type: object
+          properties:
+            Width:
+              type: number
+            Height:
+              type: number
+        Taxonomy:
+          type: object
+          additionalProperties: true
+        Defaults:
+          type: array
+          items:
+            type: string
+        DiffuseMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        RoughnessMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        MetalnessMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        NormalMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        SheenMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        AlphaMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        DiffuseDeltaMap:
+          $ref: '#/components/schemas/EffectiveMap'
+        RoughnessDeltaMap:
+          $ref: '#/components/schemas/EffectiveMap'
+      additionalProperties: false
+    EffectiveColour:
+      type: object
+      required: [Red, Green, Blue]
+      properties:
+        Red:
+          type: number
+        Green:
+          type: number
+        Blue:
+          type: number
+    EffectiveMap:
+      type: object
+      required: [Texture, Map, Mapping, MappingSource, Images]
+      properties:
+        Texture:
+          $ref: './material-index.schema.json#/$defs/Name'
+        Map:
+          type: string
+          examples: [diffuse]
+        Mapping:
+          type: object
+          required: [TranslationS, TranslationT, Rotation, ScaleS, ScaleT]
+          properties:
+            TranslationS:
+              type: number
+            TranslationT:
+              type: number
+            Rotation:
+              type: number
+            ScaleS:
+              type: number
+            ScaleT:
+              type: number
+        MappingSource:
+          type: string
+          enum: [texture, material, DeltaMapping, SheenMapping, generated, default]
+        MappingName:
+          type: string
+        GeneratedFrom:
+          type: string
+          enum: [Size, PatchSize]
+        Images:
+          type: array
+          items:
+            type: object
+            required: [Res, Width, Height]
+            properties:
+              Res:
+                type: string
+                enum: [low, std, high]
+              Width:
+                type: integer
+              Height:
+                type: integer
+        Url:
+          type: string
+          description: The versioned URL of the map's image at `res` in `format` (`?v=`, immutable).
+          examples: ['/v1/projects/acme/textures/Oak/images/diffuse_std.jpg?v=9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08']
     MaterialEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
         - type: object
+          required: [profile]
           properties:
             kind:
               const: material
+            profile:
+              $ref: '#/components/schemas/Profile'
             document:
               $ref: './material-index.schema.json#/$defs/Material'
             resolved:
@@ -3958,6 +4202,17 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/ImageProblem'
+    TargetTooLong:
+      description: |
+        The request target is longer than the server takes or has more than 64 query
+        arguments; answered before any of it is parsed (R-API-URI-LENGTH).
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
     Unavailable:
       description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
       headers:

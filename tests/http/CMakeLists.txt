@@ -162,3 +162,12 @@ target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initi
 # bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
 idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
 target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
+
+# What clients render: GET .../materials/{m}/resolved and .../gltf (the glTF-Validator from
+# tests/tools run on the assets), the profile on envelopes; images from gen.c.
+idmat_http_test(test_http_render SOURCES test_render.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_render PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_render PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_http_render PRIVATE -Wno-missing-field-initializers)

@@ -133,6 +133,7 @@ static const unsigned char put_png[] = {
     {"GET",   "/v1/projects/" proj "/index",   NULL, NULL, OP_PLAIN, READ(200)},                 \
     {"PUT",   "/v1/projects/" proj "/index",   "INDEX-" proj, JSON, OP_PLAIN, WRITE(200)},       \
     ENTITY_ROWS(proj, "materials", "Mat", MAT_DOC, "{\"Shininess\":2}", READ, WRITE),            \
+    {"GET",   "/v1/projects/" proj "/materials/Mat/resolved", NULL, NULL, OP_PLAIN, READ(200)},  \
     ENTITY_ROWS(proj, "metamaterials", "Meta", META_DOC, "{\"Overlay\":true}", READ, WRITE),     \
     ENTITY_ROWS(proj, "mappings", "Map", MAP_DOC, "{\"Rotation\":45}", READ, WRITE),             \
     ENTITY_ROWS(proj, "textures", "Tex", TEX_DOC,                                                \
