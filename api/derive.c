@@ -323,6 +323,56 @@ pick(const struct api_ctx *ctx, const struct db_entity *tex, enum img_map map,
     return DB_OK;
 }
 
+/* Answers the derivative of spec (its strong ETag etag): 304, the cached blob, or a miss
+ * computed off this thread while the request is parked. */
+static void
+serve_spec(struct api_request *req, struct api_response *res, const struct db_project *p,
+           const struct api_derive_spec *spec, const char *etag)
+{
+    enum img_format f = spec->opts.format;
+    bool versioned;
+    if (!api_image_version_check(req, res, etag, &versioned))
+        return;
+    if (api_not_modified(req, etag)) {
+        api_answer_not_modified(res, NULL);
+        add_cache_headers(res, etag, p->is_private, versioned);
+        return;
+    }
+    struct api_derive_stats *stats = api_derive_pool_stats(req->ctx->derive);
+    struct db_derivative hit;
+    enum db_result r = db_derivative_get(req->ctx->db, spec->key, &hit);
+    if (r == DB_OK) {
+        r = answer_derivative(req, res, &hit, f, etag, p->is_private, versioned);
+        if (r != DB_NOT_FOUND) { /* else evicted since the row was read: made anew */
+            if (r == DB_OK)
+                atomic_fetch_add(&stats->hits, 1);
+            return;
+        }
+    } else if (r != DB_NOT_FOUND) {
+        api_db_failure(res, r);
+        return;
+    }
+    /* a miss: computed once, off this thread */
+    bool full = false;
+    struct parked *park = calloc(1, sizeof *park);
+    if (park != NULL)
+        park->job = api_derive_submit(req->ctx->derive, spec, &full);
+    if (park == NULL || park->job == NULL) {
+        free(park);
+        api_problem(res, 503, NULL,
+                    full ? "every derivative worker is busy and the queue is full; try again"
+                         : "out of memory");
+        api_header_add(res, "Retry-After", "1");
+        return;
+    }
+    park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
+    park->format = f;
+    snprintf(park->etag, sizeof park->etag, "%s", etag);
+    park->is_private = p->is_private;
+    park->versioned = versioned;
+    res->deferred = &park->base;
+}
+
 void
 api_derivative_get(struct api_request *req, struct api_response *res, const struct db_project *p,
                    const struct db_entity *tex, enum img_map map, enum img_res resolution,
@@ -357,51 +407,9 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         api_db_failure(res, r);
         goto out;
     }
-    f = pk->spec.opts.format;
     if (ext == NULL)
         api_header_add(res, "Vary", "Accept");
-    const char *etag = pk->etag;
-    bool versioned;
-    if (!api_image_version_check(req, res, etag, &versioned))
-        goto out;
-    if (api_not_modified(req, etag)) {
-        api_answer_not_modified(res, NULL);
-        add_cache_headers(res, etag, p->is_private, versioned);
-        goto out;
-    }
-    struct api_derive_stats *stats = api_derive_pool_stats(req->ctx->derive);
-    struct db_derivative hit;
-    r = db_derivative_get(req->ctx->db, pk->spec.key, &hit);
-    if (r == DB_OK) {
-        r = answer_derivative(req, res, &hit, f, etag, p->is_private, versioned);
-        if (r != DB_NOT_FOUND) { /* else evicted since the row was read: made anew */
-            if (r == DB_OK)
-                atomic_fetch_add(&stats->hits, 1);
-            goto out;
-        }
-    } else if (r != DB_NOT_FOUND) {
-        api_db_failure(res, r);
-        goto out;
-    }
-    /* 3. a miss: computed once, off this thread */
-    bool full = false;
-    struct parked *park = calloc(1, sizeof *park);
-    if (park != NULL)
-        park->job = api_derive_submit(req->ctx->derive, &pk->spec, &full);
-    if (park == NULL || park->job == NULL) {
-        free(park);
-        api_problem(res, 503, NULL,
-                    full ? "every derivative worker is busy and the queue is full; try again"
-                         : "out of memory");
-        api_header_add(res, "Retry-After", "1");
-        goto out;
-    }
-    park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
-    park->format = f;
-    snprintf(park->etag, sizeof park->etag, "%s", etag);
-    park->is_private = p->is_private;
-    park->versioned = versioned;
-    res->deferred = &park->base;
+    serve_spec(req, res, p, &pk->spec, pk->etag);
 out:
     free(pk);
 }
@@ -424,26 +432,141 @@ api_img_map_of(const char *name, enum img_map *out)
 }
 
 enum db_result
-api_image_url(const struct api_ctx *ctx, const char *project, const struct db_entity *tex,
-              enum img_map map, enum img_res resolution, enum img_format f, char *url, size_t len)
+api_image_ref(const struct api_ctx *ctx, const char *project, const struct db_entity *tex,
+              enum img_map map, enum img_res resolution, enum img_format f,
+              struct api_image_ref *out)
 {
+    memset(out, 0, sizeof *out);
     struct pick *pk = malloc(sizeof *pk);
     if (pk == NULL)
         return DB_NOMEM;
     enum db_result r = pick(ctx, tex, map, resolution, f, pk);
     int n = -1;
+    out->format = pk->spec.opts.format;
     /* the upload answers for itself, in its own format: its own name and ETag */
-    if (r == DB_OK && pk->c.exact && pk->spec.opts.format == format_of(pk->src->format))
-        n = snprintf(url, len, "/v1/projects/%s/textures/%s/images/%s?v=%s", project, tex->name,
-                     pk->src->file_name, pk->src->sha256);
-    else if (r == DB_OK)
-        n = snprintf(url, len, "/v1/projects/%s/textures/%s/images/%s_%s.%s?v=%.*s", project,
-                     tex->name, img_map_name(map), img_res_name(resolution),
-                     ext_of(pk->spec.opts.format), (int)strlen(pk->etag) - 2, pk->etag + 1);
-    if (r == DB_OK && (n < 0 || (size_t)n >= len))
+    if (r == DB_OK && pk->c.exact && pk->spec.opts.format == format_of(pk->src->format)) {
+        out->upload = true;
+        snprintf(out->sha256, sizeof out->sha256, "%s", pk->src->sha256);
+        n = snprintf(out->url, sizeof out->url, "/v1/projects/%s/textures/%s/images/%s?v=%s",
+                     project, tex->name, pk->src->file_name, pk->src->sha256);
+    } else if (r == DB_OK) {
+        out->spec = pk->spec;
+        n = snprintf(out->url, sizeof out->url,
+                     "/v1/projects/%s/textures/%s/images/%s_%s.%s?v=%.*s", project, tex->name,
+                     img_map_name(map), img_res_name(resolution), ext_of(pk->spec.opts.format),
+                     (int)strlen(pk->etag) - 2, pk->etag + 1);
+    }
+    if (r == DB_OK && (n < 0 || (size_t)n >= sizeof out->url))
         r = DB_ERROR;
     free(pk);
     return r;
+}
+
+enum db_result
+api_image_url(const struct api_ctx *ctx, const char *project, const struct db_entity *tex,
+              enum img_map map, enum img_res resolution, enum img_format f, char *url, size_t len)
+{
+    struct api_image_ref *ref = malloc(sizeof *ref);
+    if (ref == NULL)
+        return DB_NOMEM;
+    enum db_result r = api_image_ref(ctx, project, tex, map, resolution, f, ref);
+    if (r == DB_OK && (size_t)snprintf(url, len, "%s", ref->url) >= len)
+        r = DB_ERROR;
+    free(ref);
+    return r;
+}
+
+/* The settings of a packed derivative as the cache key and db_derive_settings_set have them:
+ * "pack/1 png z2|<pipeline>". */
+static bool
+packed_settings(const struct api_ctx *ctx, enum img_pack kind, struct api_derive_spec *spec)
+{
+    char settings[128], pipeline[160];
+    spec->opts = opts_for(ctx, IMG_FORMAT_PNG);
+    if (img_pack_settings(kind, &spec->opts, settings, sizeof settings) < 0 ||
+        img_derive_pipeline_id(pipeline, sizeof pipeline) < 0)
+        return false;
+    int n = snprintf(spec->settings, sizeof spec->settings, "%s|%s", settings, pipeline);
+    return n > 0 && (size_t)n < sizeof spec->settings;
+}
+
+enum db_result
+api_packed_ref(const struct api_ctx *ctx, const char *project, const char *material,
+               enum img_pack kind, const struct db_entity *tex_a, const struct db_entity *tex_b,
+               enum img_res resolution, struct api_image_ref *out)
+{
+    memset(out, 0, sizeof *out);
+    enum img_map maps[2];
+    img_pack_maps(kind, &maps[0], &maps[1]);
+    const struct db_entity *texs[2] = {kind == IMG_PACK_ALPHA ? NULL : tex_a, tex_b};
+    struct pick *pk = malloc(sizeof *pk);
+    if (pk == NULL)
+        return DB_NOMEM;
+    struct api_derive_spec *spec = &out->spec;
+    char *sources[2] = {spec->source, spec->source2};
+    uint32_t edge = 0;
+    enum db_result r = DB_OK;
+    for (int i = 0; i < 2 && r == DB_OK; i++) {
+        if (texs[i] == NULL)
+            continue;
+        r = pick(ctx, texs[i], maps[i], resolution, IMG_FORMAT_PNG, pk);
+        if (r == DB_NOT_FOUND) { /* that channel is white */
+            r = DB_OK;
+            continue;
+        }
+        if (r == DB_OK) {
+            snprintf(sources[i], DB_SHA256_HEX_LEN + 1, "%s", pk->src->sha256);
+            if (pk->spec.edge > edge)
+                edge = pk->spec.edge;
+        }
+    }
+    free(pk);
+    if (r != DB_OK)
+        return r;
+    if (spec->source[0] == '\0' && spec->source2[0] == '\0')
+        return DB_NOT_FOUND;
+    if (!packed_settings(ctx, kind, spec))
+        return DB_ERROR;
+    spec->pack = kind;
+    spec->map = maps[0];
+    spec->edge = edge;
+    out->format = IMG_FORMAT_PNG;
+    int n = snprintf(spec->key, sizeof spec->key, "pack|%s|%s|%s|%u|%s", img_pack_name(kind),
+                     spec->source[0] ? spec->source : "-", spec->source2[0] ? spec->source2 : "-",
+                     edge, spec->settings);
+    if (n < 0 || (size_t)n >= sizeof spec->key)
+        return DB_ERROR;
+    derivative_etag(spec->key, out->etag, sizeof out->etag);
+    n = snprintf(out->url, sizeof out->url, "/v1/projects/%s/materials/%s/images/%s_%s.png?v=%.*s",
+                 project, material, img_pack_name(kind), img_res_name(resolution),
+                 (int)strlen(out->etag) - 2, out->etag + 1);
+    return n > 0 && (size_t)n < sizeof out->url ? DB_OK : DB_ERROR;
+}
+
+void
+api_packed_get(struct api_request *req, struct api_response *res, const struct db_project *p,
+               const struct api_image_ref *ref)
+{
+    serve_spec(req, res, p, &ref->spec, ref->etag);
+}
+
+enum db_result
+api_image_ref_open(const struct api_ctx *ctx, const struct api_image_ref *ref, int *fd,
+                   uint64_t *size)
+{
+    *fd = -1;
+    if (ref->upload)
+        return db_blob_open(ctx->db, ref->sha256, fd, size);
+    struct db_derivative hit;
+    enum db_result r = db_derivative_get(ctx->db, ref->spec.key, &hit);
+    if (r == DB_OK)
+        r = db_blob_open(ctx->db, hit.sha256, fd, size);
+    if (r != DB_NOT_FOUND)
+        return r;
+    bool full = false; /* queued for the next ask; nobody waits here */
+    struct api_derive_job *job = api_derive_submit(ctx->derive, &ref->spec, &full);
+    api_derive_release(&job);
+    return DB_BUSY;
 }
 
 int64_t
@@ -482,7 +605,7 @@ api_map_links(struct api_request *req, const struct db_project *p, const cJSON *
 bool
 api_derive_settings_record(const struct api_ctx *ctx)
 {
-    enum { N = (IMG_MAP_ALPHA + 1) * 3 };
+    enum { N = (IMG_MAP_ALPHA + 1) * 3 + IMG_PACK_ALPHA };
     static char settings[N][DB_DERIVE_SETTINGS_MAX];
     const char *list[N];
     size_t n = 0;
@@ -495,6 +618,14 @@ api_derive_settings_record(const struct api_ctx *ctx)
             list[n] = settings[n];
             n++;
         }
+    for (int k = IMG_PACK_METALLIC_ROUGHNESS; k <= IMG_PACK_ALPHA; k++) {
+        struct api_derive_spec spec;
+        if (!packed_settings(ctx, (enum img_pack)k, &spec))
+            return false;
+        snprintf(settings[n], sizeof settings[n], "%s", spec.settings);
+        list[n] = settings[n];
+        n++;
+    }
     return db_derive_settings_set(ctx->db, list, n) == DB_OK;
 }
 

@@ -142,29 +142,52 @@ finish_locked(struct api_derive_pool *pool, struct api_derive_job *job, enum img
     pthread_mutex_lock(&pool->lock);
 }
 
+/* Opens the blob hex ("" or NULL: none, *fd -1); false when it is named and cannot be. */
+static bool
+open_source(struct api_derive_pool *pool, const char *hex, int *fd)
+{
+    *fd = -1;
+    return hex == NULL || hex[0] == '\0' || db_blob_open(pool->db, hex, fd, NULL) == DB_OK;
+}
+
 /* Makes one derivative and stores it as a blob with its row. */
 static enum img_result
 compute(struct api_derive_pool *pool, const struct api_derive_spec *s, struct db_derivative *out)
 {
-    int in = -1;
-    if (db_blob_open(pool->db, s->source, &in, NULL) != DB_OK)
+    int in = -1, in2 = -1;
+    if (!open_source(pool, s->source, &in) ||
+        !open_source(pool, s->pack != IMG_PACK_NONE ? s->source2 : NULL, &in2)) {
+        if (in >= 0)
+            close(in);
         return IMG_IO;
+    }
     struct db_blob_tmp tmp;
     if (db_blob_tmp_open(pool->db, &tmp) != DB_OK) {
-        close(in);
+        if (in >= 0)
+            close(in);
+        if (in2 >= 0)
+            close(in2);
         return IMG_IO;
     }
     struct img_derive_opts opts = s->opts;
     opts.limits = &pool->limits;
     struct img_derive_out made;
-    enum img_result r = img_derive_fd(in, s->map, s->edge, &opts, tmp.fd, &made);
-    close(in);
+    enum img_result r = s->pack != IMG_PACK_NONE
+                            ? img_pack_fd(s->pack, in, in2, s->edge, &opts, tmp.fd, &made)
+                            : img_derive_fd(in, s->map, s->edge, &opts, tmp.fd, &made);
+    if (in >= 0)
+        close(in);
+    if (in2 >= 0)
+        close(in2);
     struct db_blob blob;
     if (r == IMG_OK &&
         (db_blob_tmp_rehash(&tmp) != DB_OK || db_blob_commit(pool->db, &tmp, &blob, NULL) != DB_OK))
         r = IMG_IO;
     db_blob_tmp_discard(&tmp); /* gone already after a commit */
-    struct db_derivative_id id = {s->key, s->source, s->settings};
+    /* a packed derivative is recorded under its first source present: gc collects it with that
+     * one (the key names both, so a changed second source is a new key, never a stale answer) */
+    const char *source = s->source[0] != '\0' ? s->source : s->source2;
+    struct db_derivative_id id = {s->key, source, s->settings};
     if (r == IMG_OK && db_derivative_put(pool->db, &id, &blob, made.width, made.height) != DB_OK)
         r = IMG_IO;
     if (r == IMG_OK) {

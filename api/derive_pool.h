@@ -17,15 +17,20 @@
 #include "db.h"
 #include "db_derivatives.h"
 #include "img_derive.h"
+#include "img_pack.h"
 
 struct api_derive_pool;
 struct api_derive_job;
 
 /* What to make: the derivative of blob source for map at edge, under key, made with settings
- * ("settings|pipeline", the key's tail). */
+ * ("settings|pipeline", the key's tail). A packed derivative (pack not IMG_PACK_NONE) is made
+ * from source (its first map, "" when absent) and source2 (its second, "" when absent) by
+ * img_pack_fd. */
 struct api_derive_spec {
     char key[DB_CACHE_KEY_MAX];
     char source[DB_SHA256_HEX_LEN + 1];
+    char source2[DB_SHA256_HEX_LEN + 1];
+    enum img_pack pack;
     char settings[DB_DERIVE_SETTINGS_MAX];
     enum img_map map;
     uint32_t edge;

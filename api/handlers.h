@@ -10,6 +10,7 @@
 #include "api.h"
 #include "api_util.h"
 #include "db_store.h"
+#include "derive_pool.h"
 #include "img_check.h"
 
 /* system.c */
@@ -39,6 +40,8 @@ bool api_image_mean(const struct db_image *im, double mean[3]);
 
 /* render.c: what clients render, of a material */
 api_handler_fn api_material_resolved;
+api_handler_fn api_material_gltf;
+api_handler_fn api_material_image; /* {image}: a packed derivative */
 
 /* tokens.c */
 api_handler_fn api_token_list;
@@ -87,14 +90,48 @@ bool api_image_version_check(struct api_request *req, struct api_response *res, 
 int64_t api_map_links(struct api_request *req, const struct db_project *p, const cJSON *doc,
                       cJSON *links);
 
-/* The versioned URL (absolute path on this server, ?v= its current ETag: cacheable forever) of
- * texture tex's map image at resolution in format f (IMG_FORMAT_UNKNOWN: the source's), as a
- * GET answers it: the upload of exactly that map and resolution in its own format, else the
- * derivative. project: the stored spelling. DB_NOT_FOUND when tex has no image of that map;
- * DB_ERROR when the URL does not fit len or the settings cannot be described. */
+/* What a versioned image URL of this server stands for: a stored upload (its blob) or a
+ * derivative (its spec, made by the derivative pool), packed ones included. */
+struct api_image_ref {
+    char url[800]; /* absolute path on this server, ?v= its current ETag: cacheable forever */
+    bool upload;   /* the upload itself: sha256 is its blob */
+    char sha256[DB_SHA256_HEX_LEN + 1];
+    struct api_derive_spec spec; /* else the derivative's */
+    char etag[64];               /* a derivative's strong ETag (with its quotes) */
+    enum img_format format;      /* of the bytes */
+};
+
+/* The ref of texture tex's map image at resolution in format f (IMG_FORMAT_UNKNOWN: the
+ * source's), as a GET answers it: the upload of exactly that map and resolution in its own
+ * format, else the derivative. project: the stored spelling. DB_NOT_FOUND when tex has no image
+ * of that map; DB_ERROR when the URL does not fit or the settings cannot be described. */
+enum db_result api_image_ref(const struct api_ctx *ctx, const char *project,
+                             const struct db_entity *tex, enum img_map map, enum img_res resolution,
+                             enum img_format f, struct api_image_ref *out);
+
+/* api_image_ref's URL only, into url (len bytes). */
 enum db_result api_image_url(const struct api_ctx *ctx, const char *project,
                              const struct db_entity *tex, enum img_map map, enum img_res resolution,
                              enum img_format f, char *url, size_t len);
+
+/* The ref of a packed derivative (img_pack.h) of material's images: kind made from tex_a's
+ * first map and tex_b's second (either NULL, or without an image of that map: white), each at
+ * resolution; a PNG at .../materials/<material>/images/<kind>_<res>.png?v=. The cache key
+ * names the kind, both sources' SHA-256, the edge and the settings. DB_NOT_FOUND when neither
+ * source has an image. */
+enum db_result api_packed_ref(const struct api_ctx *ctx, const char *project, const char *material,
+                              enum img_pack kind, const struct db_entity *tex_a,
+                              const struct db_entity *tex_b, enum img_res resolution,
+                              struct api_image_ref *out);
+
+/* Answers GET of a packed derivative (from api_packed_ref) as derivatives are answered. */
+void api_packed_get(struct api_request *req, struct api_response *res, const struct db_project *p,
+                    const struct api_image_ref *ref);
+
+/* Opens the bytes of ref: DB_OK with *fd (the caller closes it) and *size; DB_BUSY when it is a
+ * derivative not made yet, which is then queued (without waiting); else the db failure. */
+enum db_result api_image_ref_open(const struct api_ctx *ctx, const struct api_image_ref *ref,
+                                  int *fd, uint64_t *size);
 
 /* The map of an image name as images are named ("diffuse", "normals", ...); false for none. */
 bool api_img_map_of(const char *name, enum img_map *out);

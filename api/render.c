@@ -15,6 +15,7 @@
  *     from which a mapping is generated (R-META-4, R-SIZE-1, R-TEX-7);
  *   profile=phong|pbr (default pbr, everything): phong keeps only what R-PROF-1 carries.
  */
+#define _GNU_SOURCE /* memrchr */
 #include "handlers.h"
 
 #include "db_images.h"
@@ -29,6 +30,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <unistd.h>
 
 /* Textures and mappings a material can name: its 8 maps and 3 mappings, and its
  * metamaterial's. */
@@ -416,5 +418,244 @@ api_material_resolved(struct api_request *req, struct api_response *res)
     }
     answer_body(req, res, &r, text, strlen(text), "application/json", 'r');
 out:
+    render_cleanup(&r);
+}
+
+/* ---- glTF ------------------------------------------------------------------------------ */
+
+/* The images of one asset, in the order idm_gltf_material_asset asks for their URIs. */
+#define GLTF_IMAGES_MAX 8
+
+struct gltf_images {
+    struct api_request *req;
+    struct render *r;
+    struct api_image_ref refs[GLTF_IMAGES_MAX];
+    size_t n;
+    bool failed; /* a URI could not be made (not memory): answered 500 */
+};
+
+static const struct db_entity *
+texture_entity(struct render *r, const char *name)
+{
+    struct tex_slot *t = name ? find_texture(&r->lookup, name) : NULL;
+    return t ? &t->ent : NULL;
+}
+
+static char *
+gltf_uri(void *ctx, const struct idm_gltf_image *im)
+{
+    struct gltf_images *g = ctx;
+    struct render *r = g->r;
+    if (g->n == GLTF_IMAGES_MAX) {
+        g->failed = true;
+        return NULL;
+    }
+    struct api_image_ref *ref = &g->refs[g->n];
+    enum img_pack kind = img_pack_of(im->image);
+    enum img_map map;
+    enum db_result dr;
+    if (kind != IMG_PACK_NONE) {
+        dr = api_packed_ref(g->req->ctx, r->p.name, r->e.name, kind, texture_entity(r, im->texture),
+                            texture_entity(r, im->texture2), r->q.res, ref);
+    } else if (api_img_map_of(im->image, &map) && texture_entity(r, im->texture) != NULL) {
+        /* core glTF reads PNG and JPEG; sheen keeps its alpha (roughness) in PNG */
+        enum img_format f = map == IMG_MAP_SHEEN ? IMG_FORMAT_PNG : r->q.format;
+        const struct db_entity *tex = texture_entity(r, im->texture);
+        dr = api_image_ref(g->req->ctx, r->p.name, tex, map, r->q.res, f, ref);
+        if (dr == DB_OK && ref->format == IMG_FORMAT_WEBP)
+            dr = api_image_ref(g->req->ctx, r->p.name, tex, map, r->q.res, IMG_FORMAT_PNG, ref);
+    } else {
+        dr = DB_NOT_FOUND;
+    }
+    char *uri = dr == DB_OK ? strdup(ref->url) : NULL;
+    if (dr == DB_OK)
+        g->n++;
+    else if (dr != DB_NOMEM)
+        g->failed = true;
+    return uri;
+}
+
+/* The bytes of every image of the asset for idm_glb_pack. *busy: one is a derivative not made
+ * yet (queued now). Returns false on any failure; the caller frees data[i]. */
+static bool
+read_images(struct gltf_images *g, unsigned char **data, struct idm_glb_image *images, bool *busy)
+{
+    bool ok = true;
+    *busy = false;
+    for (size_t i = 0; i < g->n; i++) {
+        int fd = -1;
+        uint64_t size = 0;
+        enum db_result dr = api_image_ref_open(g->req->ctx, &g->refs[i], &fd, &size);
+        if (dr == DB_BUSY) {
+            *busy = true; /* go on: every missing one is queued at once */
+            continue;
+        }
+        if (dr != DB_OK || size == 0 || size > SIZE_MAX / 2 ||
+            (data[i] = malloc((size_t)size)) == NULL) {
+            if (fd >= 0)
+                close(fd);
+            ok = false;
+            continue;
+        }
+        size_t got = 0;
+        while (got < size) {
+            ssize_t n = pread(fd, data[i] + got, (size_t)size - got, (off_t)got);
+            if (n <= 0)
+                break;
+            got += (size_t)n;
+        }
+        close(fd);
+        ok = ok && got == size;
+        images[i] = (struct idm_glb_image){data[i], (size_t)size,
+                                           g->refs[i].format == IMG_FORMAT_PNG ? "image/png"
+                                                                               : "image/jpeg"};
+    }
+    return ok && !*busy;
+}
+
+void
+api_material_gltf(struct api_request *req, struct api_response *res)
+{
+    struct render r;
+    struct gltf_images *g = NULL;
+    struct idm_gltf_asset asset = {0};
+    unsigned char *data[GLTF_IMAGES_MAX] = {0};
+    char *json = NULL;
+    if (!render_begin(req, res, true, &r))
+        goto out;
+    if ((g = calloc(1, sizeof *g)) == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    g->req = req;
+    g->r = &r;
+    struct idm_gltf_options opt = {gltf_uri, g};
+    enum idm_result ir = idm_gltf_material_asset(r.effective, &opt, &asset, &r.report);
+    if (ir != IDM_OK || g->failed || g->n != asset.image_count) {
+        if (ir == IDM_NOMEM && !g->failed)
+            api_db_failure(res, DB_NOMEM);
+        else
+            api_problem(res, 500, NULL, "the glTF asset of this material cannot be made");
+        goto out;
+    }
+    /* what glTF cannot carry, and the warnings of the effective material */
+    cJSON *extras = cJSON_AddObjectToObject(cJSON_GetObjectItem(asset.json, "asset"), "extras");
+    if (extras == NULL ||
+        !idm_json_add(extras, "warnings", api_issues_json(&r.report, IDM_WARNING)) ||
+        (json = idm_json_print(asset.json, NULL)) == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    size_t json_len = strlen(json);
+    if (r.q.embed == NULL) {
+        answer_body(req, res, &r, json, json_len, "model/gltf+json", 'j');
+        json = NULL;
+        goto out;
+    }
+    /* .glb: the ETag is the JSON's (its versioned URLs fix the images' bytes) */
+    char etag[64];
+    answer_etag(req, &r, json, json_len, 'g', etag, sizeof etag);
+    if (api_not_modified(req, etag)) {
+        api_answer_not_modified(res, etag);
+        goto out;
+    }
+    struct idm_glb_image images[GLTF_IMAGES_MAX];
+    bool busy;
+    if (!read_images(g, data, images, &busy)) {
+        if (busy) {
+            api_problem(res, 503, NULL,
+                        "an image of this asset is still being made; it is queued: try again");
+            api_header_add(res, "Retry-After", "1");
+        } else {
+            api_problem(res, 500, NULL, "a stored image of this asset cannot be read");
+        }
+        goto out;
+    }
+    unsigned char *glb = NULL;
+    size_t glb_len = 0;
+    if (idm_glb_pack(&asset, images, g->n, &glb, &glb_len) != IDM_OK) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    res->status = 200;
+    res->content_type = "model/gltf-binary";
+    res->body = (char *)glb;
+    res->body_len = glb_len;
+    api_header_add(res, "ETag", etag);
+out:
+    for (size_t i = 0; i < GLTF_IMAGES_MAX; i++)
+        free(data[i]);
+    free(json);
+    free(g);
+    idm_gltf_asset_cleanup(&asset);
+    render_cleanup(&r);
+}
+
+/* The texture of map parameter param of the effective material, or NULL. */
+static const struct db_entity *
+map_texture(struct render *r, const char *param)
+{
+    const cJSON *entry = cJSON_GetObjectItemCaseSensitive(r->effective, param);
+    const cJSON *tex = cJSON_GetObjectItemCaseSensitive(entry, "Texture");
+    return cJSON_IsString(tex) ? texture_entity(r, tex->valuestring) : NULL;
+}
+
+void
+api_material_image(struct api_request *req, struct api_response *res)
+{
+    struct render r;
+    struct api_image_ref *ref = NULL;
+    /* <kind>_<res>.png */
+    const char *file = req->n_params > 2 ? req->params[2] : "";
+    char kind_name[32] = "";
+    enum img_res resolution = IMG_RES_STD;
+    const char *dot = strrchr(file, '.'),
+               *us = dot ? memrchr(file, '_', (size_t)(dot - file)) : NULL;
+    bool named = us != NULL && strcmp(dot, ".png") == 0 && (size_t)(us - file) < sizeof kind_name;
+    if (named) {
+        memcpy(kind_name, file, (size_t)(us - file));
+        kind_name[us - file] = '\0';
+        size_t rl = (size_t)(dot - us - 1);
+        if (rl == 3 && strncmp(us + 1, "low", 3) == 0)
+            resolution = IMG_RES_LOW;
+        else if (rl == 4 && strncmp(us + 1, "high", 4) == 0)
+            resolution = IMG_RES_HIGH;
+        else if (rl != 3 || strncmp(us + 1, "std", 3) != 0)
+            named = false;
+    }
+    enum img_pack kind = named ? img_pack_of(kind_name) : IMG_PACK_NONE;
+    memset(&r, 0, sizeof r);
+    if (kind == IMG_PACK_NONE) {
+        api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance,
+                       "a material's images are metallic_roughness, diffuse_alpha and alpha, "
+                       "each <kind>_<low|std|high>.png");
+        return;
+    }
+    if (!render_begin(req, res, false, &r))
+        goto out;
+    const struct db_entity *a =
+        map_texture(&r, kind == IMG_PACK_METALLIC_ROUGHNESS ? "RoughnessMap" : "DiffuseMap");
+    const struct db_entity *b =
+        map_texture(&r, kind == IMG_PACK_METALLIC_ROUGHNESS ? "MetalnessMap" : "AlphaMap");
+    if ((ref = malloc(sizeof *ref)) == NULL) {
+        api_db_failure(res, DB_NOMEM);
+        goto out;
+    }
+    enum db_result dr =
+        kind == IMG_PACK_ALPHA && b == NULL
+            ? DB_NOT_FOUND
+            : api_packed_ref(req->ctx, r.p.name, r.e.name, kind, a, b, resolution, ref);
+    if (dr == DB_NOT_FOUND) {
+        char detail[200];
+        snprintf(detail, sizeof detail, "material '%s' has no image to make %s from", r.e.name,
+                 img_pack_name(kind));
+        api_problem_at(res, 404, "R-API-NOT-FOUND", "path", res->instance, detail);
+    } else if (dr != DB_OK) {
+        api_db_failure(res, dr);
+    } else {
+        api_packed_get(req, res, &r.p, ref);
+    }
+out:
+    free(ref);
     render_cleanup(&r);
 }

@@ -1608,6 +1608,143 @@ paths:
           $ref: '#/components/responses/TargetTooLong'
         '503':
           $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/materials/{name}/gltf:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+    get:
+      tags: [materials]
+      operationId: getMaterialGltf
+      summary: The material as a glTF 2.0 asset
+      description: |
+        The effective material (as `/resolved` makes it, with the same `res`, `patch` and
+        `profile`) as one glTF 2.0 material on a small UV sphere: pbrMetallicRoughness (base
+        colour from Diffuse or the DiffuseMap), normalTexture, KHR_materials_sheen (colour from
+        the SheenMap's RGB, roughness from its alpha), the alpha mode from Alpha or the AlphaMap,
+        emissive, KHR_texture_transform from the mappings. Image URIs are this server's
+        versioned URLs (absolute paths, `?v=`): the maps' images, and server-made packed
+        derivatives where glTF wants channels together (`metallic_roughness`: roughness in G,
+        metalness in B; `diffuse_alpha`: diffuse RGB with the AlphaMap in A), under
+        `.../materials/{name}/images/`. Warnings (what glTF cannot carry, rule R-API-GLTF, and
+        those of `/resolved`) are in `asset.extras.warnings`. With `embed=glb` the same asset
+        as one self-contained binary `.glb`, its images embedded (PNG or JPEG); while an image
+        it needs is still being made, 503 with Retry-After (the derivative is queued: try
+        again).
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/RenderRes'
+        - name: format
+          in: query
+          description: |
+            The format of the maps' images: `jpg` or `png` (core glTF reads no WebP); by
+            default each source's own, a WebP source as PNG. Sheen (with alpha) and the packed
+            images are always PNG.
+          schema:
+            type: string
+            enum: [jpg, jpeg, png]
+        - $ref: '#/components/parameters/RenderPatch'
+        - $ref: '#/components/parameters/RenderProfile'
+        - name: embed
+          in: query
+          description: '`glb`: answer one binary .glb with the images embedded.'
+          schema:
+            type: string
+            enum: [glb]
+      responses:
+        '200':
+          description: The asset.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+          content:
+            model/gltf+json:
+              schema:
+                $ref: '#/components/schemas/Gltf'
+            model/gltf-binary:
+              schema:
+                type: string
+                contentMediaType: model/gltf-binary
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '500':
+          $ref: '#/components/responses/ServerError'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/materials/{name}/images/{image}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - $ref: '#/components/parameters/EntityName'
+      - name: image
+        in: path
+        required: true
+        description: |
+          `<kind>_<res>.png`: a derivative the server packs from two of the material's maps for
+          glTF: `metallic_roughness` (R 255, roughness in G, metalness in B, from the
+          RoughnessMap's and MetalnessMap's textures; a map absent is white), `diffuse_alpha`
+          (the DiffuseMap's RGB, the AlphaMap in A), `alpha` (white, the AlphaMap in A); res
+          low, std or high. Each source is resampled by its meaning to the resolution's edge,
+          both to the smaller common size, and the result encoded as PNG.
+        schema:
+          type: string
+          pattern: '^(metallic_roughness|diffuse_alpha|alpha)_(low|std|high)\.png$'
+          examples: [metallic_roughness_std.png]
+    get:
+      tags: [materials]
+      operationId: getMaterialPackedImage
+      summary: A packed derivative of the material's maps
+      description: |
+        Served as texture derivatives are: the strong ETag comes from the cache key (the kind,
+        both sources' SHA-256, the edge, the encoder and pipeline), so a 304 costs no pixels; a
+        miss is computed once by the derivative workers while the request waits. The glTF asset
+        points at these with `?v=` (immutable while current; a stale `v` is 404 R-API-VERSION).
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+        - $ref: '#/components/parameters/ImageVersion'
+      responses:
+        '200':
+          $ref: '#/components/responses/ImageFile'
+        '304':
+          $ref: '#/components/responses/ImageNotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '500':
+          $ref: '#/components/responses/ServerError'
+        '503':
+          $ref: '#/components/responses/DerivativeUnavailable'
   /v1/projects/{project}/metamaterials:
     parameters:
       - $ref: '#/components/parameters/Project'
@@ -3751,6 +3888,18 @@ components:
           type: string
           description: The versioned URL of the map's image at `res` in `format` (`?v=`, immutable).
           examples: ['/v1/projects/acme/textures/Oak/images/diffuse_std.jpg?v=9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08']
+    Gltf:
+      type: object
+      description: A glTF 2.0 asset (https://registry.khronos.org/glTF/specs/2.0/glTF-2.0.html).
+      required: [asset]
+      properties:
+        asset:
+          type: object
+          required: [version]
+          properties:
+            version:
+              const: '2.0'
+      additionalProperties: true
     MaterialEntity:
       allOf:
         - $ref: '#/components/schemas/Entity'
@@ -4202,6 +4351,15 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/ImageProblem'
+    ServerError:
+      description: The server's own fault (a stored image it cannot read, say); nothing changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
     TargetTooLong:
       description: |
         The request target is longer than the server takes or has more than 64 query

@@ -134,6 +134,9 @@ static const unsigned char put_png[] = {
     {"PUT",   "/v1/projects/" proj "/index",   "INDEX-" proj, JSON, OP_PLAIN, WRITE(200)},       \
     ENTITY_ROWS(proj, "materials", "Mat", MAT_DOC, "{\"Shininess\":2}", READ, WRITE),            \
     {"GET",   "/v1/projects/" proj "/materials/Mat/resolved", NULL, NULL, OP_PLAIN, READ(200)},  \
+    {"GET",   "/v1/projects/" proj "/materials/Lit/gltf", NULL, NULL, OP_PLAIN, READ(200)},      \
+    {"GET",   "/v1/projects/" proj "/materials/Lit/images/diffuse_alpha_std.png", NULL, NULL,    \
+     OP_PLAIN, READ(200)},                                                                        \
     ENTITY_ROWS(proj, "metamaterials", "Meta", META_DOC, "{\"Overlay\":true}", READ, WRITE),     \
     ENTITY_ROWS(proj, "mappings", "Map", MAP_DOC, "{\"Rotation\":45}", READ, WRITE),             \
     ENTITY_ROWS(proj, "textures", "Tex", TEX_DOC,                                                \
@@ -314,6 +317,8 @@ make_fixtures(const char *proj, bool is_private)
     }
     admin_upload(proj, "Tex", "diffuse_low.png", 201);
     admin_upload(proj, "Tex", "diffuse_std.png", 201); /* the PUT cells replace it: 200 */
+    snprintf(path, sizeof path, "/v1/projects/%s/materials/Lit", proj); /* a material with a map */
+    admin_call("PUT", path, "{\"DiffuseMap\":\"Tex\"}", 201, NULL);
 }
 
 /* The index of proj as it is, plus one material: a PUT of it changes the project. */
@@ -587,15 +592,16 @@ row_pattern(const struct row *row, char *out, size_t n, char *proj)
         *proj = p[0];
         char rest[200];
         snprintf(rest, sizeof rest, "%.180s", path + 14);
-        /* /kind/Name[/images/file]: the parameters {name} and {file} */
+        /* /kind/Name[/images/file]: the parameters {name} and {file} ({image} of a material) */
         char pattern[200] = "";
         int seg = 0;
+        bool material = strncmp(rest, "/materials/", 11) == 0;
         for (char *save = NULL, *t = strtok_r(rest, "/", &save); t != NULL;
              t = strtok_r(NULL, "/", &save), seg++) {
             size_t used = strlen(pattern);
             snprintf(pattern + used, sizeof pattern - used, "/%.60s",
                      seg == 1   ? "{name}"
-                     : seg == 3 ? "{file}"
+                     : seg == 3 ? (material ? "{image}" : "{file}")
                                 : t);
         }
         snprintf(path, sizeof path, "/v1/projects/{project}%.180s", pattern);

@@ -95,6 +95,7 @@ start(void **state)
     upload_flat("TexB", "roughness_std.png", 1, 64, 64, 64, 255);
     upload_flat("TexB", "metalness_std.png", 1, 192, 192, 192, 255);
     upload_flat("TexC", "diffuse_std.png", 3, 10, 20, 30, 255);
+    upload_flat("TexC", "alpha_std.png", 1, 100, 100, 100, 255);
     return 0;
 }
 
@@ -406,6 +407,233 @@ test_etag(void **state)
     assert_string_not_equal(e3, e4);
 }
 
+/* A new temporary directory into dir (size n). */
+static void
+temp_dir(char *dir, size_t n)
+{
+    snprintf(dir, n, "/tmp/idmat-gltf-XXXXXX");
+    assert_non_null(mkdtemp(dir));
+}
+
+static void
+write_file(const char *path, const void *data, size_t len)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(data, 1, len, f), len);
+    assert_int_equal(fclose(f), 0);
+}
+
+/* Runs the Khronos glTF-Validator (tests/tools/validate-gltf.mjs) on file; returns its exit
+ * status (0: no errors) and prints its report. */
+static int
+validate_gltf(const char *file)
+{
+    const char *src = getenv("IDMAT_SOURCE_DIR");
+    assert_non_null(src);
+    char script[512], pkg[512];
+    snprintf(script, sizeof script, "%s/tests/tools/validate-gltf.mjs", src);
+    snprintf(pkg, sizeof pkg, "%s/tests/tools/node_modules/gltf-validator/package.json", src);
+    if (access(pkg, R_OK) != 0)
+        fail_msg("%s is missing: run `make tools` (npm ci in tests/tools) first", pkg);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        execlp("node", "node", script, file, (char *)NULL);
+        _exit(127);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128;
+}
+
+/* GET url (a versioned image URL of the asset), wanting 200, immutable; the body into *out. */
+static void
+get_image(const char *url, struct th_response *out)
+{
+    assert_int_equal(th_request(&server, "GET", url, NULL, NULL, 0, out), 0);
+    if (out->status != 200)
+        fail_msg("GET %s: %ld %s", url, out->status, out->body);
+    char cc[128];
+    assert_string_equal(th_header(out, "Cache-Control", cc, sizeof cc),
+                        "public, max-age=31536000, immutable");
+}
+
+/* The pixels of a PNG or JPEG body. */
+static void
+decode_body(const struct th_response *r, struct img_pixels *px)
+{
+    struct gen_buf b = {(unsigned char *)r->body, r->body_len, 0};
+    int fd = gen_fd(&b);
+    struct img_info info;
+    struct img_decode_opts opts = {.scale_denom = 1};
+    assert_int_equal(img_decode_fd(fd, NULL, &opts, &info, px), IMG_OK);
+    close(fd);
+}
+
+/* The URI of the image a texture info of material 0 names (e.g. "normalTexture"). */
+static const char *
+texture_uri(const cJSON *gltf, const char *where, const char *info)
+{
+    const cJSON *m = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "materials"), 0);
+    const cJSON *owner = where ? at(m, where) : m;
+    int tex = (int)num(owner, tf_printf("%s/index", info)); /* leaks a few bytes per call */
+    const cJSON *t = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "textures"), tex);
+    int img = (int)num(t, "source");
+    return str(cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "images"), img), "uri");
+}
+
+/* Fetches every image of the asset over HTTP into dir, points the URIs at the files, writes
+ * the asset as dir/asset.gltf and validates it. */
+static void
+validate_with_images(cJSON *gltf, const char *dir)
+{
+    cJSON *img;
+    int i = 0;
+    cJSON_ArrayForEach(img, cJSON_GetObjectItem(gltf, "images"))
+    {
+        const char *uri = str(img, "uri");
+        assert_int_equal(uri[0], '/'); /* a path on this server */
+        assert_non_null(strstr(uri, "?v="));
+        struct th_response r;
+        get_image(uri, &r);
+        char ct[64], name[32], *path;
+        th_header(&r, "Content-Type", ct, sizeof ct);
+        snprintf(name, sizeof name, "image%d.%s", i++,
+                 strcmp(ct, "image/png") == 0 ? "png" : "jpg");
+        path = tf_printf("%s/%s", dir, name);
+        write_file(path, r.body, r.body_len);
+        free(path);
+        th_response_free(&r);
+        cJSON_ReplaceItemInObject(img, "uri", cJSON_CreateString(name));
+    }
+    char *text = cJSON_PrintUnformatted(gltf), *file = tf_printf("%s/asset.gltf", dir);
+    write_file(file, text, strlen(text));
+    assert_int_equal(validate_gltf(file), 0);
+    free(text);
+    free(file);
+}
+
+/* The glTF asset of a PBR material: validated, its images at the server's versioned URLs, the
+ * packed metallic-roughness derivative's pixels, 304, and the same as one .glb. */
+static void
+test_gltf(void **state)
+{
+    put("materials", "Gl",
+        "{\"Diffuse\":{\"Red\":0.78,\"Green\":0.39,\"Blue\":0.2},\"DiffuseMap\":\"TexB\","
+        "\"NormalMap\":\"TexB\",\"RoughnessMap\":\"TexB\",\"MetalnessMap\":\"TexB\","
+        "\"SheenMap\":\"TexB\",\"Mapping\":\"MapMat\"}");
+    struct th_response r;
+    tf_call(&server, "GET", P "/materials/Gl/gltf", NULL, NULL, 200, &r);
+    char ct[64], etag[64], hdr[100];
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "model/gltf+json");
+    tf_etag(&r, etag, sizeof etag);
+    cJSON *gltf = th_json(&r);
+    th_response_free(&r);
+    assert_string_equal(str(gltf, "asset/version"), "2.0");
+    const cJSON *m = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "materials"), 0);
+    /* the DiffuseMap replaces Diffuse: a white factor, the texture carries the colour */
+    const cJSON *bcf = at(m, "pbrMetallicRoughness/baseColorFactor");
+    for (int c = 0; c < 4; c++)
+        assert_near(cJSON_GetArrayItem(bcf, c)->valuedouble, 1.0);
+    assert_non_null(strstr(texture_uri(gltf, "pbrMetallicRoughness", "baseColorTexture"),
+                           P "/textures/TexB/images/diffuse_std.png?v="));
+    assert_non_null(strstr(texture_uri(gltf, NULL, "normalTexture"),
+                           P "/textures/TexB/images/normals_std.png?v="));
+    assert_non_null(strstr(texture_uri(gltf, "extensions/KHR_materials_sheen", "sheenColorTexture"),
+                           P "/textures/TexB/images/sheen_std.png?v="));
+    /* the material's mapping MapMat (ScaleS 2) as KHR_texture_transform */
+    const cJSON *scale = at(m, "normalTexture/extensions/KHR_texture_transform/scale");
+    assert_near(cJSON_GetArrayItem(scale, 0)->valuedouble, 0.5);
+    assert_near(cJSON_GetArrayItem(scale, 1)->valuedouble, 1.0);
+
+    /* the packed derivative: roughness (64) in G, metalness (192) in B, R white */
+    const char *mr = texture_uri(gltf, "pbrMetallicRoughness", "metallicRoughnessTexture");
+    assert_non_null(strstr(mr, P "/materials/Gl/images/metallic_roughness_std.png?v=d"));
+    get_image(mr, &r);
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "image/png");
+    struct img_pixels px;
+    decode_body(&r, &px);
+    th_response_free(&r);
+    assert_int_equal(px.channels, 3);
+    assert_int_equal(px.width, 16);
+    const size_t points[] = {0, 7 * 16 + 9, 16 * 16 - 1};
+    for (size_t i = 0; i < 3; i++) {
+        assert_int_equal(px.data[points[i] * 3 + 0], 255);
+        assert_int_equal(px.data[points[i] * 3 + 1], 64);
+        assert_int_equal(px.data[points[i] * 3 + 2], 192);
+    }
+    img_pixels_cleanup(&px);
+
+    char dir[64];
+    temp_dir(dir, sizeof dir);
+    validate_with_images(gltf, dir);
+    cJSON_Delete(gltf);
+
+    /* 304 on If-None-Match */
+    snprintf(hdr, sizeof hdr, "If-None-Match: %s", etag);
+    tf_call(&server, "GET", P "/materials/Gl/gltf", NULL, hdr, 304, NULL);
+
+    /* ?embed=glb: one binary file, images inside (made above, so ready) */
+    tf_call(&server, "GET", P "/materials/Gl/gltf?embed=glb", NULL, NULL, 200, &r);
+    assert_string_equal(th_header(&r, "Content-Type", ct, sizeof ct), "model/gltf-binary");
+    assert_true(r.body_len > 12);
+    assert_memory_equal(r.body, "glTF", 4);
+    char *glb = tf_printf("%s/asset.glb", dir);
+    write_file(glb, r.body, r.body_len);
+    th_response_free(&r);
+    assert_int_equal(validate_gltf(glb), 0);
+    free(glb);
+}
+
+/* An AlphaMap seam material: MASK on the server-made diffuse_alpha; the .glb answers 503 until
+ * a derivative it needs is made, and the image's own GET (which waits for it) makes it. */
+static void
+test_gltf_alpha_and_glb_pending(void **state)
+{
+    put("materials", "Seam",
+        "{\"DiffuseMap\":\"TexC\",\"AlphaMap\":\"TexC\",\"Overlay\":true,"
+        "\"Size\":{\"Width\":1,\"Height\":1}}");
+    /* never made before: the .glb cannot be answered yet */
+    struct th_response r;
+    tf_call(&server, "GET", P "/materials/Seam/gltf?embed=glb", NULL, NULL, 503, &r);
+    char ra[16];
+    assert_non_null(th_header(&r, "Retry-After", ra, sizeof ra));
+    th_response_free(&r);
+
+    cJSON *gltf = get_json(P "/materials/Seam/gltf", NULL);
+    const cJSON *m = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "materials"), 0);
+    assert_string_equal(str(m, "alphaMode"), "MASK");
+    const char *da = texture_uri(gltf, "pbrMetallicRoughness", "baseColorTexture");
+    assert_non_null(strstr(da, P "/materials/Seam/images/diffuse_alpha_std.png?v=d"));
+    get_image(da, &r); /* waits for the derivative */
+    struct img_pixels px;
+    decode_body(&r, &px);
+    th_response_free(&r);
+    assert_int_equal(px.channels, 4);
+    /* TexC's diffuse (10, 20, 30) with its alpha map (100) in A */
+    const unsigned char want[4] = {10, 20, 30, 100};
+    assert_memory_equal(px.data + (5 * 16 + 5) * 4, want, 4);
+    img_pixels_cleanup(&px);
+    char dir[64];
+    temp_dir(dir, sizeof dir);
+    validate_with_images(gltf, dir);
+    cJSON_Delete(gltf);
+    tf_call(&server, "GET", P "/materials/Seam/gltf?embed=glb", NULL, NULL, 200, &r);
+    char *glb = tf_printf("%s/asset.glb", dir);
+    write_file(glb, r.body, r.body_len);
+    th_response_free(&r);
+    assert_int_equal(validate_gltf(glb), 0);
+    free(glb);
+
+    /* a stale version of a packed image is 404, a bad name too */
+    tf_call(&server, "GET", P "/materials/Seam/images/diffuse_alpha_std.png?v=dstale", NULL, NULL,
+            404, NULL);
+    tf_call(&server, "GET", P "/materials/Seam/images/roughness_std.png", NULL, NULL, 404, NULL);
+    tf_call(&server, "GET", P "/materials/Plain/images/metallic_roughness_std.png", NULL, NULL, 404,
+            NULL);
+}
+
 /* Bad query values: 400 R-API-QUERY naming the parameter; hostile patch values. */
 static void
 test_query_errors(void **state)
@@ -431,6 +659,15 @@ test_query_errors(void **state)
         free(path);
     }
     struct th_response r;
+    /* glTF takes no WebP and no other embedding */
+    assert_int_equal(
+        th_request(&server, "GET", P "/materials/Plain/gltf?format=webp", NULL, NULL, 0, &r), 0);
+    th_assert_problem(&r, 400, "R-API-QUERY", "query", "format");
+    th_response_free(&r);
+    assert_int_equal(
+        th_request(&server, "GET", P "/materials/Plain/gltf?embed=zip", NULL, NULL, 0, &r), 0);
+    th_assert_problem(&r, 400, "R-API-QUERY", "query", "embed");
+    th_response_free(&r);
     /* a material that does not exist, and a texture's name */
     tf_call(&server, "GET", P "/materials/Nothing/resolved", NULL, NULL, 404, NULL);
     tf_call(&server, "GET", P "/materials/TexA/resolved", NULL, NULL, 404, NULL);
@@ -457,6 +694,8 @@ main(void)
         cmocka_unit_test(test_generated_mappings),
         cmocka_unit_test(test_profile),
         cmocka_unit_test(test_etag),
+        cmocka_unit_test(test_gltf),
+        cmocka_unit_test(test_gltf_alpha_and_glb_pending),
         cmocka_unit_test(test_query_errors),
     };
     return th_run_group_tests(tests, start, th_group_stop);
