@@ -1,11 +1,17 @@
 /*
  * What clients render: GET /v1/projects/{project}/materials/{name}/resolved (the effective
- * material on the movement-data level, idm_render.h, with the versioned URLs of its images) and
- * .../gltf (the material as a glTF 2.0 asset, idm_gltf.h). Both read the material, its
- * metamaterial and the textures and mappings they name from db through one lookup, and answer
- * with a strong ETag made from the answer's own bytes: everything the answer depends on
- * (documents, revisions, image URLs carrying the derivatives' keys) is in those bytes, so the
- * tag changes exactly when the answer does, and a 304 costs some reads but never a pixel.
+ * material on the movement-data level, idm_render.h, with the versioned URLs of its images),
+ * .../gltf (the material as a glTF 2.0 asset, idm_gltf.h; ?embed=glb as one .glb) and
+ * .../images/<kind>_<res>.png (the packed derivatives the asset points at, img_pack.h). All
+ * read the material, its metamaterial and the textures and mappings they name from db through
+ * one lookup. /resolved and /gltf answer with a strong ETag made from the answer's own bytes:
+ * everything the answer depends on (documents, revisions, image URLs carrying the derivatives'
+ * keys) is in those bytes, so the tag changes exactly when the answer does, and a 304 costs
+ * some reads but never a pixel.
+ *
+ * A .glb is assembled from stored files and cached derivatives only: when one it needs is not
+ * cached yet it is queued and the answer is 503 with Retry-After (no HTTP thread waits, and no
+ * request is parked on several jobs at once); the asset's own image URLs wait for theirs.
  *
  * Query parameters (each bad value is 400 R-API-QUERY naming the parameter):
  *   res=low|std|high (default std): the resolution of the image URLs;
@@ -361,11 +367,11 @@ answer_etag(struct api_request *req, const struct render *r, const void *body, s
 {
     unsigned char d[32];
     db_sha256(body, len, d);
-    int64_t digest = 0;
+    uint64_t digest = 0;
     for (int i = 0; i < 8; i++)
         digest = digest << 8 | d[i];
     api_etag(req->ctx, etag, n, r->p.id, r->e.revision);
-    api_etag_extend(req->ctx, etag, n, tag, digest);
+    api_etag_extend(req->ctx, etag, n, tag, (int64_t)(digest >> 1));
 }
 
 /* Answers body (malloc'd, taken) with its ETag, or 304. */

@@ -12,6 +12,7 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -415,6 +416,23 @@ temp_dir(char *dir, size_t n)
     assert_non_null(mkdtemp(dir));
 }
 
+/* Removes dir and the files in it. */
+static void
+remove_dir(const char *dir)
+{
+    DIR *d = opendir(dir);
+    assert_non_null(d);
+    for (struct dirent *e; (e = readdir(d)) != NULL;) {
+        if (strcmp(e->d_name, ".") == 0 || strcmp(e->d_name, "..") == 0)
+            continue;
+        char *path = tf_printf("%s/%s", dir, e->d_name);
+        unlink(path);
+        free(path);
+    }
+    closedir(d);
+    rmdir(dir);
+}
+
 static void
 write_file(const char *path, const void *data, size_t len)
 {
@@ -477,7 +495,9 @@ texture_uri(const cJSON *gltf, const char *where, const char *info)
 {
     const cJSON *m = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "materials"), 0);
     const cJSON *owner = where ? at(m, where) : m;
-    int tex = (int)num(owner, tf_printf("%s/index", info)); /* leaks a few bytes per call */
+    char index[80];
+    snprintf(index, sizeof index, "%s/index", info);
+    int tex = (int)num(owner, index);
     const cJSON *t = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "textures"), tex);
     int img = (int)num(t, "source");
     return str(cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "images"), img), "uri");
@@ -584,6 +604,7 @@ test_gltf(void **state)
     th_response_free(&r);
     assert_int_equal(validate_gltf(glb), 0);
     free(glb);
+    remove_dir(dir);
 }
 
 /* An AlphaMap seam material: MASK on the server-made diffuse_alpha; the .glb answers 503 until
@@ -625,6 +646,7 @@ test_gltf_alpha_and_glb_pending(void **state)
     th_response_free(&r);
     assert_int_equal(validate_gltf(glb), 0);
     free(glb);
+    remove_dir(dir);
 
     /* a stale version of a packed image is 404, a bad name too */
     tf_call(&server, "GET", P "/materials/Seam/images/diffuse_alpha_std.png?v=dstale", NULL, NULL,

@@ -18,3 +18,8 @@ target_compile_options(test_imaging_resample PRIVATE -Wno-missing-field-initiali
 idmat_unit_test(test_imaging_hostile SOURCES test_hostile.c gen.c LABELS hostile
   LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
 target_compile_options(test_imaging_hostile PRIVATE -Wno-missing-field-initializers)
+
+# Packed derivatives for glTF (imaging/img_pack.h).
+idmat_unit_test(test_imaging_pack SOURCES test_pack.c gen.c
+  LIBS idmat_imaging PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS m)
+target_compile_options(test_imaging_pack PRIVATE -Wno-missing-field-initializers)
