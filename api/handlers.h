@@ -25,6 +25,9 @@ api_handler_fn api_project_get;
 api_handler_fn api_project_patch;
 api_handler_fn api_project_delete;
 
+/* changes.c */
+api_handler_fn api_changes_get;
+
 /* entities.c: route arg is the enum db_kind */
 api_handler_fn api_entity_list;
 api_handler_fn api_entity_get;

@@ -148,13 +148,16 @@ api_index_get(struct api_request *req, struct api_response *res)
     bool more = false;
     enum db_result r = db_entity_page(req->ctx->db, p.id, DB_MATERIAL, NULL, 0, NULL, NULL, &more,
                                       &revision, NULL);
-    char etag[48];
+    char etag[48], rev[24];
     api_etag(req->ctx, etag, sizeof etag, p.id, revision);
+    /* the ETag is opaque: a mirror's next GET .../changes?since= needs the number itself */
+    snprintf(rev, sizeof rev, "%lld", (long long)revision);
     struct index_stream *s = NULL;
     if (r != DB_OK) {
         api_db_failure(res, r);
     } else if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, etag);
+        api_header_add(res, "Idmat-Revision", rev);
     } else if ((s = calloc(1, sizeof *s)) == NULL) {
         api_db_failure(res, DB_NOMEM);
     } else {
@@ -177,6 +180,7 @@ api_index_get(struct api_request *req, struct api_response *res)
             res->read_free = stream_free;
             res->read_cls = s;
             api_header_add(res, "ETag", etag);
+            api_header_add(res, "Idmat-Revision", rev);
         }
     }
     db_project_cleanup(&p);

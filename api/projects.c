@@ -42,6 +42,8 @@ project_json(const struct db_project *p, bool with_counts)
     cJSON_AddStringToObject(links, "self", buf);
     snprintf(buf, sizeof buf, "/v1/projects/%s/index", p->name);
     cJSON_AddStringToObject(links, "index", buf);
+    snprintf(buf, sizeof buf, "/v1/projects/%s/changes", p->name);
+    cJSON_AddStringToObject(links, "changes", buf);
     for (int k = 0; k < DB_KIND_COUNT; k++) {
         snprintf(buf, sizeof buf, "/v1/projects/%s/%s", p->name, kind_paths[k]);
         cJSON_AddStringToObject(links, kind_paths[k], buf);

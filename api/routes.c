@@ -32,6 +32,7 @@ static const struct api_route routes[] = {
     {API_DELETE, P, API_ACCESS_ADMIN, API_BODY_NONE, api_project_delete, 0},
     {API_GET, P "/index", API_ACCESS_READ, API_BODY_NONE, api_index_get, 0},
     {API_PUT, P "/index", API_ACCESS_WRITE, API_BODY_JSON, api_index_put, 0},
+    {API_GET, P "/changes", API_ACCESS_READ, API_BODY_NONE, api_changes_get, 0},
     {API_GET, "/v1/tokens", API_ACCESS_ADMIN, API_BODY_NONE, api_token_list, 0},
     {API_POST, "/v1/tokens", API_ACCESS_ADMIN, API_BODY_JSON, api_token_create, 0},
     {API_GET, "/v1/tokens/{id}", API_ACCESS_ADMIN, API_BODY_NONE, api_token_get, 0},

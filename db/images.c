@@ -339,6 +339,9 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
         r = DB_NOT_FOUND;
     if (r == DB_OK && if_sha256 != NULL && !sha256_matches(cur, if_sha256))
         r = DB_PRECONDITION;
+    /* the revision first: the change log's tombstone takes it (0005_changes.sql) */
+    if (r == DB_OK)
+        r = touch_texture(w, entity_id);
     sqlite3_stmt *st = NULL;
     if (r == DB_OK)
         r = prepare_image_query(w,
@@ -347,7 +350,5 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
     if (r == DB_OK)
         r = db_result_of(sqlite3_step(st));
     db_finish(st);
-    if (r == DB_OK)
-        r = touch_texture(w, entity_id);
     return db_write_end(db, w, r);
 }

@@ -293,6 +293,8 @@ db_project_delete(struct db *db, const char *name, int64_t if_revision)
         r = exec_ids(w, "DELETE FROM refs WHERE project_id = ?1", cur.id, 0);
         if (r == DB_OK)
             r = exec_ids(w, "DELETE FROM projects WHERE id = ?1", cur.id, 0);
+        if (r == DB_OK) /* the change log has no foreign key: its triggers skip a project going */
+            r = exec_ids(w, "DELETE FROM changes WHERE project_id = ?1", cur.id, 0);
         db_project_cleanup(&cur);
     }
     return db_write_end(db, w, r);
@@ -616,10 +618,11 @@ db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind, const cha
             snprintf(conflict->name, sizeof conflict->name, "%s", cur.name);
             conflict->kind = cur.kind;
         }
-        if (r == DB_OK)
-            r = exec_ids(w, "DELETE FROM entities WHERE id = ?1", cur.id, 0);
+        /* the revision first: the change log's tombstone takes it (0005_changes.sql) */
         if (r == DB_OK)
             r = touch_project(w, project_id, NULL);
+        if (r == DB_OK)
+            r = exec_ids(w, "DELETE FROM entities WHERE id = ?1", cur.id, 0);
         db_entity_cleanup(&cur);
     }
     return db_write_end(db, w, r);

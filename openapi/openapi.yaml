@@ -55,8 +55,9 @@ info:
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
-    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `q` that cannot be part of a name, any argument with `%00` |
+    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a `q` that cannot be part of a name, any argument with `%00` |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
+    | R-API-SINCE | 410 | `GET …/changes?since=` names a revision that can no longer be answered completely: deletions after it were pruned (`--tombstone-days`), or it is beyond the project's revision (the project was deleted and made again). Reload the index |
     | R-API-PRECONDITION | 412 | `If-Match` names no current ETag of the resource, or `If-None-Match: *` on a resource that exists |
     | R-API-SCHEMA | 422 | a project or token description has an unknown member or a member of the wrong type |
     | R-API-AUTH | 401, 400 | the route needs a token and none, an unknown, expired or revoked one was sent (401 with `WWW-Authenticate`); a token in the query string (400) |
@@ -854,6 +855,8 @@ paths:
               $ref: '#/components/headers/X-Request-Id'
             ETag:
               $ref: '#/components/headers/ETag'
+            Idmat-Revision:
+              $ref: '#/components/headers/Idmat-Revision'
           content:
             application/json:
               schema:
@@ -971,6 +974,8 @@ paths:
               $ref: '#/components/headers/X-Request-Id'
             ETag:
               $ref: '#/components/headers/ETag'
+            Idmat-Revision:
+              $ref: '#/components/headers/Idmat-Revision'
         '304':
           $ref: '#/components/responses/NotModified'
         '400':
@@ -990,6 +995,122 @@ paths:
     options:
       tags: [index]
       operationId: optionsIndex
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/changes:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [index]
+      operationId: getChanges
+      summary: What changed in the project since a revision (incremental sync)
+      description: |
+        For software that mirrors a project: every entity and every image file created,
+        replaced or deleted after revision `since`, each once, with the revision and operation
+        of its last change, ascending by revision, a page at a time (follow `next`). Deletions
+        are tombstones (`op: deleted`), kept for `--tombstone-days` (90 by default). The answer's
+        `revision` is the project's current one: once the last page is read, it is the `since`
+        of the next sync (the project's answer and the index's `Idmat-Revision` header carry it
+        too). `since` 0 (the default) lists the whole project as it is, plus the tombstones
+        still kept: what a mirror starting empty needs. A `since` that cannot be answered
+        completely any more, because deletions after it were pruned, or because it lies beyond
+        the project's revision (the project was deleted and made again), is 410 R-API-SINCE:
+        reload the index, then sync from its revision. To replay: GET each created or replaced
+        item's `links.self` (an image's file, or its texture's image listing), drop each deleted
+        one (a deleted texture takes its image files with it).
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Since'
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of changes.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ChangePage'
+              example:
+                project: Demo
+                revision: 42
+                since: 40
+                items:
+                  - {revision: 41, kind: material, name: Oak, op: replaced,
+                     links: {self: /v1/projects/Demo/materials/Oak}}
+                  - {revision: 42, kind: image, name: OakGrain, file: diffuse_std.jpg,
+                     op: deleted,
+                     links: {self: /v1/projects/Demo/textures/OakGrain/images/diffuse_std.jpg}}
+                next: null
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '410':
+          $ref: '#/components/responses/SinceGone'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [index]
+      operationId: headChanges
+      summary: What changed in the project since a revision, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/Since'
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of changes.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '403':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '410':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [index]
+      operationId: optionsChanges
       summary: The methods the resource allows
       description: |
         204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
@@ -2849,6 +2970,16 @@ components:
       schema:
         type: integer
         minimum: 1
+    Since:
+      name: since
+      in: query
+      description: |
+        The project revision the client has seen (0: none, list everything); 400 R-API-QUERY
+        unless a whole number of 0 or more, 410 R-API-SINCE when it can no longer be answered.
+      schema:
+        type: integer
+        minimum: 0
+        default: 0
     Limit:
       name: limit
       in: query
@@ -2905,6 +3036,13 @@ components:
         type: string
         const: '*'
   headers:
+    Idmat-Revision:
+      description: |
+        The project revision the answer belongs to (the ETag is opaque): the `since` of a
+        mirror's next GET .../changes.
+      schema:
+        type: integer
+        minimum: 1
     X-Request-Id:
       description: The id of this request, as in the access log; on every response.
       required: true
@@ -3267,11 +3405,13 @@ components:
           $ref: '#/components/schemas/Counts'
         links:
           type: object
-          required: [self, index, materials, metamaterials, mappings, textures]
+          required: [self, index, changes, materials, metamaterials, mappings, textures]
           properties:
             self:
               type: string
             index:
+              type: string
+            changes:
               type: string
             materials:
               type: string
@@ -3287,6 +3427,54 @@ components:
       type: [string, 'null']
       description: The next page's path with its cursor; null on the last page.
       examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
+    Change:
+      type: object
+      required: [revision, kind, name, op, links]
+      description: The last change of one entity or image file.
+      properties:
+        revision:
+          type: integer
+          minimum: 1
+        kind:
+          type: string
+          enum: [material, metamaterial, mapping, texture, image]
+        name:
+          description: The entity's name; for an image, its texture's.
+          $ref: './material-index.schema.json#/$defs/Name'
+        file:
+          type: string
+          description: An image's file name (kind image only).
+        op:
+          type: string
+          enum: [created, replaced, deleted]
+        links:
+          type: object
+          required: [self]
+          properties:
+            self:
+              type: string
+              description: Where it is (or was, for a tombstone).
+      additionalProperties: false
+    ChangePage:
+      type: object
+      required: [project, revision, since, items, next]
+      properties:
+        project:
+          $ref: './material-index.schema.json#/$defs/Name'
+        revision:
+          type: integer
+          minimum: 1
+          description: The project's current revision.
+        since:
+          type: integer
+          minimum: 0
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/Change'
+        next:
+          $ref: '#/components/schemas/Next'
+      additionalProperties: false
     ProjectPage:
       type: object
       required: [items, next]
@@ -3857,6 +4045,18 @@ components:
           $ref: '#/components/headers/X-Request-Id'
         WWW-Authenticate:
           $ref: '#/components/headers/Challenge'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    SinceGone:
+      description: |
+        The changes since that revision cannot be listed completely (R-API-SINCE): deletions
+        after it were pruned (`--tombstone-days`), or it is beyond the project's revision (the
+        project was made again). Reload the index and sync from its `Idmat-Revision`.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
       content:
         application/problem+json:
           schema:

@@ -8,6 +8,7 @@
 
 #include "db.h"
 #include "db_blobs.h"
+#include "db_changes.h"
 #include "db_derivatives.h"
 #include "srv_log.h"
 
@@ -136,7 +137,7 @@ srv_cmd_gc(int argc, char **argv)
 
 struct srv_gc {
     struct db *db;
-    long interval_s, grace_s;
+    long interval_s, grace_s, tombstone_days;
     uint64_t cache_bytes;
     pthread_t thread;
     pthread_mutex_t lock;
@@ -164,6 +165,15 @@ run_pass(struct srv_gc *g)
                 "%llu bytes",
                 (unsigned long long)ev.derivatives, (unsigned long long)ev.bytes,
                 (unsigned long long)ev.cache_bytes);
+    uint64_t pruned = 0;
+    int64_t before = (int64_t)time(NULL) - (int64_t)g->tombstone_days * 86400;
+    enum db_result pr = db_changes_prune(g->db, before, &pruned);
+    if (pr != DB_OK)
+        srv_log(SRV_LOG_WARN, "gc: pruning the change log's tombstones failed: %s",
+                db_result_name(pr));
+    else if (pruned > 0)
+        srv_log(SRV_LOG_INFO, "gc: pruned %llu tombstones older than %ld days from the change log",
+                (unsigned long long)pruned, g->tombstone_days);
     if (r != DB_OK)
         srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
                 db_result_name(r), (unsigned long long)st.failures);
@@ -200,7 +210,7 @@ gc_main(void *arg)
 
 int
 srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-             struct srv_gc **out)
+             long tombstone_days, struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -212,6 +222,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     g->interval_s = interval_s;
     g->grace_s = grace_s;
     g->cache_bytes = cache_bytes;
+    g->tombstone_days = tombstone_days;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);

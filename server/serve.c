@@ -276,7 +276,8 @@ srv_cmd_serve(int argc, char **argv)
     }
 
     struct srv_gc *gc = NULL;
-    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes, &gc) != 0)
+    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes,
+                     cfg.tombstone_days, &gc) != 0)
         srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
                 strerror(errno));
 

@@ -54,6 +54,7 @@ struct srv_config {
     long jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm;     /* compute the standard derivatives right after every upload */
     long gc_grace; /* seconds what gc removes must have been there */
+    long tombstone_days; /* days deletions stay in GET .../changes (pruned by the gc pass) */
 };
 
 enum srv_config_result {

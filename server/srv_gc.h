@@ -1,6 +1,6 @@
 /*
  * srv_gc: the server's periodic garbage collection of the blob store (db_gc() every interval, in
- * a thread of its own, logging what it freed), and what `idmatd gc` and `idmatd check` share.
+ * a thread of its own, logging what it freed) and of the change log's old tombstones, and what `idmatd gc` and `idmatd check` share.
  * srv_gc_start() and srv_gc_stop() are called from the serving thread only.
  */
 #ifndef SRV_GC_H
@@ -12,12 +12,13 @@ struct db;
 struct srv_gc;
 
 /* Starts the thread: a pass every interval_s seconds (the first one interval_s after the start),
- * collecting what is older than grace_s and evicting least recently used derivatives beyond
- * cache_bytes (0: no limit; the derivative workers evict too, after each one they store). *out
+ * collecting what is older than grace_s, evicting least recently used derivatives beyond
+ * cache_bytes (0: no limit; the derivative workers evict too, after each one they store) and
+ * pruning the change log's tombstones older than tombstone_days (db_changes_prune). *out
  * is NULL when interval_s is 0 (off). 0 on success, -1 (errno) when the thread cannot be
  * started. */
 int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-                 struct srv_gc **out);
+                 long tombstone_days, struct srv_gc **out);
 
 /* Wakes the thread, cancels a pass in progress (it stops between two files), waits for it and
  * frees everything; sets *gc to NULL. NULL-safe. */

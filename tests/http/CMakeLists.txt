@@ -162,3 +162,12 @@ target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initi
 # bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
 idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
 target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
+
+# The change feed (incremental sync): a mirror replayed from it equals the index; tombstones,
+# paging, 400s and the 410 after the gc pass pruned tombstones. Images from gen.c.
+idmat_http_test(test_http_changes SOURCES test_changes.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_changes PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_changes PRIVATE idmat_test_fixtures idmat_imaging
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_http_changes PRIVATE -Wno-missing-field-initializers)

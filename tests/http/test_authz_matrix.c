@@ -131,6 +131,7 @@ static const unsigned char put_png[] = {
     {"PATCH", "/v1/projects/" proj,            "{\"Title\":\"changed by a cell\"}", MERGE,       \
      OP_PLAIN, WRITE(200)},                                                                       \
     {"GET",   "/v1/projects/" proj "/index",   NULL, NULL, OP_PLAIN, READ(200)},                 \
+    {"GET",   "/v1/projects/" proj "/changes", NULL, NULL, OP_PLAIN, READ(200)},                 \
     {"PUT",   "/v1/projects/" proj "/index",   "INDEX-" proj, JSON, OP_PLAIN, WRITE(200)},       \
     ENTITY_ROWS(proj, "materials", "Mat", MAT_DOC, "{\"Shininess\":2}", READ, WRITE),            \
     ENTITY_ROWS(proj, "metamaterials", "Meta", META_DOC, "{\"Overlay\":true}", READ, WRITE),     \
