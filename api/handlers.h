@@ -28,6 +28,9 @@ api_handler_fn api_project_delete;
 /* changes.c */
 api_handler_fn api_changes_get;
 
+/* search.c */
+api_handler_fn api_search;
+
 /* entities.c: route arg is the enum db_kind */
 api_handler_fn api_entity_list;
 api_handler_fn api_entity_get;

@@ -26,6 +26,7 @@ static const struct api_route routes[] = {
     {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root, 0},
     {API_GET, "/metrics", API_ACCESS_ADMIN, API_BODY_NONE, api_metrics, 0},
     {API_GET, "/v1/projects", API_ACCESS_PUBLIC, API_BODY_NONE, api_project_list, 0},
+    {API_GET, "/v1/materials", API_ACCESS_PUBLIC, API_BODY_NONE, api_search, 0},
     {API_POST, "/v1/projects", API_ACCESS_ADMIN, API_BODY_JSON, api_project_create, 0},
     {API_GET, P, API_ACCESS_READ, API_BODY_NONE, api_project_get, 0},
     {API_PATCH, P, API_ACCESS_WRITE, API_BODY_JSON, api_project_patch, 0},

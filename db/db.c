@@ -27,6 +27,8 @@ struct db {
     size_t n_idle;
     size_t max_readers;
     int64_t max_project_bytes;
+    db_search_facts_fn *search_facts;
+    bool search_ready; /* the schema has the search index (0006) */
 
     struct db_blobstore blobs;
 };
@@ -101,6 +103,18 @@ db_result_name(enum db_result r)
     return "unknown";
 }
 
+db_search_facts_fn *
+db_search_facts_of(const struct db *db)
+{
+    return db->search_facts;
+}
+
+bool
+db_search_ready(const struct db *db)
+{
+    return db->search_ready;
+}
+
 int64_t
 db_max_project_bytes(const struct db *db)
 {
@@ -167,6 +181,12 @@ void
 db_conn_close(sqlite3 *conn)
 {
     if (conn == NULL)
+        return;
+    /* Closing first disconnects the virtual tables (the search index's FTS5), which finalize
+     * the statements they prepared on conn themselves: finalizing those here as well would free
+     * them twice (no kept statement uses a virtual table, see db/search.c, so none holds one
+     * connected). What is left then (BUSY) is ours, the kept statements. */
+    if (sqlite3_close(conn) == SQLITE_OK)
         return;
     sqlite3_stmt *s;
     while ((s = sqlite3_next_stmt(conn, NULL)) != NULL)
@@ -286,6 +306,29 @@ migrate(sqlite3 *conn, const struct db_migration *list, size_t n, int *version_o
     return DB_OK;
 }
 
+/* Whether the schema has the search index, and with a facts function, the indexing of the
+ * materials that have no facts yet (stored before 0006, or by a process without one). */
+static enum db_result
+search_open(struct db *db, char *err, size_t errlen)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(
+        db_prepare(db->writer, "SELECT 1 FROM sqlite_master WHERE name = 'material_facts'", &st));
+    if (r == DB_OK)
+        db->search_ready = sqlite3_step(st) == SQLITE_ROW;
+    db_finish(st);
+    if (r != DB_OK || !db->search_ready || db->search_facts == NULL)
+        return r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w != NULL) {
+        r = db_search_reindex(db, w, DB_REINDEX_MISSING, 0);
+        r = db_write_end(db, w, r);
+    }
+    if (r != DB_OK)
+        set_err(err, errlen, "cannot index the materials for search: %s", db_result_name(r));
+    return r;
+}
+
 enum db_result
 db_open(const char *data_dir, const struct db_options *options, struct db **out, char *err,
         size_t errlen)
@@ -315,6 +358,7 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     db->busy_timeout_ms = opt.busy_timeout_ms > 0 ? opt.busy_timeout_ms : DEFAULT_BUSY_MS;
     db->max_readers = opt.max_readers > 0 ? opt.max_readers : DEFAULT_MAX_READERS;
     db->max_project_bytes = opt.max_project_bytes > 0 ? opt.max_project_bytes : 0;
+    db->search_facts = opt.search_facts;
     db->idle = calloc(db->max_readers, sizeof *db->idle);
     pthread_mutex_init(&db->writer_lock, NULL);
     pthread_mutex_init(&db->pool_lock, NULL);
@@ -330,6 +374,8 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
         r = open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
     if (r == DB_OK)
         r = migrate(db->writer, opt.migrations, opt.n_migrations, &db->schema_version, err, errlen);
+    if (r == DB_OK)
+        r = search_open(db, err, errlen);
     if (r != DB_OK) {
         db_close(&db);
         return r;

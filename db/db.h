@@ -10,6 +10,7 @@
 #ifndef DB_H
 #define DB_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -34,12 +35,22 @@ enum db_result {
     DB_QUOTA,        /* the write would take its project past max_project_bytes */
 };
 
+/* Computes the search facts (db_search.h) of material `name` from its stored document and its
+ * metamaterial's (NULL: none). False when it cannot (out of memory): the write then fails
+ * with DB_NOMEM. Must be pure: it runs inside write transactions. */
+struct db_search_facts;
+typedef bool db_search_facts_fn(const char *name, const char *doc, const char *metamaterial_doc,
+                                struct db_search_facts *out);
+
 struct db_options {
     int busy_timeout_ms; /* how long a statement waits for a lock; 0 = 5000 */
     size_t max_readers;  /* reader connections kept open at most; 0 = 16 */
     /* Most bytes of stored documents per project (entity documents and the index's root
      * Extensions): a write that would grow a project past it fails with DB_QUOTA; 0 = none. */
     int64_t max_project_bytes;
+    /* How the search index learns a material's facts; NULL: writes leave their materials
+     * out of the index, to be indexed by the next db_open() with a function. */
+    db_search_facts_fn *search_facts;
     /* The migrations to apply, in version order; NULL = db_embedded_migrations. */
     const struct db_migration *migrations;
     size_t n_migrations;

@@ -49,6 +49,27 @@ sqlite3 *db_write_begin(struct db *db, enum db_result *r);
 sqlite3 *db_write_try_begin(struct db *db, enum db_result *r);
 enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
 
+/* The search index's side of every write (search.c): which materials' facts to compute again,
+ * on the writer w inside the write's transaction. */
+enum db_reindex {
+    DB_REINDEX_MATERIAL = 0, /* the material id */
+    DB_REINDEX_METAMATERIAL, /* the materials whose Metamaterial is id */
+    DB_REINDEX_PROJECT,      /* every material of project id */
+    DB_REINDEX_MISSING,      /* every material without facts (id 0) */
+};
+enum db_result db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id);
+/* Before material id (DB_REINDEX_MATERIAL) or every material of project id
+ * (DB_REINDEX_PROJECT) is deleted: removes their words. The facts rows go with the entities
+ * (a foreign key); the full-text rows cannot (a trigger may not write a virtual table while
+ * the schema is untrusted), and an orphan would never match anyway (a search joins the facts),
+ * but would take space. */
+enum db_result db_search_forget(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id);
+/* After a project's visibility or title changed: copies them into its materials' facts. */
+enum db_result db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id);
+/* db_options.search_facts (NULL: none); whether the schema has the index (0006). */
+db_search_facts_fn *db_search_facts_of(const struct db *db);
+bool db_search_ready(const struct db *db);
+
 /* db_options.max_project_bytes (0: none). */
 int64_t db_max_project_bytes(const struct db *db);
 

@@ -270,6 +270,8 @@ db_project_update(struct db *db, const char *name, int64_t if_revision, const ch
             r = db_result_of(sqlite3_step(st));
             db_finish(st);
         }
+        if (r == DB_OK) /* visibility and title are search facts of its materials */
+            r = db_search_project_changed(db, w, cur.id);
         db_project_cleanup(&cur);
     }
     bool read = r == DB_OK && (r = project_read(w, name, out, true)) == DB_OK;
@@ -291,6 +293,8 @@ db_project_delete(struct db *db, const char *name, int64_t if_revision)
     if (r == DB_OK) {
         /* references first: the deferred check on their targets then has nothing to see */
         r = exec_ids(w, "DELETE FROM refs WHERE project_id = ?1", cur.id, 0);
+        if (r == DB_OK)
+            r = db_search_forget(db, w, DB_REINDEX_PROJECT, cur.id);
         if (r == DB_OK)
             r = exec_ids(w, "DELETE FROM projects WHERE id = ?1", cur.id, 0);
         if (r == DB_OK) /* the change log has no foreign key: its triggers skip a project going */
@@ -559,6 +563,10 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
         r = insert_refs(w, project_id, id, refs, n_refs, conflict);
     if (r == DB_OK)
         r = check_quota(db, w, project_id, before);
+    /* the search facts of a material follow its document and its metamaterial's */
+    if (r == DB_OK && (kind == DB_MATERIAL || kind == DB_METAMATERIAL))
+        r = db_search_reindex(
+            db, w, kind == DB_MATERIAL ? DB_REINDEX_MATERIAL : DB_REINDEX_METAMATERIAL, id);
     if (r == DB_OK && check != NULL)
         r = run_check(w, id, check);
     bool read = r == DB_OK && (r = entity_read(w, project_id, name, out)) == DB_OK;
@@ -621,6 +629,8 @@ db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind, const cha
         /* the revision first: the change log's tombstone takes it (0005_changes.sql) */
         if (r == DB_OK)
             r = touch_project(w, project_id, NULL);
+        if (r == DB_OK && kind == DB_MATERIAL)
+            r = db_search_forget(db, w, DB_REINDEX_MATERIAL, cur.id);
         if (r == DB_OK)
             r = exec_ids(w, "DELETE FROM entities WHERE id = ?1", cur.id, 0);
         db_entity_cleanup(&cur);
@@ -954,6 +964,9 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     for (size_t i = 0; r == DB_OK && i < n_old; i++) {
         if (old[i].keep)
             continue;
+        if (old[i].kind == DB_MATERIAL &&
+            (r = db_search_forget(db, w, DB_REINDEX_MATERIAL, old[i].id)) != DB_OK)
+            break;
         sqlite3_reset(del);
         sqlite3_bind_int64(del, 1, old[i].id);
         r = db_result_of(sqlite3_step(del));
@@ -1005,6 +1018,8 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     }
     if (r == DB_OK)
         r = check_quota(db, w, project_id, before);
+    if (r == DB_OK)
+        r = db_search_reindex(db, w, DB_REINDEX_PROJECT, project_id);
     db_finish(upd);
     db_finish(ins);
     db_finish(del);

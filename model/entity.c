@@ -1053,3 +1053,12 @@ idm_image_hints(const cJSON *doc, const struct idm_map_fact *facts, size_t n, co
     }
     return res;
 }
+
+const char *
+idm_taxonomy_class(const char *mat)
+{
+    for (size_t i = 0; mat != NULL && i < COUNT(tax_classes); i++)
+        if (word_in(tax_classes[i].mats, mat))
+            return tax_classes[i].name;
+    return NULL;
+}

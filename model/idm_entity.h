@@ -246,6 +246,10 @@ void idm_refs_cleanup(struct idm_refs *refs);
  */
 enum idm_result idm_taxonomy_resolve(const cJSON *taxonomy, cJSON **out);
 
+/* The material class ("wood", "metal", ... "other") that a mat code decides (R-TAX), NULL for
+ * an unknown code or NULL. Static storage. */
+const char *idm_taxonomy_class(const char *mat);
+
 /*
  * The resolved view of a material: a copy of material in which every metamaterial member
  * other than Name and Extensions (every material parameter, DeltaMapping, SheenMapping,

@@ -55,7 +55,7 @@ info:
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
-    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a `q` that cannot be part of a name, any argument with `%00` |
+    | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a search filter of `GET /v1/materials` outside its values (the error names it), a `q` that cannot be part of a name, any argument with `%00` |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
     | R-API-SINCE | 410 | `GET …/changes?since=` names a revision that can no longer be answered completely: deletions after it were pruned (`--tombstone-days`), or it is beyond the project's revision (the project was deleted and made again). Reload the index |
     | R-API-PRECONDITION | 412 | `If-Match` names no current ETag of the resource, or `If-None-Match: *` on a resource that exists |
@@ -512,6 +512,139 @@ paths:
     options:
       tags: [service]
       operationId: optionsOpenApi
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/materials:
+    get:
+      tags: [materials]
+      operationId: searchMaterials
+      summary: Search the materials of every project the caller may read
+      description: |
+        Materials of the public projects, and with a token those of its project (a token for
+        every project: all), that match every filter given. The filters work on what the
+        server derives from each material and its metamaterial: the effective taxonomy (the
+        material's own Taxonomy, else its metamaterial's, with the class's defaults for
+        properties not given: a `rou_max=0.5` finds a wood without `rou`), its profile and its
+        map parameters. Hits come in a stable order, the order in which the materials were
+        first stored (a replaced material keeps its place); `q` filters and does not reorder.
+        Pages continue after the last hit of the previous one (follow `next`), so materials
+        stored meanwhile come at the end and none is repeated. Every bad value is 400
+        R-API-QUERY naming the parameter.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/SearchQ'
+        - $ref: '#/components/parameters/SearchClass'
+        - $ref: '#/components/parameters/SearchMat'
+        - $ref: '#/components/parameters/SearchCoa'
+        - $ref: '#/components/parameters/TaxRouMin'
+        - $ref: '#/components/parameters/TaxRouMax'
+        - $ref: '#/components/parameters/TaxBriMin'
+        - $ref: '#/components/parameters/TaxBriMax'
+        - $ref: '#/components/parameters/TaxConMin'
+        - $ref: '#/components/parameters/TaxConMax'
+        - $ref: '#/components/parameters/TaxFreMin'
+        - $ref: '#/components/parameters/TaxFreMax'
+        - $ref: '#/components/parameters/TaxRefMin'
+        - $ref: '#/components/parameters/TaxRefMax'
+        - $ref: '#/components/parameters/SearchProfile'
+        - $ref: '#/components/parameters/SearchHasMap'
+        - $ref: '#/components/parameters/SearchProject'
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of hits.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/SearchPage'
+              example:
+                items:
+                  - project: Demo
+                    name: OakNatural
+                    revision: 7
+                    profile: pbr
+                    class: wood
+                    taxonomy: {mat: oak, coa: oi, rou: 0.3, bri: 0.5, con: 0.5}
+                    maps: [diffuse, normals]
+                    links:
+                      self: /v1/projects/Demo/materials/OakNatural
+                      thumbnail: /v1/projects/Demo/textures/OakGrain/images/diffuse_low
+                next: /v1/materials?q=oak&limit=1&cursor=Nw
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [materials]
+      operationId: headSearchMaterials
+      summary: Search the materials, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - $ref: '#/components/parameters/SearchQ'
+        - $ref: '#/components/parameters/SearchClass'
+        - $ref: '#/components/parameters/SearchMat'
+        - $ref: '#/components/parameters/SearchCoa'
+        - $ref: '#/components/parameters/TaxRouMin'
+        - $ref: '#/components/parameters/TaxRouMax'
+        - $ref: '#/components/parameters/TaxBriMin'
+        - $ref: '#/components/parameters/TaxBriMax'
+        - $ref: '#/components/parameters/TaxConMin'
+        - $ref: '#/components/parameters/TaxConMax'
+        - $ref: '#/components/parameters/TaxFreMin'
+        - $ref: '#/components/parameters/TaxFreMax'
+        - $ref: '#/components/parameters/TaxRefMin'
+        - $ref: '#/components/parameters/TaxRefMax'
+        - $ref: '#/components/parameters/SearchProfile'
+        - $ref: '#/components/parameters/SearchHasMap'
+        - $ref: '#/components/parameters/SearchProject'
+        - $ref: '#/components/parameters/Limit'
+        - $ref: '#/components/parameters/Cursor'
+      responses:
+        '200':
+          description: A page of hits.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [materials]
+      operationId: optionsSearchMaterials
       summary: The methods the resource allows
       description: |
         204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
@@ -2970,6 +3103,120 @@ components:
       schema:
         type: integer
         minimum: 1
+    SearchQ:
+      name: q
+      in: query
+      description: |
+        Words (1 to 8, at most 256 characters; letters, digits and non-ASCII letters, separated
+        by spaces, `_`, `-`, `.`, `,` or `/`), each of which must be a word of the material's
+        name (split at `_`, `-`, camelCase and between letters and digits: `OakNatural_03` has
+        the words oaknatural, oak, natural, 03) or of its project's name or title, ignoring
+        case; the last word matches as a prefix (`q=oak nat`). Only filters: the order stays.
+      schema:
+        type: string
+        maxLength: 256
+    SearchClass:
+      name: class
+      in: query
+      description: The material class its taxonomy's `mat` decides (R-TAX).
+      schema:
+        type: string
+        enum: [wood, metal, plastic, mineral, cover, transparent, other]
+    SearchMat:
+      name: mat
+      in: query
+      description: The taxonomy's `mat` code (R-TAX), e.g. `oak`, `iron`, `leath`.
+      schema:
+        type: string
+        enum: [oak, beech, spruc, pine, maple, chry, teak, alu, hqust, iron, coppr, brass, gold,
+               silvr, chro, pvc, polye, ceram, marbl, concr, leath, fabri, velv, glass, paper]
+    SearchCoa:
+      name: coa
+      in: query
+      description: The taxonomy's `coa` code (R-TAX).
+      schema:
+        type: string
+        enum: [nc, wa, sh, fi, oi, pu, ep, el, an, pc]
+    SearchProfile:
+      name: profile
+      in: query
+      description: The material's profile (R-PROF); `pbr` when it or its metamaterial has a map other than DiffuseMap.
+      schema:
+        type: string
+        enum: [phong, pbr]
+    SearchHasMap:
+      name: has_map
+      in: query
+      description: Map names separated by commas; keeps materials that have every one (as their own or their metamaterial's map parameter).
+      schema:
+        type: string
+        pattern: '^(diffuse|roughness|metalness|normals|sheen|alpha|diffuse_delta|roughness_delta)(,(diffuse|roughness|metalness|normals|sheen|alpha|diffuse_delta|roughness_delta))*$'
+    SearchProject:
+      name: project
+      in: query
+      description: Only this project's materials (case-tolerant); a project the caller may not read has none.
+      schema:
+        $ref: './material-index.schema.json#/$defs/Name'
+    TaxRouMin:
+      name: rou_min
+      in: query
+      description: Keeps materials whose effective `rou` (roughness, the class default when not given) is at least this; materials whose class has no `rou` never match.
+      schema:
+        type: number
+    TaxRouMax:
+      name: rou_max
+      in: query
+      description: Keeps materials whose effective `rou` (roughness, the class default when not given) is at most this; materials whose class has no `rou` never match.
+      schema:
+        type: number
+    TaxBriMin:
+      name: bri_min
+      in: query
+      description: Keeps materials whose effective `bri` (brightness, the class default when not given) is at least this; materials whose class has no `bri` never match.
+      schema:
+        type: number
+    TaxBriMax:
+      name: bri_max
+      in: query
+      description: Keeps materials whose effective `bri` (brightness, the class default when not given) is at most this; materials whose class has no `bri` never match.
+      schema:
+        type: number
+    TaxConMin:
+      name: con_min
+      in: query
+      description: Keeps materials whose effective `con` (contrast, the class default when not given) is at least this; materials whose class has no `con` never match.
+      schema:
+        type: number
+    TaxConMax:
+      name: con_max
+      in: query
+      description: Keeps materials whose effective `con` (contrast, the class default when not given) is at most this; materials whose class has no `con` never match.
+      schema:
+        type: number
+    TaxFreMin:
+      name: fre_min
+      in: query
+      description: Keeps materials whose effective `fre` (fresnel, the class default when not given) is at least this; materials whose class has no `fre` never match.
+      schema:
+        type: number
+    TaxFreMax:
+      name: fre_max
+      in: query
+      description: Keeps materials whose effective `fre` (fresnel, the class default when not given) is at most this; materials whose class has no `fre` never match.
+      schema:
+        type: number
+    TaxRefMin:
+      name: ref_min
+      in: query
+      description: Keeps materials whose effective `ref` (refraction, the class default when not given) is at least this; materials whose class has no `ref` never match.
+      schema:
+        type: number
+    TaxRefMax:
+      name: ref_max
+      in: query
+      description: Keeps materials whose effective `ref` (refraction, the class default when not given) is at most this; materials whose class has no `ref` never match.
+      schema:
+        type: number
     Since:
       name: since
       in: query
@@ -3427,6 +3674,66 @@ components:
       type: [string, 'null']
       description: The next page's path with its cursor; null on the last page.
       examples: ['/v1/projects/Demo/materials?limit=100&cursor=T2Fr']
+    SearchHit:
+      type: object
+      required: [project, name, revision, profile, maps, links]
+      properties:
+        project:
+          $ref: './material-index.schema.json#/$defs/Name'
+        name:
+          $ref: './material-index.schema.json#/$defs/Name'
+        revision:
+          type: integer
+          minimum: 1
+        profile:
+          type: string
+          enum: [phong, pbr]
+        class:
+          type: string
+          description: The class its effective taxonomy's `mat` decides; absent without a taxonomy.
+        taxonomy:
+          type: object
+          description: The effective taxonomy, with the class's defaults (not `col`).
+          required: [mat]
+          properties:
+            mat: {type: string}
+            coa: {type: string}
+            rou: {type: number}
+            bri: {type: number}
+            con: {type: number}
+            fre: {type: number}
+            ref: {type: number}
+          additionalProperties: false
+        maps:
+          type: array
+          description: The maps it has (its own or its metamaterial's map parameters).
+          items:
+            type: string
+            enum: [diffuse, roughness, metalness, normals, sheen, alpha, diffuse_delta,
+                   roughness_delta]
+        links:
+          type: object
+          required: [self]
+          properties:
+            self:
+              type: string
+            thumbnail:
+              type: string
+              description: |
+                The low-resolution diffuse image of its DiffuseMap texture, negotiated by
+                Accept (`…/textures/<T>/images/diffuse_low`); absent without a DiffuseMap.
+      additionalProperties: false
+    SearchPage:
+      type: object
+      required: [items, next]
+      properties:
+        items:
+          type: array
+          items:
+            $ref: '#/components/schemas/SearchHit'
+        next:
+          $ref: '#/components/schemas/Next'
+      additionalProperties: false
     Change:
       type: object
       required: [revision, kind, name, op, links]

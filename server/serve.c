@@ -5,6 +5,8 @@
  */
 #include "srv_commands.h"
 
+#include "api_search.h"
+
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
@@ -175,6 +177,7 @@ srv_cmd_serve(int argc, char **argv)
         .busy_timeout_ms = (int)cfg.busy_timeout_ms,
         .max_readers = (size_t)cfg.threads * 2,
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
+        .search_facts = api_search_facts,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);

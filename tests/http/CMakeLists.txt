@@ -171,3 +171,12 @@ target_include_directories(test_http_changes PRIVATE ${PROJECT_SOURCE_DIR}/tests
 target_link_libraries(test_http_changes PRIVATE idmat_test_fixtures idmat_imaging
   PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
 target_compile_options(test_http_changes PRIVATE -Wno-missing-field-initializers)
+
+# Search across projects (GET /v1/materials): filters, visibility, hits, stable pages, the
+# index following every write, 400s. The thumbnail's image from gen.c.
+idmat_http_test(test_http_search SOURCES test_search.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_search PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_search PRIVATE idmat_test_fixtures idmat_imaging
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+target_compile_options(test_http_search PRIVATE -Wno-missing-field-initializers)

@@ -146,6 +146,7 @@ static const struct row rows[] = {
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/v1/materials",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"POST",   "/v1/projects",     NULL, JSON, OP_POST_PROJECT,   SERVER_ADMIN(201)},
     {"GET",    "/v1/tokens",       NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"POST",   "/v1/tokens",       "{\"scope\":\"read\",\"project\":\"A\",\"name\":\"cell\"}", JSON,

@@ -1,0 +1,322 @@
+/* The search index of materials; see db_search.h. */
+#include "db_internal.h"
+#include "db_search.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+static const char *const num_columns[DB_TAX_NUM] = {"rou", "bri", "con", "fre", "ref"};
+
+/* Statements that use the full-text table are prepared and finalized here, not kept on the
+ * connection (db_prepare): FTS5 prepares statements of its own on the connection, which it
+ * finalizes when its table is disconnected; as long as a kept statement holds the table, a
+ * closing connection (db_conn_close, which finalizes whatever is left) would free them twice. */
+static int
+fts_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+{
+    *st = NULL;
+    return sqlite3_prepare_v2(conn, sql, -1, st, NULL);
+}
+
+static void
+bind_text_or_null(sqlite3_stmt *st, int i, const char *s)
+{
+    if (s != NULL && s[0] != '\0')
+        sqlite3_bind_text(st, i, s, -1, SQLITE_TRANSIENT);
+    else
+        sqlite3_bind_null(st, i);
+}
+
+/* Writes the facts of material id (project project_id, visibility public) and its words. */
+struct words_stmts {
+    sqlite3_stmt *del, *ins; /* fts_prepare()d */
+};
+
+static enum db_result
+facts_write(sqlite3 *w, const struct words_stmts *ws, int64_t id, int64_t project_id, bool public,
+            const char *project_words, const struct db_search_facts *f)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(db_prepare(
+        w,
+        "INSERT INTO material_facts (entity_id, project_id, public, class, mat, coa, rou, bri, "
+        "con, fre, ref, profile, maps, thumbnail) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
+        "?10, ?11, ?12, ?13, ?14) ON CONFLICT (entity_id) DO UPDATE SET project_id = "
+        "excluded.project_id, public = excluded.public, class = excluded.class, mat = "
+        "excluded.mat, coa = excluded.coa, rou = excluded.rou, bri = excluded.bri, con = "
+        "excluded.con, fre = excluded.fre, ref = excluded.ref, profile = excluded.profile, "
+        "maps = excluded.maps, thumbnail = excluded.thumbnail",
+        &st));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, id);
+        sqlite3_bind_int64(st, 2, project_id);
+        sqlite3_bind_int(st, 3, public);
+        bind_text_or_null(st, 4, f->cls);
+        bind_text_or_null(st, 5, f->mat);
+        bind_text_or_null(st, 6, f->coa);
+        for (int k = 0; k < DB_TAX_NUM; k++)
+            if (!isnan(f->num[k]))
+                sqlite3_bind_double(st, 7 + k, f->num[k]);
+        bind_text_or_null(st, 12, f->profile[0] ? f->profile : "phong");
+        sqlite3_bind_int64(st, 13, (int64_t)f->maps);
+        bind_text_or_null(st, 14, f->thumbnail);
+        r = db_result_of(sqlite3_step(st));
+    }
+    db_finish(st);
+    if (r == DB_OK) {
+        sqlite3_reset(ws->del);
+        sqlite3_bind_int64(ws->del, 1, id);
+        r = db_result_of(sqlite3_step(ws->del));
+    }
+    if (r == DB_OK) {
+        sqlite3_reset(ws->ins);
+        sqlite3_bind_int64(ws->ins, 1, id);
+        sqlite3_bind_text(ws->ins, 2, f->words, -1, SQLITE_STATIC);
+        sqlite3_bind_text(ws->ins, 3, project_words, -1, SQLITE_STATIC);
+        r = db_result_of(sqlite3_step(ws->ins));
+    }
+    return r;
+}
+
+enum db_result
+db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
+{
+    db_search_facts_fn *fn = db_search_facts_of(db);
+    if (!db_search_ready(db))
+        return DB_OK;
+    static const char *const where[] = {
+        [DB_REINDEX_MATERIAL] = "m.id = ?1",
+        [DB_REINDEX_METAMATERIAL] = "m.id IN (SELECT from_id FROM refs WHERE to_id = ?1 AND "
+                                    "role = 'Metamaterial')",
+        [DB_REINDEX_PROJECT] = "m.project_id = ?1",
+        [DB_REINDEX_MISSING] = "?1 = 0 AND m.id NOT IN (SELECT entity_id FROM material_facts)",
+    };
+    char sql[800];
+    snprintf(sql, sizeof sql,
+             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, p.visibility = 'public', "
+             "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "
+             "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "
+             "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND %s",
+             where[scope]);
+    if (fn == NULL) {
+        /* no way to compute them: drop what may be stale, so that a server with the function
+         * recomputes it when it opens the database (DB_REINDEX_MISSING) */
+        if (scope == DB_REINDEX_MISSING)
+            return DB_OK;
+        snprintf(sql, sizeof sql,
+                 "DELETE FROM material_facts WHERE entity_id IN (SELECT m.id FROM entities m "
+                 "WHERE m.kind = 'material' AND %s)",
+                 where[scope]);
+        sqlite3_stmt *st = NULL;
+        enum db_result r = db_result_of(db_prepare(w, sql, &st));
+        if (r == DB_OK) {
+            sqlite3_bind_int64(st, 1, id);
+            r = db_result_of(sqlite3_step(st));
+        }
+        db_finish(st);
+        return r;
+    }
+    sqlite3_stmt *st = NULL;
+    struct words_stmts ws = {0};
+    enum db_result r = db_result_of(db_prepare(w, sql, &st));
+    if (r == DB_OK)
+        r = db_result_of(fts_prepare(w, "DELETE FROM material_words WHERE rowid = ?1", &ws.del));
+    if (r == DB_OK)
+        r = db_result_of(fts_prepare(
+            w, "INSERT INTO material_words (rowid, words, project) VALUES (?1, ?2, ?3)", &ws.ins));
+    if (r != DB_OK) {
+        db_finish(st);
+        sqlite3_finalize(ws.del);
+        sqlite3_finalize(ws.ins);
+        return r;
+    }
+    sqlite3_bind_int64(st, 1, id);
+    int rc = SQLITE_DONE;
+    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+        struct db_search_facts f;
+        memset(&f, 0, sizeof f);
+        for (int k = 0; k < DB_TAX_NUM; k++)
+            f.num[k] = NAN;
+        const char *meta = (const char *)sqlite3_column_text(st, 3);
+        if (!fn((const char *)sqlite3_column_text(st, 1), (const char *)sqlite3_column_text(st, 2),
+                meta, &f)) {
+            r = DB_NOMEM;
+            break;
+        }
+        r = facts_write(w, &ws, sqlite3_column_int64(st, 0), sqlite3_column_int64(st, 4),
+                        sqlite3_column_int(st, 5) != 0, (const char *)sqlite3_column_text(st, 6),
+                        &f);
+    }
+    if (r == DB_OK && rc != SQLITE_DONE)
+        r = db_result_of(rc);
+    db_finish(st);
+    sqlite3_finalize(ws.del);
+    sqlite3_finalize(ws.ins);
+    return r;
+}
+
+enum db_result
+db_search_forget(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
+{
+    if (!db_search_ready(db))
+        return DB_OK;
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(fts_prepare(
+        w,
+        scope == DB_REINDEX_PROJECT
+            ? "DELETE FROM material_words WHERE rowid IN (SELECT entity_id FROM material_facts "
+              "WHERE project_id = ?1)"
+            : "DELETE FROM material_words WHERE rowid = ?1",
+        &st));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, id);
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    return r;
+}
+
+enum db_result
+db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id)
+{
+    if (!db_search_ready(db))
+        return DB_OK;
+    sqlite3_stmt *st = NULL;
+    enum db_result r = db_result_of(db_prepare(
+        w,
+        "UPDATE material_facts SET public = (SELECT visibility = 'public' FROM projects WHERE "
+        "id = ?1) WHERE project_id = ?1",
+        &st));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        r = db_result_of(sqlite3_step(st));
+    }
+    db_finish(st);
+    st = NULL;
+    if (r == DB_OK)
+        r = db_result_of(fts_prepare(
+            w,
+            "UPDATE material_words SET project = (SELECT name || ' ' || title FROM projects "
+            "WHERE id = ?1) WHERE rowid IN (SELECT entity_id FROM material_facts WHERE "
+            "project_id = ?1)",
+            &st));
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        r = db_result_of(sqlite3_step(st));
+    }
+    sqlite3_finalize(st);
+    return r;
+}
+
+#define HIT_COLUMNS                                                                                \
+    "f.entity_id, p.name, e.name, f.class, f.mat, f.coa, f.profile, f.thumbnail, f.rou, f.bri, "   \
+    "f.con, f.fre, f.ref, f.maps, e.revision"
+
+static const char *
+col_text(sqlite3_stmt *st, int i)
+{
+    const unsigned char *t = sqlite3_column_text(st, i);
+    return t ? (const char *)t : "";
+}
+
+enum db_result
+db_search(struct db *db, const struct db_search_query *q, size_t limit, db_search_fn *fn, void *arg,
+          bool *more)
+{
+    *more = false;
+    /* With words, the full-text index drives (its rows come in rowid order, and a rowid bound
+     * and LIMIT stop it early); without, the facts table in id order, through a facet index
+     * where one fits. Every value is bound; the text only says which filters apply. */
+    char sql[2048];
+    size_t n = 0;
+#define ADD(...) n += (size_t)snprintf(sql + n, n < sizeof sql ? sizeof sql - n : 0, __VA_ARGS__)
+    if (q->match != NULL)
+        ADD("SELECT " HIT_COLUMNS " FROM material_words w CROSS JOIN material_facts f "
+            "ON f.entity_id = w.rowid JOIN entities e ON e.id = f.entity_id JOIN projects p ON "
+            "p.id = f.project_id WHERE material_words MATCH ?1 AND w.rowid > ?2");
+    else
+        ADD("SELECT " HIT_COLUMNS " FROM material_facts f JOIN entities e ON e.id = f.entity_id "
+            "JOIN projects p ON p.id = f.project_id WHERE f.entity_id > ?2");
+    ADD(" AND (f.public OR ?3 OR f.project_id = ?4)");
+    if (q->project_id != 0)
+        ADD(" AND f.project_id = ?5");
+    if (q->cls != NULL)
+        ADD(" AND f.class = ?6");
+    if (q->mat != NULL)
+        ADD(" AND f.mat = ?7");
+    if (q->coa != NULL)
+        ADD(" AND f.coa = ?8");
+    if (q->profile != NULL)
+        ADD(" AND f.profile = ?9");
+    if (q->maps != 0)
+        ADD(" AND (f.maps & ?10) = ?10");
+    for (int k = 0; k < DB_TAX_NUM; k++) {
+        if (!isnan(q->min[k]))
+            ADD(" AND f.%s >= ?%d", num_columns[k], 20 + 2 * k);
+        if (!isnan(q->max[k]))
+            ADD(" AND f.%s <= ?%d", num_columns[k], 21 + 2 * k);
+    }
+    ADD(" ORDER BY %s LIMIT ?11", q->match != NULL ? "w.rowid" : "f.entity_id");
+#undef ADD
+    if (n >= sizeof sql)
+        return DB_ERROR;
+    enum db_result r;
+    sqlite3 *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    sqlite3_stmt *st = NULL;
+    r = db_result_of(q->match != NULL ? fts_prepare(c, sql, &st) : db_prepare(c, sql, &st));
+    if (r == DB_OK) {
+        if (q->match != NULL)
+            sqlite3_bind_text(st, 1, q->match, -1, SQLITE_STATIC);
+        sqlite3_bind_int64(st, 2, q->after);
+        sqlite3_bind_int(st, 3, q->all_private);
+        sqlite3_bind_int64(st, 4, q->also_private);
+        sqlite3_bind_int64(st, 5, q->project_id);
+        bind_text_or_null(st, 6, q->cls);
+        bind_text_or_null(st, 7, q->mat);
+        bind_text_or_null(st, 8, q->coa);
+        bind_text_or_null(st, 9, q->profile);
+        sqlite3_bind_int64(st, 10, (int64_t)q->maps);
+        sqlite3_bind_int64(st, 11, (int64_t)limit + 1);
+        for (int k = 0; k < DB_TAX_NUM; k++) {
+            if (!isnan(q->min[k]))
+                sqlite3_bind_double(st, 20 + 2 * k, q->min[k]);
+            if (!isnan(q->max[k]))
+                sqlite3_bind_double(st, 21 + 2 * k, q->max[k]);
+        }
+        size_t got = 0;
+        int rc;
+        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+            if (got++ == limit) {
+                *more = true;
+                break;
+            }
+            struct db_search_hit h = {
+                .id = sqlite3_column_int64(st, 0),
+                .project = col_text(st, 1),
+                .name = col_text(st, 2),
+                .cls = col_text(st, 3),
+                .mat = col_text(st, 4),
+                .coa = col_text(st, 5),
+                .profile = col_text(st, 6),
+                .thumbnail = col_text(st, 7),
+                .maps = (unsigned)sqlite3_column_int64(st, 13),
+                .revision = sqlite3_column_int64(st, 14),
+            };
+            for (int k = 0; k < DB_TAX_NUM; k++)
+                h.num[k] = sqlite3_column_type(st, 8 + k) == SQLITE_NULL
+                               ? NAN
+                               : sqlite3_column_double(st, 8 + k);
+            fn(arg, &h);
+        }
+        r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+    }
+    if (q->match != NULL)
+        sqlite3_finalize(st);
+    else
+        db_finish(st);
+    db_reader_release(db, c);
+    return r;
+}
