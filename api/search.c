@@ -1,8 +1,8 @@
 /*
  * GET /v1/materials: search across every project the caller may read (public ones; with a
  * token also its project, or all with a token for every project). Filters: q (words of the
- * material's name and of its project's name and title, every word must match, the last one
- * as a prefix), class, mat, coa, the numeric taxonomy ranges (rou_min, rou_max, bri_*,
+ * material's name and of its project's name and title, every word must match; a word ending
+ * in '*' is a prefix), class, mat, coa, the numeric taxonomy ranges (rou_min, rou_max, bri_*,
  * con_*, fre_*, ref_*, on the effective taxonomy with the class's defaults), profile, has_map,
  * project. Hits come in a stable order, the order the materials were first stored, paged with
  * limit and cursor; relevance does not reorder them, q only filters. Visibility is part of the
@@ -153,9 +153,13 @@ one_of(const char *v, const char *const *list, size_t n)
 #define Q_MAX 256
 #define Q_WORDS 8
 
-/* q as an FTS5 expression: each word quoted, the last one a prefix ("oak" "nat"*). Words are
- * runs of letters, digits and any non-ASCII byte; space, '_', '-', '.', ',' and '/' separate
- * them. False for anything else, more than Q_WORDS words or none. */
+/* q as an FTS5 expression: each word quoted ("oak" "natural"), a word ending in '*' a prefix
+ * ("nat"*). Words are runs of letters, digits and any non-ASCII byte; space, '_', '-', '.', ','
+ * and '/' separate them. False for anything else, more than Q_WORDS words or none.
+ *
+ * Whole words by default: a whole word is a lazy walk of one doclist in the index, and so is
+ * a prefix of 2 or 3 characters (prefix indexes, 0006), while a longer prefix makes FTS5 merge
+ * the doclists of every word it begins, about 8 ms for a common one in a million materials. */
 static bool
 q_expression(const char *q, char *out, size_t n)
 {
@@ -174,21 +178,22 @@ q_expression(const char *q, char *out, size_t n)
         if (++words > Q_WORDS)
             return false;
         out[len++] = '"';
-        while (*p && (isalnum((unsigned char)*p) || (unsigned char)*p >= 0x80))
+        while (*p && (isalnum((unsigned char)*p) || (unsigned char)*p >= 0x80) && len + 4 < n)
             out[len++] = *p++;
         out[len++] = '"';
+        if (*p == '*') {
+            out[len++] = '*';
+            p++;
+        }
         out[len++] = ' ';
         out[len] = '\0';
-        if (len + 8 >= n)
-            return false;
         c = (unsigned char)*p;
-        if (c != '\0' && strchr(" _-.,/", c) == NULL && !(c >= 0x80) && !isalnum(c))
-            return false;
+        if (c != '\0' && strchr(" _-.,/", c) == NULL)
+            return false; /* a '*' inside a word, a quote, ... */
     }
     if (words == 0)
         return false;
-    out[len - 1] = '*'; /* the last word, as typed so far */
-    out[len] = '\0';
+    out[--len] = '\0';
     return true;
 }
 
@@ -298,7 +303,8 @@ read_query(struct api_request *req, struct api_response *res, struct db_search_q
         if (!q_expression(v, match, match_len))
             return bad(res, "q",
                        "q must be 1 to 8 words of letters and digits (separated by spaces, "
-                       "'_', '-', '.', ',' or '/'), at most 256 characters");
+                       "'_', '-', '.', ',' or '/'; a word ending in '*' is a prefix), at most "
+                       "256 characters");
         q->match = match;
     }
     if ((v = api_query(req, "class")) != NULL) {

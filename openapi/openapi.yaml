@@ -3111,7 +3111,8 @@ components:
         by spaces, `_`, `-`, `.`, `,` or `/`), each of which must be a word of the material's
         name (split at `_`, `-`, camelCase and between letters and digits: `OakNatural_03` has
         the words oaknatural, oak, natural, 03) or of its project's name or title, ignoring
-        case; the last word matches as a prefix (`q=oak nat`). Only filters: the order stays.
+        case; a word ending in `*` matches as a prefix (`q=oak nat*`; prefixes of 2 or 3
+        characters are indexed, longer ones cost more). Only filters: the order stays.
       schema:
         type: string
         maxLength: 256

@@ -1,6 +1,6 @@
 /*
- * Search across projects, GET /v1/materials: each filter (q on name and project words with a
- * prefix last word, class, mat, coa, the taxonomy ranges with the class defaults, profile,
+ * Search across projects, GET /v1/materials: each filter (q on name and project words, whole
+ * or prefix, class, mat, coa, the taxonomy ranges with the class defaults, profile,
  * has_map, project), what a hit says (project, profile, resolved taxonomy, a thumbnail URL
  * that answers), who sees what (anonymous: public projects only; a project's token also that
  * one; admin all), pages that stay stable while materials are added, the index kept current
@@ -140,7 +140,9 @@ test_filters(void **state)
     } cases[] = {
         {"q=oak", "Timber/OakNatural Timber/OakDark_02"},
         {"q=natural", "Timber/OakNatural"},    /* a camelCase part */
-        {"q=nat", "Timber/OakNatural"},        /* the last word a prefix */
+        {"q=nat*", "Timber/OakNatural"},       /* a prefix */
+        {"q=natu*", "Timber/OakNatural"},      /* a longer one */
+        {"q=nat", ""},                         /* whole words otherwise */
         {"q=oak%20dark", "Timber/OakDark_02"}, /* every word */
         {"q=OAK_02", "Timber/OakDark_02"},     /* any case, '_' separates */
         {"q=woods", "Timber/OakNatural Timber/OakDark_02 Timber/Leather1 Timber/Plain"},
@@ -320,7 +322,8 @@ test_refused(void **state)
     } bad[] = {
         {"q=", "q"},
         {"q=%22oak", "q"},
-        {"q=oak*", "q"},
+        {"q=*oak", "q"},
+        {"q=oa*k", "q"},
         {"q=a%20b%20c%20d%20e%20f%20g%20h%20i", "q"},
         {"class=stone", "class"},
         {"mat=wood", "mat"},
