@@ -12,6 +12,11 @@ if(BENCH_CURL_FOUND)
   # the idmatd of this build, started when no --url is given
   target_compile_definitions(idmat_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
 
+  # search latency over a generated catalogue (1 000 000 materials), made through db/ directly
+  add_executable(search_bench search_bench.c)
+  target_link_libraries(search_bench PRIVATE idmat_bench_util idmat_api m)
+  target_compile_definitions(search_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
+
   # texture uploads against a plain libjpeg decode of the same files
   add_executable(upload_bench upload_bench.c)
   target_link_libraries(upload_bench PRIVATE idmat_bench_util PkgConfig::JPEG m)

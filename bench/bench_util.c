@@ -53,11 +53,22 @@ bench_server_start(struct bench_server *s, const char *idmatd, int threads, cons
     snprintf(s->dir, sizeof s->dir, "%s/%s-XXXXXX", tmp ? tmp : "/tmp", prefix);
     if (mkdtemp(s->dir) == NULL)
         bench_die("mkdtemp: %s", strerror(errno));
+    bench_server_start_in(s, idmatd, threads, s->dir);
+    s->keep = false;
+}
+
+void
+bench_server_start_in(struct bench_server *s, const char *idmatd, int threads, const char *dir)
+{
+    if (dir != s->dir)
+        snprintf(s->dir, sizeof s->dir, "%s", dir);
+    s->keep = true;
     char data[300], port_file[300], log_path[300], threads_arg[16];
     snprintf(data, sizeof data, "%s/data", s->dir);
     snprintf(port_file, sizeof port_file, "%s/port", s->dir);
     snprintf(log_path, sizeof log_path, "%s/idmatd.log", s->dir);
     snprintf(threads_arg, sizeof threads_arg, "%d", threads);
+    unlink(port_file); /* a kept directory's, from the last run */
     s->pid = fork();
     if (s->pid < 0)
         bench_die("fork: %s", strerror(errno));
@@ -114,7 +125,8 @@ bench_server_stop(struct bench_server *s)
     kill(s->pid, SIGTERM);
     waitpid(s->pid, NULL, 0);
     s->pid = 0;
-    nftw(s->dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+    if (!s->keep)
+        nftw(s->dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
 }
 
 const char *

@@ -8,6 +8,7 @@
 #define BENCH_UTIL_H
 
 #include <curl/curl.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <sys/types.h>
 
@@ -26,6 +27,7 @@ struct bench_server {
     char dir[256];   /* the temporary directory: data/, port, idmatd.log */
     char base[64];   /* http://127.0.0.1:<port> */
     char token[160]; /* the admin token it wrote to data/admin.token; "" when none */
+    bool keep;       /* the directory was the caller's: bench_server_stop() leaves it */
 };
 
 /* Starts `idmatd serve --port 0 --threads threads --log-format json` on a new directory
@@ -34,7 +36,13 @@ struct bench_server {
 void bench_server_start(struct bench_server *s, const char *idmatd, int threads,
                         const char *prefix);
 
-/* Sends SIGTERM, waits, and removes the directory; nothing when no server was started. */
+/* bench_server_start() on the caller's directory dir (the data directory is dir/data, made by
+ * the server if missing), which bench_server_stop() leaves in place. */
+void bench_server_start_in(struct bench_server *s, const char *idmatd, int threads,
+                           const char *dir);
+
+/* Sends SIGTERM, waits, and removes the directory unless it was the caller's (keep); nothing
+ * when no server was started. */
 void bench_server_stop(struct bench_server *s);
 
 /* The base URL to talk to: url when not NULL, else that of idmatd started into s (see
