@@ -153,9 +153,44 @@ one_of(const char *v, const char *const *list, size_t n)
 #define Q_MAX 256
 #define Q_WORDS 8
 
+/* The code point of the UTF-8 sequence at p and its length in *len; -1 when it is none. */
+static long
+utf8_at(const unsigned char *p, size_t *len)
+{
+    long c = p[0];
+    size_t n = c < 0x80             ? 1
+               : (c & 0xe0) == 0xc0 ? 2
+               : (c & 0xf0) == 0xe0 ? 3
+               : (c & 0xf8) == 0xf0 ? 4
+                                    : 0;
+    if (n == 0)
+        return -1;
+    if (n > 1)
+        c &= 0x7f >> n;
+    for (size_t i = 1; i < n; i++) {
+        if ((p[i] & 0xc0) != 0x80)
+            return -1;
+        c = (c << 6) | (p[i] & 0x3f);
+    }
+    *len = n;
+    return c;
+}
+
+/* Whether code point c separates words: the ASCII separators q allows, and the punctuation and
+ * symbol blocks the FTS5 tokenizer (unicode61) splits at too (Latin-1 signs, general
+ * punctuation such as the en dash, CJK punctuation), so that no quoted word of q holds two
+ * tokens (a phrase, which the index, detail=none, cannot answer). */
+static bool
+separates(long c)
+{
+    return (c < 0x80 && strchr(" _-.,/", (int)c) != NULL && c != 0) || (c >= 0x80 && c <= 0xbf) ||
+           c == 0xd7 || c == 0xf7 || (c >= 0x2000 && c <= 0x206f) || (c >= 0x3000 && c <= 0x303f);
+}
+
 /* q as an FTS5 expression: each word quoted ("oak" "natural"), a word ending in '*' a prefix
- * ("nat"*). Words are runs of letters, digits and any non-ASCII byte; space, '_', '-', '.', ','
- * and '/' separate them. False for anything else, more than Q_WORDS words or none.
+ * ("nat"*). Words are runs of ASCII letters and digits and of other letters; space, '_', '-',
+ * '.', ',', '/' and Unicode punctuation separate them. False for anything else (other ASCII,
+ * invalid UTF-8), more than Q_WORDS words or none.
  *
  * Whole words by default: a whole word is a lazy walk of one doclist in the index, and so is
  * a prefix of 2 or 3 characters (prefix indexes, 0006), while a longer prefix makes FTS5 merge
@@ -163,23 +198,30 @@ one_of(const char *v, const char *const *list, size_t n)
 static bool
 q_expression(const char *q, char *out, size_t n)
 {
-    size_t len = 0, words = 0;
+    size_t len = 0, words = 0, cl = 0;
     out[0] = '\0';
     if (strlen(q) > Q_MAX)
         return false;
-    for (const char *p = q; *p;) {
-        unsigned char c = (unsigned char)*p;
-        if (strchr(" _-.,/", c) != NULL) {
-            p++;
+    const unsigned char *p = (const unsigned char *)q;
+    while (*p) {
+        long c = utf8_at(p, &cl);
+        if (c < 0)
+            return false;
+        if (separates(c)) {
+            p += cl;
             continue;
         }
-        if (!isalnum(c) && c < 0x80)
+        if (c < 0x80 && !isalnum((int)c))
             return false;
         if (++words > Q_WORDS)
             return false;
         out[len++] = '"';
-        while (*p && (isalnum((unsigned char)*p) || (unsigned char)*p >= 0x80) && len + 4 < n)
-            out[len++] = *p++;
+        while (*p && (c = utf8_at(p, &cl)) >= 0 && !separates(c) &&
+               (c >= 0x80 || isalnum((int)c)) && len + cl + 4 < n) {
+            memcpy(out + len, p, cl);
+            len += cl;
+            p += cl;
+        }
         out[len++] = '"';
         if (*p == '*') {
             out[len++] = '*';
@@ -187,9 +229,10 @@ q_expression(const char *q, char *out, size_t n)
         }
         out[len++] = ' ';
         out[len] = '\0';
-        c = (unsigned char)*p;
-        if (c != '\0' && strchr(" _-.,/", c) == NULL)
-            return false; /* a '*' inside a word, a quote, ... */
+        if (*p != '\0' && (c = utf8_at(p, &cl)) >= 0 && !separates(c))
+            return false; /* a '*' inside a word, a quote, invalid UTF-8, ... */
+        if (*p != '\0' && c < 0)
+            return false;
     }
     if (words == 0)
         return false;
@@ -407,6 +450,11 @@ api_search(struct api_request *req, struct api_response *res)
     }
     if (r == DB_OK && q.project_id != -1)
         r = db_search(req->ctx->db, &q, page.limit, one_hit, &sc, &more);
+    if (r == DB_REFUSED) { /* a word the index splits where q_expression did not */
+        free(sc.items.p);
+        (void)bad(res, "q", "q could not be read as words; use letters and digits");
+        return;
+    }
     if (r != DB_OK) {
         free(sc.items.p);
         api_db_failure(res, r);

@@ -78,7 +78,8 @@ struct db_search_hit {
 typedef void db_search_fn(void *arg, const struct db_search_hit *hit);
 
 /* Calls fn for up to limit materials matching q, in the order they were first stored (a
- * material's id: stable, and cheap to continue from); *more when further ones exist. */
+ * material's id: stable, and cheap to continue from); *more when further ones exist.
+ * DB_REFUSED when the full-text index does not take q->match (a phrase of several tokens). */
 enum db_result db_search(struct db *db, const struct db_search_query *q, size_t limit,
                          db_search_fn *fn, void *arg, bool *more);
 

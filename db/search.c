@@ -312,6 +312,8 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
             fn(arg, &h);
         }
         r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
+        if (q->match != NULL && (rc & 0xff) == SQLITE_ERROR)
+            r = DB_REFUSED; /* the full-text index did not take the expression */
     }
     if (q->match != NULL)
         sqlite3_finalize(st);

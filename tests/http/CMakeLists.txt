@@ -178,5 +178,5 @@ idmat_http_test(test_http_search SOURCES test_search.c
   ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
 target_include_directories(test_http_search PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
 target_link_libraries(test_http_search PRIVATE idmat_test_fixtures idmat_imaging
-  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::SQLITE)
 target_compile_options(test_http_search PRIVATE -Wno-missing-field-initializers)

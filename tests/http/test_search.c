@@ -5,7 +5,8 @@
  * that answers), who sees what (anonymous: public projects only; a project's token also that
  * one; admin all), pages that stay stable while materials are added, the index kept current
  * by every kind of write (material PATCH and DELETE, metamaterial PATCH, index PUT, project
- * visibility and title), and a 400 naming the parameter for each bad value.
+ * visibility and title), materials without search facts (a database from before the index)
+ * indexed when a server opens it, and a 400 naming the parameter for each bad value.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -14,7 +15,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 #include <cmocka.h>
+#include <sqlite3.h>
 
 #include "fixtures.h"
 #include "gen.h"
@@ -148,6 +151,8 @@ test_filters(void **state)
         {"q=woods", "Timber/OakNatural Timber/OakDark_02 Timber/Leather1 Timber/Plain"},
         {"q=metals%20alu", "Metals/BrushedAlu"}, /* a project word and a name word */
         {"q=zebra", ""},
+        {"q=fine%E2%80%93woods",
+         "Timber/OakNatural Timber/OakDark_02 Timber/Leather1 Timber/Plain"},
         {"class=wood", "Timber/OakNatural Timber/OakDark_02"},
         {"class=cover", "Timber/Leather1"},
         {"class=metal", "Metals/Steel Metals/BrushedAlu"},
@@ -323,6 +328,7 @@ test_refused(void **state)
         {"q=", "q"},
         {"q=%22oak", "q"},
         {"q=*oak", "q"},
+        {"q=%FF", "q"}, /* not UTF-8 */
         {"q=oa*k", "q"},
         {"q=a%20b%20c%20d%20e%20f%20g%20h%20i", "q"},
         {"class=stone", "class"},
@@ -350,6 +356,49 @@ test_refused(void **state)
     }
 }
 
+/* A database whose materials have no search facts (written before 0006, or by a process
+ * without the facts function) is indexed when the server opens it. */
+static void
+test_indexed_on_open(void **state)
+{
+    (void)state;
+    struct th_server s;
+    th_server_start(&s, NULL, NULL);
+    struct th_response r;
+    assert_int_equal(th_json_request(&s, "POST", "/v1/projects", "{\"Name\":\"Old\"}", &r), 0);
+    assert_int_equal(r.status, 201);
+    th_response_free(&r);
+    assert_int_equal(th_json_request(&s, "PUT", "/v1/projects/Old/index", metals_index, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&s), 0);
+
+    char path[400];
+    snprintf(path, sizeof path, "%s/idmat.db", s.data_dir);
+    sqlite3 *db = NULL;
+    assert_int_equal(sqlite3_open_v2(path, &db, SQLITE_OPEN_READWRITE, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_exec(db, "DELETE FROM material_facts; DELETE FROM material_words",
+                                  NULL, NULL, NULL),
+                     SQLITE_OK);
+    sqlite3_close(db);
+
+    char dir[256];
+    snprintf(dir, sizeof dir, "%s", s.data_dir);
+    unlink(s.log_path);
+    th_server_start(&s, dir, NULL);
+    assert_int_equal(
+        th_request_as(&s, NULL, "GET", "/v1/materials?class=metal&q=steel", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    cJSON *page = th_json(&r);
+    th_response_free(&r);
+    assert_int_equal(cJSON_GetArraySize(tf_member(page, "items")), 1);
+    assert_string_equal(tf_str(cJSON_GetArrayItem(tf_member(page, "items"), 0), "name"), "Steel");
+    cJSON_Delete(page);
+    assert_int_equal(th_server_stop(&s), 0);
+    s.own_dir = true;
+    th_server_cleanup(&s);
+}
+
 int
 main(void)
 {
@@ -360,6 +409,7 @@ main(void)
         cmocka_unit_test(test_pages_stable),
         cmocka_unit_test(test_index_follows_writes),
         cmocka_unit_test(test_refused),
+        cmocka_unit_test(test_indexed_on_open),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
