@@ -27,6 +27,8 @@
  * a moment before the row that names it commits, and a running server may be committing one
  * right now. */
 #define MIN_GRACE 60
+/* The default of --tombstone-days, the same as the server's. */
+#define DEFAULT_TOMBSTONE_DAYS 90
 
 /* One sentence of what a pass freed. */
 static void
@@ -71,22 +73,23 @@ static void
 gc_usage(FILE *out)
 {
     fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
+            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS] [--tombstone-days DAYS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
             "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
             "uploads and of settings other than those the server last started with, unused that\n"
             "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
-            "commits, far less than the grace. --data-dir defaults to $IDMATD_DATA_DIR, then\n"
-            "./var.\n",
-            DEFAULT_GRACE, MIN_GRACE);
+            "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
+            "lists (tombstones) older than --tombstone-days (default %d). --data-dir defaults\n"
+            "to $IDMATD_DATA_DIR, then ./var.\n",
+            DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 
 int
 srv_cmd_gc(int argc, char **argv)
 {
     const char *data_dir = NULL;
-    long grace = DEFAULT_GRACE;
+    long grace = DEFAULT_GRACE, tombstone_days = DEFAULT_TOMBSTONE_DAYS;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -107,6 +110,16 @@ srv_cmd_gc(int argc, char **argv)
                 return 2;
             }
             i++;
+        } else if (strcmp(a, "--tombstone-days") == 0 && v) {
+            char *end = NULL;
+            errno = 0;
+            tombstone_days = strtol(v, &end, 10);
+            if (errno != 0 || end == v || *end != '\0' || tombstone_days < 0 ||
+                tombstone_days > 36500) {
+                fprintf(stderr, "idmatd gc: --tombstone-days takes a number of days, 0 to 36500\n");
+                return 2;
+            }
+            i++;
         } else {
             fprintf(stderr, "idmatd gc: unexpected argument \"%s\"\n\n", a);
             gc_usage(stderr);
@@ -122,6 +135,16 @@ srv_cmd_gc(int argc, char **argv)
     char what[256];
     describe(&st, what, sizeof what);
     printf("%s\n", what);
+    uint64_t pruned = 0;
+    enum db_result pr =
+        db_changes_prune(db, (int64_t)time(NULL) - (int64_t)tombstone_days * 86400, &pruned);
+    if (pr == DB_OK)
+        printf("pruned %llu tombstones older than %ld days from the change log\n",
+               (unsigned long long)pruned, tombstone_days);
+    else
+        fprintf(stderr, "idmatd gc: pruning the change log failed: %s\n", db_result_name(pr));
+    if (pr != DB_OK)
+        status = 1;
     if (r != DB_OK) {
         fprintf(stderr,
                 "idmatd gc: the pass did not finish cleanly: %s (%llu files could not "

@@ -52,8 +52,8 @@ struct srv_config {
     long derive_cache_bytes; /* what cached derivatives may take, LRU beyond; 0 = no limit */
     long max_decodes;        /* uploads decoded at once; 0 = one per core */
     long jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
-    bool warm;     /* compute the standard derivatives right after every upload */
-    long gc_grace; /* seconds what gc removes must have been there */
+    bool warm;           /* compute the standard derivatives right after every upload */
+    long gc_grace;       /* seconds what gc removes must have been there */
     long tombstone_days; /* days deletions stay in GET .../changes (pruned by the gc pass) */
 };
 

@@ -1,7 +1,8 @@
 /*
  * srv_gc: the server's periodic garbage collection of the blob store (db_gc() every interval, in
- * a thread of its own, logging what it freed) and of the change log's old tombstones, and what `idmatd gc` and `idmatd check` share.
- * srv_gc_start() and srv_gc_stop() are called from the serving thread only.
+ * a thread of its own, logging what it freed) and of the change log's old tombstones, and what
+ * `idmatd gc` and `idmatd check` share. srv_gc_start() and srv_gc_stop() are called from the
+ * serving thread only.
  */
 #ifndef SRV_GC_H
 #define SRV_GC_H

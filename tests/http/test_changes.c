@@ -4,8 +4,8 @@
  * index replacement) equals GET .../index and the image listings; a sync lists only what
  * changed since; tombstones across kinds; the revision in project and index answers; paging
  * with a small limit; bad parameters (400), a `since` the server can no longer answer (410
- * after the gc pass pruned tombstones with --tombstone-days 0, and one from before the
- * project was made again); private projects stay hidden.
+ * after the gc pass, or `idmatd gc`, pruned tombstones with --tombstone-days 0, and one from
+ * before the project was made again); private projects stay hidden.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <unistd.h>
 #include <cmocka.h>
 
 #include "fixtures.h"
@@ -475,14 +476,55 @@ test_pruned_since(void **state)
     th_server_cleanup(&s);
 }
 
+/* `idmatd gc --tombstone-days 0` on a stopped server's data prunes the same way. */
+static void
+test_pruned_by_cli(void **state)
+{
+    (void)state;
+    struct th_server s;
+    th_server_start(&s, NULL, NULL);
+    struct th_response r;
+    assert_int_equal(th_json_request(&s, "POST", "/v1/projects", "{\"Name\":\"Cron\"}", &r), 0);
+    th_response_free(&r);
+    assert_int_equal(th_json_request(&s, "PUT", "/v1/projects/Cron/textures/T", "{}", &r), 0);
+    assert_int_equal(r.status, 201);
+    th_response_free(&r);
+    assert_int_equal(th_request(&s, "DELETE", "/v1/projects/Cron/textures/T", NULL, NULL, 0, &r),
+                     0);
+    assert_int_equal(r.status, 204);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&s), 0);
+
+    char dir[256];
+    snprintf(dir, sizeof dir, "%s", s.data_dir);
+    const char *keep[] = {"gc", "--data-dir", dir, NULL};
+    char *out = NULL;
+    assert_int_equal(th_run(keep, &out), 0);
+    assert_non_null(strstr(out, "pruned 0 tombstones older than 90 days"));
+    free(out);
+    const char *prune[] = {"gc", "--data-dir", dir, "--tombstone-days", "0", NULL};
+    assert_int_equal(th_run(prune, &out), 0);
+    assert_non_null(strstr(out, "pruned 1 tombstones older than 0 days"));
+    free(out);
+
+    unlink(s.log_path);
+    th_server_start(&s, dir, NULL);
+    assert_int_equal(th_request(&s, "GET", "/v1/projects/Cron/changes?since=1", NULL, NULL, 0, &r),
+                     0);
+    th_assert_problem(&r, 410, "R-API-SINCE", "query", "since");
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&s), 0);
+    s.own_dir = true;
+    th_server_cleanup(&s);
+}
+
 int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_mirror_replay),
-        cmocka_unit_test(test_changes_since),
-        cmocka_unit_test(test_changes_refused),
-        cmocka_unit_test(test_pruned_since),
+        cmocka_unit_test(test_mirror_replay),   cmocka_unit_test(test_changes_since),
+        cmocka_unit_test(test_changes_refused), cmocka_unit_test(test_pruned_since),
+        cmocka_unit_test(test_pruned_by_cli),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
