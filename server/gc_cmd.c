@@ -8,6 +8,7 @@
 
 #include "db.h"
 #include "db_blobs.h"
+#include "db_changes.h"
 #include "db_derivatives.h"
 #include "srv_log.h"
 
@@ -26,6 +27,8 @@
  * a moment before the row that names it commits, and a running server may be committing one
  * right now. */
 #define MIN_GRACE 60
+/* The default of --tombstone-days, the same as the server's. */
+#define DEFAULT_TOMBSTONE_DAYS 90
 
 /* One sentence of what a pass freed. */
 static void
@@ -70,22 +73,23 @@ static void
 gc_usage(FILE *out)
 {
     fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS]\n\n"
+            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS] [--tombstone-days DAYS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
             "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
             "uploads and of settings other than those the server last started with, unused that\n"
             "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
-            "commits, far less than the grace. --data-dir defaults to $IDMATD_DATA_DIR, then\n"
-            "./var.\n",
-            DEFAULT_GRACE, MIN_GRACE);
+            "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
+            "lists (tombstones) older than --tombstone-days (default %d). --data-dir defaults\n"
+            "to $IDMATD_DATA_DIR, then ./var.\n",
+            DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 
 int
 srv_cmd_gc(int argc, char **argv)
 {
     const char *data_dir = NULL;
-    long grace = DEFAULT_GRACE;
+    long grace = DEFAULT_GRACE, tombstone_days = DEFAULT_TOMBSTONE_DAYS;
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
@@ -106,6 +110,16 @@ srv_cmd_gc(int argc, char **argv)
                 return 2;
             }
             i++;
+        } else if (strcmp(a, "--tombstone-days") == 0 && v) {
+            char *end = NULL;
+            errno = 0;
+            tombstone_days = strtol(v, &end, 10);
+            if (errno != 0 || end == v || *end != '\0' || tombstone_days < 0 ||
+                tombstone_days > 36500) {
+                fprintf(stderr, "idmatd gc: --tombstone-days takes a number of days, 0 to 36500\n");
+                return 2;
+            }
+            i++;
         } else {
             fprintf(stderr, "idmatd gc: unexpected argument \"%s\"\n\n", a);
             gc_usage(stderr);
@@ -121,6 +135,16 @@ srv_cmd_gc(int argc, char **argv)
     char what[256];
     describe(&st, what, sizeof what);
     printf("%s\n", what);
+    uint64_t pruned = 0;
+    enum db_result pr =
+        db_changes_prune(db, (int64_t)time(NULL) - (int64_t)tombstone_days * 86400, &pruned);
+    if (pr == DB_OK)
+        printf("pruned %llu tombstones older than %ld days from the change log\n",
+               (unsigned long long)pruned, tombstone_days);
+    else
+        fprintf(stderr, "idmatd gc: pruning the change log failed: %s\n", db_result_name(pr));
+    if (pr != DB_OK)
+        status = 1;
     if (r != DB_OK) {
         fprintf(stderr,
                 "idmatd gc: the pass did not finish cleanly: %s (%llu files could not "
@@ -136,7 +160,7 @@ srv_cmd_gc(int argc, char **argv)
 
 struct srv_gc {
     struct db *db;
-    long interval_s, grace_s;
+    long interval_s, grace_s, tombstone_days;
     uint64_t cache_bytes;
     pthread_t thread;
     pthread_mutex_t lock;
@@ -164,6 +188,15 @@ run_pass(struct srv_gc *g)
                 "%llu bytes",
                 (unsigned long long)ev.derivatives, (unsigned long long)ev.bytes,
                 (unsigned long long)ev.cache_bytes);
+    uint64_t pruned = 0;
+    int64_t before = (int64_t)time(NULL) - (int64_t)g->tombstone_days * 86400;
+    enum db_result pr = db_changes_prune(g->db, before, &pruned);
+    if (pr != DB_OK)
+        srv_log(SRV_LOG_WARN, "gc: pruning the change log's tombstones failed: %s",
+                db_result_name(pr));
+    else if (pruned > 0)
+        srv_log(SRV_LOG_INFO, "gc: pruned %llu tombstones older than %ld days from the change log",
+                (unsigned long long)pruned, g->tombstone_days);
     if (r != DB_OK)
         srv_log(SRV_LOG_WARN, "gc: %s, then failed: %s (%llu files could not be removed)", what,
                 db_result_name(r), (unsigned long long)st.failures);
@@ -200,7 +233,7 @@ gc_main(void *arg)
 
 int
 srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-             struct srv_gc **out)
+             long tombstone_days, struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -212,6 +245,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     g->interval_s = interval_s;
     g->grace_s = grace_s;
     g->cache_bytes = cache_bytes;
+    g->tombstone_days = tombstone_days;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);

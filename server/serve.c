@@ -5,6 +5,8 @@
  */
 #include "srv_commands.h"
 
+#include "api_search.h"
+
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
@@ -175,6 +177,7 @@ srv_cmd_serve(int argc, char **argv)
         .busy_timeout_ms = (int)cfg.busy_timeout_ms,
         .max_readers = (size_t)cfg.threads * 2,
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
+        .search_facts = api_search_facts,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);
@@ -276,7 +279,8 @@ srv_cmd_serve(int argc, char **argv)
     }
 
     struct srv_gc *gc = NULL;
-    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes, &gc) != 0)
+    if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes,
+                     cfg.tombstone_days, &gc) != 0)
         srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
                 strerror(errno));
 

@@ -131,6 +131,7 @@ static const unsigned char put_png[] = {
     {"PATCH", "/v1/projects/" proj,            "{\"Title\":\"changed by a cell\"}", MERGE,       \
      OP_PLAIN, WRITE(200)},                                                                       \
     {"GET",   "/v1/projects/" proj "/index",   NULL, NULL, OP_PLAIN, READ(200)},                 \
+    {"GET",   "/v1/projects/" proj "/changes", NULL, NULL, OP_PLAIN, READ(200)},                 \
     {"PUT",   "/v1/projects/" proj "/index",   "INDEX-" proj, JSON, OP_PLAIN, WRITE(200)},       \
     ENTITY_ROWS(proj, "materials", "Mat", MAT_DOC, "{\"Shininess\":2}", READ, WRITE),            \
     {"GET",   "/v1/projects/" proj "/materials/Mat/resolved", NULL, NULL, OP_PLAIN, READ(200)},  \
@@ -149,6 +150,7 @@ static const struct row rows[] = {
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/v1/materials",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"POST",   "/v1/projects",     NULL, JSON, OP_POST_PROJECT,   SERVER_ADMIN(201)},
     {"GET",    "/v1/tokens",       NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
     {"POST",   "/v1/tokens",       "{\"scope\":\"read\",\"project\":\"A\",\"name\":\"cell\"}", JSON,
