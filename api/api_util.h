@@ -115,6 +115,33 @@ void api_answer_not_modified(struct api_response *res, const char *etag);
 /* RFC 3339 UTC time: "2026-12-12T06:30:00Z". */
 void api_time(char *out, size_t outlen, int64_t unix_seconds);
 
+/* Retry-After, in seconds, of the answers that ask a client to come back: a moment for a busy
+ * database or short memory, a little more for a full worker queue (a large JSON body, an
+ * upload: each takes seconds), a restart's worth at shutdown, a minute for a full disk. */
+enum api_retry_after {
+    API_RETRY_BUSY_S = 1,
+    API_RETRY_QUEUE_S = 2,
+    API_RETRY_SHUTDOWN_S = 5,
+    API_RETRY_DISK_FULL_S = 60,
+};
+
+/* Adds Retry-After: seconds. */
+void api_retry_after(struct api_response *res, enum api_retry_after seconds);
+
+/* What went wrong in api's own work on a request (not the database's, not the client's): one
+ * table (api_fault_answer) gives each its status, so that imaging and upload failures are not
+ * spelt as db results. */
+enum api_fault {
+    API_FAULT_NOMEM,    /* 503 + Retry-After: out of memory */
+    API_FAULT_BUSY,     /* 503 + Retry-After: a bounded resource (upload sink, workers) is taken */
+    API_FAULT_SHUTDOWN, /* 503 + Retry-After: the server is stopping */
+    API_FAULT_NO_SPACE, /* 507 + Retry-After: no room for the upload now */
+    API_FAULT_INTERNAL, /* 500: a fault of this server (an I/O error, a broken invariant) */
+};
+
+/* Answers f with detail (NULL: the table's own words). */
+void api_fault_answer(struct api_response *res, enum api_fault f, const char *detail);
+
 /* Answers a db failure that is not the caller's to explain: 503 for busy or out of memory
  * (with Retry-After), 507 for a full disk (Retry-After) or a project at its limit
  * (R-API-PROJECT-SIZE), 500 otherwise. */

@@ -71,20 +71,6 @@ consider(void *arg, const struct db_image *im)
     c->have_largest = true;
 }
 
-static enum img_format
-format_of(const char *name)
-{
-    return strcmp(name, "png") == 0    ? IMG_FORMAT_PNG
-           : strcmp(name, "webp") == 0 ? IMG_FORMAT_WEBP
-                                       : IMG_FORMAT_JPEG;
-}
-
-static const char *
-content_type(enum img_format f)
-{
-    return f == IMG_FORMAT_PNG ? "image/png" : f == IMG_FORMAT_WEBP ? "image/webp" : "image/jpeg";
-}
-
 /* Whether Accept names image/webp with a q above 0. Each element is "type;param;param" up to
  * its comma; only its own parameters count, and q=0, q=0.0, q=0.000 all mean "not this". */
 bool
@@ -94,7 +80,8 @@ api_accepts_webp(const char *accept)
         p += strspn(p, " \t,");
         const char *end = p + strcspn(p, ",");
         size_t type = strcspn(p, "; \t,");
-        if (type == 10 && strncasecmp(p, "image/webp", 10) == 0) {
+        const char *webp = img_format_mime(IMG_FORMAT_WEBP);
+        if (type == strlen(webp) && strncasecmp(p, webp, type) == 0) {
             double q = 1;
             for (const char *s = memchr(p, ';', (size_t)(end - p)); s != NULL;
                  s = memchr(s + 1, ';', (size_t)(end - s - 1))) {
@@ -113,16 +100,11 @@ api_accepts_webp(const char *accept)
     return false;
 }
 
-/* The texture's declared std edge (R-TEX-6: 1024, or 2048 for large patterns). */
+/* The texture's declared std edge (R-TEX-6: 1024, or 2048 for large patterns); 0: none. */
 static uint32_t
 std_edge_of(const struct db_entity *tex)
 {
-    static const char *const names[] = {"StdEdge"};
-    cJSON *doc = api_stored_members(tex->doc, names, 1);
-    const cJSON *e = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
-    uint32_t edge = cJSON_IsNumber(e) && e->valuedouble >= 1 ? (uint32_t)e->valuedouble : 0;
-    cJSON_Delete(doc);
-    return edge;
+    return tex->doc != NULL ? idm_texture_std_edge(tex->doc, strlen(tex->doc)) : 0;
 }
 
 /* The derivative's encoder settings from the server's. */
@@ -220,7 +202,7 @@ answer_derivative(struct api_request *req, struct api_response *res, const struc
         return r;
     }
     char buf[32];
-    api_file(res, 200, content_type(f), fd, 0, size);
+    api_file(res, 200, img_format_mime(f), fd, 0, size);
     snprintf(buf, sizeof buf, "%u", d->width);
     api_header_add(res, "X-Image-Width", buf);
     snprintf(buf, sizeof buf, "%u", d->height);
@@ -256,12 +238,12 @@ parked_finish(struct api_deferred *d, struct api_request *req, struct api_respon
     if (r == IMG_OK) { /* made, and evicted before it was read: a cache far too small */
         api_problem(res, 503, NULL,
                     "the derivative was evicted before it could be sent; try again");
-        api_header_add(res, "Retry-After", "1");
+        api_retry_after(res, API_RETRY_BUSY_S);
         return;
     }
     if (r == IMG_NOMEM || r == IMG_IO || r == IMG_INVALID) {
         api_problem(res, 503, NULL, "the derivative could not be made now; try again");
-        api_header_add(res, "Retry-After", "2");
+        api_retry_after(res, API_RETRY_QUEUE_S);
         return;
     }
     if (r != IMG_UNSUPPORTED) { /* the stored source itself is unreadable: our fault */
@@ -316,7 +298,9 @@ pick(const struct api_ctx *ctx, const struct db_entity *tex, enum img_map map,
     uint32_t edge =
         out->c.exact || out->c.target > longer_edge(src) ? longer_edge(src) : out->c.target;
     if (f == IMG_FORMAT_UNKNOWN)
-        f = format_of(src->format);
+        f = img_format_of_name(src->format);
+    if (f == IMG_FORMAT_UNKNOWN)
+        f = IMG_FORMAT_JPEG;
     if (!make_spec(ctx, src->sha256, map, edge, f, &out->spec))
         return DB_ERROR;
     derivative_etag(out->spec.key, out->etag, sizeof out->etag);
@@ -326,13 +310,11 @@ pick(const struct api_ctx *ctx, const struct db_entity *tex, enum img_map map,
 void
 api_derivative_get(struct api_request *req, struct api_response *res, const struct db_project *p,
                    const struct db_entity *tex, enum img_map map, enum img_res resolution,
-                   const char *ext)
+                   enum img_format f)
 {
     /* 1. the format: named, or negotiated */
-    enum img_format f = IMG_FORMAT_UNKNOWN;
-    if (ext != NULL)
-        f = format_of(strcmp(ext, "jpg") == 0 ? "jpeg" : ext);
-    else if (api_accepts_webp(api_header(req, "Accept")))
+    bool negotiated = f == IMG_FORMAT_UNKNOWN;
+    if (negotiated && api_accepts_webp(api_header(req, "Accept")))
         f = IMG_FORMAT_WEBP;
 
     /* 2. the source, the key, and with it the ETag: a revalidation needs no pixels */
@@ -358,7 +340,7 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         goto out;
     }
     f = pk->spec.opts.format;
-    if (ext == NULL)
+    if (negotiated)
         api_header_add(res, "Vary", "Accept");
     const char *etag = pk->etag;
     bool versioned;
@@ -393,7 +375,7 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         api_problem(res, 503, NULL,
                     full ? "every derivative worker is busy and the queue is full; try again"
                          : "out of memory");
-        api_header_add(res, "Retry-After", "1");
+        api_retry_after(res, API_RETRY_BUSY_S);
         goto out;
     }
     park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
@@ -404,12 +386,6 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
     res->deferred = &park->base;
 out:
     free(pk);
-}
-
-static const char *
-ext_of(enum img_format f)
-{
-    return f == IMG_FORMAT_PNG ? "png" : f == IMG_FORMAT_WEBP ? "webp" : "jpg";
 }
 
 static bool
@@ -448,7 +424,7 @@ api_map_links(struct api_request *req, const struct db_project *p, const cJSON *
                          tex.name, pk->src->file_name, pk->src->sha256);
         else if (ok)
             n = snprintf(url, sizeof url, "/v1/projects/%s/textures/%s/images/%s_std.%s?v=%.*s",
-                         p->name, tex.name, img_map_name(map), ext_of(pk->spec.opts.format),
+                         p->name, tex.name, img_map_name(map), img_format_ext(pk->spec.opts.format),
                          (int)strlen(pk->etag) - 2, pk->etag + 1);
         ok = ok && n > 0 && (size_t)n < sizeof url;
         if (ok && (maps != NULL || (maps = cJSON_AddObjectToObject(links, "maps")) != NULL)) {

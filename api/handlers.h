@@ -55,10 +55,11 @@ void api_server_metrics(const struct api_ctx *ctx, char *out, size_t cap);
 /* derive.c */
 api_handler_fn api_metrics;
 struct db_image;
-/* Answers GET of a derivative of tex: map and resolution, ext NULL to negotiate by Accept. */
+/* Answers GET of a derivative of tex: map and resolution in format f, IMG_FORMAT_UNKNOWN to
+ * negotiate by Accept. */
 void api_derivative_get(struct api_request *req, struct api_response *res,
                         const struct db_project *p, const struct db_entity *tex, enum img_map map,
-                        enum img_res resolution, const char *ext);
+                        enum img_res resolution, enum img_format f);
 /* Cache-Control of an image answer (stored file or derivative): a name-addressed URL may change
  * on re-upload, "no-cache" (revalidating with the strong ETag is a cheap 304); a versioned URL
  * (?v=<ETag without its quotes>) never changes, "max-age=31536000, immutable". "private, "

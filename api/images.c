@@ -8,6 +8,7 @@
  * R-TEX-2/4/6), made durable as a blob, and only then recorded.
  */
 #include "handlers.h"
+#include "idm_entity.h"
 #include "idm_json.h"
 
 #include "api_upload.h"
@@ -22,16 +23,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-
-static const char *
-content_type_of(const char *format)
-{
-    if (strcmp(format, "jpeg") == 0)
-        return "image/jpeg";
-    if (strcmp(format, "png") == 0)
-        return "image/png";
-    return "image/webp";
-}
 
 static cJSON *
 image_json(const char *project, const char *texture, const struct db_image *im)
@@ -154,7 +145,7 @@ file_param_ext(struct api_request *req, struct api_response *res, struct img_nam
         *has_ext = true;
     if (f != IMG_NAME_OK && without_ext && strchr(file, '.') == NULL && strlen(file) < 64) {
         char with[80];
-        snprintf(with, sizeof with, "%s.jpg", file);
+        snprintf(with, sizeof with, "%s.%s", file, img_format_ext(IMG_FORMAT_JPEG));
         f = img_name_parse(with, strlen(with), name);
         if (f == IMG_NAME_OK && has_ext != NULL)
             *has_ext = false;
@@ -217,11 +208,11 @@ image_refused(struct api_response *res, enum img_result r, const struct img_info
                  IMG_MAX_CHUNKS);
         break;
     case IMG_NOMEM:
-        api_db_failure(res, DB_NOMEM);
+        api_fault_answer(res, API_FAULT_NOMEM, NULL);
         return;
     case IMG_IO:
     case IMG_INVALID:
-        api_problem(res, 500, NULL, img_result_message(r));
+        api_fault_answer(res, API_FAULT_INTERNAL, img_result_message(r));
         return;
     default:
         snprintf(detail, sizeof detail, "%s", img_result_message(r));
@@ -345,7 +336,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     }
     converted = api_upload_begin(req->ctx);
     if (converted == NULL) {
-        api_db_failure(res, DB_BUSY);
+        api_fault_answer(res, API_FAULT_BUSY, "the server cannot store uploads right now");
         goto out;
     }
     ir = img_icc_apply(up->tmp.fd, &info, &px, (enum img_icc_mode)req->ctx->icc_mode,
@@ -361,7 +352,7 @@ api_image_put(struct api_request *req, struct api_response *res)
         goto out;
     }
     if (img_check(&info, &px, &name, &rep) != IMG_OK) {
-        api_problem(res, 500, NULL, "the image checks failed to run");
+        api_fault_answer(res, API_FAULT_INTERNAL, "the image checks failed to run");
         goto out;
     }
     if (rep.errors > 0) {
@@ -376,7 +367,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct api_upload **keep = &up;
     if (oc.action != IMG_ICC_NONE) {
         if (db_blob_tmp_rehash(&converted->tmp) != DB_OK) {
-            api_problem(res, 500, NULL, "cannot read back the converted image");
+            api_fault_answer(res, API_FAULT_INTERNAL, "cannot read back the converted image");
             goto out;
         }
         keep = &converted;
@@ -385,7 +376,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     char file_name[DB_IMAGE_FILE_NAME_MAX + 1];
     const struct img_name stored = {name.map, name.res, info.format};
     if (img_name_print(&stored, file_name, sizeof file_name) < 0) {
-        api_problem(res, 500, NULL, "cannot spell the image's file name");
+        api_fault_answer(res, API_FAULT_INTERNAL, "cannot spell the image's file name");
         goto out;
     }
     const char *sent = req->params[2];
@@ -395,7 +386,10 @@ api_image_put(struct api_request *req, struct api_response *res)
     free(*keep); /* its temporary file is gone: renamed or discarded */
     *keep = NULL;
     if (r != DB_OK || info_json == NULL) {
-        api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
+        if (r != DB_OK)
+            api_db_failure(res, r);
+        else
+            api_fault_answer(res, API_FAULT_NOMEM, NULL);
         goto out;
     }
     struct db_image_spec spec = {
@@ -422,11 +416,8 @@ api_image_put(struct api_request *req, struct api_response *res)
         image_etag(etag, sizeof etag, im.sha256);
         const char *warm = api_query(req, "warm");
         if (req->ctx->warm || (warm != NULL && strcmp(warm, "1") == 0)) {
-            static const char *const names[] = {"StdEdge"};
-            cJSON *doc = api_stored_members(tex.doc, names, 1);
-            const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
-            uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
-            cJSON_Delete(doc);
+            uint32_t std_edge =
+                tex.doc != NULL ? idm_texture_std_edge(tex.doc, strlen(tex.doc)) : 0;
             api_derivative_warm(req->ctx, im.sha256, name.map, name.res,
                                 (uint32_t)(im.width > im.height ? im.width : im.height), std_edge,
                                 info.format);
@@ -545,19 +536,15 @@ api_image_get(struct api_request *req, struct api_response *res)
     /* Without an extension the format is negotiated: the upload itself answers when it is in
      * the format negotiation picks (WebP when accepted, else the upload's own). */
     bool negotiated_other = !has_ext && r == DB_OK && api_accepts_webp(api_header(req, "Accept")) &&
-                            strcmp(im.format, "webp") != 0;
+                            img_format_of_name(im.format) != IMG_FORMAT_WEBP;
     if (r == DB_OK &&
-        (negotiated_other || (has_ext && strcmp(im.format, img_format_name(name.format)) != 0)))
+        (negotiated_other || (has_ext && img_format_of_name(im.format) != name.format)))
         r = DB_NOT_FOUND; /* not uploaded as such: a derivative answers */
     if (r == DB_OK && !has_ext)
         api_header_add(res, "Vary", "Accept");
     if (r == DB_NOT_FOUND) {
-        const char *dot = strrchr(req->params[2], '.');
-        const char *ext = !has_ext                         ? NULL
-                          : name.format == IMG_FORMAT_PNG  ? "png"
-                          : name.format == IMG_FORMAT_WEBP ? "webp"
-                                                           : (dot ? "jpeg" : NULL);
-        api_derivative_get(req, res, &p, &tex, name.map, name.res, ext);
+        api_derivative_get(req, res, &p, &tex, name.map, name.res,
+                           has_ext ? name.format : IMG_FORMAT_UNKNOWN);
         goto out;
     }
     if (r != DB_OK) {
@@ -596,7 +583,7 @@ api_image_get(struct api_request *req, struct api_response *res)
         api_header_add(res, "Content-Range", buf);
         goto out;
     }
-    api_file(res, ranged ? 206 : 200, content_type_of(im.format), fd, first,
+    api_file(res, ranged ? 206 : 200, img_format_mime(img_format_of_name(im.format)), fd, first,
              ranged ? last - first + 1 : size);
     if (ranged) {
         snprintf(buf, sizeof buf, "bytes %" PRIu64 "-%" PRIu64 "/%" PRIu64, first, last, size);

@@ -55,8 +55,7 @@ json_fault(struct api_response *res, const struct idm_json_error *err,
     int status = 422;
     switch (err->fault) {
     case IDM_JSON_NOMEM:
-        api_problem(res, 503, NULL, "out of memory");
-        api_header_add(res, "Retry-After", "1");
+        api_fault_answer(res, API_FAULT_NOMEM, NULL);
         return;
     case IDM_JSON_SYNTAX:
         snprintf(detail, sizeof detail,
@@ -84,8 +83,7 @@ json_fault(struct api_response *res, const struct idm_json_error *err,
         return;
     }
     if (err->pointer == NULL) { /* the pointer did not fit in memory */
-        api_problem(res, 503, NULL, "out of memory");
-        api_header_add(res, "Retry-After", "1");
+        api_fault_answer(res, API_FAULT_NOMEM, NULL);
         return;
     }
     api_problem_at(res, status, idm_json_rule(err->fault), "pointer", err->pointer, detail);
@@ -607,13 +605,42 @@ api_time(char *out, size_t outlen, int64_t t)
 }
 
 void
+api_retry_after(struct api_response *res, enum api_retry_after seconds)
+{
+    char buf[16];
+    snprintf(buf, sizeof buf, "%u", (unsigned)seconds);
+    api_header_add(res, "Retry-After", buf);
+}
+
+void
+api_fault_answer(struct api_response *res, enum api_fault f, const char *detail)
+{
+    static const struct {
+        int status;
+        enum api_retry_after retry; /* 0: no Retry-After */
+        const char *detail;
+    } table[] = {
+        [API_FAULT_NOMEM] = {503, API_RETRY_BUSY_S,
+                             "the server is out of memory; try again shortly"},
+        [API_FAULT_BUSY] = {503, API_RETRY_QUEUE_S, "the server is busy; try again shortly"},
+        [API_FAULT_SHUTDOWN] = {503, API_RETRY_SHUTDOWN_S, "the server is shutting down"},
+        [API_FAULT_NO_SPACE] = {507, API_RETRY_DISK_FULL_S,
+                                "the server has no room for this upload now"},
+        [API_FAULT_INTERNAL] = {500, 0, "the server failed to handle the request"},
+    };
+    api_problem(res, table[f].status, NULL, detail != NULL ? detail : table[f].detail);
+    if (table[f].retry != 0)
+        api_retry_after(res, table[f].retry);
+}
+
+void
 api_db_failure(struct api_response *res, enum db_result r)
 {
     if (r == DB_BUSY || r == DB_NOMEM) {
         api_problem(res, 503, NULL,
                     r == DB_BUSY ? "the database is busy; try again shortly"
                                  : "the server is out of memory; try again shortly");
-        api_header_add(res, "Retry-After", "1");
+        api_retry_after(res, API_RETRY_BUSY_S);
         return;
     }
     if (r == DB_FULL) {
@@ -621,7 +648,7 @@ api_db_failure(struct api_response *res, enum db_result r)
         api_problem(res, 507, NULL,
                     "the server has no room to store this now; nothing was changed, try again "
                     "later");
-        api_header_add(res, "Retry-After", "60");
+        api_retry_after(res, API_RETRY_DISK_FULL_S);
         return;
     }
     if (r == DB_QUOTA) {

@@ -41,16 +41,6 @@ static const struct {
 };
 #define NRES (sizeof res_table / sizeof res_table[0])
 
-static const struct {
-    const char *ext;
-    enum img_format format;
-} ext_table[] = {
-    {"png", IMG_FORMAT_PNG},
-    {"jpg", IMG_FORMAT_JPEG},
-    {"jpeg", IMG_FORMAT_JPEG},
-    {"webp", IMG_FORMAT_WEBP},
-};
-
 const char *
 img_map_name(enum img_map map)
 {
@@ -88,7 +78,7 @@ img_name_parse(const char *name, size_t len, struct img_name *out)
         return IMG_NAME_BAD_SHAPE;
 
     struct img_name n;
-    size_t m = 0, r = 0, e = 0;
+    size_t m = 0, r = 0;
     while (m < NMAPS && !word_is(name, (size_t)(us - name), map_table[m].name))
         m++;
     if (m == NMAPS)
@@ -97,14 +87,12 @@ img_name_parse(const char *name, size_t len, struct img_name *out)
         r++;
     if (r == NRES)
         return IMG_NAME_BAD_RES;
-    while (e < sizeof ext_table / sizeof ext_table[0] &&
-           !word_is(dot + 1, (size_t)(name + len - dot - 1), ext_table[e].ext))
-        e++;
-    if (e == sizeof ext_table / sizeof ext_table[0])
+    enum img_format f = img_format_of_ext(dot + 1, (size_t)(name + len - dot - 1));
+    if (f == IMG_FORMAT_UNKNOWN)
         return IMG_NAME_BAD_EXT;
     n.map = (enum img_map)m;
     n.res = (enum img_res)r;
-    n.format = ext_table[e].format;
+    n.format = f;
     *out = n;
     return IMG_NAME_OK;
 }
@@ -113,10 +101,7 @@ int
 img_name_print(const struct img_name *name, char *buf, size_t len)
 {
     const char *map = img_map_name(name->map), *res = img_res_name(name->res);
-    const char *ext = NULL;
-    for (size_t e = 0; ext == NULL && e < sizeof ext_table / sizeof ext_table[0]; e++)
-        if (ext_table[e].format == name->format)
-            ext = ext_table[e].ext; /* the first of a format is its spelling: jpg, not jpeg */
+    const char *ext = img_format_ext(name->format); /* the spec's spelling: jpg, not jpeg */
     if (map == NULL || res == NULL || ext == NULL)
         return -1;
     return snprintf(buf, len, "%s_%s.%s", map, res, ext);

@@ -2,6 +2,19 @@
 #include "img_sniff.h"
 
 #include <string.h>
+#include <strings.h>
+
+/* The table of formats: one row per format, its extensions canonical first. */
+static const struct {
+    enum img_format format;
+    const char *name, *mime;
+    const char *ext[2]; /* accepted extensions, the canonical one first; NULL ends */
+} formats[] = {
+    {IMG_FORMAT_JPEG, "jpeg", "image/jpeg", {"jpg", "jpeg"}},
+    {IMG_FORMAT_PNG, "png", "image/png", {"png", NULL}},
+    {IMG_FORMAT_WEBP, "webp", "image/webp", {"webp", NULL}},
+};
+#define NFORMATS (sizeof formats / sizeof formats[0])
 
 enum img_format
 img_sniff(const unsigned char *head, size_t len)
@@ -19,15 +32,45 @@ img_sniff(const unsigned char *head, size_t len)
 const char *
 img_format_name(enum img_format format)
 {
-    switch (format) {
-    case IMG_FORMAT_JPEG:
-        return "jpeg";
-    case IMG_FORMAT_PNG:
-        return "png";
-    case IMG_FORMAT_WEBP:
-        return "webp";
-    case IMG_FORMAT_UNKNOWN:
-        break;
-    }
+    for (size_t i = 0; i < NFORMATS; i++)
+        if (formats[i].format == format)
+            return formats[i].name;
     return "unknown";
+}
+
+enum img_format
+img_format_of_name(const char *name)
+{
+    for (size_t i = 0; name != NULL && i < NFORMATS; i++)
+        if (strcmp(formats[i].name, name) == 0)
+            return formats[i].format;
+    return IMG_FORMAT_UNKNOWN;
+}
+
+const char *
+img_format_mime(enum img_format format)
+{
+    for (size_t i = 0; i < NFORMATS; i++)
+        if (formats[i].format == format)
+            return formats[i].mime;
+    return "application/octet-stream";
+}
+
+const char *
+img_format_ext(enum img_format format)
+{
+    for (size_t i = 0; i < NFORMATS; i++)
+        if (formats[i].format == format)
+            return formats[i].ext[0];
+    return NULL;
+}
+
+enum img_format
+img_format_of_ext(const char *ext, size_t len)
+{
+    for (size_t i = 0; ext != NULL && i < NFORMATS; i++)
+        for (size_t e = 0; e < 2 && formats[i].ext[e] != NULL; e++)
+            if (strlen(formats[i].ext[e]) == len && strncasecmp(formats[i].ext[e], ext, len) == 0)
+                return formats[i].format;
+    return IMG_FORMAT_UNKNOWN;
 }

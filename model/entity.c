@@ -3,6 +3,7 @@
  * table, references and the metamaterial merge; see idm_entity.h.
  */
 #include "idm_entity.h"
+#include "idm_json.h"
 #include "idm_name.h"
 #include "idm_util.h"
 
@@ -161,7 +162,11 @@ static const struct field texture_fields[] = {
     FIELD_NAME,
     FIELD_MAPPING,
     FIELD_OBJECT("PatchSize", "R-TEX-7", size),
-    {.name = "StdEdge", .type = T_STD_EDGE, .rule = "R-TEX-2", .min = 256, .max = 8192},
+    {.name = "StdEdge",
+     .type = T_STD_EDGE,
+     .rule = "R-TEX-2",
+     .min = IDM_STD_EDGE_MIN,
+     .max = IDM_STD_EDGE_MAX},
     FIELD_EXTENSIONS,
 };
 
@@ -1052,4 +1057,24 @@ idm_image_hints(const cJSON *doc, const struct idm_map_fact *facts, size_t n, co
                          f->mean[0], f->mean[1], f->mean[2], IDM_DIFFUSE_MEAN_TOLERANCE);
     }
     return res;
+}
+
+uint32_t
+idm_texture_std_edge(const char *text, size_t len)
+{
+    static const char *const names[] = {"StdEdge"};
+    const struct idm_json_limits limits = {.max_depth = 4, .max_nodes = 256};
+    cJSON *doc = NULL;
+    if (text == NULL || idm_json_pick(text, len, names, 1, &limits, &doc, NULL) != IDM_JSON_OK)
+        return 0;
+    const cJSON *e = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
+    uint32_t edge = 0;
+    if (cJSON_IsNumber(e) && e->valuedouble >= IDM_STD_EDGE_MIN &&
+        e->valuedouble <= IDM_STD_EDGE_MAX && e->valuedouble == (double)(uint32_t)e->valuedouble) {
+        uint32_t v = (uint32_t)e->valuedouble;
+        if ((v & (v - 1)) == 0)
+            edge = v;
+    }
+    cJSON_Delete(doc);
+    return edge;
 }

@@ -21,6 +21,7 @@
 #include <stdarg.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdint.h>
 
 #include <cjson/cJSON.h>
 
@@ -144,6 +145,16 @@ const char *idm_entity_name(const cJSON *doc);
 /* True when doc carries no Name, or one equal to url_name under ASCII case folding: the
  * check a PUT to .../textures/<url_name> needs. */
 bool idm_entity_name_agrees(const cJSON *doc, const char *url_name);
+
+/* The StdEdge of a stored texture document (text, len bytes, a JSON object this server
+ * printed): the std derivative's longer edge it declares (R-TEX-6: 1024, or 2048 for large
+ * patterns). Only that member is read (idm_json_pick), so a large document costs no tree. 0
+ * when it is absent or not what idm_entity_validate accepts (an integer power of two in
+ * [IDM_STD_EDGE_MIN, IDM_STD_EDGE_MAX]), or text is not an object: the caller's default then.
+ * This is the one reading of StdEdge. */
+#define IDM_STD_EDGE_MIN 256
+#define IDM_STD_EDGE_MAX 8192
+uint32_t idm_texture_std_edge(const char *text, size_t len);
 
 /* ---- map parameters (R-TEX-5) --------------------------------------------------------- */
 

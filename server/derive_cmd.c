@@ -63,14 +63,7 @@ format_of(const char *path)
     const char *slash = strrchr(path, '/');
     if (dot == NULL || (slash != NULL && dot < slash))
         return IMG_FORMAT_UNKNOWN;
-    dot++;
-    if (strcasecmp(dot, "jpg") == 0 || strcasecmp(dot, "jpeg") == 0)
-        return IMG_FORMAT_JPEG;
-    if (strcasecmp(dot, "png") == 0)
-        return IMG_FORMAT_PNG;
-    if (strcasecmp(dot, "webp") == 0)
-        return IMG_FORMAT_WEBP;
-    return IMG_FORMAT_UNKNOWN;
+    return img_format_of_ext(dot + 1, strlen(dot + 1));
 }
 
 static int

@@ -1190,6 +1190,9 @@ srv_http_stop(struct srv_http **hp, long timeout_s)
     srv_http_stop_with(hp, timeout_s, NULL, NULL);
 }
 
+/* How often srv_http_stop_with looks whether the requests in flight are done. */
+#define STOP_POLL_MS 10
+
 void
 srv_http_stop_with(struct srv_http **hp, long timeout_s, void (*before_close)(void *arg), void *arg)
 {
@@ -1207,20 +1210,20 @@ srv_http_stop_with(struct srv_http **hp, long timeout_s, void (*before_close)(vo
         srv_log(SRV_LOG_INFO, "waiting up to %lds for %ld request(s) in flight", timeout_s,
                 waiting);
     while (atomic_load(&http->in_flight) > 0 && ms_since(&t0) < (double)timeout_s * 1e3) {
-        struct timespec tick = {0, 10 * 1000 * 1000};
+        struct timespec tick = {0, STOP_POLL_MS * 1000 * 1000};
         nanosleep(&tick, NULL);
     }
     if (before_close != NULL) {
         /* no handler may be running, nor start, while before_close frees what they use */
         atomic_store(&http->closed, true);
-        for (int i = 0; i < 3000 && atomic_load(&http->handling) > 0; i++) {
-            struct timespec tick = {0, 10 * 1000 * 1000};
+        for (int i = 0; i < 30000 / STOP_POLL_MS && atomic_load(&http->handling) > 0; i++) {
+            struct timespec tick = {0, STOP_POLL_MS * 1000 * 1000};
             nanosleep(&tick, NULL);
         }
         before_close(arg);
         /* the requests it woke get a moment to be answered */
-        for (int i = 0; i < 200 && atomic_load(&http->in_flight) > 0; i++) {
-            struct timespec tick = {0, 10 * 1000 * 1000};
+        for (int i = 0; i < 2000 / STOP_POLL_MS && atomic_load(&http->in_flight) > 0; i++) {
+            struct timespec tick = {0, STOP_POLL_MS * 1000 * 1000};
             nanosleep(&tick, NULL);
         }
     }
