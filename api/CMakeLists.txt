@@ -6,7 +6,7 @@ idmat_embed(${CMAKE_CURRENT_BINARY_DIR}/schema_embedded.c MODE blob SYMBOL api_i
 
 add_library(idmat_api STATIC)
 target_sources(idmat_api PRIVATE routes.c handle.c auth.c problem.c system.c util.c projects.c tokens.c upload.c images.c derive.c derive_pool.c
-  json_pool.c
+  work_pool.c
   entities.c index.c
   ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.c ${CMAKE_CURRENT_BINARY_DIR}/schema_embedded.c)
 target_include_directories(idmat_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

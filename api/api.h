@@ -19,7 +19,7 @@
 
 struct db;
 struct api_derive_pool;
-struct api_json_pool;
+struct api_work_pool;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -69,7 +69,7 @@ struct api_ctx {
     size_t max_entity_bytes;
     /* Where JSON bodies of API_JSON_POOL_MIN_BYTES and more are handled (off the HTTP
      * threads, a bounded number at once); NULL: inline. */
-    struct api_json_pool *json_pool;
+    struct api_work_pool *json_pool;
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;
@@ -77,9 +77,9 @@ struct api_ctx {
     struct api_derive_pool *derive;                         /* the derivative workers */
     int jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm; /* compute the standard derivatives of every upload right away */
-    /* Uploads decoded at once at most (each may hold up to 4 bytes a pixel of
-     * max_image_pixels): a counting semaphore, NULL for no bound. */
-    struct api_slots *decode_slots;
+    /* Where uploads (API_BODY_STREAM routes) are decoded, checked and stored, off the HTTP
+     * threads: --max-decodes at once, a bounded queue, a bounded wait; NULL: inline. */
+    struct api_work_pool *upload_pool;
     const char *version; /* idmatd's version string */
     /* The key that makes ETags opaque (db_secret "etag"): a tag reveals neither a project's
      * id nor its revision, so ids of private or deleted projects cannot be counted. */
@@ -210,18 +210,6 @@ enum api_method api_method_of(const char *token);
 
 /* The table itself, for the tests and the OpenAPI check. */
 const struct api_route *api_routes(size_t *count);
-
-/* --- bounded concurrency ------------------------------------------------------------------ */
-
-struct api_slots;
-
-/* A counting semaphore of n slots; NULL on failure. */
-struct api_slots *api_slots_new(unsigned n);
-void api_slots_free(struct api_slots **s);
-
-/* Takes a slot, waiting up to timeout_ms; false when none came free in time. */
-bool api_slots_take(struct api_slots *s, long timeout_ms);
-void api_slots_give(struct api_slots *s);
 
 /* --- streamed bodies --------------------------------------------------------------------- */
 

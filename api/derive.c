@@ -19,7 +19,7 @@
 #include "db_images.h"
 #include "derive_pool.h"
 #include "idm_entity.h"
-#include "json_pool.h"
+#include "work_pool.h"
 #include "img_derive.h"
 
 #include <stdio.h>
@@ -483,7 +483,37 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
 }
 
 /* Room for the whole /metrics text. */
-#define METRICS_MAX 8192
+#define METRICS_MAX 12288
+
+/* The counters and gauges of a work pool as /metrics lines named prefix_total,
+ * prefix_rejected_total, prefix_queued and prefix_running, for what (a plural noun); nothing
+ * for a NULL pool. */
+static void
+pool_metrics(char *out, size_t len, struct api_work_pool *pool, const char *prefix,
+             const char *what)
+{
+    if (pool == NULL)
+        return;
+    struct api_work_pool_stats *j = api_work_pool_stats(pool);
+    snprintf(out, len,
+             "# HELP %s_total %s handed to a worker.\n"
+             "# TYPE %s_total counter\n"
+             "%s_total %llu\n"
+             "# HELP %s_rejected_total %s refused with 503: every worker busy and the queue "
+             "full, or no worker free within the wait.\n"
+             "# TYPE %s_rejected_total counter\n"
+             "%s_rejected_total %llu\n"
+             "# HELP %s_queued %s waiting for a worker.\n"
+             "# TYPE %s_queued gauge\n"
+             "%s_queued %u\n"
+             "# HELP %s_running %s being handled by a worker.\n"
+             "# TYPE %s_running gauge\n"
+             "%s_running %u\n",
+             prefix, what, prefix, prefix, (unsigned long long)atomic_load(&j->started), prefix,
+             what, prefix, prefix, (unsigned long long)atomic_load(&j->rejected), prefix, what,
+             prefix, prefix, atomic_load(&j->queued), prefix, what, prefix, prefix,
+             atomic_load(&j->running));
+}
 
 char *
 api_metrics_text(const struct api_ctx *ctx)
@@ -528,26 +558,12 @@ api_metrics_text(const struct api_ctx *ctx)
         (unsigned long long)atomic_load(&s->failed), (unsigned long long)atomic_load(&s->evicted),
         (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
         atomic_load(&s->running));
-    if (ctx->json_pool != NULL && n > 0 && n < METRICS_MAX) {
-        struct api_json_pool_stats *j = api_json_pool_stats(ctx->json_pool);
-        snprintf(text + n, METRICS_MAX - (size_t)n,
-                 "# HELP idmatd_json_parses_total Large JSON bodies handed to a parse worker.\n"
-                 "# TYPE idmatd_json_parses_total counter\n"
-                 "idmatd_json_parses_total %llu\n"
-                 "# HELP idmatd_json_parses_rejected_total Large JSON bodies refused because "
-                 "every parse worker was busy and the queue full.\n"
-                 "# TYPE idmatd_json_parses_rejected_total counter\n"
-                 "idmatd_json_parses_rejected_total %llu\n"
-                 "# HELP idmatd_json_parses_queued Large JSON bodies waiting for a parse worker.\n"
-                 "# TYPE idmatd_json_parses_queued gauge\n"
-                 "idmatd_json_parses_queued %u\n"
-                 "# HELP idmatd_json_parses_running Large JSON bodies being parsed, validated and "
-                 "stored.\n"
-                 "# TYPE idmatd_json_parses_running gauge\n"
-                 "idmatd_json_parses_running %u\n",
-                 (unsigned long long)atomic_load(&j->started),
-                 (unsigned long long)atomic_load(&j->rejected), atomic_load(&j->queued),
-                 atomic_load(&j->running));
+    if (n > 0 && n < METRICS_MAX) {
+        pool_metrics(text + n, METRICS_MAX - (size_t)n, ctx->json_pool, "idmatd_json_parses",
+                     "Large JSON bodies");
+        size_t used = strlen(text);
+        pool_metrics(text + used, METRICS_MAX - used, ctx->upload_pool, "idmatd_upload_decodes",
+                     "Uploads");
     }
     api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
     return text;

@@ -1,7 +1,7 @@
 /* Running a matched route, and the answers for requests that match none; see api.h. */
 #include "api.h"
 #include "handlers.h"
-#include "json_pool.h"
+#include "work_pool.h"
 
 #include <stdio.h>
 #include <string.h>
@@ -16,7 +16,12 @@ api_handle(struct api_request *req, struct api_response *res)
     /* a large JSON body is parsed, validated and stored on a worker, never on this thread */
     if (req->route->body == API_BODY_JSON && req->ctx->json_pool != NULL &&
         req->body_len >= API_JSON_POOL_MIN_BYTES) {
-        api_json_pool_defer(req->ctx->json_pool, req, res);
+        api_work_pool_defer(req->ctx->json_pool, req, res);
+        return;
+    }
+    /* an upload is decoded, checked and stored on a worker too */
+    if (req->route->body == API_BODY_STREAM && req->ctx->upload_pool != NULL) {
+        api_work_pool_defer(req->ctx->upload_pool, req, res);
         return;
     }
     req->route->handler(req, res);

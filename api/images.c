@@ -5,7 +5,9 @@
  * uploads one. An upload arrives as a streamed, hashed temporary file; it is probed (format by
  * content, size limits before any pixel is allocated), decoded in full (a corrupt file is
  * refused, never half stored), freed of colour profiles (R-TEX-3, --icc), checked (R-PAR-1,
- * R-TEX-2/4/6), made durable as a blob, and only then recorded.
+ * R-TEX-2/4/6), made durable as a blob, and only then recorded. api_image_put runs on an
+ * upload worker (api_handle hands API_BODY_STREAM routes to ctx->upload_pool), never on an
+ * HTTP thread.
  */
 #include "handlers.h"
 #include "idm_entity.h"
@@ -296,7 +298,6 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct api_upload *up = req->upload, *converted = NULL;
     char *info_json = NULL, if_buf[DB_SHA256_HEX_LEN + 1];
     const char *if_sha256 = NULL;
-    bool holding_slot = false;
     req->upload = NULL; /* ours now: committed as a blob or discarded below */
     if (!api_find_project(req, res, &p)) {
         api_upload_abort(&up);
@@ -322,13 +323,6 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
                                 .max_edge = req->ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    /* Decoding holds the whole image in memory: only so many at once (--max-decodes). */
-    if (!api_slots_take(req->ctx->decode_slots, 30000)) {
-        api_problem(res, 503, NULL, "every image decoder is busy; try again shortly");
-        api_header_add(res, "Retry-After", "5");
-        goto out;
-    }
-    holding_slot = true;
     enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
     if (ir != IMG_OK) {
         image_refused(res, ir, &info, req->ctx);
@@ -434,8 +428,6 @@ api_image_put(struct api_request *req, struct api_response *res)
 out:
     free(info_json);
     img_pixels_cleanup(&px);
-    if (holding_slot)
-        api_slots_give(req->ctx->decode_slots);
     api_upload_abort(&converted);
     api_upload_abort(&up);
     db_entity_cleanup(&tex);

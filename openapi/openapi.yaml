@@ -2627,7 +2627,10 @@ paths:
         R-API-IMAGE-SIZE); it is decoded in full, an embedded colour profile handled as
         `--icc` says (R-TEX-3), and checked against the map it is for (grey maps grey, sheen
         RGBA, ...: 422 with every fault, `warnings` for the should-rules such as R-TEX-2).
-        201 for a new file, 200 for a replacement.
+        201 for a new file, 200 for a replacement. The decoding, checks and storing run on an
+        upload worker (`--max-decodes`); an upload that finds the queue full
+        (`--upload-queue`), or no worker within `--decode-wait`, or the server shutting down, is
+        answered 503 with `Retry-After` and not stored.
       security:
         - bearerAuth: [write]
       parameters:

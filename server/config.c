@@ -102,7 +102,13 @@ static const struct option_def options[] = {
              "bytes the cached derivatives may take; beyond, the least recently used are evicted "
              "(0 = no limit)"),
     LONG_OPT("max-decodes", "IDMATD_MAX_DECODES", max_decodes, "0", 0, 1024,
-             "uploads decoded at once (each holds its pixels in memory); 0 = one per core"),
+             "upload workers: uploads decoded, checked and stored at once, off the HTTP threads; "
+             "0 = one per core"),
+    LONG_OPT("upload-queue", "IDMATD_UPLOAD_QUEUE", upload_queue, "16", 0, 100000,
+             "received uploads that may wait for an upload worker (503 with Retry-After beyond)"),
+    LONG_OPT("decode-wait", "IDMATD_DECODE_WAIT", decode_wait, "30", 0, 3600,
+             "seconds a received upload may wait for an upload worker before it is answered 503 "
+             "with Retry-After; 0 = taken only when a worker is idle"),
     LONG_OPT("jpeg-quality", "IDMATD_JPEG_QUALITY", jpeg_quality, "90", 1, 100,
              "JPEG quality of derivatives"),
     LONG_OPT("webp-quality", "IDMATD_WEBP_QUALITY", webp_quality, "90", 1, 100,

@@ -8,7 +8,7 @@
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
-#include "json_pool.h"
+#include "work_pool.h"
 #include "srv_config.h"
 #include "srv_gc.h"
 #include "srv_http.h"
@@ -125,17 +125,20 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
 }
 
 struct workers {
-    struct api_json_pool *json;
+    struct api_work_pool *json;
+    struct api_work_pool *uploads;
     struct api_derive_pool *derive;
 };
 
-/* Before connections close: the JSON and derivative workers stop, waking every request they
- * parked. */
+/* Before connections close: the upload, JSON and derivative workers stop, waking every request
+ * they parked (the queued ones answered 503). The derivative pool goes last: an upload's
+ * handler may queue derivatives (--warm). */
 static void
 stop_workers(void *arg)
 {
     struct workers *w = arg;
-    api_json_pool_free(&w->json);
+    api_work_pool_free(&w->uploads);
+    api_work_pool_free(&w->json);
     api_derive_pool_free(&w->derive);
 }
 
@@ -209,19 +212,25 @@ srv_cmd_serve(int argc, char **argv)
         db_close(&db);
         return 2;
     }
-    struct api_slots *decode_slots = api_slots_new((unsigned)cfg.max_decodes);
-    if (decode_slots == NULL) {
-        fprintf(stderr, "idmatd serve: cannot set up %ld decode slots\n", cfg.max_decodes);
-        api_derive_pool_free(&pool);
-        db_close(&db);
-        return 2;
-    }
     struct workers workers = {.derive = pool};
-    workers.json = api_json_pool_new((unsigned)cfg.max_parses, (unsigned)cfg.parse_queue);
-    if (workers.json == NULL) {
-        fprintf(stderr, "idmatd serve: cannot start %ld JSON parse workers\n", cfg.max_parses);
-        api_slots_free(&decode_slots);
-        api_derive_pool_free(&pool);
+    const struct api_work_pool_opts upload_opts = {
+        .workers = (unsigned)cfg.max_decodes,
+        .queue = (unsigned)cfg.upload_queue,
+        .wait_ms = cfg.decode_wait * 1000,
+        .what = "decoding uploads",
+    };
+    const struct api_work_pool_opts json_opts = {
+        .workers = (unsigned)cfg.max_parses,
+        .queue = (unsigned)cfg.parse_queue,
+        .wait_ms = -1,
+        .what = "parsing large JSON bodies",
+    };
+    workers.uploads = api_work_pool_new(&upload_opts);
+    workers.json = api_work_pool_new(&json_opts);
+    if (workers.uploads == NULL || workers.json == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start %ld upload and %ld JSON parse workers\n",
+                cfg.max_decodes, cfg.max_parses);
+        stop_workers(&workers);
         db_close(&db);
         return 2;
     }
@@ -229,7 +238,7 @@ srv_cmd_serve(int argc, char **argv)
         .json_pool = workers.json,
         .max_json_nodes = (size_t)cfg.max_json_nodes,
         .max_entity_bytes = (size_t)cfg.max_entity_bytes,
-        .decode_slots = decode_slots,
+        .upload_pool = workers.uploads,
         .derive = pool,
         .jpeg_quality = (int)cfg.jpeg_quality,
         .webp_quality = (int)cfg.webp_quality,
@@ -254,9 +263,7 @@ srv_cmd_serve(int argc, char **argv)
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
-        api_json_pool_free(&workers.json);
-        api_derive_pool_free(&pool);
-        api_slots_free(&decode_slots);
+        stop_workers(&workers);
         db_close(&db);
         return 2;
     }
@@ -270,7 +277,6 @@ srv_cmd_serve(int argc, char **argv)
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
         srv_http_stop_with(&http, 0, stop_workers, &workers);
-        api_slots_free(&decode_slots);
         db_close(&db);
         return 2;
     }
@@ -285,7 +291,6 @@ srv_cmd_serve(int argc, char **argv)
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
     srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &workers);
-    api_slots_free(&decode_slots);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");
     return 0;

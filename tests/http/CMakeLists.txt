@@ -162,3 +162,12 @@ target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initi
 # bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
 idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
 target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
+
+# Uploads on their worker pool (--max-decodes, --upload-queue, --decode-wait): the HTTP thread
+# stays free, a busy pool answers 503, SIGTERM answers what is queued and running.
+idmat_http_test(test_http_uploads SOURCES test_uploads.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_uploads PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_uploads PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS Threads::Threads)
+target_compile_options(test_http_uploads PRIVATE -Wno-missing-field-initializers)
