@@ -4,10 +4,10 @@
  *   curl -T diffuse_std.jpg -H "Authorization: Bearer ..." .../textures/Oak/images/
  * uploads one. An upload arrives as a streamed, hashed temporary file; it is probed (format by
  * content, size limits before any pixel is allocated), decoded in full (a corrupt file is
- * refused, never half stored), freed of colour profiles (R-TEX-3, --icc), checked (R-PAR-1,
- * R-TEX-2/4/6), made durable as a blob, and only then recorded. api_image_put runs on an
- * upload worker (api_handle hands API_BODY_STREAM routes to ctx->upload_pool), never on an
- * HTTP thread.
+ * refused, never half stored) row by row into the checks (R-PAR-1, R-TEX-2/4/6; img_scan.h),
+ * freed of colour profiles (R-TEX-3, --icc), made durable as a blob, and only then recorded.
+ * api_image_put runs on an upload worker (api_handle hands API_BODY_STREAM routes to
+ * ctx->upload_pool), never on an HTTP thread.
  */
 #include "handlers.h"
 #include "idm_entity.h"
@@ -16,9 +16,8 @@
 #include "api_upload.h"
 #include "db_images.h"
 #include "img_check.h"
-#include "img_decode.h"
-#include "img_icc.h"
 #include "img_probe.h"
+#include "img_scan.h"
 
 #include <inttypes.h>
 #include <stdio.h>
@@ -291,10 +290,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct db_project p;
     struct db_entity tex;
     struct img_name name;
-    struct img_info info;
-    struct img_pixels px = {0};
-    struct img_report rep;
-    struct img_icc_outcome oc = {IMG_ICC_NONE, ""};
+    struct img_scan_out scan;
     struct api_upload *up = req->upload, *converted = NULL;
     char *info_json = NULL, if_buf[DB_SHA256_HEX_LEN + 1];
     const char *if_sha256 = NULL;
@@ -323,18 +319,15 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
                                 .max_edge = req->ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
-    if (ir != IMG_OK) {
-        image_refused(res, ir, &info, req->ctx);
-        goto out;
-    }
     converted = api_upload_begin(req->ctx);
     if (converted == NULL) {
         api_fault_answer(res, API_FAULT_BUSY, "the server cannot store uploads right now");
         goto out;
     }
-    ir = img_icc_apply(up->tmp.fd, &info, &px, (enum img_icc_mode)req->ctx->icc_mode,
-                       converted->tmp.fd, &oc);
+    /* decoded row by row into the checks; a profile's rewrite, if any, goes to converted */
+    enum img_result ir =
+        img_scan_upload(up->tmp.fd, &limits, &name, (enum img_icc_mode)req->ctx->icc_mode,
+                        converted->tmp.fd, &scan);
     if (ir == IMG_PROFILE) {
         api_problem_at(res, 422, "R-TEX-3", "path", res->instance,
                        "the image carries a colour profile and this server refuses them "
@@ -342,13 +335,12 @@ api_image_put(struct api_request *req, struct api_response *res)
         goto out;
     }
     if (ir != IMG_OK) {
-        image_refused(res, ir, &info, req->ctx);
+        image_refused(res, ir, &scan.info, req->ctx);
         goto out;
     }
-    if (img_check(&info, &px, &name, &rep) != IMG_OK) {
-        api_fault_answer(res, API_FAULT_INTERNAL, "the image checks failed to run");
-        goto out;
-    }
+    const struct img_info info = scan.info;
+    const struct img_report rep = scan.report;
+    const struct img_icc_outcome oc = scan.icc;
     if (rep.errors > 0) {
         char detail[200];
         snprintf(detail, sizeof detail, "the image breaks %u rule%s of IDM-3D.Material 1.2",
@@ -393,7 +385,7 @@ api_image_put(struct api_request *req, struct api_response *res)
         .format = img_format_name(info.format),
         .width = info.width,
         .height = info.height,
-        .channels = (int)px.channels,
+        .channels = (int)scan.channels,
         .info = info_json,
     };
     struct db_image im;
@@ -427,7 +419,6 @@ api_image_put(struct api_request *req, struct api_response *res)
     }
 out:
     free(info_json);
-    img_pixels_cleanup(&px);
     api_upload_abort(&converted);
     api_upload_abort(&up);
     db_entity_cleanup(&tex);

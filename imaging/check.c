@@ -151,32 +151,62 @@ add_finding(struct img_report *rep, enum img_severity sev, const char *rule, con
         rep->errors++;
 }
 
-/* Means per channel and the largest R/G and G/B difference, in one pass. */
-static void
-measure(const struct img_pixels *px, struct img_report *rep)
+void
+img_check_begin(struct img_check_acc *acc, uint32_t width, unsigned channels)
 {
-    uint64_t sum[4] = {0};
-    unsigned diff = 0;
-    const unsigned ch = px->channels;
-    const size_t n = (size_t)px->width * px->height;
-    const unsigned char *p = px->data;
+    memset(acc, 0, sizeof *acc);
+    acc->width = width;
+    acc->channels = channels;
+}
+
+/* Sums and the largest R/G, G/B difference of n pixels of ch channels (3 or 4). Unsigned
+ * arithmetic and separate per-row sums keep the inner loop free of branches, so that the
+ * compiler vectorises it: this pass runs over every pixel of every upload. */
+static void
+measure_colour(const unsigned char *p, size_t n, unsigned ch, uint64_t sum[4], unsigned *diff)
+{
+    uint32_t s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    unsigned d = *diff;
     for (size_t i = 0; i < n; i++, p += ch) {
-        for (unsigned c = 0; c < ch; c++)
-            sum[c] += p[c];
-        if (ch >= 3) {
-            unsigned rg = (unsigned)abs(p[0] - p[1]), gb = (unsigned)abs(p[1] - p[2]);
-            if (rg > diff)
-                diff = rg;
-            if (gb > diff)
-                diff = gb;
+        unsigned r = p[0], g = p[1], b = p[2];
+        s0 += r;
+        s1 += g;
+        s2 += b;
+        if (ch == 4)
+            s3 += p[3];
+        unsigned rg = r > g ? r - g : g - r, gb = g > b ? g - b : b - g;
+        unsigned m = rg > gb ? rg : gb;
+        d = m > d ? m : d;
+    }
+    sum[0] += s0;
+    sum[1] += s1;
+    sum[2] += s2;
+    sum[3] += s3;
+    *diff = d;
+}
+
+void
+img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n)
+{
+    const unsigned ch = acc->channels;
+    const size_t stride = (size_t)acc->width * ch;
+    /* per row, so that the 32-bit sums cannot overflow: 16384 x 255 fits */
+    for (uint32_t y = 0; y < n; y++) {
+        const unsigned char *p = rows + stride * y;
+        if (ch == 3) {
+            measure_colour(p, acc->width, 3, acc->sum, &acc->grey_diff);
+        } else if (ch == 4) {
+            measure_colour(p, acc->width, 4, acc->sum, &acc->grey_diff);
+        } else {
+            uint32_t s[2] = {0, 0};
+            for (uint32_t x = 0; x < acc->width; x++)
+                for (unsigned c = 0; c < ch; c++)
+                    s[c] += p[(size_t)x * ch + c];
+            acc->sum[0] += s[0];
+            acc->sum[1] += s[1];
         }
     }
-    rep->channels = ch;
-    rep->grey_diff = diff;
-    for (unsigned c = 0; c < ch; c++) {
-        rep->mean[c] = (double)sum[c] / (double)n;
-        rep->mean_unit[c] = rep->mean[c] / 255.0;
-    }
+    acc->rows += n;
 }
 
 static bool
@@ -186,19 +216,19 @@ is_pow2(uint32_t v)
 }
 
 static void
-check_size(const struct img_pixels *px, enum img_res res, struct img_report *rep)
+check_size(uint32_t width, uint32_t height, enum img_res res, struct img_report *rep)
 {
-    if (!is_pow2(px->width))
+    if (!is_pow2(width))
         add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "width %u is not a power of two",
-                    (unsigned)px->width);
-    if (!is_pow2(px->height))
+                    (unsigned)width);
+    if (!is_pow2(height))
         add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "height %u is not a power of two",
-                    (unsigned)px->height);
-    if (px->width != px->height)
-        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "%ux%u is not square",
-                    (unsigned)px->width, (unsigned)px->height);
+                    (unsigned)height);
+    if (width != height)
+        add_finding(rep, IMG_SEVERITY_WARNING, "R-TEX-2", "%ux%u is not square", (unsigned)width,
+                    (unsigned)height);
 
-    uint32_t edge = px->width > px->height ? px->width : px->height;
+    uint32_t edge = width > height ? width : height;
     const uint32_t *t = res_table[res].edge;
     for (int i = 0; i < 2 && t[i] != 0; i++)
         if (edge >= t[i] - t[i] / 4 && edge <= t[i] + t[i] / 4)
@@ -217,11 +247,32 @@ img_check(const struct img_info *info, const struct img_pixels *px, const struct
           struct img_report *report)
 {
     if (info == NULL || px == NULL || name == NULL || report == NULL || px->data == NULL ||
-        px->width == 0 || px->height == 0 || px->channels < 1 || px->channels > 4 ||
+        px->width == 0 || px->height == 0 || px->channels < 1 || px->channels > 4)
+        return IMG_INVALID;
+    struct img_check_acc acc;
+    img_check_begin(&acc, px->width, px->channels);
+    img_check_rows(&acc, px->data, px->height);
+    return img_check_end(&acc, info, name, report);
+}
+
+enum img_result
+img_check_end(const struct img_check_acc *acc, const struct img_info *info,
+              const struct img_name *name, struct img_report *report)
+{
+    if (acc == NULL || info == NULL || name == NULL || report == NULL || acc->rows == 0 ||
+        acc->rows > UINT32_MAX || acc->width == 0 || acc->channels < 1 || acc->channels > 4 ||
         (unsigned)name->map >= NMAPS || (unsigned)name->res >= NRES)
         return IMG_INVALID;
     memset(report, 0, sizeof *report);
-    measure(px, report);
+    const unsigned channels = acc->channels;
+    const uint32_t width = acc->width, height = (uint32_t)acc->rows;
+    const double n = (double)width * (double)height;
+    report->channels = channels;
+    report->grey_diff = channels >= 3 ? acc->grey_diff : 0;
+    for (unsigned c = 0; c < channels; c++) {
+        report->mean[c] = (double)acc->sum[c] / n;
+        report->mean_unit[c] = report->mean[c] / 255.0;
+    }
     const char *map = map_table[name->map].name;
 
     if (name->format != IMG_FORMAT_UNKNOWN && name->format != info->format)
@@ -233,7 +284,7 @@ img_check(const struct img_info *info, const struct img_pixels *px, const struct
         add_finding(report, IMG_SEVERITY_ERROR, "R-PAR-1",
                     "%s must be a grey texture (R = G = B): channels differ by up to %u%s", map,
                     report->grey_diff, info->lossy ? " (8 allowed for lossy formats)" : "");
-    if (map_table[name->map].need == NEED_ALPHA && px->channels != 2 && px->channels != 4)
+    if (map_table[name->map].need == NEED_ALPHA && channels != 2 && channels != 4)
         add_finding(report, IMG_SEVERITY_ERROR, "R-PAR-1",
                     "%s must be an alpha texture (RGBA), the image has no alpha channel", map);
 
@@ -245,7 +296,7 @@ img_check(const struct img_info *info, const struct img_pixels *px, const struct
                         img_format_name(info->format));
         double m[3], dist = 0; /* grey images: R = G = B = mean[0] */
         for (int c = 0; c < 3; c++) {
-            m[c] = report->mean[px->channels >= 3 ? c : 0];
+            m[c] = report->mean[channels >= 3 ? c : 0];
             double d = m[c] - (c == 2 ? 255.0 : 128.0);
             dist += d * d;
         }
@@ -255,6 +306,6 @@ img_check(const struct img_info *info, const struct img_pixels *px, const struct
                         "(128, 128, 255)",
                         m[0], m[1], m[2]);
     }
-    check_size(px, name->res, report);
+    check_size(width, height, name->res, report);
     return IMG_OK;
 }

@@ -212,13 +212,14 @@ img_rows_open(int fd, const struct img_limits *limits, const struct img_decode_o
         return r;
     if (denom != 1 && denom != 2 && denom != 4 && denom != 8)
         return IMG_INVALID;
+    bool want_icc = opts != NULL && opts->icc;
     rows->format = info->format;
     switch (info->format) {
     case IMG_FORMAT_JPEG:
-        return img_jpeg_rows_open(rows, info, &lim, denom);
+        return img_jpeg_rows_open(rows, info, &lim, denom, want_icc);
     case IMG_FORMAT_PNG:
         if (!info->interlaced)
-            return img_png_rows_open(rows, info);
+            return img_png_rows_open(rows, info, want_icc);
         r = img_png_decode(&rows->in, info, &rows->whole);
         break;
     case IMG_FORMAT_WEBP:

@@ -391,7 +391,7 @@ img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px, enu
     if (out == NULL)
         return IMG_INVALID;
     memset(out, 0, sizeof *out);
-    if (info == NULL || px == NULL || px->data == NULL || px->channels < 1 || px->channels > 4 ||
+    if (info == NULL || px == NULL || px->channels < 1 || px->channels > 4 ||
         (unsigned)mode > IMG_ICC_REJECT)
         return IMG_INVALID;
     const char *what = describe(info->colour);
@@ -421,7 +421,7 @@ img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px, enu
         goto out;
 
     if (kind == KIND_OTHER && mode == IMG_ICC_CONVERT) {
-        r = convert_file(ctx, src, info, px, out_fd);
+        r = px->data != NULL ? convert_file(ctx, src, info, px, out_fd) : IMG_INVALID;
         out->action = IMG_ICC_CONVERTED;
         snprintf(out->message, sizeof out->message,
                  "non-sRGB %s converted to sRGB; image re-encoded as %s%s", what,
@@ -445,6 +445,30 @@ img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px, enu
                  strip_table[kind].adjective, what, strip_table[kind].result);
     }
 out:
+    if (src != NULL)
+        cmsCloseProfile(src);
+    if (ctx != NULL)
+        cmsDeleteContext(ctx);
+    icc_budget_now = NULL;
+    return r;
+}
+
+enum img_result
+img_icc_converts(const struct img_info *info, const struct img_pixels *px, enum img_icc_mode mode,
+                 bool *converts)
+{
+    if (info == NULL || px == NULL || converts == NULL || px->channels < 1 || px->channels > 4)
+        return IMG_INVALID;
+    *converts = false;
+    if (info->colour == 0 || mode != IMG_ICC_CONVERT)
+        return IMG_OK;
+    struct icc_budget budget = {0};
+    icc_budget_now = &budget;
+    cmsContext ctx = icc_context();
+    enum kind kind = KIND_SRGB;
+    cmsHPROFILE src = NULL;
+    enum img_result r = ctx == NULL ? IMG_NOMEM : classify(ctx, info, px, &kind, &src);
+    *converts = r == IMG_OK && kind == KIND_OTHER;
     if (src != NULL)
         cmsCloseProfile(src);
     if (ctx != NULL)

@@ -3,7 +3,8 @@
  * R-TEX-4 normal-map formats, R-TEX-6 resolutions, a tangent-space sanity check of normal maps)
  * and the mean colour of every image (the spec wants a material's Diffuse to equal the mean of
  * its diffuse texture), plus the spec's image file names `<map>_<res>.<ext>` (R-TEX-5). Each
- * finding carries its rule id and whether it is an error (a must-rule) or a warning. Pure: no
+ * finding carries its rule id and whether it is an error (a must-rule) or a warning. The checks
+ * take a whole image (img_check) or its rows as they are decoded (img_check_acc). Pure: no
  * I/O, no allocation; thread-safe.
  *
  * Tolerances, and why:
@@ -119,5 +120,27 @@ struct img_report {
  */
 enum img_result img_check(const struct img_info *info, const struct img_pixels *px,
                           const struct img_name *name, struct img_report *report);
+
+/*
+ * img_check over an image that is never held whole: img_check_begin, then every row in order
+ * through img_check_rows (any number of rows a call), then img_check_end, which makes the same
+ * report img_check makes of the same pixels. The accumulator is the caller's storage, a few
+ * dozen bytes; no allocation.
+ */
+struct img_check_acc {
+    uint32_t width;
+    unsigned channels;
+    uint64_t rows;      /* fed so far */
+    uint64_t sum[4];    /* per channel */
+    unsigned grey_diff; /* largest |R-G| or |G-B| so far */
+};
+
+void img_check_begin(struct img_check_acc *acc, uint32_t width, unsigned channels);
+/* n rows of acc->width * acc->channels bytes each, back to back. */
+void img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n);
+/* The report of the acc->rows rows fed, as img_check(info, px of those rows, name, report);
+ * IMG_INVALID when no row was fed or an argument is out of range. */
+enum img_result img_check_end(const struct img_check_acc *acc, const struct img_info *info,
+                              const struct img_name *name, struct img_report *report);
 
 #endif

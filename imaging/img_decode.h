@@ -38,6 +38,9 @@ struct img_decode_opts {
     /* JPEG only: decode at 1/scale_denom size in the DCT (1, 2, 4 or 8; 0 means 1), the cheap
      * pre-shrink for derivatives. Other formats ignore it: check px->width. */
     unsigned scale_denom;
+    /* Row streaming (img_internal.h) only: also read the embedded ICC profile, into
+     * rows->whole.icc (img_decode_fd always reads it). */
+    bool icc;
 };
 
 /*

@@ -72,10 +72,19 @@ enum img_result img_icc_is_srgb(const unsigned char *icc, size_t len, unsigned c
  * its current offset; for IMG_ICC_NONE and on failure nothing useful is in out_fd (discard it).
  * IMG_ICC_CONVERTED rewrites px->data in place to the converted pixels (compute statistics
  * afterwards; for a JPEG output they differ from the stored file by the quality-95 error).
+ * Only a conversion needs px->data: px may come without pixels (data NULL, icc and channels
+ * set) when img_icc_converts said no, as the upload check's streaming pass has none.
  * Results: IMG_OK; IMG_PROFILE (reject mode); IMG_CORRUPT (the file changed under us);
- * IMG_IO; IMG_NOMEM; IMG_INVALID.
+ * IMG_IO; IMG_NOMEM; IMG_INVALID (also a conversion without px->data).
  */
 enum img_result img_icc_apply(int in_fd, const struct img_info *info, struct img_pixels *px,
                               enum img_icc_mode mode, int out_fd, struct img_icc_outcome *out);
+
+/* Sets *converts to whether img_icc_apply(mode) would convert the pixels (IMG_ICC_CONVERTED):
+ * convert mode and usable colour metadata that is not sRGB. Needs px->icc and px->channels,
+ * not px->data, so that a caller can decide before decoding whether it must hold the whole
+ * image. Results: IMG_OK, IMG_NOMEM, IMG_INVALID. */
+enum img_result img_icc_converts(const struct img_info *info, const struct img_pixels *px,
+                                 enum img_icc_mode mode, bool *converts);
 
 #endif

@@ -109,7 +109,8 @@ struct img_rows {
     unsigned channels;
     uint32_t next; /* rows handed out so far */
     struct img_in in;
-    struct img_pixels whole; /* the decoded image when not streamed */
+    struct img_pixels whole; /* the decoded image when not streamed (whole.data NULL when
+                                streamed; whole.icc the profile asked for either way) */
     void *job;               /* the per-format decoder between calls */
 };
 
@@ -124,12 +125,15 @@ enum img_result img_rows_next(struct img_rows *rows, const unsigned char **row);
 enum img_result img_rows_finish(struct img_rows *rows);
 void img_rows_cleanup(struct img_rows *rows);
 
+/* want_icc: the embedded profile into rows->whole.icc, as img_decode_fd reads it. */
 enum img_result img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
-                                   const struct img_limits *limits, unsigned scale_denom);
+                                   const struct img_limits *limits, unsigned scale_denom,
+                                   bool want_icc);
 enum img_result img_jpeg_rows_next(struct img_rows *rows, const unsigned char **row);
 enum img_result img_jpeg_rows_finish(struct img_rows *rows);
 void img_jpeg_rows_cleanup(struct img_rows *rows);
-enum img_result img_png_rows_open(struct img_rows *rows, const struct img_info *info);
+enum img_result img_png_rows_open(struct img_rows *rows, const struct img_info *info,
+                                  bool want_icc);
 enum img_result img_png_rows_next(struct img_rows *rows, const unsigned char **row);
 enum img_result img_png_rows_finish(struct img_rows *rows);
 void img_png_rows_cleanup(struct img_rows *rows);

@@ -295,7 +295,7 @@ img_jpeg_decode(const struct img_in *in, const struct img_info *info,
  */
 enum img_result
 img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
-                   const struct img_limits *limits, unsigned scale_denom)
+                   const struct img_limits *limits, unsigned scale_denom, bool want_icc)
 {
     struct jpeg_job *job = calloc(1, sizeof *job);
     if (job == NULL)
@@ -317,6 +317,8 @@ img_jpeg_rows_open(struct img_rows *rows, const struct img_info *info,
     rows->channels = (unsigned)ci->output_components;
     if ((job->row = malloc((size_t)rows->width * rows->channels)) == NULL)
         job_fail((j_common_ptr)ci, IMG_NOMEM);
+    if (want_icc && (info->colour & IMG_TAG_ICC))
+        return jpeg_take_icc(&rows->in, &rows->whole);
     return IMG_OK;
 }
 

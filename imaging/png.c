@@ -199,13 +199,15 @@ img_png_decode(const struct img_in *in, const struct img_info *info, struct img_
  * caller decodes it whole instead). Every call that enters libpng sets its own setjmp.
  */
 enum img_result
-img_png_rows_open(struct img_rows *rows, const struct img_info *info)
+img_png_rows_open(struct img_rows *rows, const struct img_info *info, bool want_icc)
 {
     struct png_job *job = calloc(1, sizeof *job);
     if (job == NULL)
         return IMG_NOMEM;
     rows->job = job;
     job->height = info->height;
+    if (want_icc && (info->colour & IMG_TAG_ICC))
+        job->px = &rows->whole; /* where png_take_icc puts the profile */
     img_reader_init(&job->rd, &rows->in, 0);
     job->png = png_create_read_struct(PNG_LIBPNG_VER_STRING, job, png_job_error, png_job_warning);
     if (job->png == NULL || (job->pi = png_create_info_struct(job->png)) == NULL)
@@ -218,8 +220,10 @@ img_png_rows_open(struct img_rows *rows, const struct img_info *info)
     }
     png_set_read_fn(png, job, png_job_read);
     png_set_user_limits(png, info->width, info->height);
-    png_job_bound(png, false); /* derivatives need no profile */
+    png_job_bound(png, job->px != NULL); /* derivatives need no profile; the upload check does */
     png_read_info(png, pi);
+    if (job->px != NULL)
+        png_take_icc(png, pi, job);
     png_set_expand(png);
     png_set_scale_16(png);
     png_read_update_info(png, pi);

@@ -10,6 +10,7 @@
 
 #include "gen.h"
 #include "img_check.h"
+#include "img_scan.h"
 
 #define PNG IMG_FORMAT_PNG
 #define JPEG IMG_FORMAT_JPEG
@@ -101,6 +102,106 @@ findings_string(const struct img_report *rep, char *buf, size_t len)
     }
 }
 
+static void
+assert_same_report(const char *what, const struct img_report *a, const struct img_report *b)
+{
+    char sa[256], sb[256];
+    findings_string(a, sa, sizeof sa);
+    findings_string(b, sb, sizeof sb);
+    if (strcmp(sa, sb) != 0 || a->channels != b->channels || a->grey_diff != b->grey_diff ||
+        a->errors != b->errors)
+        fail_msg("%s: report \"%s\" (%u ch, grey diff %u), want \"%s\" (%u ch, grey diff %u)", what,
+                 sb, b->channels, b->grey_diff, sa, a->channels, a->grey_diff);
+    for (unsigned c = 0; c < a->channels; c++)
+        if (a->mean[c] != b->mean[c])
+            fail_msg("%s: mean[%u] %f, want %f", what, c, b->mean[c], a->mean[c]);
+}
+
+/* img_check_acc fed in uneven bands is img_check of the whole image, for every channel
+ * count and pattern. */
+static void
+test_check_bands(void **state)
+{
+    const enum gen_pattern patterns[] = {GEN_COLOUR, GEN_GREY, GEN_NEAR_GREY, GEN_NORMAL_FLAT};
+    const struct img_info info = {.format = IMG_FORMAT_PNG};
+    const struct img_name name = {IMG_MAP_ROUGHNESS, IMG_RES_LOW, IMG_FORMAT_PNG};
+    for (unsigned ch = 1; ch <= 4; ch++)
+        for (size_t p = 0; p < sizeof patterns / sizeof patterns[0]; p++) {
+            struct img_pixels px;
+            gen_pattern(&px, 300, 77, ch, patterns[p]);
+            struct img_report whole, bands;
+            assert_int_equal(img_check(&info, &px, &name, &whole), IMG_OK);
+            struct img_check_acc acc;
+            img_check_begin(&acc, px.width, px.channels);
+            const size_t stride = (size_t)px.width * ch;
+            for (uint32_t y = 0, n = 1; y < px.height; y += n, n = n % 7 + 1) {
+                if (n > px.height - y)
+                    n = px.height - y;
+                img_check_rows(&acc, px.data + stride * y, n);
+            }
+            assert_int_equal(img_check_end(&acc, &info, &name, &bands), IMG_OK);
+            char what[64];
+            snprintf(what, sizeof what, "%u channels, pattern %zu", ch, p);
+            assert_same_report(what, &whole, &bands);
+            img_pixels_cleanup(&px);
+        }
+}
+
+/* Files with profiles: stripped ones are scanned row by row, a converted one whole; the
+ * report is that of the pixels stored, as decode + img_icc_apply + img_check make it. */
+static void
+test_scan_profiles(void **state)
+{
+    const struct {
+        struct gen_recipe recipe;
+        enum img_icc_mode mode;
+        enum img_icc_action want;
+    } cases[] = {
+        {{JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_SRGB}, IMG_ICC_CONVERT, IMG_ICC_STRIPPED},
+        {{PNG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_ADOBE}, IMG_ICC_CONVERT, IMG_ICC_CONVERTED},
+        {{JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_ADOBE},
+         IMG_ICC_STRIP,
+         IMG_ICC_STRIPPED_NON_SRGB},
+        {{JPEG, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_GARBAGE},
+         IMG_ICC_CONVERT,
+         IMG_ICC_STRIPPED_UNUSABLE},
+        {{WEBP, 256, 256, 3, GEN_COLOUR, GEN_PROFILE_ADOBE}, IMG_ICC_CONVERT, IMG_ICC_CONVERTED},
+        {{PNG, 256, 256, 3, GEN_COLOUR, .png = {.interlace = true}}, IMG_ICC_CONVERT, IMG_ICC_NONE},
+    };
+    const struct img_name name = {IMG_MAP_DIFFUSE, IMG_RES_LOW, IMG_FORMAT_UNKNOWN};
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        struct gen_buf file;
+        gen_make(&cases[i].recipe, &file, NULL);
+        int fd = gen_fd(&file);
+        struct img_info info;
+        struct img_pixels px;
+        struct img_icc_outcome oc;
+        struct img_report rep;
+        char path_a[] = "/tmp/idmat-scan-a-XXXXXX", path_b[] = "/tmp/idmat-scan-b-XXXXXX";
+        int out_a = mkstemp(path_a), out_b = mkstemp(path_b);
+        assert_true(out_a >= 0 && out_b >= 0);
+        unlink(path_a);
+        unlink(path_b);
+        assert_int_equal(img_decode_fd(fd, NULL, NULL, &info, &px), IMG_OK);
+        assert_int_equal(img_icc_apply(fd, &info, &px, cases[i].mode, out_a, &oc), IMG_OK);
+        assert_int_equal(img_check(&info, &px, &name, &rep), IMG_OK);
+        struct img_scan_out so;
+        assert_int_equal(img_scan_upload(fd, NULL, &name, cases[i].mode, out_b, &so), IMG_OK);
+        assert_int_equal(so.icc.action, cases[i].want);
+        assert_int_equal(oc.action, cases[i].want);
+        char what[32];
+        snprintf(what, sizeof what, "profile case %zu", i);
+        assert_same_report(what, &rep, &so.report);
+        /* the same file to store */
+        assert_int_equal(lseek(out_a, 0, SEEK_END), lseek(out_b, 0, SEEK_END));
+        close(out_a);
+        close(out_b);
+        close(fd);
+        img_pixels_cleanup(&px);
+        gen_buf_free(&file);
+    }
+}
+
 struct file_case {
     const char *name; /* the spec file name it is uploaded as */
     struct gen_recipe recipe;
@@ -164,6 +265,12 @@ test_check_files(void **state)
         for (unsigned k = 0; k < rep.nfindings; k++)
             errors += rep.findings[k].severity == IMG_SEVERITY_ERROR;
         assert_int_equal(rep.errors, errors);
+        /* the upload's pass (rows into the checks) reports the same */
+        struct img_scan_out so;
+        assert_int_equal(img_scan_upload(fd, NULL, &name, IMG_ICC_CONVERT, -1, &so), IMG_OK);
+        assert_same_report(c->name, &rep, &so.report);
+        assert_int_equal(so.channels, px.channels);
+        assert_int_equal(so.icc.action, IMG_ICC_NONE);
         close(fd);
         img_pixels_cleanup(&px);
         gen_buf_free(&file);
@@ -305,6 +412,7 @@ main(void)
         cmocka_unit_test(test_name_parse),           cmocka_unit_test(test_check_files),
         cmocka_unit_test(test_check_grey_tolerance), cmocka_unit_test(test_check_sizes),
         cmocka_unit_test(test_check_mean),           cmocka_unit_test(test_check_invalid),
+        cmocka_unit_test(test_check_bands),          cmocka_unit_test(test_scan_profiles),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

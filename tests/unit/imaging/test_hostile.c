@@ -20,6 +20,7 @@
 #include "img_decode.h"
 #include "img_derive.h"
 #include "img_icc.h"
+#include "img_scan.h"
 
 /* The most a decode of a 64 x 64 file may raise the peak RSS, in KiB: the pixels are 12 KiB;
  * the rest is the libraries' fixed state and first-use pages. Without the bounds these files
@@ -43,6 +44,7 @@
 enum op {
     OP_DECODE, /* img_decode_fd, then img_icc_apply in strip mode when it has colour tags */
     OP_DERIVE, /* img_derive_fd to a 32-pixel PNG */
+    OP_SCAN,   /* img_scan_upload in strip mode, the upload's pass (rows into the checks) */
 };
 
 struct outcome {
@@ -83,6 +85,15 @@ run_op(const void *arg, struct outcome *o)
         struct img_derive_opts dopts = {.format = IMG_FORMAT_PNG};
         struct img_derive_out dout;
         o->result = img_derive_fd(fd, IMG_MAP_DIFFUSE, 32, &dopts, out, &dout);
+        close(out);
+        return;
+    }
+    if (op == OP_SCAN) {
+        int out = open("/dev/null", O_WRONLY | O_CLOEXEC);
+        struct img_name name = {IMG_MAP_DIFFUSE, IMG_RES_HIGH, IMG_FORMAT_UNKNOWN};
+        struct img_scan_out so;
+        o->result = img_scan_upload(fd, NULL, &name, IMG_ICC_STRIP, out, &so);
+        o->icc_action = so.icc.action;
         close(out);
         return;
     }
@@ -230,6 +241,18 @@ test_hostile_decode(void **state)
         long max = MAX_GROWTH_KIB + SHADOW_KIB((uint64_t)c->webp.claim_w * c->webp.claim_h * 3);
         if (o.growth_kib > max)
             fail_msg("%s: decoding raised the peak RSS by %ld KiB", c->what, o.growth_kib);
+        /* the upload's pass gives the same answer and pays no more */
+        enum img_result decoded = o.result;
+        enum img_icc_action action = o.icc_action;
+        job.op = OP_SCAN;
+        o = in_child(run_op, &job);
+        if (o.result != decoded)
+            fail_msg("%s: scan: %s, decode: %s", c->what, img_result_message(o.result),
+                     img_result_message(decoded));
+        if (o.result == IMG_OK && o.icc_action != action)
+            fail_msg("%s: scan colour outcome %d, decode %d", c->what, o.icc_action, action);
+        if (o.growth_kib > max)
+            fail_msg("%s: scanning raised the peak RSS by %ld KiB", c->what, o.growth_kib);
         /* the derivative path (streamed rows) pays no more */
         if (c->want == IMG_OK) {
             job.op = OP_DERIVE;
@@ -239,6 +262,33 @@ test_hostile_decode(void **state)
             if (o.growth_kib > MAX_GROWTH_KIB)
                 fail_msg("%s: deriving raised the peak RSS by %ld KiB", c->what, o.growth_kib);
         }
+        close(job.fd);
+        gen_buf_free(&file);
+    }
+}
+
+/* The upload's pass over a 4096 x 4096 JPEG or PNG holds no full-size buffer: its peak is
+ * the decoder's rows, where a whole decode pays 48 MiB. */
+static void
+test_scan_memory_flat(void **state)
+{
+    const enum img_format formats[] = {IMG_FORMAT_JPEG, IMG_FORMAT_PNG};
+    for (size_t i = 0; i < sizeof formats / sizeof formats[0]; i++) {
+        struct gen_recipe r = {
+            .format = formats[i], .w = 4096, .h = 4096, .ch = 3, .pattern = GEN_COLOUR};
+        struct gen_buf file;
+        gen_make(&r, &file, NULL);
+        struct job job = {OP_DECODE, gen_fd(&file)};
+        struct outcome whole = in_child(run_op, &job);
+        job.op = OP_SCAN;
+        struct outcome scan = in_child(run_op, &job);
+        print_message("%s 4096 x 4096: decode peak +%ld KiB, scan peak +%ld KiB\n",
+                      img_format_name(formats[i]), whole.growth_kib, scan.growth_kib);
+        assert_int_equal(scan.result, IMG_OK);
+        assert_true(whole.growth_kib >= 4096L * 4096 * 3 / 1024);
+        if (scan.growth_kib > MAX_GROWTH_KIB)
+            fail_msg("%s: scanning raised the peak RSS by %ld KiB", img_format_name(formats[i]),
+                     scan.growth_kib);
         close(job.fd);
         gen_buf_free(&file);
     }
@@ -288,6 +338,7 @@ main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_hostile_decode),
+        cmocka_unit_test(test_scan_memory_flat),
         cmocka_unit_test(test_icc_size_cap),
         cmocka_unit_test(test_hostile_profile),
     };
