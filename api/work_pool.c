@@ -16,6 +16,7 @@ struct work_job {
     struct api_response res;   /* the worker's answer, moved to the server's by finish */
     struct timespec deadline;  /* CLOCK_MONOTONIC; when it is answered 503 unless begun */
     int refs;                /* under the pool lock: the queue's (or worker's) and the request's */
+    bool armed;              /* under the pool lock: the server parked it; in the list since */
     bool done;               /* under the pool lock */
     void (*wake)(void *arg); /* set by arm when not done yet */
     void *wake_arg;
@@ -104,17 +105,45 @@ refuse_locked(struct api_work_pool *pool, struct work_job *job, enum api_fault f
     (void)unref_locked(job);
 }
 
+/* Gives up the place api_work_pool_defer reserved for a job never listed; under the lock. */
+static void
+unreserve_locked(struct api_work_pool *pool)
+{
+    pool->queued--;
+    atomic_fetch_sub(&pool->stats.queued, 1);
+    pthread_cond_signal(&pool->sweep);
+}
+
+/* The server has parked the request and no longer touches it (it does, right after
+ * api_handle returns: it discards req->upload): only now may a worker run the handler on it,
+ * so the job joins the list here. */
 static bool
 job_arm(struct api_deferred *d, void (*wake)(void *), void *arg)
 {
     struct work_job *job = (struct work_job *)d;
-    pthread_mutex_lock(&job->pool->lock);
+    struct api_work_pool *pool = job->pool;
+    pthread_mutex_lock(&pool->lock);
+    if (!job->armed) {
+        job->armed = true;
+        if (pool->stopping) {
+            unreserve_locked(pool);
+            refuse_locked(pool, job, API_FAULT_SHUTDOWN, NULL);
+        } else {
+            if (pool->tail != NULL)
+                pool->tail->next = job;
+            else
+                pool->head = job;
+            pool->tail = job;
+            pthread_cond_signal(&pool->work);
+            pthread_cond_signal(&pool->sweep);
+        }
+    }
     bool done = job->done;
     if (!done) {
         job->wake = wake;
         job->wake_arg = arg;
     }
-    pthread_mutex_unlock(&job->pool->lock);
+    pthread_mutex_unlock(&pool->lock);
     return done;
 }
 
@@ -139,6 +168,11 @@ job_release(struct api_deferred *d)
     struct work_job *job = (struct work_job *)d;
     struct api_work_pool *pool = job->pool;
     pthread_mutex_lock(&pool->lock);
+    if (!job->armed) { /* dropped by the server before it was parked: never listed */
+        job->armed = true;
+        unreserve_locked(pool);
+        job->refs--; /* the list's reference; the request's (dropped below) remains */
+    }
     bool last = unref_locked(job);
     pthread_mutex_unlock(&pool->lock);
     if (last)
@@ -282,8 +316,10 @@ api_work_pool_defer(struct api_work_pool *pool, struct api_request *req, struct 
     struct work_job *job = calloc(1, sizeof *job);
     pthread_mutex_lock(&pool->lock);
     /* without a wait, only what an idle worker takes at once */
-    bool full = pool->stopping || pool->queued >= pool->capacity ||
-                (pool->wait_ms == 0 && pool->queued + pool->busy >= pool->n_threads);
+    /* the queue holds those that must wait: what idle workers take at once is not in it */
+    unsigned idle = pool->n_threads > pool->busy ? pool->n_threads - pool->busy : 0;
+    unsigned room = pool->wait_ms == 0 ? idle : idle + pool->capacity;
+    bool full = pool->stopping || pool->queued >= room;
     if (job != NULL && !full) {
         job->base = (struct api_deferred){job_arm, job_finish, job_release};
         job->pool = pool;
@@ -302,17 +338,10 @@ api_work_pool_defer(struct api_work_pool *pool, struct api_request *req, struct 
                 job->deadline.tv_nsec -= 1000000000L;
             }
         }
-        job->refs = 2; /* the queue's (then the worker's) and the request's */
+        job->refs = 2; /* the list's (then the worker's) and the request's */
         pool->jobs++;
-        if (pool->tail != NULL)
-            pool->tail->next = job;
-        else
-            pool->head = job;
-        pool->tail = job;
-        pool->queued++;
+        pool->queued++; /* its place, reserved; it joins the list when job_arm parks it */
         atomic_fetch_add(&pool->stats.queued, 1);
-        pthread_cond_signal(&pool->work);
-        pthread_cond_signal(&pool->sweep);
     } else if (full) {
         atomic_fetch_add(&pool->stats.rejected, 1);
     }

@@ -7,7 +7,7 @@
  * once, whatever the number of clients. Two pools exist: large JSON bodies (--max-parses,
  * --parse-queue) and uploads (--max-decodes, --upload-queue, --decode-wait).
  *
- * Up to opts.queue requests may wait for a worker; beyond that a request is refused at once
+ * Up to opts.queue requests may wait for a busy worker; beyond that a request is refused at once
  * with 503 and Retry-After. With opts.wait_ms >= 0 a request waits at most that long for a
  * worker (0: it is taken only when a worker is idle now), then is answered 503 too.
  *
