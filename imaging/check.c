@@ -185,6 +185,47 @@ measure_colour(const unsigned char *p, size_t n, unsigned ch, uint64_t sum[4], u
     *diff = d;
 }
 
+/* measure_colour for RGB, which is most uploads. Stride-3 loads defeat the vectoriser, so the
+ * row is taken as plain bytes in blocks of 16 pixels: per byte position in the block, a sum,
+ * and the largest difference to the next byte, masked to the R-G and G-B positions. Every
+ * loop is contiguous; the positions are folded into channels at the end. */
+#define RGB_BLOCK 48
+static void
+measure_rgb(const unsigned char *p, size_t n, uint64_t sum[4], unsigned *diff)
+{
+    static const unsigned char pair[RGB_BLOCK] = {
+        255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255,
+        255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255,
+        0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0,   255, 255, 0};
+    uint64_t acc[RGB_BLOCK] = {0};
+    unsigned char dmax[RGB_BLOCK] = {0};
+    const size_t len = n * 3;
+    size_t i = 0;
+    while (i + RGB_BLOCK < len) {
+        /* 16-bit sums, folded every 256 blocks (256 x 255 fits): twice the lanes a vector */
+        uint16_t part[RGB_BLOCK] = {0};
+        for (unsigned k = 0; k < 256 && i + RGB_BLOCK < len; k++, i += RGB_BLOCK) {
+            const unsigned char *q = p + i; /* q[RGB_BLOCK] is read: hence strictly less */
+            for (int j = 0; j < RGB_BLOCK; j++) {
+                unsigned char a = q[j], b = q[j + 1];
+                unsigned char d = (unsigned char)((a > b ? a - b : b - a) & pair[j]);
+                part[j] = (uint16_t)(part[j] + a);
+                dmax[j] = d > dmax[j] ? d : dmax[j];
+            }
+        }
+        for (int j = 0; j < RGB_BLOCK; j++)
+            acc[j] += part[j];
+    }
+    unsigned d = *diff;
+    for (int j = 0; j < RGB_BLOCK; j++) {
+        sum[j % 3] += acc[j];
+        d = dmax[j] > d ? dmax[j] : d;
+    }
+    *diff = d;
+    if (i < len)
+        measure_colour(p + i, (len - i) / 3, 3, sum, diff);
+}
+
 void
 img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n)
 {
@@ -194,7 +235,7 @@ img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n)
     for (uint32_t y = 0; y < n; y++) {
         const unsigned char *p = rows + stride * y;
         if (ch == 3) {
-            measure_colour(p, acc->width, 3, acc->sum, &acc->grey_diff);
+            measure_rgb(p, acc->width, acc->sum, &acc->grey_diff);
         } else if (ch == 4) {
             measure_colour(p, acc->width, 4, acc->sum, &acc->grey_diff);
         } else {
