@@ -1,6 +1,9 @@
 /*
- * db_sha256: SHA-256 (FIPS 180-4), incremental, for token hashes and content addresses.
- * A struct db_sha256 is plain storage the caller owns; no allocation; thread-safe per object.
+ * db_sha256: SHA-256 (FIPS 180-4), incremental, for token hashes and content addresses: Nettle's
+ * (which GnuTLS, and so libmicrohttpd, brings along anyway), whose x86-64 code uses the SHA
+ * instructions where the CPU has them: every upload's body is hashed as it arrives, and a
+ * portable C SHA-256 took a sixth of an upload's CPU. A struct db_sha256 is plain storage the
+ * caller owns; no allocation; thread-safe per object.
  */
 #ifndef DB_SHA256_H
 #define DB_SHA256_H
@@ -8,11 +11,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include <nettle/sha2.h>
+
 struct db_sha256 {
-    uint32_t h[8];
-    uint64_t bytes;
-    unsigned char buf[64];
-    size_t used;
+    struct sha256_ctx ctx;
 };
 
 void db_sha256_init(struct db_sha256 *s);

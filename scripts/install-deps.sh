@@ -9,10 +9,10 @@ set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
-libwebp-dev liblcms2-dev"
+libwebp-dev liblcms2-dev nettle-dev"
 TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl"
 RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 zlib1g libjpeg62-turbo libwebp7
-libwebpdemux2 libwebpmux3 liblcms2-2"
+libwebpdemux2 libwebpmux3 liblcms2-2 libnettle8"
 
 case "${1:-}" in
   --runtime) want="$RUNTIME_PKGS" ;;

@@ -205,6 +205,37 @@ put_image(int64_t entity, const char *map, const char *res, const struct db_blob
 /* ---- streaming, commit, dedup -----------------------------------------------------------------
  */
 
+/* The FIPS 180-4 example vectors, one-shot and (a million 'a') streamed in odd pieces: the
+ * content addresses of stored blobs and token hashes depend on them. */
+static void
+test_sha256_known_answers(void **state)
+{
+    const struct {
+        const char *text;
+        const char *want;
+    } cases[] = {
+        {"", "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855"},
+        {"abc", "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad"},
+        {"abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq",
+         "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1"},
+    };
+    char hex[65];
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        hex_of(cases[i].text, strlen(cases[i].text), hex);
+        assert_string_equal(hex, cases[i].want);
+    }
+    static char million[1000000];
+    memset(million, 'a', sizeof million);
+    struct db_sha256 s;
+    db_sha256_init(&s);
+    for (size_t at = 0, n = 1; at < sizeof million; at += n, n = n * 7 % 1000 + 1)
+        db_sha256_update(&s, million + at, at + n > sizeof million ? sizeof million - at : n);
+    unsigned char d[32];
+    db_sha256_final(&s, d);
+    db_sha256_hex(d, hex);
+    assert_string_equal(hex, "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
 static void
 test_streamed_hash_equals_one_shot(void **state)
 {
@@ -943,6 +974,7 @@ main(void)
 {
 #define T(name) cmocka_unit_test_setup_teardown(name, setup, teardown)
     const struct CMUnitTest tests[] = {
+        T(test_sha256_known_answers),
         T(test_streamed_hash_equals_one_shot),
         T(test_commit_places_file_by_hash),
         T(test_same_content_is_stored_once),
