@@ -1,6 +1,6 @@
 # idmat_server: the process (config, log, HTTP glue, subcommands); the only <microhttpd.h> user.
 add_library(idmat_server STATIC)
-target_sources(idmat_server PRIVATE config.c log.c http.c serve.c healthcheck.c token_cmd.c)
+target_sources(idmat_server PRIVATE config.c args.c log.c http.c serve.c healthcheck.c token_cmd.c)
 # `idmatd derive`: the derivative pipeline on a file (imaging/img_derive.h).
 target_sources(idmat_server PRIVATE derive_cmd.c)
 # `idmatd gc` and `idmatd check`, and the periodic gc of `idmatd serve` (srv_gc.h).

@@ -4,6 +4,7 @@
  * derivative's blob row present. One line per fault on stdout, then a summary; exit 0 when all
  * is sound, 1 on any fault, 2 on bad usage. Read-only; may run next to a server.
  */
+#include "srv_args.h"
 #include "srv_commands.h"
 #include "srv_gc.h"
 
@@ -35,17 +36,17 @@ int
 srv_cmd_check(int argc, char **argv)
 {
     const char *data_dir = NULL;
-    for (int i = 0; i < argc; i++) {
-        if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-            usage(stdout);
-            return 0;
-        } else if (strcmp(argv[i], "--data-dir") == 0 && i + 1 < argc) {
-            data_dir = argv[++i];
-        } else {
-            fprintf(stderr, "idmatd check: unexpected argument \"%s\"\n\n", argv[i]);
-            usage(stderr);
-            return 2;
-        }
+    const struct srv_arg args[] = {SRV_ARG_STR("data-dir", &data_dir)};
+    switch (srv_args_parse("check", argc, argv, args, 1, NULL, 0, NULL)) {
+    case SRV_ARGS_OK:
+        break;
+    case SRV_ARGS_HELP:
+        usage(stdout);
+        return 0;
+    case SRV_ARGS_USAGE:
+    case SRV_ARGS_VALUE:
+        usage(stderr);
+        return 2;
     }
     struct db *db = NULL;
     int status = srv_open_existing("idmatd check", data_dir, &db);

@@ -6,6 +6,7 @@
  * success (the real output size, never upscaled); exit 0, 1 for an input or output that fails,
  * 2 for bad usage.
  */
+#include "srv_args.h"
 #include "srv_commands.h"
 
 #include "img_derive.h"
@@ -66,61 +67,37 @@ format_of(const char *path)
     return img_format_of_ext(dot + 1, strlen(dot + 1));
 }
 
-static int
-parse_uint(const char *s, long lo, long hi, long *out)
-{
-    char *end = NULL;
-    errno = 0;
-    long v = strtol(s, &end, 10);
-    if (end == s || *end != '\0' || errno != 0 || v < lo || v > hi)
-        return -1;
-    *out = v;
-    return 0;
-}
-
 int
 srv_cmd_derive(int argc, char **argv)
 {
     const char *map_name = NULL, *res_name = NULL, *in_path = NULL, *out_path = NULL;
     long std_edge = IMG_DERIVE_STD_EDGE, quality = 0;
     bool exact = false;
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            usage(stdout);
-            return 0;
-        } else if (strcmp(a, "--map") == 0 && v) {
-            map_name = v;
-            i++;
-        } else if (strcmp(a, "--res") == 0 && v) {
-            res_name = v;
-            i++;
-        } else if (strcmp(a, "--std-edge") == 0 && v) {
-            if (parse_uint(v, 1, IMG_DEFAULT_MAX_EDGE, &std_edge) != 0) {
-                fprintf(stderr, "idmatd derive: --std-edge takes a number of pixels, 1 to %u\n",
-                        IMG_DEFAULT_MAX_EDGE);
-                return 2;
-            }
-            i++;
-        } else if (strcmp(a, "--quality") == 0 && v) {
-            if (parse_uint(v, 1, 100, &quality) != 0) {
-                fprintf(stderr, "idmatd derive: --quality takes a number from 1 to 100\n");
-                return 2;
-            }
-            i++;
-        } else if (strcmp(a, "--exact") == 0) {
-            exact = true;
-        } else if ((a[0] != '-' || strcmp(a, "-") == 0) && in_path == NULL) {
-            in_path = a;
-        } else if ((a[0] != '-' || strcmp(a, "-") == 0) && out_path == NULL) {
-            out_path = a;
-        } else {
-            fprintf(stderr, "idmatd derive: unexpected argument \"%s\"\n\n", a);
-            usage(stderr);
-            return 2;
-        }
+    char edge_what[64];
+    snprintf(edge_what, sizeof edge_what, "a number of pixels, 1 to %u", IMG_DEFAULT_MAX_EDGE);
+    const struct srv_arg args[] = {
+        SRV_ARG_STR("map", &map_name),
+        SRV_ARG_STR("res", &res_name),
+        SRV_ARG_NUM("std-edge", &std_edge, 1, IMG_DEFAULT_MAX_EDGE, edge_what),
+        SRV_ARG_NUM("quality", &quality, 1, 100, "a number from 1 to 100"),
+        SRV_ARG_FLAG("exact", &exact),
+    };
+    const char *files[2] = {NULL, NULL};
+    switch (
+        srv_args_parse("derive", argc, argv, args, sizeof args / sizeof args[0], files, 2, NULL)) {
+    case SRV_ARGS_OK:
+        break;
+    case SRV_ARGS_HELP:
+        usage(stdout);
+        return 0;
+    case SRV_ARGS_USAGE:
+        usage(stderr);
+        return 2;
+    case SRV_ARGS_VALUE:
+        return 2;
     }
+    in_path = files[0];
+    out_path = files[1];
     if (map_name == NULL || res_name == NULL || in_path == NULL || out_path == NULL) {
         usage(stderr);
         return 2;

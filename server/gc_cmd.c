@@ -3,6 +3,7 @@
  * pass (srv_gc.h). Both call db_gc(), which is safe next to a running server: what it removes
  * is unreferenced and older than the grace period.
  */
+#include "srv_args.h"
 #include "srv_commands.h"
 #include "srv_gc.h"
 
@@ -12,6 +13,7 @@
 #include "srv_log.h"
 
 #include <errno.h>
+#include <limits.h>
 #include <pthread.h>
 #include <stdatomic.h>
 #include <stdbool.h>
@@ -86,31 +88,26 @@ srv_cmd_gc(int argc, char **argv)
 {
     const char *data_dir = NULL;
     long grace = DEFAULT_GRACE;
-    for (int i = 0; i < argc; i++) {
-        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
-            gc_usage(stdout);
-            return 0;
-        } else if (strcmp(a, "--data-dir") == 0 && v) {
-            data_dir = v;
-            i++;
-        } else if (strcmp(a, "--grace") == 0 && v) {
-            char *end = NULL;
-            errno = 0;
-            grace = strtol(v, &end, 10);
-            if (errno != 0 || end == v || *end != '\0' || grace < MIN_GRACE) {
-                fprintf(stderr,
-                        "idmatd gc: --grace takes a number of seconds, %d or more (a running "
-                        "server may be about to commit a younger blob)\n",
-                        MIN_GRACE);
-                return 2;
-            }
-            i++;
-        } else {
-            fprintf(stderr, "idmatd gc: unexpected argument \"%s\"\n\n", a);
-            gc_usage(stderr);
-            return 2;
-        }
+    char grace_what[120];
+    snprintf(grace_what, sizeof grace_what,
+             "a number of seconds, %d or more (a running server may be about to commit a "
+             "younger blob)",
+             MIN_GRACE);
+    const struct srv_arg args[] = {
+        SRV_ARG_STR("data-dir", &data_dir),
+        SRV_ARG_NUM("grace", &grace, MIN_GRACE, LONG_MAX, grace_what),
+    };
+    switch (srv_args_parse("gc", argc, argv, args, sizeof args / sizeof args[0], NULL, 0, NULL)) {
+    case SRV_ARGS_OK:
+        break;
+    case SRV_ARGS_HELP:
+        gc_usage(stdout);
+        return 0;
+    case SRV_ARGS_USAGE:
+        gc_usage(stderr);
+        return 2;
+    case SRV_ARGS_VALUE:
+        return 2;
     }
     struct db *db = NULL;
     int status = srv_open_existing("idmatd gc", data_dir, &db);

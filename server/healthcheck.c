@@ -2,6 +2,7 @@
  * `idmatd healthcheck`: asks a running server on this machine for GET /healthz and exits 0 when
  * it answers 200, 1 otherwise. For container health checks, so that the image needs no curl.
  */
+#include "srv_args.h"
 #include "srv_commands.h"
 
 #include <arpa/inet.h>
@@ -17,13 +18,12 @@ int
 srv_cmd_healthcheck(int argc, char **argv)
 {
     const char *port_text = getenv("IDMATD_PORT");
-    for (int i = 0; i < argc; i++) {
-        if (strcmp(argv[i], "--port") == 0 && i + 1 < argc) {
-            port_text = argv[++i];
-        } else {
-            fprintf(stderr, "usage: idmatd healthcheck [--port N]  (default $IDMATD_PORT, 8080)\n");
-            return 2;
-        }
+    const struct srv_arg args[] = {SRV_ARG_STR("port", &port_text)};
+    enum srv_args_result ar = srv_args_parse("healthcheck", argc, argv, args, 1, NULL, 0, NULL);
+    if (ar != SRV_ARGS_OK) {
+        fprintf(ar == SRV_ARGS_HELP ? stdout : stderr,
+                "usage: idmatd healthcheck [--port N]  (default $IDMATD_PORT, 8080)\n");
+        return ar == SRV_ARGS_HELP ? 0 : 2;
     }
     long port = port_text && *port_text ? strtol(port_text, NULL, 10) : 8080;
     if (port <= 0 || port > 65535) {

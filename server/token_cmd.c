@@ -3,6 +3,7 @@
  * operator (the same as /v1/tokens over HTTP for admins). `create` prints the new token on
  * stdout and nothing else there, so that `TOKEN=$(idmatd token create ...)` works.
  */
+#include "srv_args.h"
 #include "srv_commands.h"
 
 #include "db.h"
@@ -52,36 +53,25 @@ srv_cmd_token(int argc, char **argv)
     const char *data_dir = getenv("IDMATD_DATA_DIR");
     const char *scope_name = NULL, *project = NULL, *label = "", *id_text = NULL;
     long days = 0;
-    for (int i = 1; i < argc; i++) {
-        const char *a = argv[i];
-        const char *v = i + 1 < argc ? argv[i + 1] : NULL;
-        if (strcmp(a, "--data-dir") == 0 && v) {
-            data_dir = v;
-            i++;
-        } else if (strcmp(a, "--scope") == 0 && v) {
-            scope_name = v;
-            i++;
-        } else if (strcmp(a, "--project") == 0 && v) {
-            project = v;
-            i++;
-        } else if (strcmp(a, "--name") == 0 && v) {
-            label = v;
-            i++;
-        } else if (strcmp(a, "--expires") == 0 && v) {
-            char *end = NULL;
-            days = strtol(v, &end, 10);
-            if (end == v || *end != '\0' || days < 1 || days > 36500) {
-                fprintf(stderr, "idmatd token: --expires takes a number of days, 1 to 36500\n");
-                return 2;
-            }
-            i++;
-        } else if (a[0] != '-' && id_text == NULL) {
-            id_text = a;
-        } else {
-            fprintf(stderr, "idmatd token: unexpected argument \"%s\"\n\n", a);
-            usage(stderr);
-            return 2;
-        }
+    const struct srv_arg args[] = {
+        SRV_ARG_STR("data-dir", &data_dir),
+        SRV_ARG_STR("scope", &scope_name),
+        SRV_ARG_STR("project", &project),
+        SRV_ARG_STR("name", &label),
+        SRV_ARG_NUM("expires", &days, 1, 36500, "a number of days, 1 to 36500"),
+    };
+    switch (srv_args_parse("token", argc - 1, argv + 1, args, sizeof args / sizeof args[0],
+                           &id_text, 1, NULL)) {
+    case SRV_ARGS_OK:
+        break;
+    case SRV_ARGS_HELP:
+        usage(stdout);
+        return 0;
+    case SRV_ARGS_USAGE:
+        usage(stderr);
+        return 2;
+    case SRV_ARGS_VALUE:
+        return 2;
     }
     if (data_dir == NULL || data_dir[0] == '\0')
         data_dir = "./var";
