@@ -5,8 +5,9 @@
  * the route's handler and leaves the answer in a struct api_response for the server to send.
  *
  * The route table, the access level of every route and the problem (RFC 9457) answers live
- * here. Handlers run on the server's threads, concurrently: they keep their state in the
- * request and the response, and share only the struct api_ctx, which is read-only once built.
+ * here. Handlers run on the server's threads, or (uploads, large JSON bodies) on a work pool's
+ * workers while the connection is parked (work_pool.h), concurrently: they keep their state in
+ * the request and the response, and share only the struct api_ctx, read-only once built.
  */
 #ifndef API_H
 #define API_H

@@ -364,6 +364,11 @@ paths:
         | `idmatd_derive_failed_total` | counter | derivative computations that failed (a sheen with alpha asked for as JPEG, an unreadable source) |
         | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now |
         | `idmatd_derive_running` | gauge | derivative jobs being computed now (at most `--derive-workers`) |
+        | `idmatd_upload_decodes_total` | counter | uploads handed to an upload worker (decode, checks, store) |
+        | `idmatd_upload_decodes_rejected_total` | counter | uploads answered 503: the queue (`--upload-queue`) full, or no worker within `--decode-wait` |
+        | `idmatd_upload_decodes_queued` | gauge | received uploads waiting for an upload worker now |
+        | `idmatd_upload_decodes_running` | gauge | uploads being decoded, checked and stored now (at most `--max-decodes`) |
+        | `idmatd_json_parses_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for JSON bodies of 64 KiB or more (`--max-parses`, `--parse-queue`) |
       security:
         - bearerAuth: [admin]
       responses:
