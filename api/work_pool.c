@@ -319,7 +319,8 @@ api_work_pool_defer(struct api_work_pool *pool, struct api_request *req, struct 
     /* the queue holds those that must wait: what idle workers take at once is not in it */
     unsigned idle = pool->n_threads > pool->busy ? pool->n_threads - pool->busy : 0;
     unsigned room = pool->wait_ms == 0 ? idle : idle + pool->capacity;
-    bool full = pool->stopping || pool->queued >= room;
+    bool stopping = pool->stopping;
+    bool full = stopping || pool->queued >= room;
     if (job != NULL && !full) {
         job->base = (struct api_deferred){job_arm, job_finish, job_release};
         job->pool = pool;
@@ -352,7 +353,10 @@ api_work_pool_defer(struct api_work_pool *pool, struct api_request *req, struct 
         char detail[160];
         snprintf(detail, sizeof detail, "every worker %s is busy and the queue is full; try again",
                  pool->what);
-        api_fault_answer(res, full ? API_FAULT_BUSY : API_FAULT_NOMEM, full ? detail : NULL);
+        enum api_fault fault = !full      ? API_FAULT_NOMEM
+                               : stopping ? API_FAULT_SHUTDOWN
+                                          : API_FAULT_BUSY;
+        api_fault_answer(res, fault, fault == API_FAULT_BUSY ? detail : NULL);
         return false;
     }
     res->deferred = &job->base;
