@@ -19,7 +19,7 @@
 #include "db_images.h"
 #include "derive_pool.h"
 #include "idm_entity.h"
-#include "json_pool.h"
+#include "work_pool.h"
 #include "img_derive.h"
 
 #include <stdio.h>
@@ -71,20 +71,6 @@ consider(void *arg, const struct db_image *im)
     c->have_largest = true;
 }
 
-static enum img_format
-format_of(const char *name)
-{
-    return strcmp(name, "png") == 0    ? IMG_FORMAT_PNG
-           : strcmp(name, "webp") == 0 ? IMG_FORMAT_WEBP
-                                       : IMG_FORMAT_JPEG;
-}
-
-static const char *
-content_type(enum img_format f)
-{
-    return f == IMG_FORMAT_PNG ? "image/png" : f == IMG_FORMAT_WEBP ? "image/webp" : "image/jpeg";
-}
-
 /* Whether Accept names image/webp with a q above 0. Each element is "type;param;param" up to
  * its comma; only its own parameters count, and q=0, q=0.0, q=0.000 all mean "not this". */
 bool
@@ -94,7 +80,8 @@ api_accepts_webp(const char *accept)
         p += strspn(p, " \t,");
         const char *end = p + strcspn(p, ",");
         size_t type = strcspn(p, "; \t,");
-        if (type == 10 && strncasecmp(p, "image/webp", 10) == 0) {
+        const char *webp = img_format_mime(IMG_FORMAT_WEBP);
+        if (type == strlen(webp) && strncasecmp(p, webp, type) == 0) {
             double q = 1;
             for (const char *s = memchr(p, ';', (size_t)(end - p)); s != NULL;
                  s = memchr(s + 1, ';', (size_t)(end - s - 1))) {
@@ -113,16 +100,11 @@ api_accepts_webp(const char *accept)
     return false;
 }
 
-/* The texture's declared std edge (R-TEX-6: 1024, or 2048 for large patterns). */
+/* The texture's declared std edge (R-TEX-6: 1024, or 2048 for large patterns); 0: none. */
 static uint32_t
 std_edge_of(const struct db_entity *tex)
 {
-    static const char *const names[] = {"StdEdge"};
-    cJSON *doc = api_stored_members(tex->doc, names, 1);
-    const cJSON *e = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
-    uint32_t edge = cJSON_IsNumber(e) && e->valuedouble >= 1 ? (uint32_t)e->valuedouble : 0;
-    cJSON_Delete(doc);
-    return edge;
+    return tex->doc != NULL ? idm_texture_std_edge(tex->doc, strlen(tex->doc)) : 0;
 }
 
 /* The derivative's encoder settings from the server's. */
@@ -220,7 +202,7 @@ answer_derivative(struct api_request *req, struct api_response *res, const struc
         return r;
     }
     char buf[32];
-    api_file(res, 200, content_type(f), fd, 0, size);
+    api_file(res, 200, img_format_mime(f), fd, 0, size);
     snprintf(buf, sizeof buf, "%u", d->width);
     api_header_add(res, "X-Image-Width", buf);
     snprintf(buf, sizeof buf, "%u", d->height);
@@ -256,12 +238,12 @@ parked_finish(struct api_deferred *d, struct api_request *req, struct api_respon
     if (r == IMG_OK) { /* made, and evicted before it was read: a cache far too small */
         api_problem(res, 503, NULL,
                     "the derivative was evicted before it could be sent; try again");
-        api_header_add(res, "Retry-After", "1");
+        api_retry_after(res, API_RETRY_BUSY_S);
         return;
     }
     if (r == IMG_NOMEM || r == IMG_IO || r == IMG_INVALID) {
         api_problem(res, 503, NULL, "the derivative could not be made now; try again");
-        api_header_add(res, "Retry-After", "2");
+        api_retry_after(res, API_RETRY_QUEUE_S);
         return;
     }
     if (r != IMG_UNSUPPORTED) { /* the stored source itself is unreadable: our fault */
@@ -316,7 +298,9 @@ pick(const struct api_ctx *ctx, const struct db_entity *tex, enum img_map map,
     uint32_t edge =
         out->c.exact || out->c.target > longer_edge(src) ? longer_edge(src) : out->c.target;
     if (f == IMG_FORMAT_UNKNOWN)
-        f = format_of(src->format);
+        f = img_format_of_name(src->format);
+    if (f == IMG_FORMAT_UNKNOWN)
+        f = IMG_FORMAT_JPEG;
     if (!make_spec(ctx, src->sha256, map, edge, f, &out->spec))
         return DB_ERROR;
     derivative_etag(out->spec.key, out->etag, sizeof out->etag);
@@ -362,7 +346,7 @@ serve_spec(struct api_request *req, struct api_response *res, const struct db_pr
         api_problem(res, 503, NULL,
                     full ? "every derivative worker is busy and the queue is full; try again"
                          : "out of memory");
-        api_header_add(res, "Retry-After", "1");
+        api_retry_after(res, API_RETRY_BUSY_S);
         return;
     }
     park->base = (struct api_deferred){parked_arm, parked_finish, parked_release};
@@ -376,13 +360,11 @@ serve_spec(struct api_request *req, struct api_response *res, const struct db_pr
 void
 api_derivative_get(struct api_request *req, struct api_response *res, const struct db_project *p,
                    const struct db_entity *tex, enum img_map map, enum img_res resolution,
-                   const char *ext)
+                   enum img_format f)
 {
     /* 1. the format: named, or negotiated */
-    enum img_format f = IMG_FORMAT_UNKNOWN;
-    if (ext != NULL)
-        f = format_of(strcmp(ext, "jpg") == 0 ? "jpeg" : ext);
-    else if (api_accepts_webp(api_header(req, "Accept")))
+    bool negotiated = f == IMG_FORMAT_UNKNOWN;
+    if (negotiated && api_accepts_webp(api_header(req, "Accept")))
         f = IMG_FORMAT_WEBP;
 
     /* 2. the source, the key, and with it the ETag: a revalidation needs no pixels */
@@ -407,17 +389,11 @@ api_derivative_get(struct api_request *req, struct api_response *res, const stru
         api_db_failure(res, r);
         goto out;
     }
-    if (ext == NULL)
+    if (negotiated)
         api_header_add(res, "Vary", "Accept");
     serve_spec(req, res, p, &pk->spec, pk->etag);
 out:
     free(pk);
-}
-
-static const char *
-ext_of(enum img_format f)
-{
-    return f == IMG_FORMAT_PNG ? "png" : f == IMG_FORMAT_WEBP ? "webp" : "jpg";
 }
 
 bool
@@ -444,7 +420,7 @@ api_image_ref(const struct api_ctx *ctx, const char *project, const struct db_en
     int n = -1;
     out->format = pk->spec.opts.format;
     /* the upload answers for itself, in its own format: its own name and ETag */
-    if (r == DB_OK && pk->c.exact && pk->spec.opts.format == format_of(pk->src->format)) {
+    if (r == DB_OK && pk->c.exact && pk->spec.opts.format == img_format_of_name(pk->src->format)) {
         out->upload = true;
         snprintf(out->sha256, sizeof out->sha256, "%s", pk->src->sha256);
         n = snprintf(out->url, sizeof out->url, "/v1/projects/%s/textures/%s/images/%s?v=%s",
@@ -453,8 +429,8 @@ api_image_ref(const struct api_ctx *ctx, const char *project, const struct db_en
         out->spec = pk->spec;
         n = snprintf(out->url, sizeof out->url,
                      "/v1/projects/%s/textures/%s/images/%s_%s.%s?v=%.*s", project, tex->name,
-                     img_map_name(map), img_res_name(resolution), ext_of(pk->spec.opts.format),
-                     (int)strlen(pk->etag) - 2, pk->etag + 1);
+                     img_map_name(map), img_res_name(resolution),
+                     img_format_ext(pk->spec.opts.format), (int)strlen(pk->etag) - 2, pk->etag + 1);
     }
     if (r == DB_OK && (n < 0 || (size_t)n >= sizeof out->url))
         r = DB_ERROR;
@@ -651,7 +627,37 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
 }
 
 /* Room for the whole /metrics text. */
-#define METRICS_MAX 8192
+#define METRICS_MAX 12288
+
+/* The counters and gauges of a work pool as /metrics lines named prefix_total,
+ * prefix_rejected_total, prefix_queued and prefix_running, for what (a plural noun); nothing
+ * for a NULL pool. */
+static void
+pool_metrics(char *out, size_t len, struct api_work_pool *pool, const char *prefix,
+             const char *what)
+{
+    if (pool == NULL)
+        return;
+    struct api_work_pool_stats *j = api_work_pool_stats(pool);
+    snprintf(out, len,
+             "# HELP %s_total %s handed to a worker.\n"
+             "# TYPE %s_total counter\n"
+             "%s_total %llu\n"
+             "# HELP %s_rejected_total %s refused with 503: every worker busy and the queue "
+             "full, or no worker free within the wait.\n"
+             "# TYPE %s_rejected_total counter\n"
+             "%s_rejected_total %llu\n"
+             "# HELP %s_queued %s waiting for a worker.\n"
+             "# TYPE %s_queued gauge\n"
+             "%s_queued %u\n"
+             "# HELP %s_running %s being handled by a worker.\n"
+             "# TYPE %s_running gauge\n"
+             "%s_running %u\n",
+             prefix, what, prefix, prefix, (unsigned long long)atomic_load(&j->started), prefix,
+             what, prefix, prefix, (unsigned long long)atomic_load(&j->rejected), prefix, what,
+             prefix, prefix, atomic_load(&j->queued), prefix, what, prefix, prefix,
+             atomic_load(&j->running));
+}
 
 char *
 api_metrics_text(const struct api_ctx *ctx)
@@ -696,26 +702,12 @@ api_metrics_text(const struct api_ctx *ctx)
         (unsigned long long)atomic_load(&s->failed), (unsigned long long)atomic_load(&s->evicted),
         (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
         atomic_load(&s->running));
-    if (ctx->json_pool != NULL && n > 0 && n < METRICS_MAX) {
-        struct api_json_pool_stats *j = api_json_pool_stats(ctx->json_pool);
-        snprintf(text + n, METRICS_MAX - (size_t)n,
-                 "# HELP idmatd_json_parses_total Large JSON bodies handed to a parse worker.\n"
-                 "# TYPE idmatd_json_parses_total counter\n"
-                 "idmatd_json_parses_total %llu\n"
-                 "# HELP idmatd_json_parses_rejected_total Large JSON bodies refused because "
-                 "every parse worker was busy and the queue full.\n"
-                 "# TYPE idmatd_json_parses_rejected_total counter\n"
-                 "idmatd_json_parses_rejected_total %llu\n"
-                 "# HELP idmatd_json_parses_queued Large JSON bodies waiting for a parse worker.\n"
-                 "# TYPE idmatd_json_parses_queued gauge\n"
-                 "idmatd_json_parses_queued %u\n"
-                 "# HELP idmatd_json_parses_running Large JSON bodies being parsed, validated and "
-                 "stored.\n"
-                 "# TYPE idmatd_json_parses_running gauge\n"
-                 "idmatd_json_parses_running %u\n",
-                 (unsigned long long)atomic_load(&j->started),
-                 (unsigned long long)atomic_load(&j->rejected), atomic_load(&j->queued),
-                 atomic_load(&j->running));
+    if (n > 0 && n < METRICS_MAX) {
+        pool_metrics(text + n, METRICS_MAX - (size_t)n, ctx->json_pool, "idmatd_json_parses",
+                     "Large JSON bodies");
+        size_t used = strlen(text);
+        pool_metrics(text + used, METRICS_MAX - used, ctx->upload_pool, "idmatd_upload_decodes",
+                     "Uploads");
     }
     api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
     return text;

@@ -4,34 +4,26 @@
  *   curl -T diffuse_std.jpg -H "Authorization: Bearer ..." .../textures/Oak/images/
  * uploads one. An upload arrives as a streamed, hashed temporary file; it is probed (format by
  * content, size limits before any pixel is allocated), decoded in full (a corrupt file is
- * refused, never half stored), freed of colour profiles (R-TEX-3, --icc), checked (R-PAR-1,
- * R-TEX-2/4/6), made durable as a blob, and only then recorded.
+ * refused, never half stored) row by row into the checks (R-PAR-1, R-TEX-2/4/6; img_scan.h),
+ * freed of colour profiles (R-TEX-3, --icc), made durable as a blob, and only then recorded.
+ * api_image_put runs on an upload worker (api_handle hands API_BODY_STREAM routes to
+ * ctx->upload_pool), never on an HTTP thread.
  */
 #include "handlers.h"
+#include "idm_entity.h"
 #include "idm_json.h"
 
 #include "api_upload.h"
 #include "db_images.h"
 #include "img_check.h"
-#include "img_decode.h"
-#include "img_icc.h"
 #include "img_probe.h"
+#include "img_scan.h"
 
 #include <inttypes.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
-
-static const char *
-content_type_of(const char *format)
-{
-    if (strcmp(format, "jpeg") == 0)
-        return "image/jpeg";
-    if (strcmp(format, "png") == 0)
-        return "image/png";
-    return "image/webp";
-}
 
 static cJSON *
 image_json(const char *project, const char *texture, const struct db_image *im)
@@ -154,7 +146,7 @@ file_param_ext(struct api_request *req, struct api_response *res, struct img_nam
         *has_ext = true;
     if (f != IMG_NAME_OK && without_ext && strchr(file, '.') == NULL && strlen(file) < 64) {
         char with[80];
-        snprintf(with, sizeof with, "%s.jpg", file);
+        snprintf(with, sizeof with, "%s.%s", file, img_format_ext(IMG_FORMAT_JPEG));
         f = img_name_parse(with, strlen(with), name);
         if (f == IMG_NAME_OK && has_ext != NULL)
             *has_ext = false;
@@ -217,11 +209,11 @@ image_refused(struct api_response *res, enum img_result r, const struct img_info
                  IMG_MAX_CHUNKS);
         break;
     case IMG_NOMEM:
-        api_db_failure(res, DB_NOMEM);
+        api_fault_answer(res, API_FAULT_NOMEM, NULL);
         return;
     case IMG_IO:
     case IMG_INVALID:
-        api_problem(res, 500, NULL, img_result_message(r));
+        api_fault_answer(res, API_FAULT_INTERNAL, img_result_message(r));
         return;
     default:
         snprintf(detail, sizeof detail, "%s", img_result_message(r));
@@ -298,14 +290,10 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct db_project p;
     struct db_entity tex;
     struct img_name name;
-    struct img_info info;
-    struct img_pixels px = {0};
-    struct img_report rep;
-    struct img_icc_outcome oc = {IMG_ICC_NONE, ""};
+    struct img_scan_out scan;
     struct api_upload *up = req->upload, *converted = NULL;
     char *info_json = NULL, if_buf[DB_SHA256_HEX_LEN + 1];
     const char *if_sha256 = NULL;
-    bool holding_slot = false;
     req->upload = NULL; /* ours now: committed as a blob or discarded below */
     if (!api_find_project(req, res, &p)) {
         api_upload_abort(&up);
@@ -331,25 +319,15 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
                                 .max_edge = req->ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    /* Decoding holds the whole image in memory: only so many at once (--max-decodes). */
-    if (!api_slots_take(req->ctx->decode_slots, 30000)) {
-        api_problem(res, 503, NULL, "every image decoder is busy; try again shortly");
-        api_header_add(res, "Retry-After", "5");
-        goto out;
-    }
-    holding_slot = true;
-    enum img_result ir = img_decode_fd(up->tmp.fd, &limits, NULL, &info, &px);
-    if (ir != IMG_OK) {
-        image_refused(res, ir, &info, req->ctx);
-        goto out;
-    }
     converted = api_upload_begin(req->ctx);
     if (converted == NULL) {
-        api_db_failure(res, DB_BUSY);
+        api_fault_answer(res, API_FAULT_BUSY, "the server cannot store uploads right now");
         goto out;
     }
-    ir = img_icc_apply(up->tmp.fd, &info, &px, (enum img_icc_mode)req->ctx->icc_mode,
-                       converted->tmp.fd, &oc);
+    /* decoded row by row into the checks; a profile's rewrite, if any, goes to converted */
+    enum img_result ir =
+        img_scan_upload(up->tmp.fd, &limits, &name, (enum img_icc_mode)req->ctx->icc_mode,
+                        converted->tmp.fd, &scan);
     if (ir == IMG_PROFILE) {
         api_problem_at(res, 422, "R-TEX-3", "path", res->instance,
                        "the image carries a colour profile and this server refuses them "
@@ -357,13 +335,12 @@ api_image_put(struct api_request *req, struct api_response *res)
         goto out;
     }
     if (ir != IMG_OK) {
-        image_refused(res, ir, &info, req->ctx);
+        image_refused(res, ir, &scan.info, req->ctx);
         goto out;
     }
-    if (img_check(&info, &px, &name, &rep) != IMG_OK) {
-        api_problem(res, 500, NULL, "the image checks failed to run");
-        goto out;
-    }
+    const struct img_info info = scan.info;
+    const struct img_report rep = scan.report;
+    const struct img_icc_outcome oc = scan.icc;
     if (rep.errors > 0) {
         char detail[200];
         snprintf(detail, sizeof detail, "the image breaks %u rule%s of IDM-3D.Material 1.2",
@@ -376,7 +353,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct api_upload **keep = &up;
     if (oc.action != IMG_ICC_NONE) {
         if (db_blob_tmp_rehash(&converted->tmp) != DB_OK) {
-            api_problem(res, 500, NULL, "cannot read back the converted image");
+            api_fault_answer(res, API_FAULT_INTERNAL, "cannot read back the converted image");
             goto out;
         }
         keep = &converted;
@@ -385,7 +362,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     char file_name[DB_IMAGE_FILE_NAME_MAX + 1];
     const struct img_name stored = {name.map, name.res, info.format};
     if (img_name_print(&stored, file_name, sizeof file_name) < 0) {
-        api_problem(res, 500, NULL, "cannot spell the image's file name");
+        api_fault_answer(res, API_FAULT_INTERNAL, "cannot spell the image's file name");
         goto out;
     }
     const char *sent = req->params[2];
@@ -395,7 +372,10 @@ api_image_put(struct api_request *req, struct api_response *res)
     free(*keep); /* its temporary file is gone: renamed or discarded */
     *keep = NULL;
     if (r != DB_OK || info_json == NULL) {
-        api_db_failure(res, r != DB_OK ? r : DB_NOMEM);
+        if (r != DB_OK)
+            api_db_failure(res, r);
+        else
+            api_fault_answer(res, API_FAULT_NOMEM, NULL);
         goto out;
     }
     struct db_image_spec spec = {
@@ -405,7 +385,7 @@ api_image_put(struct api_request *req, struct api_response *res)
         .format = img_format_name(info.format),
         .width = info.width,
         .height = info.height,
-        .channels = (int)px.channels,
+        .channels = (int)scan.channels,
         .info = info_json,
     };
     struct db_image im;
@@ -422,11 +402,8 @@ api_image_put(struct api_request *req, struct api_response *res)
         image_etag(etag, sizeof etag, im.sha256);
         const char *warm = api_query(req, "warm");
         if (req->ctx->warm || (warm != NULL && strcmp(warm, "1") == 0)) {
-            static const char *const names[] = {"StdEdge"};
-            cJSON *doc = api_stored_members(tex.doc, names, 1);
-            const cJSON *se = cJSON_GetObjectItemCaseSensitive(doc, "StdEdge");
-            uint32_t std_edge = cJSON_IsNumber(se) ? (uint32_t)se->valuedouble : 0;
-            cJSON_Delete(doc);
+            uint32_t std_edge =
+                tex.doc != NULL ? idm_texture_std_edge(tex.doc, strlen(tex.doc)) : 0;
             api_derivative_warm(req->ctx, im.sha256, name.map, name.res,
                                 (uint32_t)(im.width > im.height ? im.width : im.height), std_edge,
                                 info.format);
@@ -442,9 +419,6 @@ api_image_put(struct api_request *req, struct api_response *res)
     }
 out:
     free(info_json);
-    img_pixels_cleanup(&px);
-    if (holding_slot)
-        api_slots_give(req->ctx->decode_slots);
     api_upload_abort(&converted);
     api_upload_abort(&up);
     db_entity_cleanup(&tex);
@@ -545,19 +519,15 @@ api_image_get(struct api_request *req, struct api_response *res)
     /* Without an extension the format is negotiated: the upload itself answers when it is in
      * the format negotiation picks (WebP when accepted, else the upload's own). */
     bool negotiated_other = !has_ext && r == DB_OK && api_accepts_webp(api_header(req, "Accept")) &&
-                            strcmp(im.format, "webp") != 0;
+                            img_format_of_name(im.format) != IMG_FORMAT_WEBP;
     if (r == DB_OK &&
-        (negotiated_other || (has_ext && strcmp(im.format, img_format_name(name.format)) != 0)))
+        (negotiated_other || (has_ext && img_format_of_name(im.format) != name.format)))
         r = DB_NOT_FOUND; /* not uploaded as such: a derivative answers */
     if (r == DB_OK && !has_ext)
         api_header_add(res, "Vary", "Accept");
     if (r == DB_NOT_FOUND) {
-        const char *dot = strrchr(req->params[2], '.');
-        const char *ext = !has_ext                         ? NULL
-                          : name.format == IMG_FORMAT_PNG  ? "png"
-                          : name.format == IMG_FORMAT_WEBP ? "webp"
-                                                           : (dot ? "jpeg" : NULL);
-        api_derivative_get(req, res, &p, &tex, name.map, name.res, ext);
+        api_derivative_get(req, res, &p, &tex, name.map, name.res,
+                           has_ext ? name.format : IMG_FORMAT_UNKNOWN);
         goto out;
     }
     if (r != DB_OK) {
@@ -596,7 +566,7 @@ api_image_get(struct api_request *req, struct api_response *res)
         api_header_add(res, "Content-Range", buf);
         goto out;
     }
-    api_file(res, ranged ? 206 : 200, content_type_of(im.format), fd, first,
+    api_file(res, ranged ? 206 : 200, img_format_mime(img_format_of_name(im.format)), fd, first,
              ranged ? last - first + 1 : size);
     if (ranged) {
         snprintf(buf, sizeof buf, "bytes %" PRIu64 "-%" PRIu64 "/%" PRIu64, first, last, size);

@@ -189,3 +189,12 @@ target_include_directories(test_http_search PRIVATE ${PROJECT_SOURCE_DIR}/tests/
 target_link_libraries(test_http_search PRIVATE idmat_test_fixtures idmat_imaging
   PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::SQLITE)
 target_compile_options(test_http_search PRIVATE -Wno-missing-field-initializers)
+
+# Uploads on their worker pool (--max-decodes, --upload-queue, --decode-wait): the HTTP thread
+# stays free, a busy pool answers 503, SIGTERM answers what is queued and running.
+idmat_http_test(test_http_uploads SOURCES test_uploads.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_uploads PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_uploads PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS Threads::Threads)
+target_compile_options(test_http_uploads PRIVATE -Wno-missing-field-initializers)
