@@ -231,7 +231,7 @@ test_hostile_decode(void **state)
         struct outcome o = in_child(run_op, &job);
         print_message("%-45s %9zu bytes: %s, peak +%ld KiB\n", c->what, file.len,
                       img_result_message(o.result), o.growth_kib);
-        if (0)
+        if (o.result != c->want)
             fail_msg("%s: %s, want %s", c->what, img_result_message(o.result),
                      img_result_message(c->want));
         if (o.result == IMG_OK && o.icc_action != c->icc_action)
