@@ -564,7 +564,8 @@ add_cors(struct srv_http *http, struct MHD_Connection *conn, struct MHD_Response
         return;
     MHD_add_response_header(resp, "Access-Control-Allow-Origin", origin);
     MHD_add_response_header(resp, "Access-Control-Expose-Headers",
-                            "ETag, Location, Retry-After, WWW-Authenticate, X-Request-Id");
+                            "ETag, Idmat-Revision, Location, Retry-After, WWW-Authenticate, "
+                            "X-Image-Height, X-Image-Width, X-Request-Id");
     if (MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Access-Control-Request-Method") == NULL)
         return;
     for (size_t i = 0; i < res->n_headers; i++)

@@ -123,6 +123,9 @@ test_cors_listed_origins(void **state)
     assert_string_equal(v, DEALER);
     assert_true(header_has(&r, "Access-Control-Expose-Headers", "WWW-Authenticate"));
     assert_true(header_has(&r, "Access-Control-Expose-Headers", "ETag"));
+    /* a mirror needs the index revision, a viewer the real size of a derivative */
+    assert_true(header_has(&r, "Access-Control-Expose-Headers", "Idmat-Revision"));
+    assert_true(header_has(&r, "Access-Control-Expose-Headers", "X-Image-Width"));
     th_response_free(&r);
 
     /* anything else is not allowed, however close */
