@@ -360,8 +360,8 @@ db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool
         r = DB_IO;
         goto fail;
     }
-    snprintf(dir, sizeof dir, "%s/tmp", bs->root);
-    db_fsync_dir(dir); /* the name that went away; losing it costs nothing but a stale file */
+    /* blobs/tmp, where the name went away, is not synced: should a crash bring the name back,
+     * it is a stale temporary file, which gc removes; an fsync per upload would buy nothing */
     memcpy(out->sha256, hex, sizeof hex);
     out->bytes = tmp->bytes;
 fail:
