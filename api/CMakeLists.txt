@@ -7,8 +7,8 @@ idmat_embed(${CMAKE_CURRENT_BINARY_DIR}/schema_embedded.c MODE blob SYMBOL api_i
 add_library(idmat_api STATIC)
 target_sources(idmat_api PRIVATE routes.c handle.c auth.c problem.c system.c util.c projects.c tokens.c upload.c images.c derive.c derive_pool.c
   json_pool.c
-  entities.c index.c
+  entities.c index.c image_check.c dataset.c dataset_import.c dataset_export.c
   ${CMAKE_CURRENT_BINARY_DIR}/openapi_embedded.c ${CMAKE_CURRENT_BINARY_DIR}/schema_embedded.c)
 target_include_directories(idmat_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_api PUBLIC idmat_flags idmat_db idmat_model idmat_imaging
-  PkgConfig::CJSON)
+  idmat_dataset PkgConfig::CJSON)

@@ -20,6 +20,7 @@
 struct db;
 struct api_derive_pool;
 struct api_json_pool;
+struct api_imports;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -70,6 +71,14 @@ struct api_ctx {
     /* Where JSON bodies of API_JSON_POOL_MIN_BYTES and more are handled (off the HTTP
      * threads, a bounded number at once); NULL: inline. */
     struct api_json_pool *json_pool;
+    /* Where PUT .../dataset runs (a pool like json_pool, of its own, so that an import of
+     * minutes does not hold a JSON worker); NULL: inline. */
+    struct api_json_pool *dataset_pool;
+    /* The imports started with ?async=1 (api_dataset.h); NULL: async refused with 503. */
+    struct api_imports *imports;
+    /* The limits of data-set archives (--max-archive-entries, -bytes, -ratio). */
+    uint64_t max_archive_entries, max_archive_bytes;
+    double max_archive_ratio;
     uint64_t max_upload_bytes; /* request body limit of streamed (image) routes */
     uint64_t max_image_pixels; /* checked from an image's header, before decoding */
     uint32_t max_image_edge;

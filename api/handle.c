@@ -19,6 +19,14 @@ api_handle(struct api_request *req, struct api_response *res)
         api_json_pool_defer(req->ctx->json_pool, req, res);
         return;
     }
+    /* an archive import decodes every image of a data set: on the dataset pool */
+    if (req->route->handler == api_dataset_put && req->ctx->dataset_pool != NULL) {
+        struct api_upload *up = req->upload;
+        req->upload = NULL; /* the job's: the server discards what is left here */
+        api_json_pool_defer_run(req->ctx->dataset_pool, req, res, api_dataset_put_run,
+                                api_dataset_upload_drop, up);
+        return;
+    }
     req->route->handler(req, res);
     if (res->status == 0)
         api_problem(res, 500, NULL, "the handler gave no answer");

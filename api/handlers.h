@@ -91,6 +91,36 @@ void api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img
 api_handler_fn api_index_get;
 api_handler_fn api_index_put;
 
+/* A validated index as db items (db_index_replace): per entity its name, canonical document
+ * without Name, references and own warnings. Storage the caller owns, zeroed before
+ * api_index_items_build and freed by api_index_items_free. */
+struct api_index_items {
+    struct db_index_item *items;
+    struct db_ref **refs;
+    struct idm_refs *idm_refs;
+    char **docs;
+    cJSON **warnings;
+    char **warning_texts;
+    size_t n;
+    size_t max_doc;       /* set by the caller: ctx->max_entity_bytes */
+    size_t too_large_len; /* of the first document beyond it */
+};
+/* Builds b from index (validated, its warnings in report); the first document over
+ * b->max_doc is named in too_large (its pointer; "" when none). False when memory is short.
+ * The items point into index: keep it until the items are used. */
+bool api_index_items_build(cJSON *index, const struct idm_report *report, struct api_index_items *b,
+                           char too_large[64]);
+void api_index_items_free(struct api_index_items *b);
+
+/* PUT .../dataset, GET .../dataset, GET .../imports/{id} (api/dataset.c). */
+api_handler_fn api_dataset_put;
+api_handler_fn api_dataset_get;
+api_handler_fn api_import_get;
+/* api_dataset_put with the body given (taken): how the dataset pool runs it. */
+struct api_upload;
+void api_dataset_put_run(void *upload, struct api_request *req, struct api_response *res);
+void api_dataset_upload_drop(void *upload);
+
 /* auth.c: fills req->caller and checks the route's access level; answers (400, 401, 403, or
  * 404 for a private project the caller may not read) and returns false when the request may
  * not go on. May set req->project, which api_request_cleanup() frees. */

@@ -203,20 +203,8 @@ issue_owner(const char *pointer, enum idm_kind *kind, size_t *index, const char 
     return false;
 }
 
-struct item_build {
-    struct db_index_item *items;
-    struct db_ref **refs;
-    struct idm_refs *idm_refs;
-    char **docs;
-    cJSON **warnings;
-    char **warning_texts;
-    size_t n;
-    size_t max_doc;       /* ctx->max_entity_bytes */
-    size_t too_large_len; /* of the first document beyond it */
-};
-
-static void
-item_build_free(struct item_build *b)
+void
+api_index_items_free(struct api_index_items *b)
 {
     for (size_t i = 0; i < b->n; i++) {
         free(b->refs[i]);
@@ -233,10 +221,11 @@ item_build_free(struct item_build *b)
     free(b->warning_texts);
 }
 
-/* Turns the validated index into db items: per entity its name, canonical document without
- * Name, references and own warnings (pointers relative to the entity). */
-static bool
-build_items(cJSON *index, const struct idm_report *report, struct item_build *b, char too_large[64])
+/* Turns the validated index into db items (see handlers.h): per entity its name, canonical document
+ * without Name, references and own warnings (pointers relative to the entity). */
+bool
+api_index_items_build(cJSON *index, const struct idm_report *report, struct api_index_items *b,
+                      char too_large[64])
 {
     size_t total = 0, first[IDM_KIND_COUNT];
     for (int k = 0; k < IDM_KIND_COUNT; k++) {
@@ -323,7 +312,7 @@ api_index_put(struct api_request *req, struct api_response *res)
     struct db_project p;
     cJSON *index = NULL;
     struct idm_report report;
-    struct item_build b = {0};
+    struct api_index_items b = {0};
     char *ext_text = NULL;
     idm_report_init(&report, 0);
     if (!api_find_project(req, res, &p)) {
@@ -361,7 +350,7 @@ api_index_put(struct api_request *req, struct api_response *res)
     }
     char too_large[64] = "";
     b.max_doc = req->ctx->max_entity_bytes;
-    if (!build_items(index, &report, &b, too_large)) {
+    if (!api_index_items_build(index, &report, &b, too_large)) {
         api_db_failure(res, DB_NOMEM);
         goto out;
     }
@@ -411,7 +400,7 @@ api_index_put(struct api_request *req, struct api_response *res)
     }
 out:
     free(ext_text);
-    item_build_free(&b);
+    api_index_items_free(&b);
     cJSON_Delete(index);
     idm_report_cleanup(&report);
     db_project_cleanup(&p);

@@ -15,6 +15,9 @@ struct json_job {
     void (*wake)(void *arg); /* set by arm when not done yet */
     void *wake_arg;
     struct json_job *next;
+    api_pool_run_fn *run; /* NULL: the route's handler */
+    void (*drop)(void *arg);
+    void *run_arg;
 };
 
 struct api_json_pool {
@@ -127,7 +130,10 @@ worker(void *arg)
         atomic_fetch_add(&pool->stats.started, 1);
         pthread_mutex_unlock(&pool->lock);
 
-        job->req->route->handler(job->req, &job->res);
+        if (job->run != NULL)
+            job->run(job->run_arg, job->req, &job->res);
+        else
+            job->req->route->handler(job->req, &job->res);
         if (job->res.status == 0)
             api_problem(&job->res, 500, NULL, "the handler gave no answer");
 
@@ -175,6 +181,8 @@ api_json_pool_free(struct api_json_pool **poolp)
         pool->head = job->next;
         pool->queued--;
         atomic_fetch_sub(&pool->stats.queued, 1);
+        if (job->drop != NULL)
+            job->drop(job->run_arg);
         api_problem(&job->res, 503, NULL, "the server is shutting down");
         api_header_add(&job->res, "Retry-After", "5");
         done_locked(pool, job);
@@ -203,6 +211,14 @@ api_json_pool_stats(struct api_json_pool *pool)
 bool
 api_json_pool_defer(struct api_json_pool *pool, struct api_request *req, struct api_response *res)
 {
+    return api_json_pool_defer_run(pool, req, res, NULL, NULL, NULL);
+}
+
+bool
+api_json_pool_defer_run(struct api_json_pool *pool, struct api_request *req,
+                        struct api_response *res, api_pool_run_fn *run, void (*drop)(void *),
+                        void *arg)
+{
     struct json_job *job = calloc(1, sizeof *job);
     pthread_mutex_lock(&pool->lock);
     bool full = pool->stopping || pool->queued >= pool->capacity;
@@ -210,6 +226,9 @@ api_json_pool_defer(struct api_json_pool *pool, struct api_request *req, struct 
         job->base = (struct api_deferred){job_arm, job_finish, job_release};
         job->pool = pool;
         job->req = req;
+        job->run = run;
+        job->drop = drop;
+        job->run_arg = arg;
         job->res.request_id = res->request_id;
         job->res.instance = res->instance;
         job->res.fd = -1;
@@ -229,6 +248,8 @@ api_json_pool_defer(struct api_json_pool *pool, struct api_request *req, struct 
     pthread_mutex_unlock(&pool->lock);
     if (job == NULL || full) {
         free(job);
+        if (drop != NULL)
+            drop(arg);
         api_problem(res, 503, NULL,
                     full ? "every worker parsing large JSON bodies is busy and the queue is full; "
                            "try again"

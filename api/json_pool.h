@@ -49,4 +49,13 @@ struct api_json_pool_stats *api_json_pool_stats(struct api_json_pool *pool);
 bool api_json_pool_defer(struct api_json_pool *pool, struct api_request *req,
                          struct api_response *res);
 
+/* A job of its own instead of the route's handler: run(arg, req, res) on a worker. When the
+ * job never runs (the server stops first, or it is refused here), drop(arg) is called instead
+ * (may be NULL), so that what arg owns (a streamed body) is freed. Used for PUT .../dataset,
+ * whose body the server would discard once api_handle() returned. */
+typedef void api_pool_run_fn(void *arg, struct api_request *req, struct api_response *res);
+bool api_json_pool_defer_run(struct api_json_pool *pool, struct api_request *req,
+                             struct api_response *res, api_pool_run_fn *run, void (*drop)(void *),
+                             void *arg);
+
 #endif

@@ -92,4 +92,15 @@ enum db_result db_hash_fd(int fd, struct db_sha256 *hash, uint64_t *bytes, int *
  * caller's write transaction on w. */
 enum db_result db_blob_row_insert(sqlite3 *w, const struct db_blob *blob);
 
+/* db_index_replace inside the caller's write transaction on w (db_write_begin): the caller
+ * commits or rolls back. Fills *changes (may be NULL). */
+struct db_index_item;
+struct db_conflict;
+struct db_index_changes;
+enum db_result db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id,
+                                   int64_t if_revision, const char *extensions,
+                                   const struct db_index_item *items, size_t n_items,
+                                   struct db_conflict *conflict, int64_t *new_revision,
+                                   struct db_index_changes *changes);
+
 #endif

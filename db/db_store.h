@@ -190,6 +190,12 @@ struct db_index_item {
  * extensions: the index's root Extensions (JSON text) or NULL for none.
  * *new_revision: the project's revision afterwards.
  */
+/* What a whole-project replacement changed (db_index_replace_in, db_dataset_commit). */
+struct db_index_changes {
+    size_t created, updated, unchanged, deleted;
+    bool extensions_changed;
+};
+
 enum db_result db_index_replace(struct db *db, int64_t project_id, int64_t if_revision,
                                 const char *extensions, const struct db_index_item *items,
                                 size_t n_items, struct db_conflict *conflict,

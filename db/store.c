@@ -864,15 +864,14 @@ project_revision(sqlite3 *w, int64_t project_id, int64_t *revision)
 }
 
 enum db_result
-db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const char *extensions,
-                 const struct db_index_item *items, size_t n_items, struct db_conflict *conflict,
-                 int64_t *new_revision)
+db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_revision,
+                    const char *extensions, const struct db_index_item *items, size_t n_items,
+                    struct db_conflict *conflict, int64_t *new_revision,
+                    struct db_index_changes *changes)
 {
     memset(conflict, 0, sizeof *conflict);
-    enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
-    if (w == NULL)
-        return r;
+    struct db_index_changes ch = {0};
+    enum db_result r = DB_OK;
     struct named *old = NULL, *fresh = calloc(n_items ? n_items : 1, sizeof *fresh);
     size_t n_old = 0;
     char **old_names = NULL;
@@ -911,6 +910,19 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     *new_revision = rev;
     if (r == DB_OK) {
         sqlite3_stmt *st = NULL;
+        r = prepare(w, "SELECT extensions IS ?2 FROM projects WHERE id = ?1", &st);
+        if (r == DB_OK) {
+            sqlite3_bind_int64(st, 1, project_id);
+            if (extensions != NULL)
+                sqlite3_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
+            int rc = sqlite3_step(st);
+            r = db_row_result(rc);
+            ch.extensions_changed = r == DB_OK && sqlite3_column_int(st, 0) == 0;
+        }
+        db_finish(st);
+    }
+    if (r == DB_OK) {
+        sqlite3_stmt *st = NULL;
         r = prepare(w, "UPDATE projects SET extensions = ?2 WHERE id = ?1", &st);
         if (r == DB_OK) {
             sqlite3_bind_int64(st, 1, project_id);
@@ -937,8 +949,11 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
         o->keep = true;
         fresh[i].id = o->id;
         const char *warn = it->warnings ? it->warnings : "[]";
-        if (strcmp(o->doc, it->doc) == 0 && strcmp(o->warnings, warn) == 0)
+        if (strcmp(o->doc, it->doc) == 0 && strcmp(o->warnings, warn) == 0) {
+            ch.unchanged++;
             continue;
+        }
+        ch.updated++;
         sqlite3_reset(upd);
         sqlite3_bind_int64(upd, 1, o->id);
         sqlite3_bind_text(upd, 2, it->doc, -1, SQLITE_STATIC);
@@ -951,6 +966,7 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     for (size_t i = 0; r == DB_OK && i < n_old; i++) {
         if (old[i].keep)
             continue;
+        ch.deleted++;
         sqlite3_reset(del);
         sqlite3_bind_int64(del, 1, old[i].id);
         r = db_result_of(sqlite3_step(del));
@@ -960,6 +976,7 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
         if (fresh[i].id != 0)
             continue;
         const struct db_index_item *it = &items[i];
+        ch.created++;
         sqlite3_reset(ins);
         sqlite3_bind_int64(ins, 1, project_id);
         sqlite3_bind_text(ins, 2, db_kind_name(it->kind), -1, SQLITE_STATIC);
@@ -1014,5 +1031,23 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
     free(old);
     free(old_names);
     free(fresh);
+    if (changes != NULL)
+        *changes = ch;
+    return r;
+}
+
+enum db_result
+db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const char *extensions,
+                 const struct db_index_item *items, size_t n_items, struct db_conflict *conflict,
+                 int64_t *new_revision)
+{
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL) {
+        memset(conflict, 0, sizeof *conflict);
+        return r;
+    }
+    r = db_index_replace_in(db, w, project_id, if_revision, extensions, items, n_items, conflict,
+                            new_revision, NULL);
     return db_write_end(db, w, r);
 }

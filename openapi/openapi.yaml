@@ -128,6 +128,8 @@ tags:
     description: Mappings (R-MAP).
   - name: textures
     description: Textures (R-TEX).
+  - name: datasets
+    description: Whole data sets as archives (index JSON + `.tex` folders), in and out.
   - name: tokens
     description: Bearer tokens, for administrators.
 paths:
@@ -1000,6 +1002,214 @@ paths:
           $ref: '#/components/responses/Options'
         '400':
           $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /v1/projects/{project}/dataset:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+    get:
+      tags: [datasets]
+      operationId: getDataset
+      summary: Download the whole project as a data-set zip
+      description: |
+        `curl -o acme.zip …/v1/projects/acme/dataset`. A zip of `index.json` (the index as GET
+        …/index gives it) and `<Texture>.tex/<file>` for every stored image, in the layout PUT
+        …/dataset takes: export, import into another project and export again gives the same
+        index and the same image bytes. Streamed (chunked) as it is written, one entry at a
+        time; every entry carries the same time, so one data set gives the same bytes. `res`
+        and `format` choose which stored images go in. Derivatives (sizes or formats never
+        uploaded) are not included in this version.
+      security:
+        - {}
+        - bearerAuth: [read]
+      parameters:
+        - name: res
+          in: query
+          description: Comma-separated resolutions to include (low, std, high); all when absent.
+          schema:
+            type: string
+            examples: ['std,high']
+        - name: format
+          in: query
+          description: Comma-separated formats to include (jpg, png, webp); all when absent.
+          schema:
+            type: string
+            examples: [jpg]
+      responses:
+        '200':
+          description: The data set as a zip.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Content-Disposition:
+              description: '`attachment; filename="<project>.zip"`'
+              schema:
+                type: string
+          content:
+            application/zip:
+              schema:
+                type: string
+                contentMediaType: application/zip
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    put:
+      tags: [datasets]
+      operationId: putDataset
+      summary: Import a whole data set from an archive
+      description: |
+        `curl -T acme.zip -H "Authorization: Bearer …" …/v1/projects/acme/dataset`. The body is a
+        zip (read through its central directory), a tar or a gzip-compressed tar, at most
+        `--max-upload-bytes`, streamed to a temporary file in the data directory. It holds one
+        index JSON at its root (any `*.json`; R-API-ARCHIVE-INDEX) and
+        `<Name>.tex/<map>_<res>.<ext>` files; one folder wrapping everything is accepted. An
+        OpenConfiguration document (`materials`) is converted into an index, every conversion a
+        warning. Hostile archives (links, `..`, absolute paths, devices, duplicate names, more
+        than `--max-archive-entries` entries, more than `--max-archive-bytes` expanded (413),
+        an expansion ratio over `--max-archive-ratio`) are refused from their headers, before
+        anything is written.
+
+        All or nothing: the index is validated as PUT …/index validates it, every `.tex` folder
+        must name a Texture of it, every file name must be the spec's, and every image is
+        checked as an upload is; on any error nothing changes and every problem is listed with
+        its archive `entry` and rule id. An image whose SHA-256 equals the stored one is not
+        decoded again; sending the same archive again changes nothing, not even a revision.
+        `?async=1` answers 202 at once, with the import's progress at the Location.
+      security:
+        - bearerAuth: [write]
+      parameters:
+        - name: mode
+          in: query
+          description: |
+            `replace` (default): the project becomes exactly the data set. `merge`: the data
+            set's entities and images are created or replaced, the project's others kept.
+          schema:
+            type: string
+            enum: [replace, merge]
+        - name: async
+          in: query
+          description: '`1`: answer 202 at once; GET the Location for progress and the report.'
+          schema:
+            type: string
+            enum: ['0', '1']
+      requestBody:
+        required: true
+        content:
+          application/zip:
+            schema:
+              type: string
+              contentMediaType: application/zip
+          application/x-tar:
+            schema:
+              type: string
+              contentMediaType: application/x-tar
+          application/gzip:
+            schema:
+              type: string
+              contentMediaType: application/gzip
+          application/octet-stream:
+            schema:
+              type: string
+              contentMediaType: application/octet-stream
+      responses:
+        '200':
+          description: The data set was imported; the report.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/DatasetReport'
+        '202':
+          description: The import was queued (`?async=1`); Location is its progress record.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            Location:
+              $ref: '#/components/headers/Location'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImportRecord'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '409':
+          $ref: '#/components/responses/NameTaken'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '415':
+          $ref: '#/components/responses/UnsupportedMediaType'
+        '422':
+          $ref: '#/components/responses/DatasetInvalid'
+        '500':
+          $ref: '#/components/responses/DatasetFailed'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+        '507':
+          $ref: '#/components/responses/InsufficientStorage'
+  /v1/projects/{project}/imports/{id}:
+    parameters:
+      - $ref: '#/components/parameters/Project'
+      - name: id
+        in: path
+        required: true
+        description: The import's id, from the Location of PUT …/dataset?async=1.
+        schema:
+          type: string
+    get:
+      tags: [datasets]
+      operationId: getImport
+      summary: The progress and outcome of an asynchronous import
+      description: |
+        `state` is queued, running, done (with `report`) or failed (with `problem`);
+        `processed` of `total` archive entries are done. The server keeps the last 100
+        imports in memory: after a restart the id is unknown (404), and an import the restart
+        cut short changed nothing.
+      security:
+        - {}
+        - bearerAuth: [read]
+      responses:
+        '200':
+          description: The import's record.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/json:
+              schema:
+                $ref: '#/components/schemas/ImportRecord'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '403':
+          $ref: '#/components/responses/Forbidden'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
@@ -3111,8 +3321,11 @@ components:
     ProblemError:
       type: object
       required: [rule, message]
-      description: One fault; exactly one of pointer, header, query, path, method says where.
+      description: One fault; exactly one of pointer, header, query, path, method says where (an archive's fault also names its `entry`, with a `pointer` into the index JSON where there is one).
       properties:
+        entry:
+          type: string
+          description: The archive entry at fault ("" for the archive as a whole).
         rule:
           type: string
           examples: [R-PAR-1, R-API-BODY-SIZE]
@@ -3493,6 +3706,105 @@ components:
             $ref: '#/components/schemas/Image'
         next:
           $ref: '#/components/schemas/Next'
+    DatasetCounts:
+      type: object
+      required: [created, replaced, unchanged, deleted]
+      properties:
+        created: {type: integer, minimum: 0}
+        replaced: {type: integer, minimum: 0}
+        unchanged: {type: integer, minimum: 0, description: 'Same document (entities) or the same SHA-256 (images): not rewritten, revision kept.'}
+        deleted: {type: integer, minimum: 0, description: Replace mode only.}
+    DatasetWarning:
+      type: object
+      required: [entry, rule, message]
+      properties:
+        entry:
+          type: string
+          description: The archive entry (the index JSON, or an image file).
+        entity:
+          type: string
+          description: The entity the warning is about.
+        pointer:
+          type: string
+          description: RFC 6901 pointer into the index JSON (or the OpenConfiguration source).
+        rule:
+          type: string
+        message:
+          type: string
+    DatasetReport:
+      type: object
+      required: [project, mode, form, revision, changed, entities, images, entries, warnings, seconds]
+      properties:
+        project:
+          $ref: './material-index.schema.json#/$defs/Name'
+        mode:
+          type: string
+          enum: [replace, merge]
+        form:
+          type: string
+          enum: [index, openconfiguration]
+          description: What the archive's JSON was; an OpenConfiguration document was converted.
+        revision:
+          type: integer
+          minimum: 1
+        changed:
+          type: boolean
+          description: False when the data set was already the project's (nothing was written).
+        entities:
+          $ref: '#/components/schemas/DatasetCounts'
+        images:
+          $ref: '#/components/schemas/DatasetCounts'
+        entries:
+          type: integer
+          minimum: 0
+          description: Files in the archive.
+        warnings:
+          type: array
+          items:
+            $ref: '#/components/schemas/DatasetWarning'
+        seconds:
+          type: number
+          minimum: 0
+          description: Time the import took.
+    ImportRecord:
+      type: object
+      required: [id, project, mode, state, processed, total, links]
+      properties:
+        id:
+          type: string
+        project:
+          $ref: './material-index.schema.json#/$defs/Name'
+        mode:
+          type: string
+          enum: [replace, merge]
+        state:
+          type: string
+          enum: [queued, running, done, failed]
+        processed:
+          type: integer
+          minimum: 0
+        total:
+          type: integer
+          minimum: 0
+          description: Archive entries; 0 until the archive's headers were read.
+        report:
+          $ref: '#/components/schemas/DatasetReport'
+        problem:
+          type: object
+          description: 'state failed: the status, detail and errors a synchronous import would have answered.'
+          properties:
+            status: {type: integer}
+            detail: {type: string}
+            rule: {type: string}
+            errors:
+              type: array
+              items:
+                $ref: '#/components/schemas/ProblemError'
+        links:
+          type: object
+          required: [self]
+          properties:
+            self: {type: string}
     IndexResult:
       type: object
       required: [project, revision, counts, warnings]
@@ -3958,6 +4270,34 @@ components:
         application/problem+json:
           schema:
             $ref: '#/components/schemas/ImageProblem'
+    DatasetInvalid:
+      description: |
+        The archive or the data set breaks rules: `errors` lists every problem with its
+        archive `entry` and rule id (R-API-ARCHIVE-*, the index rules with a `pointer`, the
+        image rules); `warnings` the should-rules found. Nothing was changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            allOf:
+              - $ref: '#/components/schemas/Problem'
+              - type: object
+                properties:
+                  warnings:
+                    type: array
+                    items:
+                      $ref: '#/components/schemas/DatasetWarning'
+    DatasetFailed:
+      description: The server could not read or check the archive (not the archive's fault); nothing was changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
     Unavailable:
       description: The service cannot answer now (database busy or unreachable, out of memory); try again after Retry-After.
       headers:

@@ -8,6 +8,7 @@
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
+#include "api_dataset.h"
 #include "json_pool.h"
 #include "srv_config.h"
 #include "srv_gc.h"
@@ -126,6 +127,8 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
 
 struct workers {
     struct api_json_pool *json;
+    struct api_json_pool *dataset; /* PUT .../dataset */
+    struct api_imports *imports;   /* ?async=1 */
     struct api_derive_pool *derive;
 };
 
@@ -135,6 +138,8 @@ static void
 stop_workers(void *arg)
 {
     struct workers *w = arg;
+    api_imports_free(&w->imports);
+    api_json_pool_free(&w->dataset);
     api_json_pool_free(&w->json);
     api_derive_pool_free(&w->derive);
 }
@@ -225,8 +230,23 @@ srv_cmd_serve(int argc, char **argv)
         db_close(&db);
         return 2;
     }
+    /* one archive imported at a time (each checks its images on two threads), a few waiting */
+    workers.dataset = api_json_pool_new(1, 8);
+    workers.imports = api_imports_new(1, 8);
+    if (workers.dataset == NULL || workers.imports == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
+        stop_workers(&workers);
+        api_slots_free(&decode_slots);
+        db_close(&db);
+        return 2;
+    }
     struct api_ctx ctx = {
         .json_pool = workers.json,
+        .dataset_pool = workers.dataset,
+        .imports = workers.imports,
+        .max_archive_entries = (uint64_t)cfg.max_archive_entries,
+        .max_archive_bytes = (uint64_t)cfg.max_archive_bytes,
+        .max_archive_ratio = (double)cfg.max_archive_ratio,
         .max_json_nodes = (size_t)cfg.max_json_nodes,
         .max_entity_bytes = (size_t)cfg.max_entity_bytes,
         .decode_slots = decode_slots,
@@ -254,8 +274,7 @@ srv_cmd_serve(int argc, char **argv)
     struct srv_http *http = NULL;
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
-        api_json_pool_free(&workers.json);
-        api_derive_pool_free(&pool);
+        stop_workers(&workers);
         api_slots_free(&decode_slots);
         db_close(&db);
         return 2;

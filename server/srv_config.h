@@ -41,6 +41,8 @@ struct srv_config {
     long max_parses;        /* large JSON bodies handled at once; 0 = one per core */
     long parse_queue;       /* large JSON bodies that may wait; more get 503 */
     long max_upload_bytes;  /* image uploads (413 beyond, before the body is read) */
+    /* data-set archives (PUT .../dataset): entries, expanded bytes, expansion ratio */
+    long max_archive_entries, max_archive_bytes, max_archive_ratio;
     long max_image_pixels;
     long max_image_edge;
     int icc_mode;          /* 0 strip, 1 convert, 2 reject */

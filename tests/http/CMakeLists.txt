@@ -162,3 +162,16 @@ target_compile_options(test_http_hostile_images PRIVATE -Wno-missing-field-initi
 # bytes as trees; each case bounds the daemon's peak RSS by its body or answer size.
 idmat_http_test(test_http_hostile_json SOURCES test_hostile_json.c LABELS hostile)
 target_link_libraries(test_http_hostile_json PRIVATE idmat_test_fixtures)
+
+# Whole data sets (PUT/GET .../dataset, imports): report, re-import, atomicity, replace and
+# merge, export round trip; the hostile archives apart (label hostile). Archives built with
+# libarchive's writer, images made by gen.c.
+pkg_check_modules(LIBARCHIVE_HTTP REQUIRED IMPORTED_TARGET libarchive>=3.6)
+foreach(t dataset dataset_hostile)
+  idmat_http_test(test_http_${t} SOURCES test_${t}.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+  target_include_directories(test_http_${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+  target_link_libraries(test_http_${t} PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+    PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP)
+  target_compile_options(test_http_${t} PRIVATE -Wno-missing-field-initializers)
+endforeach()
+set_tests_properties(test_http_dataset_hostile PROPERTIES LABELS "http;hostile")

@@ -132,6 +132,11 @@ static const unsigned char put_png[] = {
      OP_PLAIN, WRITE(200)},                                                                       \
     {"GET",   "/v1/projects/" proj "/index",   NULL, NULL, OP_PLAIN, READ(200)},                 \
     {"PUT",   "/v1/projects/" proj "/index",   "INDEX-" proj, JSON, OP_PLAIN, WRITE(200)},       \
+    {"GET",   "/v1/projects/" proj "/dataset", NULL, NULL, OP_PLAIN, READ(200)},                 \
+    {"PUT",   "/v1/projects/" proj "/dataset", "DATASET-" proj, "application/zip", OP_PLAIN,    \
+     WRITE(200)},                                                                                 \
+    /* no import of that id: 404 where the project may be read, the denial otherwise */        \
+    {"GET",   "/v1/projects/" proj "/imports/1", NULL, NULL, OP_PLAIN, READ(404)},               \
     ENTITY_ROWS(proj, "materials", "Mat", MAT_DOC, "{\"Shininess\":2}", READ, WRITE),            \
     ENTITY_ROWS(proj, "metamaterials", "Meta", META_DOC, "{\"Overlay\":true}", READ, WRITE),     \
     ENTITY_ROWS(proj, "mappings", "Map", MAP_DOC, "{\"Rotation\":45}", READ, WRITE),             \
@@ -444,6 +449,15 @@ run_cell(const struct row *row, enum tok t)
     if (body != NULL && strncmp(body, "INDEX-", 6) == 0) {
         body = index_body[body[6] == 'A' ? 0 : 1];
         body_len = strlen(body);
+    } else if (body != NULL && strncmp(body, "DATASET-", 8) == 0) {
+        /* the project's own data set as it is now: an import of it changes nothing */
+        static struct th_response zip;
+        th_response_free(&zip);
+        snprintf(probe, sizeof probe, "/v1/projects/%c/dataset", body[8]);
+        assert_int_equal(th_request_as(&server, admin, "GET", probe, NULL, NULL, 0, &zip), 0);
+        assert_int_equal(zip.status, 200);
+        body = zip.body;
+        body_len = zip.body_len;
     } else if (body != NULL && strcmp(body, PNG) == 0) {
         body = (const char *)put_png;
         body_len = sizeof put_png;
@@ -586,14 +600,16 @@ row_pattern(const struct row *row, char *out, size_t n, char *proj)
         *proj = p[0];
         char rest[200];
         snprintf(rest, sizeof rest, "%.180s", path + 14);
-        /* /kind/Name[/images/file]: the parameters {name} and {file} */
+        /* /kind/Name[/images/file]: the parameters {name} and {file}; /imports/{id} */
         char pattern[200] = "";
         int seg = 0;
         for (char *save = NULL, *t = strtok_r(rest, "/", &save); t != NULL;
              t = strtok_r(NULL, "/", &save), seg++) {
             size_t used = strlen(pattern);
+            bool import = seg == 1 && strncmp(path + 14, "/imports/", 9) == 0;
             snprintf(pattern + used, sizeof pattern - used, "/%.60s",
-                     seg == 1   ? "{name}"
+                     import     ? "{id}"
+                     : seg == 1 ? "{name}"
                      : seg == 3 ? "{file}"
                                 : t);
         }
