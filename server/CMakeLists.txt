@@ -5,6 +5,8 @@ target_sources(idmat_server PRIVATE config.c log.c http.c serve.c healthcheck.c 
 target_sources(idmat_server PRIVATE derive_cmd.c)
 # `idmatd gc` and `idmatd check`, and the periodic gc of `idmatd serve` (srv_gc.h).
 target_sources(idmat_server PRIVATE gc_cmd.c check_cmd.c)
+# `idmatd import` and `idmatd export`: whole data sets offline (api/api_dataset.h).
+target_sources(idmat_server PRIVATE dataset_cmd.c)
 target_include_directories(idmat_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(idmat_server PRIVATE IDMAT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(idmat_server PUBLIC idmat_flags idmat_api PkgConfig::MHD Threads::Threads)

@@ -21,6 +21,8 @@ static const struct command commands[] = {
     {"gc", srv_cmd_gc, "remove unreferenced blobs and stale temporary files (idmatd gc --help)"},
     {"check", srv_cmd_check, "verify the database and every blob; exit 1 on any fault"},
     {"derive", srv_cmd_derive, "make one texture derivative from a file (idmatd derive --help)"},
+    {"import", srv_cmd_import, "import a data-set archive into a project (idmatd import --help)"},
+    {"export", srv_cmd_export, "write a project as a data-set zip (idmatd export --help)"},
 };
 
 static void

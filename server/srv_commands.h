@@ -12,5 +12,7 @@ int srv_cmd_token(int argc, char **argv);
 int srv_cmd_gc(int argc, char **argv);
 int srv_cmd_check(int argc, char **argv);
 int srv_cmd_derive(int argc, char **argv);
+int srv_cmd_import(int argc, char **argv);
+int srv_cmd_export(int argc, char **argv);
 
 #endif

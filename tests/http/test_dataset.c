@@ -310,6 +310,72 @@ test_export_round_trip(void **state)
     th_response_free(&e1);
 }
 
+static void
+run_ok(const char *const *args, int want, const char *says)
+{
+    char *out = NULL;
+    int rc = th_run(args, &out);
+    if (rc != want || (says != NULL && (out == NULL || strstr(out, says) == NULL)))
+        fail_msg("idmatd %s: exit %d (want %d):\n%s", args[0], rc, want, out ? out : "");
+    free(out);
+}
+
+static void
+write_file(const char *path, const struct gen_buf *b)
+{
+    FILE *f = fopen(path, "wb");
+    assert_non_null(f);
+    assert_int_equal(fwrite(b->data, 1, b->len, f), b->len);
+    assert_int_equal(fclose(f), 0);
+}
+
+/* idmatd import / export offline: the same data set as over HTTP, and the round trip. */
+static void
+test_cli_import_export(void **state)
+{
+    (void)state;
+    char dir[] = "/tmp/idmat_ds_cli_XXXXXX";
+    assert_non_null(mkdtemp(dir));
+    struct th_server s;
+    th_server_start(&s, dir, NULL); /* makes the database */
+    assert_int_equal(th_server_stop(&s), 0);
+    char zip[300], out[300], bad[300];
+    snprintf(zip, sizeof zip, "%s/in.zip", dir);
+    snprintf(out, sizeof out, "%s/out.zip", dir);
+    snprintf(bad, sizeof bad, "%s/bad.zip", dir);
+    struct gen_buf b;
+    dataset(&b, DU_ZIP, 3, NULL, 0);
+    write_file(zip, &b);
+    gen_buf_free(&b);
+    dataset(&b, DU_ZIP, 3, NULL, -100);
+    write_file(bad, &b);
+    gen_buf_free(&b);
+    const char *const imp[] = {"import", "--data-dir", dir, "--project", "cli", zip, NULL};
+    run_ok(imp, 0, "\"created\":\t6");
+    const char *const exp[] = {"export", "--data-dir", dir, "--project", "cli", out, NULL};
+    run_ok(exp, 0, NULL);
+    const char *const imp2[] = {"import", "--data-dir", dir, "--project", "cli2", out, NULL};
+    run_ok(imp2, 0, NULL);
+    const char *const imp_bad[] = {"import", "--data-dir", dir, "--project", "cli",
+                                   "--mode", "merge",      bad, NULL};
+    run_ok(imp_bad, 1, "T2.tex/diffuse_std.jpg");
+    const char *const usage[] = {"import", "--data-dir", dir, zip, NULL};
+    run_ok(usage, 2, NULL);
+    const char *const check[] = {"check", "--data-dir", dir, NULL};
+    run_ok(check, 0, NULL);
+
+    th_server_start(&s, dir, NULL);
+    char *a = du_snapshot(&s, "cli"), *c = du_snapshot(&s, "cli2");
+    assert_string_equal(a, c);
+    free(a);
+    free(c);
+    assert_int_equal(th_server_stop(&s), 0);
+    th_server_cleanup(&s);
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+    assert_int_equal(system(cmd), 0);
+}
+
 int
 main(void)
 {
@@ -320,6 +386,7 @@ main(void)
         cmocka_unit_test(test_replace_and_merge),
         cmocka_unit_test(test_dataset_faults_listed),
         cmocka_unit_test(test_export_round_trip),
+        cmocka_unit_test(test_cli_import_export),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
