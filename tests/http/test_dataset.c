@@ -310,6 +310,64 @@ test_export_round_trip(void **state)
     th_response_free(&e1);
 }
 
+static bool
+has_warning(const cJSON *rep, const char *rule, const char *needle)
+{
+    const cJSON *w;
+    cJSON_ArrayForEach(w, cJSON_GetObjectItemCaseSensitive(rep, "warnings"))
+    {
+        const char *r = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(w, "rule"));
+        const char *m = cJSON_GetStringValue(cJSON_GetObjectItemCaseSensitive(w, "message"));
+        if (r && strcmp(r, rule) == 0 && (needle == NULL || (m && strstr(m, needle))))
+            return true;
+    }
+    return false;
+}
+
+/* An OpenConfiguration document with its maps: converted, every conversion a warning. */
+static void
+test_openconfiguration(void **state)
+{
+    (void)state;
+    project("oc");
+    struct du_archive z;
+    du_open(&z, DU_ZIP);
+    du_text(&z, "scene.json",
+            "{\"materials\":{\"IG.Beds.Eiche\":{\"ig\":{\"diffuse\":{\"color\":{\"red\":0.5,"
+            "\"green\":0.4,\"blue\":0.3},\"map\":{\"mapFormat\":\"jpeg\",\"map\":"
+            "\"IG/Beds/Eiche.tex/standard.jpeg\"}},\"shininess\":0.0}},"
+            "\"Stoff wei\u00df\":{\"ig\":{\"diffuse\":{\"color\":{\"red\":0.9,\"green\":0.9,"
+            "\"blue\":0.9}}}}}}");
+    struct gen_buf jpg;
+    du_jpeg(&jpg, 256, 256, 0);
+    du_file(&z, "IG/Beds/Eiche.tex/standard.jpeg", jpg.data, jpg.len);
+    gen_buf_free(&jpg);
+    struct gen_buf zip;
+    du_close(&z, &zip);
+    struct th_response r;
+    du_put(&server, "oc", "", &zip, &r);
+    if (r.status != 200)
+        fail_msg("OpenConfiguration import: %ld %s", r.status, r.body);
+    cJSON *rep = th_json(&r);
+    th_response_free(&r);
+    assert_string_equal(cJSON_GetStringValue(obj(rep, "form")), "openconfiguration");
+    assert_true(has_warning(rep, "R-NAME-1", "IG_Beds_Eiche"));
+    assert_true(has_warning(rep, "R-NAME-1", "Stoff_weiss"));
+    assert_true(has_warning(rep, "R-TEX-5", "diffuse_std.jpg"));
+    assert_int_equal((int)du_num(obj(rep, "images"), "created"), 1);
+    cJSON_Delete(rep);
+    du_get(&server, "/v1/projects/oc/materials/IG_Beds_Eiche", &r);
+    cJSON *m = th_json(&r);
+    th_response_free(&r);
+    assert_string_equal(cJSON_GetStringValue(obj(obj(m, "document"), "DiffuseMap")), "Eiche");
+    cJSON_Delete(m);
+    du_get(&server, "/v1/projects/oc/materials/Stoff_weiss", &r);
+    th_response_free(&r);
+    du_get(&server, "/v1/projects/oc/textures/Eiche/images/diffuse_std.jpg", &r);
+    th_response_free(&r);
+    gen_buf_free(&zip);
+}
+
 static void
 run_ok(const char *const *args, int want, const char *says)
 {
@@ -387,6 +445,7 @@ main(void)
         cmocka_unit_test(test_dataset_faults_listed),
         cmocka_unit_test(test_export_round_trip),
         cmocka_unit_test(test_cli_import_export),
+        cmocka_unit_test(test_openconfiguration),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
