@@ -285,7 +285,8 @@ image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
         return DS_EACH_STOP;
     ssize_t idx = im->item_of[e->ordinal];
     if (idx < 0) {
-        progress_add(im, 1);
+        if (e->kind != DS_ENTRY_INDEX) /* counted when it was read */
+            progress_add(im, 1);
         return DS_EACH_NEXT;
     }
     struct item *it = &im->items[idx];
