@@ -41,11 +41,13 @@ struct api_image_outcome {
  * Runs the sequence on the file in tmp (complete and hashed), named name as sent (sent: the
  * name as the client spelt it, NULL when it was the spec's). The temporary file is consumed on
  * every path: committed as the blob, or discarded. Takes a decode slot of ctx for the decode
- * (waiting up to slot_wait_ms). Fills *out (api_image_outcome_cleanup frees it).
+ * (waiting up to slot_wait_ms). unsynced: the blob is placed with db_blob_commit_unsynced (the
+ * caller runs db_blob_sync before any row names it), for many images at once. Fills *out
+ * (api_image_outcome_cleanup frees it).
  */
 void api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
                             const struct img_name *name, const char *sent, long slot_wait_ms,
-                            struct api_image_outcome *out);
+                            bool unsynced, struct api_image_outcome *out);
 
 void api_image_outcome_cleanup(struct api_image_outcome *out);
 

@@ -3,6 +3,7 @@
 
 #include "api_image_check.h"
 #include "db_dataset.h"
+#include "db_sha256.h"
 #include "handlers.h"
 #include "idm_index.h"
 #include "idm_json.h"
@@ -224,7 +225,8 @@ check_item(struct import *im, size_t i)
     img_name_print(&spelt, stored_name, sizeof stored_name);
     snprintf(sent_buf, sizeof sent_buf, "%s", it->sent);
     api_image_check_commit(im->ctx, &im->tmps[i], &it->name,
-                           strcmp(sent_buf, stored_name) != 0 ? sent_buf : NULL, 600000, &it->out);
+                           strcmp(sent_buf, stored_name) != 0 ? sent_buf : NULL, 600000, true,
+                           &it->out);
     it->state = IT_DONE;
     const struct api_image_outcome *o = &it->out;
     if (o->verdict == API_IMAGE_FAILED) {
@@ -277,6 +279,27 @@ tmp_sink(void *ctx, const void *data, size_t len)
     return db_blob_tmp_write(ctx, data, len) == DB_OK;
 }
 
+/* An entry read into memory and hashed, to find out without writing it whether it is the
+ * stored file (a re-import writes nothing to disk for an unchanged image). */
+#define SAME_MAX (16u << 20) /* entries larger than this go to a temporary file at once */
+struct mem_sink {
+    struct db_sha256 hash;
+    unsigned char *data;
+    size_t len, cap;
+};
+
+static bool
+mem_sink(void *ctx, const void *data, size_t len)
+{
+    struct mem_sink *m = ctx;
+    if (m->len + len > m->cap)
+        return false;
+    memcpy(m->data + m->len, data, len);
+    m->len += len;
+    db_sha256_update(&m->hash, data, len);
+    return true;
+}
+
 static enum ds_each
 image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
 {
@@ -291,11 +314,44 @@ image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
     }
     struct item *it = &im->items[idx];
     struct db_blob_tmp *tmp = &im->tmps[idx];
+    struct mem_sink mem = {0};
+    if (it->stored != NULL && it->stored->bytes == e->size && e->size <= SAME_MAX) {
+        mem.cap = (size_t)e->size;
+        mem.data = malloc(mem.cap ? mem.cap : 1);
+        if (mem.data == NULL) {
+            fail(im, 503, "out of memory");
+            return DS_EACH_STOP;
+        }
+        db_sha256_init(&mem.hash);
+        enum ds_result dr = ds_reader_data(r, mem_sink, &mem);
+        unsigned char digest[32];
+        char hex[DB_SHA256_HEX_LEN + 1];
+        db_sha256_final(&mem.hash, digest);
+        db_sha256_hex(digest, hex);
+        if (dr == DS_OK && mem.len == e->size && strcmp(hex, it->stored->sha256) == 0) {
+            free(mem.data); /* the same file: not decoded again, not written */
+            it->state = IT_UNCHANGED;
+            progress_add(im, 1);
+            return DS_EACH_NEXT;
+        }
+        if (dr != DS_OK) {
+            free(mem.data);
+            return DS_EACH_NEXT; /* DS_REFUSED: listed, the pass ends refused */
+        }
+    }
     if (db_blob_tmp_open(im->ctx->db, tmp) != DB_OK) {
+        free(mem.data);
         fail(im, 507, "cannot store a temporary file in the data directory");
         return DS_EACH_STOP;
     }
-    enum ds_result dr = ds_reader_data(r, tmp_sink, tmp);
+    enum ds_result dr = DS_OK;
+    if (mem.data != NULL) { /* read already: another file than the stored one */
+        if (db_blob_tmp_write(tmp, mem.data, mem.len) != DB_OK)
+            dr = DS_SINK;
+        free(mem.data);
+    } else {
+        dr = ds_reader_data(r, tmp_sink, tmp);
+    }
     if (dr != DS_OK) {
         db_blob_tmp_discard(tmp);
         if (dr == DS_SINK)
@@ -780,7 +836,14 @@ answer:
         goto out;
     }
 
-    /* 4. one transaction */
+    /* 4. the new blobs made durable at once, then one transaction */
+    dbr = db_blob_sync(ctx->db);
+    if (dbr != DB_OK) {
+        out->status = 507;
+        snprintf(out->detail, sizeof out->detail,
+                 "the images could not be made durable; nothing was changed");
+        goto out;
+    }
     dimages = calloc(im.n_items ? im.n_items : 1, sizeof *dimages);
     if (dimages == NULL) {
         out->status = 503;

@@ -106,7 +106,7 @@ refused(struct api_image_outcome *out, enum img_result r, const struct api_ctx *
 void
 api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
                        const struct img_name *name, const char *sent, long slot_wait_ms,
-                       struct api_image_outcome *out)
+                       bool unsynced, struct api_image_outcome *out)
 {
     memset(out, 0, sizeof *out);
     struct img_pixels px = {0};
@@ -176,7 +176,8 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
     const struct img_name stored = {name->map, name->res, out->info.format};
     img_name_print(&stored, out->file_name, sizeof out->file_name);
     out->info_json = info_text(&out->rep, &oc, sent, out->file_name);
-    enum db_result r = db_blob_commit(ctx->db, keep, &out->blob, NULL);
+    enum db_result r = unsynced ? db_blob_commit_unsynced(ctx->db, keep, &out->blob, NULL)
+                                : db_blob_commit(ctx->db, keep, &out->blob, NULL);
     if (keep == &conv)
         conv_open = false;
     if (r != DB_OK || out->info_json == NULL) {

@@ -16,4 +16,10 @@ if(BENCH_CURL_FOUND)
   add_executable(upload_bench upload_bench.c)
   target_link_libraries(upload_bench PRIVATE idmat_bench_util PkgConfig::JPEG m)
   target_compile_definitions(upload_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
+
+  # whole data sets: import, re-import and export against a 2-thread decode and zip -0 -r
+  add_executable(dataset_bench dataset_bench.c)
+  target_link_libraries(dataset_bench PRIVATE idmat_bench_util PkgConfig::JPEG PkgConfig::CJSON
+    Threads::Threads m)
+  target_compile_definitions(dataset_bench PRIVATE IDMATD_DEFAULT_BIN="$<TARGET_FILE:idmatd>")
 endif()

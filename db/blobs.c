@@ -1,5 +1,6 @@
 /* The content-addressed blob store: temporary files, commit, look-up; see db_blobs.h. Garbage
  * collection and the check are in blobs_gc.c. */
+#define _GNU_SOURCE 1 /* syncfs */
 #include "db_internal.h"
 
 #include <errno.h>
@@ -305,8 +306,35 @@ make_blob_dirs(const struct db_blobstore *bs, const char *hex)
     return 0;
 }
 
+static enum db_result blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out,
+                                  bool *existed, bool sync);
+
 enum db_result
 db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *existed)
+{
+    return blob_commit(db, tmp, out, existed, true);
+}
+
+enum db_result
+db_blob_commit_unsynced(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *existed)
+{
+    return blob_commit(db, tmp, out, existed, false);
+}
+
+enum db_result
+db_blob_sync(struct db *db)
+{
+    struct db_blobstore *bs = db_blobstore(db);
+    int fd = open(bs->root, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (fd < 0)
+        return DB_IO;
+    int rc = syncfs(fd);
+    close(fd);
+    return rc == 0 ? DB_OK : DB_IO;
+}
+
+static enum db_result
+blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *existed, bool sync)
 {
     struct db_blobstore *bs = db_blobstore(db);
     bool dummy;
@@ -334,7 +362,8 @@ db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool
     db_blob_tmp_digest(tmp, hex);
     /* The modification time is the commit time: db_gc() keeps a file without a row while it is
      * younger than the grace period, and the row follows the commit within seconds. */
-    if (futimens(tmp->fd, NULL) != 0 || fsync(tmp->fd) != 0 || make_blob_dirs(bs, hex) != 0) {
+    if (futimens(tmp->fd, NULL) != 0 || (sync && fsync(tmp->fd) != 0) ||
+        make_blob_dirs(bs, hex) != 0) {
         tmp->error = errno;
         r = DB_IO;
         goto fail;
@@ -354,14 +383,15 @@ db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool
     }
     tmp->path[0] = '\0'; /* renamed: nothing left to remove */
     snprintf(dir, sizeof dir, "%s/%.2s/%.2s", bs->root, hex, hex + 2);
-    if (db_fsync_dir(dir) != 0) {
+    if (sync && db_fsync_dir(dir) != 0) {
         /* In place but perhaps not durable: no row may name it. db_gc() collects it. */
         tmp->error = errno;
         r = DB_IO;
         goto fail;
     }
     snprintf(dir, sizeof dir, "%s/tmp", bs->root);
-    db_fsync_dir(dir); /* the name that went away; losing it costs nothing but a stale file */
+    if (sync)
+        db_fsync_dir(dir); /* the name that went away; losing it costs nothing but a stale file */
     memcpy(out->sha256, hex, sizeof hex);
     out->bytes = tmp->bytes;
 fail:

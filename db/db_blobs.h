@@ -83,6 +83,15 @@ void db_blob_tmp_discard(struct db_blob_tmp *tmp);
 enum db_result db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out,
                               bool *existed);
 
+/* db_blob_commit without its fsyncs (the file's and the directories'), for a writer of many
+ * blobs at once (a data-set import): the file is in place under its name but not durable until
+ * db_blob_sync() returned DB_OK, and no row may name it before. One syncfs() then costs what
+ * three fsyncs per blob would. */
+enum db_result db_blob_commit_unsynced(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out,
+                                       bool *existed);
+/* Makes everything written to the blob store so far durable (syncfs of its file system). */
+enum db_result db_blob_sync(struct db *db);
+
 /* True when hex is 64 lower-case hex digits (and so a safe file name). */
 bool db_blob_name_ok(const char *hex);
 
