@@ -46,8 +46,9 @@ struct import {
     struct ds_reader *reader;
     const char *index_entry;
     cJSON *errors, *warnings;
-    size_t n_errors; /* found, also those not listed */
-    bool failed;     /* a server fault (not the archive's): status below */
+    size_t n_errors;   /* found, also those not listed */
+    size_t n_warnings; /* likewise */
+    bool failed;       /* a server fault (not the archive's): status below */
     int fail_status;
     char fail_detail[300];
     /* pass 1 */
@@ -105,7 +106,7 @@ warn_at(struct import *im, const char *entry, const char *entity, const char *po
         const char *rule, const char *msg)
 {
     pthread_mutex_lock(&im->lock);
-    if ((size_t)cJSON_GetArraySize(im->warnings) < ERRORS_MAX) {
+    if (im->n_warnings++ < ERRORS_MAX) {
         cJSON *e = cJSON_CreateObject();
         cJSON_AddStringToObject(e, "entry", entry ? entry : "");
         if (entity != NULL)
@@ -202,16 +203,35 @@ stored_one(void *arg, const char *texture, const struct db_image *img)
         im->n_stored++;
 }
 
+/* Stored images and archive images are ordered by texture (ignoring case), map, resolution:
+ * look-ups and the duplicate check stay O(n log n) for an archive of 100 000 entries. */
+static int
+key_cmp(const char *ta, const char *ma, const char *ra, const char *tb, const char *mb,
+        const char *rb)
+{
+    int c = strcasecmp(ta, tb);
+    if (c == 0)
+        c = strcmp(ma, mb);
+    return c != 0 ? c : strcmp(ra, rb);
+}
+
+static int
+stored_cmp(const void *a, const void *b)
+{
+    const struct stored *x = a, *y = b;
+    return key_cmp(x->texture, x->im.map, x->im.res, y->texture, y->im.map, y->im.res);
+}
+
 static const struct db_image *
 stored_find(const struct import *im, const char *texture, const char *map, const char *res)
 {
-    for (size_t i = 0; i < im->n_stored; i++) {
-        const struct stored *s = &im->stored[i];
-        if (strcasecmp(s->texture, texture) == 0 && strcmp(s->im.map, map) == 0 &&
-            strcmp(s->im.res, res) == 0)
-            return &s->im;
-    }
-    return NULL;
+    struct stored key;
+    snprintf(key.texture, sizeof key.texture, "%s", texture);
+    snprintf(key.im.map, sizeof key.im.map, "%s", map);
+    snprintf(key.im.res, sizeof key.im.res, "%s", res);
+    const struct stored *hit =
+        im->n_stored ? bsearch(&key, im->stored, im->n_stored, sizeof key, stored_cmp) : NULL;
+    return hit ? &hit->im : NULL;
 }
 
 /* ---- workers ------------------------------------------------------------------------------ */
@@ -485,20 +505,44 @@ report_issues(struct import *im, const struct idm_report *rep, const cJSON *inde
 }
 
 /* Adds the image of entry e as texture/name, unless another entry gave the same one. */
+static int
+item_cmp(const void *a, const void *b)
+{
+    const struct item *x = *(const struct item *const *)a, *y = *(const struct item *const *)b;
+    int c = key_cmp(x->texture, img_map_name(x->name.map), img_res_name(x->name.res), y->texture,
+                    img_map_name(y->name.map), img_res_name(y->name.res));
+    return c != 0 ? c : x->ordinal < y->ordinal ? -1 : x->ordinal > y->ordinal;
+}
+
+/* Two entries for one texture, map and resolution ("diffuse_std.jpg" and "diffuse_std.png"):
+ * the later one is an error and is not imported. False when memory is short. */
+static bool
+items_unique(struct import *im)
+{
+    struct item **order = malloc((im->n_items ? im->n_items : 1) * sizeof *order);
+    if (order == NULL)
+        return false;
+    for (size_t i = 0; i < im->n_items; i++)
+        order[i] = &im->items[i];
+    qsort(order, im->n_items, sizeof *order, item_cmp);
+    for (size_t i = 1; i < im->n_items; i++) {
+        struct item *o = order[i - 1], *it = order[i];
+        if (strcasecmp(o->texture, it->texture) != 0 || o->name.map != it->name.map ||
+            o->name.res != it->name.res)
+            continue;
+        error_at(im, it->entry, NULL, DS_RULE_DUPLICATE,
+                 "texture '%s' has two %s %s images: '%s' and this one", it->texture,
+                 img_map_name(it->name.map), img_res_name(it->name.res), o->entry);
+        im->item_of[it->ordinal] = -1; /* not read */
+    }
+    free(order);
+    return true;
+}
+
 static void
 item_add(struct import *im, const struct ds_entry *e, const char *texture,
          const struct img_name *name, const char *sent)
 {
-    for (size_t i = 0; i < im->n_items; i++) {
-        struct item *o = &im->items[i];
-        if (strcasecmp(o->texture, texture) == 0 && o->name.map == name->map &&
-            o->name.res == name->res) {
-            error_at(im, e->original, NULL, DS_RULE_DUPLICATE,
-                     "texture '%s' has two %s %s images: '%s' and this one", texture,
-                     img_map_name(name->map), img_res_name(name->res), o->entry);
-            return;
-        }
-    }
     struct item *it = &im->items[im->n_items];
     *it = (struct item){.ordinal = e->ordinal, .entry = e->original, .name = *name};
     snprintf(it->texture, sizeof it->texture, "%s", texture);
@@ -584,6 +628,7 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
     int64_t if_revision = 0;
     size_t kept = 0;
     enum idm_doc_form form = IDM_FORM_UNKNOWN;
+    bool *oc_found = NULL; /* per OpenConfiguration image: found in the archive */
 
     enum db_result dbr = db_project_lookup(ctx->db, project, &p);
     if (dbr != DB_OK) {
@@ -722,12 +767,21 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
         fail(&im, 503, "the project's images could not be read");
         goto answer;
     }
+    if (im.n_stored > 0)
+        qsort(im.stored, im.n_stored, sizeof *im.stored, stored_cmp);
+    if (form == IDM_FORM_OPENCONFIG && oc.image_count > 0 &&
+        (oc_found = calloc(oc.image_count, sizeof *oc_found)) == NULL) {
+        fail(&im, 503, "out of memory");
+        goto answer;
+    }
     for (size_t i = 0; i < n_entries; i++) {
         const struct ds_entry *e = ds_reader_entry(im.reader, i);
         if (e->kind == DS_ENTRY_INDEX || e->kind == DS_ENTRY_IGNORED)
             continue;
         if (form == IDM_FORM_OPENCONFIG) {
             size_t k = idm_oc_image_match(&oc, e->path, 0);
+            if (k < oc.image_count && oc_found != NULL)
+                oc_found[k] = true;
             if (k < oc.image_count) {
                 struct img_name n;
                 const struct idm_oc_image *oi = &oc.images[k];
@@ -760,14 +814,13 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
                     "files): ignored");
         }
     }
+    if (!items_unique(&im)) {
+        fail(&im, 503, "out of memory");
+        goto answer;
+    }
     if (form == IDM_FORM_OPENCONFIG) {
         for (size_t k = 0; k < oc.image_count; k++) {
-            bool found = false;
-            for (size_t i = 0; i < im.n_items && !found; i++)
-                found = strcasecmp(im.items[i].texture, oc.images[k].texture) == 0 &&
-                        strcmp(img_map_name(im.items[i].name.map), oc.images[k].map) == 0 &&
-                        strcmp(img_res_name(im.items[i].name.res), oc.images[k].res) == 0;
-            if (!found) {
+            if (oc_found == NULL || !oc_found[k]) {
                 char msg[400];
                 snprintf(msg, sizeof msg, "the map file '%.300s' is not in the archive",
                          oc.images[k].path);
@@ -950,6 +1003,7 @@ out:
     free(im.tmps);
     free(im.queue);
     free(textures);
+    free(oc_found);
     free(ext_text);
     free(im.index_text);
     api_index_items_free(&b);
