@@ -1,4 +1,5 @@
-/* SHA-256 after FIPS 180-4; see db_sha256.h. */
+/* SHA-256 after FIPS 180-4 (with the x86 SHA extensions where the CPU has them); see
+ * db_sha256.h. */
 #include "db_sha256.h"
 
 #include <string.h>
@@ -56,6 +57,90 @@ block(struct db_sha256 *s, const unsigned char *p)
     s->h[7] += h;
 }
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+
+/* The same compression with the x86 SHA extensions (SHA-NI): about five times the portable
+ * loop, which matters where every uploaded byte is hashed (a 100 MB data set is hashed twice).
+ * State words are kept as the instructions want them (ABEF, CDGH). */
+__attribute__((target("sha,sse4.1,ssse3"))) static void
+blocks_shani(uint32_t h[8], const unsigned char *p, size_t n)
+{
+    const __m128i mask = _mm_set_epi64x(0x0c0d0e0f08090a0bULL, 0x0405060700010203ULL);
+    __m128i tmp = _mm_loadu_si128((const __m128i *)&h[0]);
+    __m128i state1 = _mm_loadu_si128((const __m128i *)&h[4]);
+    tmp = _mm_shuffle_epi32(tmp, 0xB1);               /* CDAB */
+    state1 = _mm_shuffle_epi32(state1, 0x1B);         /* EFGH */
+    __m128i state0 = _mm_alignr_epi8(tmp, state1, 8); /* ABEF */
+    state1 = _mm_blend_epi16(state1, tmp, 0xF0);      /* CDGH */
+    for (; n > 0; n--, p += 64) {
+        __m128i abef = state0, cdgh = state1, w[16];
+        for (int i = 0; i < 4; i++)
+            w[i] = _mm_shuffle_epi8(_mm_loadu_si128((const __m128i *)(p + 16 * i)), mask);
+        for (int i = 4; i < 16; i++)
+            w[i] = _mm_sha256msg2_epu32(_mm_add_epi32(_mm_sha256msg1_epu32(w[i - 4], w[i - 3]),
+                                                      _mm_alignr_epi8(w[i - 1], w[i - 2], 4)),
+                                        w[i - 1]);
+        for (int i = 0; i < 16; i++) {
+            __m128i msg = _mm_add_epi32(w[i], _mm_loadu_si128((const __m128i *)&K[4 * i]));
+            state1 = _mm_sha256rnds2_epu32(state1, state0, msg);
+            msg = _mm_shuffle_epi32(msg, 0x0E);
+            state0 = _mm_sha256rnds2_epu32(state0, state1, msg);
+        }
+        state0 = _mm_add_epi32(state0, abef);
+        state1 = _mm_add_epi32(state1, cdgh);
+    }
+    tmp = _mm_shuffle_epi32(state0, 0x1B);       /* FEBA */
+    state1 = _mm_shuffle_epi32(state1, 0xB1);    /* DCHG */
+    state0 = _mm_blend_epi16(tmp, state1, 0xF0); /* DCBA */
+    state1 = _mm_alignr_epi8(state1, tmp, 8);    /* ABEF */
+    _mm_storeu_si128((__m128i *)&h[0], state0);
+    _mm_storeu_si128((__m128i *)&h[4], state1);
+}
+
+/* 1 when the CPU has the extensions and they give the portable loop's digest of a test block
+ * (checked once; a wrong fast path must never name a blob), 0 otherwise. */
+static int
+shani_usable(void)
+{
+    static _Atomic int usable = -1;
+    int u = usable;
+    if (u >= 0)
+        return u;
+    u = 0;
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("sha") && __builtin_cpu_supports("sse4.1")) {
+        unsigned char test[128];
+        for (int i = 0; i < 128; i++)
+            test[i] = (unsigned char)(i * 7 + 3);
+        struct db_sha256 a = {.h = {0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f,
+                                    0x9b05688c, 0x1f83d9ab, 0x5be0cd19}},
+                         b = a;
+        block(&a, test);
+        block(&a, test + 64);
+        blocks_shani(b.h, test, 2);
+        u = memcmp(a.h, b.h, sizeof a.h) == 0;
+    }
+    usable = u;
+    return u;
+}
+#define HAVE_SHANI 1
+#endif
+
+/* n consecutive 64-byte blocks at p. */
+static void
+blocks(struct db_sha256 *s, const unsigned char *p, size_t n)
+{
+#ifdef HAVE_SHANI
+    if (shani_usable()) {
+        blocks_shani(s->h, p, n);
+        return;
+    }
+#endif
+    for (; n > 0; n--, p += 64)
+        block(s, p);
+}
+
 void
 db_sha256_init(struct db_sha256 *s)
 {
@@ -79,11 +164,14 @@ db_sha256_update(struct db_sha256 *s, const void *data, size_t len)
         len -= take;
         if (s->used < 64)
             return;
-        block(s, s->buf);
+        blocks(s, s->buf, 1);
         s->used = 0;
     }
-    for (; len >= 64; p += 64, len -= 64)
-        block(s, p);
+    size_t n = len / 64;
+    if (n > 0)
+        blocks(s, p, n);
+    p += n * 64;
+    len -= n * 64;
     memcpy(s->buf, p, len);
     s->used = len;
 }
