@@ -19,6 +19,12 @@ api_handle(struct api_request *req, struct api_response *res)
         api_work_pool_defer(req->ctx->json_pool, req, res);
         return;
     }
+    /* an archive import decodes every image of a data set: on a pool of its own, so that an
+     * import of minutes holds no upload worker */
+    if (req->route->handler == api_dataset_put && req->ctx->dataset_pool != NULL) {
+        api_work_pool_defer(req->ctx->dataset_pool, req, res);
+        return;
+    }
     /* an upload is decoded, checked and stored on a worker too */
     if (req->route->body == API_BODY_STREAM && req->ctx->upload_pool != NULL) {
         api_work_pool_defer(req->ctx->upload_pool, req, res);

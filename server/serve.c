@@ -10,6 +10,7 @@
 #include "db.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
+#include "api_dataset.h"
 #include "work_pool.h"
 #include "srv_config.h"
 #include "srv_gc.h"
@@ -129,6 +130,8 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
 struct workers {
     struct api_work_pool *json;
     struct api_work_pool *uploads;
+    struct api_work_pool *dataset; /* PUT .../dataset */
+    struct api_imports *imports;   /* ?async=1 */
     struct api_derive_pool *derive;
 };
 
@@ -139,6 +142,8 @@ static void
 stop_workers(void *arg)
 {
     struct workers *w = arg;
+    api_imports_free(&w->imports);
+    api_work_pool_free(&w->dataset);
     api_work_pool_free(&w->uploads);
     api_work_pool_free(&w->json);
     api_derive_pool_free(&w->derive);
@@ -237,8 +242,24 @@ srv_cmd_serve(int argc, char **argv)
         db_close(&db);
         return 2;
     }
+    /* one archive imported at a time (each checks its images on two threads), a few waiting */
+    const struct api_work_pool_opts dataset_opts = {
+        .workers = 1, .queue = 8, .wait_ms = -1, .what = "importing data sets"};
+    workers.dataset = api_work_pool_new(&dataset_opts);
+    workers.imports = api_imports_new(1, 8);
+    if (workers.dataset == NULL || workers.imports == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
+        stop_workers(&workers);
+        db_close(&db);
+        return 2;
+    }
     struct api_ctx ctx = {
         .json_pool = workers.json,
+        .dataset_pool = workers.dataset,
+        .imports = workers.imports,
+        .max_archive_entries = (uint64_t)cfg.max_archive_entries,
+        .max_archive_bytes = (uint64_t)cfg.max_archive_bytes,
+        .max_archive_ratio = (double)cfg.max_archive_ratio,
         .max_json_nodes = (size_t)cfg.max_json_nodes,
         .max_entity_bytes = (size_t)cfg.max_entity_bytes,
         .upload_pool = workers.uploads,
