@@ -1,6 +1,8 @@
 /* One image file checked and committed as an upload is; see api_image_check.h. */
 #include "api_image_check.h"
 
+#include "img_scan.h"
+
 #include "api_util.h"
 #include "idm_json.h"
 #include "img_decode.h"
@@ -109,18 +111,12 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
                        struct api_image_outcome *out)
 {
     memset(out, 0, sizeof *out);
-    struct img_pixels px = {0};
     struct img_icc_outcome oc = {IMG_ICC_NONE, ""};
     struct db_blob_tmp conv = {.fd = -1};
     bool conv_open = false;
     struct img_limits limits = {.max_pixels = ctx->max_image_pixels,
                                 .max_edge = ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    enum img_result ir = img_decode_fd(tmp->fd, &limits, NULL, &out->info, &px);
-    if (ir != IMG_OK) {
-        refused(out, ir, ctx);
-        goto out;
-    }
     if (db_blob_tmp_open(ctx->db, &conv) != DB_OK) {
         out->verdict = API_IMAGE_FAILED;
         out->status = 503;
@@ -128,7 +124,12 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
         goto out;
     }
     conv_open = true;
-    ir = img_icc_apply(tmp->fd, &out->info, &px, (enum img_icc_mode)ctx->icc_mode, conv.fd, &oc);
+    /* the same pass as an upload's: decoded row by row into the checks, a profile's rewrite
+     * (if any) to conv */
+    struct img_scan_out scan;
+    enum img_result ir =
+        img_scan_upload(tmp->fd, &limits, name, (enum img_icc_mode)ctx->icc_mode, conv.fd, &scan);
+    out->info = scan.info;
     if (ir == IMG_PROFILE) {
         out->verdict = API_IMAGE_REFUSED;
         out->status = 422;
@@ -142,13 +143,9 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
         refused(out, ir, ctx);
         goto out;
     }
-    if (img_check(&out->info, &px, name, &out->rep) != IMG_OK) {
-        out->verdict = API_IMAGE_FAILED;
-        out->status = 500;
-        snprintf(out->message, sizeof out->message, "the image checks failed to run");
-        goto out;
-    }
-    out->channels = px.channels;
+    out->rep = scan.report;
+    oc = scan.icc;
+    out->channels = scan.channels;
     if (out->rep.errors > 0) {
         out->verdict = API_IMAGE_REFUSED;
         out->status = 422;
@@ -182,7 +179,6 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
     }
     out->verdict = API_IMAGE_OK;
 out:
-    img_pixels_cleanup(&px);
     if (conv_open)
         db_blob_tmp_discard(&conv);
     db_blob_tmp_discard(tmp); /* committed (gone) or discarded */
