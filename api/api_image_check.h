@@ -51,4 +51,11 @@ void api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
 
 void api_image_outcome_cleanup(struct api_image_outcome *out);
 
+/* The info JSON recorded with an image (an upload's or an import's): mean colour, warnings,
+ * what was done to a profile, and the spelling it was sent as when that was not the spec's
+ * (sent NULL when it was); stored is the spec's spelling. malloc'd, caller frees; NULL when
+ * memory is short. */
+char *api_image_info_text(const struct img_report *rep, const struct img_icc_outcome *oc,
+                          const char *sent, const char *stored);
+
 #endif

@@ -13,10 +13,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The same JSON as api/images.c records: mean colour, warnings, ICC action, sent spelling. */
-static char *
-info_text(const struct img_report *rep, const struct img_icc_outcome *oc, const char *sent,
-          const char *stored)
+char *
+api_image_info_text(const struct img_report *rep, const struct img_icc_outcome *oc,
+                    const char *sent, const char *stored)
 {
     cJSON *info = cJSON_CreateObject();
     cJSON *mean = cJSON_AddObjectToObject(info, "mean");
@@ -165,7 +164,7 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
     }
     const struct img_name stored = {name->map, name->res, out->info.format};
     img_name_print(&stored, out->file_name, sizeof out->file_name);
-    out->info_json = info_text(&out->rep, &oc, sent, out->file_name);
+    out->info_json = api_image_info_text(&out->rep, &oc, sent, out->file_name);
     enum db_result r = unsynced ? db_blob_commit_unsynced(ctx->db, keep, &out->blob, NULL)
                                 : db_blob_commit(ctx->db, keep, &out->blob, NULL);
     if (keep == &conv)

@@ -10,6 +10,8 @@
  * ctx->upload_pool), never on an HTTP thread.
  */
 #include "handlers.h"
+
+#include "api_image_check.h"
 #include "idm_entity.h"
 #include "idm_json.h"
 
@@ -240,50 +242,6 @@ findings_json(const struct img_report *rep, enum img_severity sev, const char *p
     return arr;
 }
 
-/* The info JSON recorded with the image: mean colour, warnings, what was done to a profile, and
- * the spelling it was sent as when that was not the spec's (sent is NULL when it was). */
-static char *
-info_text(const struct img_report *rep, const struct img_icc_outcome *oc, const char *sent,
-          const char *stored)
-{
-    cJSON *info = cJSON_CreateObject();
-    cJSON *mean = cJSON_AddObjectToObject(info, "mean");
-    if (rep->channels >= 3) {
-        cJSON_AddNumberToObject(mean, "Red", rep->mean_unit[0]);
-        cJSON_AddNumberToObject(mean, "Green", rep->mean_unit[1]);
-        cJSON_AddNumberToObject(mean, "Blue", rep->mean_unit[2]);
-    } else {
-        cJSON_AddNumberToObject(mean, "Grey", rep->mean_unit[0]);
-    }
-    if (rep->channels == 2 || rep->channels == 4)
-        cJSON_AddNumberToObject(mean, "Alpha", rep->mean_unit[rep->channels - 1]);
-    cJSON *warnings = findings_json(rep, IMG_SEVERITY_WARNING, NULL);
-    if (oc->action != IMG_ICC_NONE) {
-        cJSON *w = cJSON_CreateObject();
-        cJSON_AddStringToObject(w, "rule", "R-TEX-3");
-        cJSON_AddStringToObject(w, "message", oc->message);
-        cJSON_AddItemToArray(warnings, w);
-    }
-    if (sent != NULL) {
-        char message[320];
-        snprintf(message, sizeof message,
-                 "sent as '%.100s', stored as '%.40s': the spec's spelling <map>_<res>.<ext>, in "
-                 "lower case, jpg for JPEG (any spelling finds it)",
-                 sent, stored);
-        cJSON *w = cJSON_CreateObject();
-        cJSON_AddStringToObject(w, "rule", "R-TEX-5");
-        cJSON_AddStringToObject(w, "message", message);
-        cJSON_AddItemToArray(warnings, w);
-    }
-    cJSON_AddItemToObject(info, "warnings", warnings);
-    static const char *const actions[] = {
-        "none", "stripped", "stripped-non-srgb", "stripped-unusable", "converted", "rejected"};
-    cJSON_AddStringToObject(info, "icc", actions[oc->action]);
-    char *text = idm_json_print(info, NULL);
-    cJSON_Delete(info);
-    return text;
-}
-
 void
 api_image_put(struct api_request *req, struct api_response *res)
 {
@@ -366,7 +324,8 @@ api_image_put(struct api_request *req, struct api_response *res)
         goto out;
     }
     const char *sent = req->params[2];
-    info_json = info_text(&rep, &oc, strcmp(sent, file_name) != 0 ? sent : NULL, file_name);
+    info_json =
+        api_image_info_text(&rep, &oc, strcmp(sent, file_name) != 0 ? sent : NULL, file_name);
     struct db_blob blob;
     enum db_result r = db_blob_commit(req->ctx->db, &(*keep)->tmp, &blob, NULL);
     free(*keep); /* its temporary file is gone: renamed or discarded */
