@@ -19,3 +19,14 @@ endfunction()
 idmat_fuzz_target(fuzz_index index idmat_model PkgConfig::CJSON)
 idmat_fuzz_target(fuzz_route route idmat_api)
 idmat_fuzz_target(fuzz_json json idmat_model)
+idmat_fuzz_target(fuzz_openconfig openconfig idmat_model PkgConfig::CJSON)
+idmat_fuzz_target(fuzz_image image idmat_imaging)
+idmat_fuzz_target(fuzz_archive archive idmat_dataset)
+# fuzz_fd.h: memfd_create is a GNU extension.
+target_compile_definitions(fuzz_image PRIVATE _GNU_SOURCE)
+target_compile_definitions(fuzz_archive PRIVATE _GNU_SOURCE)
+# The header parsers are static in api/util.c, api/images.c and server/log.c: the target's
+# sources include those files (their other definitions replace the library's copies).
+idmat_fuzz_target(fuzz_headers headers idmat_api)
+target_sources(fuzz_headers PRIVATE fuzz_headers_range.c fuzz_headers_log.c)
+target_include_directories(fuzz_headers PRIVATE ${PROJECT_SOURCE_DIR}/server)
