@@ -338,10 +338,13 @@ b64url_encode(const unsigned char *in, size_t n, char *out, size_t outlen)
 
 /* The bytes of the first len characters of unpadded base64url at in into out (at most cap);
  * their count, or -1 when a character is not base64url, the bytes do not fit, or the unused
- * low bits of the last character are not zero (so each byte string has one spelling). */
+ * low bits of the last character are not zero, or a group ends in a single character (6 bits,
+ * no byte: "QQ" and "QQA" would both be "A"), so that each byte string has one spelling. */
 static long
 b64url_decode(const char *in, size_t len, unsigned char *out, size_t cap)
 {
+    if (len % 4 == 1)
+        return -1;
     size_t o = 0;
     uint32_t acc = 0;
     int bits = 0;

@@ -191,8 +191,9 @@ test_list_pages_cover_all_once(void **state)
     const size_t limits[] = {1, 4, 7, 23, 1000};
     for (size_t i = 0; i < sizeof limits / sizeof limits[0]; i++)
         assert_int_equal(walk_projects(limits[i]), N);
-    const char *bad[] = {"?limit=0", "?limit=1001", "?limit=ten",
-                         "?limit=",  "?cursor=***", "?cursor="};
+    /* the last cursor is Page01's ("UGFnZTAx") with a spare character that adds no byte */
+    const char *bad[] = {"?limit=0",    "?limit=1001", "?limit=ten",       "?limit=",
+                         "?cursor=***", "?cursor=",    "?cursor=UGFnZTAxA"};
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         char path[64];
         snprintf(path, sizeof path, "/v1/projects%s", bad[i]);
