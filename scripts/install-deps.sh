@@ -5,20 +5,24 @@
 #   scripts/install-deps.sh            build + test dependencies (what `make run`/`make test` need)
 #   scripts/install-deps.sh --build    only what compiling idmatd needs (the image's build stage)
 #   scripts/install-deps.sh --runtime  only the shared libraries the idmatd binary links
+#   scripts/install-deps.sh --fuzz     build dependencies plus clang and its libFuzzer and
+#                                      sanitizer runtimes (tests/fuzz/run.sh)
 set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
 libwebp-dev liblcms2-dev libarchive-dev nettle-dev"
 TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip"
+FUZZ_PKGS="clang libclang-rt-14-dev"
 RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 zlib1g libjpeg62-turbo libwebp7
 libwebpdemux2 libwebpmux3 liblcms2-2 libarchive13 libnettle8"
 
 case "${1:-}" in
   --runtime) want="$RUNTIME_PKGS" ;;
   --build) want="$BUILD_PKGS" ;;
+  --fuzz) want="$BUILD_PKGS $FUZZ_PKGS" ;;
   "") want="$BUILD_PKGS $TEST_PKGS" ;;
-  *) echo "usage: $0 [--build | --runtime]" >&2; exit 2 ;;
+  *) echo "usage: $0 [--build | --runtime | --fuzz]" >&2; exit 2 ;;
 esac
 
 missing=""
