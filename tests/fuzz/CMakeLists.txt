@@ -1,6 +1,7 @@
 # Fuzz targets. With IDMAT_FUZZ (clang) each is a libFuzzer binary:
 #   cmake -S . -B build-fuzz -DCMAKE_C_COMPILER=clang -DIDMAT_FUZZ=ON && cmake --build build-fuzz
 #   build-fuzz/tests/fuzz/fuzz_index tests/fuzz/corpus/index -max_total_time=60
+# or all of them, SECONDS each, from copies of their corpora: tests/fuzz/run.sh [SECONDS].
 # Without it each is linked with replay.c and run over its seed corpus as a ctest test, so
 # every build (the sanitizer build too) exercises the targets.
 function(idmat_fuzz_target name corpus)
