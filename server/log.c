@@ -22,6 +22,8 @@ srv_log_init(enum srv_log_format format)
 }
 
 /* Appends printf output at *used, never past cap; the line is cut, never overflowed. */
+static void put(char *buf, size_t cap, size_t *used, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
 static void
 put(char *buf, size_t cap, size_t *used, const char *fmt, ...)
 {
