@@ -667,11 +667,17 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
     if (c == NULL)
         return r;
     sqlite3_stmt *st = NULL;
+    /* two statements, as in db_entity_page: `name > ?3` must be a seek in entities_by_kind,
+     * which `?3 IS NULL OR name > ?3` is not (every page would scan from the first name) */
     r = prepare(c,
-                "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 AND kind = ?2 "
-                "AND (?3 IS NULL OR name > ?3 COLLATE NOCASE) "
-                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
-                "ORDER BY name COLLATE NOCASE LIMIT ?5",
+                after != NULL ? "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
+                                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
+                                "ORDER BY name COLLATE NOCASE LIMIT ?5"
+                              : "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                "AND kind = ?2 "
+                                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
+                                "ORDER BY name COLLATE NOCASE LIMIT ?5",
                 &st);
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, project_id);
@@ -688,6 +694,27 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
     return r;
 }
 
+/* Inside a read transaction on c: the project's revision and, when extensions is not NULL,
+ * its index Extensions (NULL when it has none; caller frees). */
+static enum db_result
+project_head(sqlite3 *c, int64_t project_id, int64_t *revision, char **extensions)
+{
+    sqlite3_stmt *st = NULL;
+    enum db_result r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
+    if (r == DB_OK) {
+        sqlite3_bind_int64(st, 1, project_id);
+        r = db_row_result(sqlite3_step(st));
+        if (r == DB_OK) {
+            *revision = sqlite3_column_int64(st, 0);
+            if (extensions != NULL && sqlite3_column_type(st, 1) != SQLITE_NULL &&
+                (*extensions = dup_text(st, 1)) == NULL)
+                r = DB_NOMEM;
+        }
+    }
+    db_finish(st);
+    return r;
+}
+
 enum db_result
 db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
               int64_t *project_revision, char **extensions)
@@ -700,19 +727,7 @@ db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
     sqlite3_stmt *st = NULL;
     r = db_exec(c, "BEGIN");
     if (r == DB_OK)
-        r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
-    if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        int rc = sqlite3_step(st);
-        r = db_row_result(rc);
-        if (r == DB_OK) {
-            *project_revision = sqlite3_column_int64(st, 0);
-            if (sqlite3_column_type(st, 1) != SQLITE_NULL)
-                *extensions = dup_text(st, 1);
-        }
-        db_finish(st);
-        st = NULL;
-    }
+        r = project_head(c, project_id, project_revision, extensions);
     if (r == DB_OK)
         r = prepare(c, "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1", &st);
     if (r == DB_OK) {
@@ -741,20 +756,7 @@ db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char 
     sqlite3_stmt *st = NULL;
     r = db_exec(c, "BEGIN");
     if (r == DB_OK)
-        r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
-    if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        int rc = sqlite3_step(st);
-        r = db_row_result(rc);
-        if (r == DB_OK) {
-            *project_revision = sqlite3_column_int64(st, 0);
-            if (extensions != NULL && sqlite3_column_type(st, 1) != SQLITE_NULL &&
-                (*extensions = dup_text(st, 1)) == NULL)
-                r = DB_NOMEM;
-        }
-        db_finish(st);
-        st = NULL;
-    }
+        r = project_head(c, project_id, project_revision, extensions);
     /* two statements, so that a page after a name is a seek in entities_by_kind, not a scan
      * from the first name (which made reading a project page by page quadratic) */
     if (r == DB_OK && limit > 0)
