@@ -841,3 +841,18 @@ th_proc_kb(pid_t pid, const char *field)
         fail_msg("no %s in %s", field, path);
     return kb;
 }
+
+long long
+th_metric(const struct th_server *s, const char *name)
+{
+    struct th_response r;
+    assert_int_equal(th_request(s, "GET", "/metrics", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    long long v = -1;
+    size_t n = strlen(name);
+    for (const char *p = r.body; p && *p; p = strchr(p, '\n') ? strchr(p, '\n') + 1 : NULL)
+        if (strncmp(p, name, n) == 0 && p[n] == ' ')
+            v = strtoll(p + n + 1, NULL, 10);
+    th_response_free(&r);
+    return v;
+}

@@ -97,6 +97,10 @@ int th_connect(const struct th_server *s);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
 bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);
 
+/* The value of the line "name value" of the server's GET /metrics (as its admin); -1 when no
+ * such line is there. Fails the test when /metrics does not answer 200. */
+long long th_metric(const struct th_server *s, const char *name);
+
 /* A field of /proc/<pid>/status in kB ("VmHWM": the peak resident set, "VmRSS"); fails the
  * test when the process or the field is not there. */
 long th_proc_kb(pid_t pid, const char *field);

@@ -123,24 +123,10 @@ versioned(const struct th_server *s, const char *path, char *out, size_t n)
 static unsigned long long
 metric(const struct th_server *s, const char *name)
 {
-    struct th_response r;
-    assert_int_equal(th_request(s, "GET", "/metrics", NULL, NULL, 0, &r), 0);
-    assert_int_equal(r.status, 200);
-    size_t n = strlen(name);
-    unsigned long long v = 0;
-    bool found = false;
-    for (const char *line = r.body; line != NULL && *line; line = strchr(line, '\n')) {
-        line += *line == '\n';
-        if (strncmp(line, name, n) == 0 && line[n] == ' ') {
-            v = strtoull(line + n + 1, NULL, 10);
-            found = true;
-            break;
-        }
-    }
-    if (!found)
+    long long v = th_metric(s, name);
+    if (v < 0)
         fail_msg("no %s in /metrics", name);
-    th_response_free(&r);
-    return v;
+    return (unsigned long long)v;
 }
 
 /* Waits until counter name reaches at least want (eviction runs after the answer). */

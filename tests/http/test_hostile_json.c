@@ -496,22 +496,6 @@ put_thread(void *arg)
     return NULL;
 }
 
-/* The value of a /metrics line "name value"; -1 when the line is absent. */
-static long
-metric(const struct th_server *s, const char *name)
-{
-    struct th_response r;
-    assert_int_equal(th_request(s, "GET", "/metrics", NULL, NULL, 0, &r), 0);
-    assert_int_equal(r.status, 200);
-    long v = -1;
-    size_t n = strlen(name);
-    for (const char *p = r.body; p && *p; p = strchr(p, '\n') ? strchr(p, '\n') + 1 : NULL)
-        if (strncmp(p, name, n) == 0 && p[n] == ' ')
-            v = strtol(p + n + 1, NULL, 10);
-    th_response_free(&r);
-    return v;
-}
-
 /* With one HTTP thread, a 30 MB index is parsed, validated and stored on a worker: while it
  * is (its parse has begun and not ended, as /metrics says), that one thread still answers
  * /metrics and /healthz. Inline, it would answer nothing until the PUT was done. With one
@@ -537,7 +521,7 @@ test_large_body_off_the_io_thread(void **state)
     assert_int_equal(pthread_create(&t, NULL, put_thread, &job), 0);
     bool seen_running = false;
     while (!job.done && !seen_running)
-        seen_running = metric(&s, "idmatd_json_parses_running") == 1 && !job.done;
+        seen_running = th_metric(&s, "idmatd_json_parses_running") == 1 && !job.done;
     /* while it runs, a second large body waits in the queue (--parse-queue 1) and a third is
      * refused at once with 503 and Retry-After */
     size_t small_len = 0;
@@ -553,7 +537,7 @@ test_large_body_off_the_io_thread(void **state)
         th_response_free(&r);
         assert_int_equal(pthread_create(&t2, NULL, put_thread, &second), 0);
         while (!job.done && !second.done && !seen_queued)
-            seen_queued = metric(&s, "idmatd_json_parses_queued") == 1 && !job.done;
+            seen_queued = th_metric(&s, "idmatd_json_parses_queued") == 1 && !job.done;
         if (seen_queued) {
             assert_int_equal(th_json_request(&s, "PUT", "/v1/projects/Bulk3/index", small, &r), 0);
             th_assert_problem(&r, 503, NULL, NULL, NULL);
@@ -572,7 +556,7 @@ test_large_body_off_the_io_thread(void **state)
     assert_true(seen_running);
     assert_true(seen_queued);
     assert_true(refused);
-    assert_true(metric(&s, "idmatd_json_parses_rejected_total") >= 1);
+    assert_true(th_metric(&s, "idmatd_json_parses_rejected_total") >= 1);
     assert_int_equal(job.rc, 0);
     if (job.r.status != 200)
         fail_msg("PUT of the bulk index: %ld %.300s", job.r.status, job.r.body);
@@ -582,7 +566,7 @@ test_large_body_off_the_io_thread(void **state)
     cJSON_Delete(doc);
     th_response_free(&job.r);
     free(index);
-    assert_true(metric(&s, "idmatd_json_parses_total") >= 1);
+    assert_true(th_metric(&s, "idmatd_json_parses_total") >= 1);
     assert_serving(&s);
     assert_int_equal(th_server_stop(&s), 0);
     th_server_cleanup(&s);

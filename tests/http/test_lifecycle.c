@@ -157,20 +157,6 @@ test_restart_keeps_schema_and_refuses_newer(void **state)
     th_server_cleanup(&s);
 }
 
-/* The server's gauge of requests in flight (GET /metrics counts itself too). */
-static long
-requests_in_flight(const struct th_server *s)
-{
-    struct th_response r;
-    assert_int_equal(th_request(s, "GET", "/metrics", NULL, NULL, 0, &r), 0);
-    assert_int_equal(r.status, 200);
-    const char *at = strstr(r.body, "\nidmatd_http_requests_in_flight ");
-    long v = at ? strtol(at + 32, NULL, 10) : -1;
-    th_response_free(&r);
-    assert_true(v >= 0);
-    return v;
-}
-
 static void
 test_graceful_shutdown_finishes_request_in_flight(void **state)
 {
@@ -183,7 +169,7 @@ test_graceful_shutdown_finishes_request_in_flight(void **state)
     assert_int_equal(write(fd, part1, sizeof part1 - 1), (ssize_t)(sizeof part1 - 1));
     /* wait until the server has it (the gauge counts the GET /metrics too): bounded */
     bool begun = false;
-    for (int i = 0; i < 500 && !(begun = requests_in_flight(&s) >= 2); i++)
+    for (int i = 0; i < 500 && !(begun = th_metric(&s, "idmatd_http_requests_in_flight") >= 2); i++)
         usleep(10 * 1000);
     assert_true(begun);
     kill(s.pid, SIGTERM);

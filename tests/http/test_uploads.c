@@ -75,22 +75,6 @@ put_thread(void *arg)
     return NULL;
 }
 
-/* The value of a /metrics line "name value"; -1 when the line is absent. */
-static long
-metric(const struct th_server *s, const char *name)
-{
-    struct th_response r;
-    assert_int_equal(th_request(s, "GET", "/metrics", NULL, NULL, 0, &r), 0);
-    assert_int_equal(r.status, 200);
-    long v = -1;
-    size_t n = strlen(name);
-    for (const char *p = r.body; p && *p; p = strchr(p, '\n') ? strchr(p, '\n') + 1 : NULL)
-        if (strncmp(p, name, n) == 0 && p[n] == ' ')
-            v = strtol(p + n + 1, NULL, 10);
-    th_response_free(&r);
-    return v;
-}
-
 /* Polls /metrics until name reaches want or the job is done; true when it was seen with the
  * job still running. */
 static bool
@@ -99,7 +83,7 @@ seen_while_running(const struct th_server *s, const char *name, long want,
 {
     bool seen = false;
     while (!job->done && !seen)
-        seen = metric(s, name) == want && !job->done;
+        seen = th_metric(s, name) == want && !job->done;
     return seen;
 }
 
@@ -152,7 +136,7 @@ test_upload_off_the_io_thread(void **state)
                      0);
     assert_int_equal(r.status, 200); /* computed: cached from now on */
     th_response_free(&r);
-    long hits = metric(&s, "idmatd_derive_cache_hits_total");
+    long hits = th_metric(&s, "idmatd_derive_cache_hits_total");
 
     struct put_job job = {.s = &s, .path = TEX "Big/images/diffuse_high.jpg", .body = &big};
     pthread_t t;
@@ -176,8 +160,8 @@ test_upload_off_the_io_thread(void **state)
     if (job.r.status != 201)
         fail_msg("PUT of the big image: %ld %.300s", job.r.status, job.r.body);
     th_response_free(&job.r);
-    assert_true(metric(&s, "idmatd_derive_cache_hits_total") == hits + 1);
-    assert_true(metric(&s, "idmatd_upload_decodes_total") >= 2);
+    assert_true(th_metric(&s, "idmatd_derive_cache_hits_total") == hits + 1);
+    assert_true(th_metric(&s, "idmatd_upload_decodes_total") >= 2);
     gen_buf_free(&small);
     gen_buf_free(&big);
     assert_int_equal(th_server_stop(&s), 0);
@@ -229,7 +213,7 @@ test_max_decodes_503(void **state)
     assert_int_equal(job.rc, 0);
     assert_int_equal(job.r.status, 201);
     th_response_free(&job.r);
-    assert_true(metric(&s, "idmatd_upload_decodes_rejected_total") >= 1);
+    assert_true(th_metric(&s, "idmatd_upload_decodes_rejected_total") >= 1);
     assert_int_equal(temp_files(&s), 0); /* the refused body is gone */
     /* the refused upload was never stored; with the worker free again it is */
     struct th_response r;
