@@ -900,7 +900,8 @@ assign(struct conv *c, struct nameset *taken, struct pend *p, bool keep)
         size_t bl = strlen(base);
         if (bl + (size_t)sl > IDM_NAME_MAX)
             bl = IDM_NAME_MAX - (size_t)sl;
-        snprintf(name, sizeof name, "%.*s%s", (int)bl, base, suffix);
+        memcpy(name, base, bl);
+        memcpy(name + bl, suffix, (size_t)sl + 1);
     }
     p->name = strdup(name);
     if (!p->name || !nameset_add(taken, p->name)) {
