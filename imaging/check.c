@@ -250,6 +250,12 @@ img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n)
     acc->rows += n;
 }
 
+bool
+img_check_per_pixel(const struct img_name *name)
+{
+    return name != NULL && (unsigned)name->map < NMAPS && map_table[name->map].need == NEED_GREY;
+}
+
 static bool
 is_pow2(uint32_t v)
 {
@@ -347,6 +353,7 @@ img_check_end(const struct img_check_acc *acc, const struct img_info *info,
                         "(128, 128, 255)",
                         m[0], m[1], m[2]);
     }
-    check_size(width, height, name->res, report);
+    check_size(info->width ? info->width : width, info->height ? info->height : height, name->res,
+               report);
     return IMG_OK;
 }

@@ -136,10 +136,15 @@ struct img_check_acc {
 };
 
 void img_check_begin(struct img_check_acc *acc, uint32_t width, unsigned channels);
+/* Whether a rule of name's map looks at each pixel (the grey rule of roughness, metalness,
+ * alpha, roughness_delta), so that its checks need the image at full size. Other maps need
+ * only the mean colour, which the 8x8 block means of a JPEG give (img_scan). */
+bool img_check_per_pixel(const struct img_name *name);
 /* n rows of acc->width * acc->channels bytes each, back to back. */
 void img_check_rows(struct img_check_acc *acc, const unsigned char *rows, uint32_t n);
 /* The report of the acc->rows rows fed, as img_check(info, px of those rows, name, report);
- * IMG_INVALID when no row was fed or an argument is out of range. */
+ * IMG_INVALID when no row was fed or an argument is out of range. The size rules (R-TEX-2,
+ * R-TEX-6) judge info->width x info->height, so the rows fed may be a scaled decode. */
 enum img_result img_check_end(const struct img_check_acc *acc, const struct img_info *info,
                               const struct img_name *name, struct img_report *report);
 

@@ -28,7 +28,11 @@ img_scan_upload(int fd, const struct img_limits *limits, const struct img_name *
 {
     memset(out, 0, sizeof *out);
     struct img_rows rows;
-    const struct img_decode_opts opts = {.icc = true};
+    /* A JPEG whose map needs only its mean colour is decoded at 1/8 in the DCT: every
+     * coefficient is still entropy-decoded (a corrupt file fails as it would in full), but
+     * no inverse transform runs, and the mean of the 8x8 block means is the image's mean. */
+    const struct img_decode_opts opts = {.icc = true,
+                                         .scale_denom = img_check_per_pixel(name) ? 1 : 8};
     enum img_result r = img_rows_open(fd, limits, &opts, &out->info, &rows);
     if (r != IMG_OK)
         goto out;

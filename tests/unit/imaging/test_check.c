@@ -4,6 +4,7 @@
 #include <setjmp.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <math.h>
 #include <string.h>
 #include <unistd.h>
 #include <cmocka.h>
@@ -102,18 +103,29 @@ findings_string(const struct img_report *rep, char *buf, size_t len)
     }
 }
 
+/* Whether img_scan_upload reads this file at 1/8 in the DCT: a JPEG of a map checked by its
+ * mean alone. */
+static bool
+scanned_by_block_means(const struct img_info *info, const struct img_name *name)
+{
+    return info->format == IMG_FORMAT_JPEG && !img_check_per_pixel(name);
+}
+
+/* b, the scan's report, is a's, the full decode's: the same findings; the same means, or within
+ * a level of 255 when the scan took block means (then grey_diff is over blocks, not pixels). */
 static void
-assert_same_report(const char *what, const struct img_report *a, const struct img_report *b)
+assert_same_report(const char *what, const struct img_report *a, const struct img_report *b,
+                   bool block_means)
 {
     char sa[256], sb[256];
     findings_string(a, sa, sizeof sa);
     findings_string(b, sb, sizeof sb);
-    if (strcmp(sa, sb) != 0 || a->channels != b->channels || a->grey_diff != b->grey_diff ||
-        a->errors != b->errors)
+    if (strcmp(sa, sb) != 0 || a->channels != b->channels ||
+        (!block_means && a->grey_diff != b->grey_diff) || a->errors != b->errors)
         fail_msg("%s: report \"%s\" (%u ch, grey diff %u), want \"%s\" (%u ch, grey diff %u)", what,
                  sb, b->channels, b->grey_diff, sa, a->channels, a->grey_diff);
     for (unsigned c = 0; c < a->channels; c++)
-        if (a->mean[c] != b->mean[c])
+        if (block_means ? fabs(a->mean[c] - b->mean[c]) > 1.0 : a->mean[c] != b->mean[c])
             fail_msg("%s: mean[%u] %f, want %f", what, c, b->mean[c], a->mean[c]);
 }
 
@@ -142,7 +154,7 @@ test_check_bands(void **state)
             assert_int_equal(img_check_end(&acc, &info, &name, &bands), IMG_OK);
             char what[64];
             snprintf(what, sizeof what, "%u channels, pattern %zu", ch, p);
-            assert_same_report(what, &whole, &bands);
+            assert_same_report(what, &whole, &bands, false);
             img_pixels_cleanup(&px);
         }
 }
@@ -191,7 +203,7 @@ test_scan_profiles(void **state)
         assert_int_equal(oc.action, cases[i].want);
         char what[32];
         snprintf(what, sizeof what, "profile case %zu", i);
-        assert_same_report(what, &rep, &so.report);
+        assert_same_report(what, &rep, &so.report, scanned_by_block_means(&info, &name));
         /* the same file to store */
         assert_int_equal(lseek(out_a, 0, SEEK_END), lseek(out_b, 0, SEEK_END));
         close(out_a);
@@ -268,11 +280,57 @@ test_check_files(void **state)
         /* the upload's pass (rows into the checks) reports the same */
         struct img_scan_out so;
         assert_int_equal(img_scan_upload(fd, NULL, &name, IMG_ICC_CONVERT, -1, &so), IMG_OK);
-        assert_same_report(c->name, &rep, &so.report);
+        assert_same_report(c->name, &rep, &so.report, scanned_by_block_means(&info, &name));
         assert_int_equal(so.channels, px.channels);
         assert_int_equal(so.icc.action, IMG_ICC_NONE);
         close(fd);
         img_pixels_cleanup(&px);
+        gen_buf_free(&file);
+    }
+}
+
+/* A JPEG checked by its mean is scanned at 1/8 in the DCT: the size rules still judge the
+ * image's own size (odd sizes, not multiples of 8, same messages as a full decode), the mean
+ * stays within a level, and a file cut short in its entropy data is still refused. */
+static void
+test_scan_block_means(void **state)
+{
+    const struct file_case cases[] = {
+        /* want: unused, the full decode's report is the reference */
+        {"diffuse_std.jpg", {JPEG, 1000, 600, 3, GEN_COLOUR}, NULL},
+        {"normals_low.jpg", {JPEG, 333, 517, 3, GEN_NORMAL_FLAT}, NULL},
+        {"diffuse_delta_high.jpg", {JPEG, 4100, 20, 1, GEN_GREY}, NULL},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        const struct file_case *c = &cases[i];
+        struct img_name name;
+        assert_int_equal(img_name_parse(c->name, strlen(c->name), &name), IMG_NAME_OK);
+        assert_false(img_check_per_pixel(&name));
+        struct gen_buf file;
+        gen_make(&c->recipe, &file, NULL);
+        int fd = gen_fd(&file);
+        struct img_pixels px;
+        struct img_info info;
+        struct img_report whole;
+        assert_int_equal(img_decode_fd(fd, NULL, NULL, &info, &px), IMG_OK);
+        assert_int_equal(img_check(&info, &px, &name, &whole), IMG_OK);
+        struct img_scan_out so;
+        assert_int_equal(img_scan_upload(fd, NULL, &name, IMG_ICC_STRIP, -1, &so), IMG_OK);
+        assert_same_report(c->name, &whole, &so.report, true);
+        for (unsigned k = 0; k < whole.nfindings; k++)
+            assert_string_equal(so.report.findings[k].message, whole.findings[k].message);
+        struct gen_recipe cut = c->recipe;
+        cut.cut = -(long)(file.len / 3); /* a third of the scan data gone */
+        close(fd);
+        img_pixels_cleanup(&px);
+        gen_buf_free(&file);
+
+        gen_make(&cut, &file, NULL);
+        fd = gen_fd(&file);
+        enum img_result r = img_scan_upload(fd, NULL, &name, IMG_ICC_STRIP, -1, &so);
+        if (r == IMG_OK)
+            fail_msg("%s cut short: the scan accepted it", c->name);
+        close(fd);
         gen_buf_free(&file);
     }
 }
@@ -413,6 +471,7 @@ main(void)
         cmocka_unit_test(test_check_grey_tolerance), cmocka_unit_test(test_check_sizes),
         cmocka_unit_test(test_check_mean),           cmocka_unit_test(test_check_invalid),
         cmocka_unit_test(test_check_bands),          cmocka_unit_test(test_scan_profiles),
+        cmocka_unit_test(test_scan_block_means),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
