@@ -107,8 +107,13 @@ struct api_route {
     enum api_access access;
     enum api_body body;
     api_handler_fn *handler;
-    int arg; /* handed to the handler: the entity kind of the entity routes */
+    int arg; /* handed to the handler: the entity kind of the entity routes; API_STREAM_* */
 };
+
+/* The arg of an API_BODY_STREAM route whose body is read, never stored as one blob (a data-set
+ * archive, whose entries are hashed one by one): not hashed as it arrives, which would cost a
+ * pass over every byte on the I/O thread for nothing. */
+#define API_STREAM_UNHASHED 1
 
 /* The server's side of a request: how handlers read headers and the query string. */
 struct api_transport {
@@ -226,8 +231,9 @@ const struct api_route *api_routes(size_t *count);
 struct api_upload;
 
 /* Opens the sink of a streamed body: a temporary file in the blob store, hashed as it is
- * written. NULL when it cannot be made (disk full, permissions). */
-struct api_upload *api_upload_begin(const struct api_ctx *ctx);
+ * written unless the route says API_STREAM_UNHASHED. NULL when it cannot be made (disk full,
+ * permissions). */
+struct api_upload *api_upload_begin(const struct api_ctx *ctx, const struct api_route *route);
 
 /* Appends len bytes; false when the disk refuses them. */
 bool api_upload_write(struct api_upload *u, const void *data, size_t len);

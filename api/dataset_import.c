@@ -31,6 +31,8 @@ struct item {
     const struct db_image *stored; /* the stored image of this texture, map, res, or NULL */
     enum { IT_PENDING, IT_UNCHANGED, IT_DONE } state;
     struct api_image_outcome out;
+    unsigned char *mem; /* while queued: the entry's bytes, read by the reader (see MEM_*) */
+    size_t mem_len;
 };
 
 /* A stored image, for "unchanged" (same SHA-256: not decoded again). */
@@ -67,6 +69,7 @@ struct import {
     size_t *queue; /* item indexes */
     size_t q_head, q_len, q_cap;
     struct db_blob_tmp *tmps; /* per item: its temporary file while queued */
+    size_t mem_held;          /* bytes of items[].mem, at most MEM_BUDGET (or one entry) */
     bool closing;
 };
 
@@ -261,6 +264,42 @@ check_item(struct import *im, size_t i)
     progress_add(im, 1);
 }
 
+/* The bytes of an entry the reader read into items[i].mem: the stored image itself (same size,
+ * same SHA-256: unchanged, nothing written), or written to the item's temporary file for
+ * check_item. False when there is nothing more to do with it. */
+static bool
+take_mem(struct import *im, size_t i)
+{
+    struct item *it = &im->items[i];
+    struct db_blob_tmp *tmp = &im->tmps[i];
+    if (it->stored != NULL && it->stored->bytes == it->mem_len) {
+        struct db_sha256 h;
+        unsigned char digest[32];
+        char hex[DB_SHA256_HEX_LEN + 1];
+        db_sha256_init(&h);
+        db_sha256_update(&h, it->mem, it->mem_len);
+        db_sha256_final(&h, digest);
+        db_sha256_hex(digest, hex);
+        if (strcmp(hex, it->stored->sha256) == 0) { /* not decoded again, not written */
+            it->state = IT_UNCHANGED;
+            progress_add(im, 1);
+            return false;
+        }
+    }
+    if (db_blob_tmp_open(im->ctx->db, tmp) != DB_OK) {
+        fail(im, 507, "cannot store a temporary file in the data directory");
+    } else if (db_blob_tmp_write(tmp, it->mem, it->mem_len) != DB_OK) {
+        db_blob_tmp_discard(tmp);
+        fail(im, 507, "cannot write a temporary file in the data directory");
+    } else {
+        return true;
+    }
+    it->state = IT_DONE;
+    it->out.verdict = API_IMAGE_FAILED;
+    progress_add(im, 1);
+    return false;
+}
+
 static void *
 worker(void *arg)
 {
@@ -281,10 +320,16 @@ worker(void *arg)
             im->items[i].state = IT_DONE;
             im->items[i].out.verdict = API_IMAGE_FAILED;
             progress_add(im, 1);
-        } else {
+        } else if (im->items[i].mem == NULL || take_mem(im, i)) {
             check_item(im, i);
         }
+        size_t held = im->items[i].mem_len;
+        free(im->items[i].mem);
+        im->items[i].mem = NULL;
         pthread_mutex_lock(&im->lock);
+        im->mem_held -= held;
+        im->items[i].mem_len = 0;
+        pthread_cond_broadcast(&im->cond);
     }
     pthread_mutex_unlock(&im->lock);
     return NULL;
@@ -298,11 +343,13 @@ tmp_sink(void *ctx, const void *data, size_t len)
     return db_blob_tmp_write(ctx, data, len) == DB_OK;
 }
 
-/* An entry read into memory and hashed, to find out without writing it whether it is the
- * stored file (a re-import writes nothing to disk for an unchanged image). */
-#define SAME_MAX (16u << 20) /* entries larger than this go to a temporary file at once */
+/* Entries up to MEM_ENTRY_MAX bytes are read into memory by the reader and hashed, compared,
+ * written and checked on the workers, so that the reader's pass over the archive does nothing
+ * but read (and a re-import hashes on every checking thread). Larger ones are streamed to their
+ * temporary file by the reader. The bytes so held wait for a worker within MEM_BUDGET. */
+#define MEM_ENTRY_MAX (16u << 20)
+#define MEM_BUDGET (48u << 20)
 struct mem_sink {
-    struct db_sha256 hash;
     unsigned char *data;
     size_t len, cap;
 };
@@ -311,12 +358,57 @@ static bool
 mem_sink(void *ctx, const void *data, size_t len)
 {
     struct mem_sink *m = ctx;
-    if (m->len + len > m->cap)
+    if (len > m->cap - m->len)
         return false;
     memcpy(m->data + m->len, data, len);
     m->len += len;
-    db_sha256_update(&m->hash, data, len);
     return true;
+}
+
+static void
+enqueue(struct import *im, size_t idx)
+{
+    pthread_mutex_lock(&im->lock);
+    while (im->q_len == im->q_cap)
+        pthread_cond_wait(&im->cond, &im->lock);
+    im->queue[(im->q_head + im->q_len) % im->q_cap] = idx;
+    im->q_len++;
+    pthread_cond_broadcast(&im->cond);
+    pthread_mutex_unlock(&im->lock);
+}
+
+/* The entry read into it->mem, within the budget; DS_EACH_NEXT with it->mem NULL when the
+ * entry was refused (listed by the reader) or broken. */
+static enum ds_each
+read_to_mem(struct import *im, struct ds_reader *r, const struct ds_entry *e, struct item *it)
+{
+    size_t len = (size_t)e->size;
+    pthread_mutex_lock(&im->lock);
+    while (im->mem_held > 0 && im->mem_held + len > MEM_BUDGET)
+        pthread_cond_wait(&im->cond, &im->lock);
+    im->mem_held += len;
+    pthread_mutex_unlock(&im->lock);
+    struct mem_sink m = {.data = malloc(len ? len : 1), .cap = len};
+    enum ds_result dr = m.data != NULL ? ds_reader_data(r, mem_sink, &m) : DS_NOMEM;
+    if (dr == DS_OK && m.len == len) {
+        it->mem = m.data;
+        it->mem_len = len;
+        return DS_EACH_NEXT;
+    }
+    free(m.data);
+    pthread_mutex_lock(&im->lock);
+    im->mem_held -= len;
+    pthread_cond_broadcast(&im->cond);
+    pthread_mutex_unlock(&im->lock);
+    if (dr == DS_NOMEM) {
+        fail(im, 503, "out of memory");
+        return DS_EACH_STOP;
+    }
+    if (dr != DS_REFUSED) /* DS_REFUSED: listed, the pass ends refused */
+        error_at(im, e->original, NULL, DS_RULE_FORMAT,
+                 "the entry holds another number of bytes than its header declares (%llu)",
+                 (unsigned long long)e->size);
+    return DS_EACH_NEXT;
 }
 
 static enum ds_each
@@ -332,45 +424,18 @@ image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
         return DS_EACH_NEXT;
     }
     struct item *it = &im->items[idx];
-    struct db_blob_tmp *tmp = &im->tmps[idx];
-    struct mem_sink mem = {0};
-    if (it->stored != NULL && it->stored->bytes == e->size && e->size <= SAME_MAX) {
-        mem.cap = (size_t)e->size;
-        mem.data = malloc(mem.cap ? mem.cap : 1);
-        if (mem.data == NULL) {
-            fail(im, 503, "out of memory");
-            return DS_EACH_STOP;
-        }
-        db_sha256_init(&mem.hash);
-        enum ds_result dr = ds_reader_data(r, mem_sink, &mem);
-        unsigned char digest[32];
-        char hex[DB_SHA256_HEX_LEN + 1];
-        db_sha256_final(&mem.hash, digest);
-        db_sha256_hex(digest, hex);
-        if (dr == DS_OK && mem.len == e->size && strcmp(hex, it->stored->sha256) == 0) {
-            free(mem.data); /* the same file: not decoded again, not written */
-            it->state = IT_UNCHANGED;
-            progress_add(im, 1);
-            return DS_EACH_NEXT;
-        }
-        if (dr != DS_OK) {
-            free(mem.data);
-            return DS_EACH_NEXT; /* DS_REFUSED: listed, the pass ends refused */
-        }
+    if (e->size <= MEM_ENTRY_MAX) {
+        enum ds_each next = read_to_mem(im, r, e, it);
+        if (it->mem != NULL)
+            enqueue(im, (size_t)idx);
+        return next;
     }
+    struct db_blob_tmp *tmp = &im->tmps[idx];
     if (db_blob_tmp_open(im->ctx->db, tmp) != DB_OK) {
-        free(mem.data);
         fail(im, 507, "cannot store a temporary file in the data directory");
         return DS_EACH_STOP;
     }
-    enum ds_result dr = DS_OK;
-    if (mem.data != NULL) { /* read already: another file than the stored one */
-        if (db_blob_tmp_write(tmp, mem.data, mem.len) != DB_OK)
-            dr = DS_SINK;
-        free(mem.data);
-    } else {
-        dr = ds_reader_data(r, tmp_sink, tmp);
-    }
+    enum ds_result dr = ds_reader_data(r, tmp_sink, tmp);
     if (dr != DS_OK) {
         db_blob_tmp_discard(tmp);
         if (dr == DS_SINK)
@@ -386,13 +451,7 @@ image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
         progress_add(im, 1);
         return DS_EACH_NEXT;
     }
-    pthread_mutex_lock(&im->lock);
-    while (im->q_len == im->q_cap)
-        pthread_cond_wait(&im->cond, &im->lock);
-    im->queue[(im->q_head + im->q_len) % im->q_cap] = (size_t)idx;
-    im->q_len++;
-    pthread_cond_broadcast(&im->cond);
-    pthread_mutex_unlock(&im->lock);
+    enqueue(im, (size_t)idx);
     return DS_EACH_NEXT;
 }
 
@@ -888,8 +947,12 @@ answer:
         goto out;
     }
 
-    /* 4. the new blobs made durable at once, then one transaction */
-    dbr = db_blob_sync(ctx->db);
+    /* 4. the new blobs made durable at once (none when every image is unchanged), then one
+     * transaction */
+    size_t n_new = 0;
+    for (size_t i = 0; i < im.n_items; i++)
+        n_new += im.items[i].state != IT_UNCHANGED;
+    dbr = n_new > 0 ? db_blob_sync(ctx->db) : DB_OK;
     if (dbr != DB_OK) {
         out->status = 507;
         snprintf(out->detail, sizeof out->detail,

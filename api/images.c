@@ -277,7 +277,7 @@ api_image_put(struct api_request *req, struct api_response *res)
     struct img_limits limits = {.max_pixels = req->ctx->max_image_pixels,
                                 .max_edge = req->ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    converted = api_upload_begin(req->ctx);
+    converted = api_upload_begin(req->ctx, NULL);
     if (converted == NULL) {
         api_fault_answer(res, API_FAULT_BUSY, "the server cannot store uploads right now");
         goto out;

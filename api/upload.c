@@ -5,7 +5,7 @@
 #include <stdlib.h>
 
 struct api_upload *
-api_upload_begin(const struct api_ctx *ctx)
+api_upload_begin(const struct api_ctx *ctx, const struct api_route *route)
 {
     struct api_upload *u = calloc(1, sizeof *u);
     if (u == NULL)
@@ -14,6 +14,8 @@ api_upload_begin(const struct api_ctx *ctx)
         free(u);
         return NULL;
     }
+    u->tmp.unhashed =
+        route != NULL && route->body == API_BODY_STREAM && route->arg == API_STREAM_UNHASHED;
     return u;
 }
 

@@ -254,6 +254,13 @@ count(const cJSON *rep, const char *what, const char *key)
     return (int)cJSON_GetNumberValue(cJSON_GetObjectItem(cJSON_GetObjectItem(rep, what), key));
 }
 
+/* The report's own time: the import, from the archive on disk to the commit. */
+static double
+server_seconds(const cJSON *rep)
+{
+    return cJSON_GetNumberValue(cJSON_GetObjectItem(rep, "seconds"));
+}
+
 int
 main(int argc, char **argv)
 {
@@ -311,16 +318,19 @@ main(int argc, char **argv)
     long hwm0 = vm_hwm_kb(s.pid);
     double imp_s = put_set(&s, "acme", zip, zlen, &rep);
     long hwm = vm_hwm_kb(s.pid);
-    printf("import: %.2f s, %.1f MB/s (%.2f x the decode floor); images created %d\n", imp_s,
-           mb / imp_s, imp_s / floor_s, count(rep, "images", "created"));
+    printf("import: %.2f s, %.1f MB/s (%.2f x the decode floor; %.2f s of it after the upload); "
+           "images created %d\n",
+           imp_s, mb / imp_s, imp_s / floor_s, server_seconds(rep),
+           count(rep, "images", "created"));
     printf("  server peak memory: %ld MB after importing %.0f MB (%ld MB before); "
            "%ld MB after %.0f MB on a fresh server (%ld MB before)\n",
            hwm / 1024, mb, hwm0 / 1024, hwm_q / 1024, (double)qlen / 1e6, hwm_q0 / 1024);
     (void)q_s;
     cJSON_Delete(rep);
     double re_s = put_set(&s, "acme", zip, zlen, &rep);
-    printf("re-import: %.2f s (%.1f %% of the import); images unchanged %d, changed: %s\n", re_s,
-           100.0 * re_s / imp_s, count(rep, "images", "unchanged"),
+    printf("re-import: %.2f s (%.1f %% of the import; %.2f s of it after the upload); images "
+           "unchanged %d, changed: %s\n",
+           re_s, 100.0 * re_s / imp_s, server_seconds(rep), count(rep, "images", "unchanged"),
            cJSON_IsTrue(cJSON_GetObjectItem(rep, "changed")) ? "yes" : "no");
     cJSON_Delete(rep);
 

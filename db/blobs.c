@@ -251,7 +251,8 @@ db_blob_tmp_write(struct db_blob_tmp *tmp, const void *data, size_t len)
             tmp->error = n < 0 ? errno : ENOSPC;
             return DB_IO;
         }
-        db_sha256_update(&tmp->hash, p, (size_t)n);
+        if (!tmp->unhashed)
+            db_sha256_update(&tmp->hash, p, (size_t)n);
         tmp->bytes += (uint64_t)n;
         p += n;
         len -= (size_t)n;
@@ -341,7 +342,7 @@ blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *e
     if (existed == NULL)
         existed = &dummy;
     *existed = false;
-    if (tmp->fd < 0 || tmp->path[0] == '\0')
+    if (tmp->fd < 0 || tmp->path[0] == '\0' || tmp->unhashed)
         return DB_ERROR;
     enum db_result r = DB_OK;
     char hex[DB_SHA256_HEX_LEN + 1], final[DB_BLOB_PATH_MAX], dir[DB_BLOB_PATH_MAX];

@@ -49,6 +49,8 @@ struct db_blob_tmp {
     struct db_sha256 hash;       /* of the bytes written so far (or rehashed) */
     uint64_t bytes;              /* bytes written so far */
     int error;                   /* errno of the first failed write, 0 if none (ENOSPC...) */
+    bool unhashed; /* set after opening: the bytes are not hashed (a body read, never stored
+                      as it is: a data-set archive); db_blob_commit() refuses it */
 };
 
 /* Creates a new, empty temporary file in <data-dir>/blobs/tmp (mode 0640, unique name, created
