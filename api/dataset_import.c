@@ -533,6 +533,50 @@ merge_one(void *arg, const struct db_entity *e)
     m->kept++;
 }
 
+/* The project's names and their kinds, for an OpenConfiguration document merged into it: the
+ * converter must not give out a name another kind holds (idm_oc_options.reserved_kinds). */
+struct held_names {
+    char **names;
+    enum idm_kind *kinds;
+    size_t n, cap;
+    bool oom;
+};
+
+static void
+held_one(void *arg, const struct db_entity *e)
+{
+    struct held_names *h = arg;
+    if (h->oom)
+        return;
+    if (h->n == h->cap) {
+        size_t cap = h->cap ? 2 * h->cap : 64;
+        char **names = realloc(h->names, cap * sizeof *names);
+        if (names != NULL)
+            h->names = names;
+        enum idm_kind *kinds = names ? realloc(h->kinds, cap * sizeof *kinds) : NULL;
+        if (kinds == NULL) {
+            h->oom = true;
+            return;
+        }
+        h->kinds = kinds;
+        h->cap = cap;
+    }
+    if ((h->names[h->n] = strdup(e->name)) == NULL) {
+        h->oom = true;
+        return;
+    }
+    h->kinds[h->n++] = (enum idm_kind)e->kind;
+}
+
+static void
+held_names_cleanup(struct held_names *h)
+{
+    for (size_t i = 0; i < h->n; i++)
+        free(h->names[i]);
+    free(h->names);
+    free(h->kinds);
+}
+
 /* The entity's name an index pointer ("/Materials/3/...") belongs to, or NULL. */
 static const char *
 pointer_entity(const cJSON *index, const char *pointer)
@@ -687,6 +731,7 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
     size_t kept = 0;
     enum idm_doc_form form = IDM_FORM_UNKNOWN;
     bool *oc_found = NULL; /* per OpenConfiguration image: found in the archive */
+    struct held_names held = {0};
 
     enum db_result dbr = db_project_lookup(ctx->db, project, &p);
     if (dbr != DB_OK) {
@@ -740,6 +785,19 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
     form = idm_doc_form_detect(index);
     if (form == IDM_FORM_OPENCONFIG) {
         struct idm_oc_options oco = {.project = p.name};
+        if (opt->merge) { /* names of the project's other kinds are suffixed away */
+            int64_t held_revision = 0;
+            char *held_ext = NULL;
+            dbr = db_entity_all(ctx->db, p.id, held_one, &held, &held_revision, &held_ext);
+            free(held_ext);
+            if (dbr != DB_OK || held.oom) {
+                fail(&im, 503, held.oom ? "out of memory" : "the project could not be read");
+                goto answer;
+            }
+            oco.reserved = (const char *const *)held.names;
+            oco.reserved_count = held.n;
+            oco.reserved_kinds = held.kinds;
+        }
         enum idm_result ir = idm_oc_convert(index, &oco, &oc, &report);
         report_issues(&im, &report, NULL);
         idm_report_cleanup(&report);
@@ -1070,6 +1128,7 @@ out:
     free(im.index_text);
     api_index_items_free(&b);
     idm_oc_result_cleanup(&oc);
+    held_names_cleanup(&held);
     cJSON_Delete(index);
     idm_report_cleanup(&report);
     cJSON_Delete(im.errors);

@@ -55,8 +55,9 @@
  *      byte order (then document order). Names already valid are placed first, in that order,
  *      so that a valid name is never changed unless it collides with an earlier valid one (or
  *      a reserved name); then every other name gets its mapping.
- *   3. A name equal under ASCII case folding to a reserved name or to one placed before gets
- *      the first free suffix "-2", "-3", ... (the base cut so that the whole stays within 128).
+ *   3. A name equal under ASCII case folding to a reserved name (of another kind, when the
+ *      reserved names carry kinds) or to one placed before gets the first free suffix "-2",
+ *      "-3", ... (the base cut so that the whole stays within 128).
  *   Every changed name is a warning at the entity's source pointer: R-NAME-1 for a mapped
  *   name, R-NAME-2 for a suffix, R-API-NAME-LENGTH for a cut one.
  *
@@ -104,6 +105,10 @@ struct idm_oc_options {
     const char *project;         /* the index's Project; NULL: none */
     const char *const *reserved; /* names the project holds already: never given out */
     size_t reserved_count;
+    /* NULL, or the kind of each reserved name: then a reserved name of the kind being named is
+     * not taken but the project's entity the converted one replaces (a merge of an archive
+     * converted before), and only names of other kinds are suffixed away. */
+    const enum idm_kind *reserved_kinds;
 };
 
 /*

@@ -884,9 +884,35 @@ pend_order(const void *x, const void *y)
     return r ? r : (a->seq > b->seq) - (a->seq < b->seq);
 }
 
+/* The names not to give out: those placed by this conversion, and the reserved ones; of these,
+ * with kinds, only the reserved names of other kinds than the one asking. */
+struct taken {
+    struct nameset placed;
+    struct nameset reserved[IDM_KIND_COUNT + 1]; /* per kind; [IDM_KIND_COUNT]: kind unknown */
+};
+
+static bool
+taken_has(const struct taken *t, const char *name, enum idm_kind kind)
+{
+    if (nameset_has(&t->placed, name))
+        return true;
+    for (int k = 0; k <= IDM_KIND_COUNT; k++)
+        if (k != (int)kind && nameset_has(&t->reserved[k], name))
+            return true;
+    return false;
+}
+
+static void
+taken_cleanup(struct taken *t)
+{
+    free(t->placed.slots);
+    for (int k = 0; k <= IDM_KIND_COUNT; k++)
+        free(t->reserved[k].slots);
+}
+
 /* Gives p its name: its mapping, suffixed until free. */
 static void
-assign(struct conv *c, struct nameset *taken, struct pend *p, bool keep)
+assign(struct conv *c, struct taken *taken, struct pend *p, bool keep)
 {
     char base[IDM_NAME_MAX + 1], name[IDM_NAME_MAX + 1];
     if (keep)
@@ -894,7 +920,7 @@ assign(struct conv *c, struct nameset *taken, struct pend *p, bool keep)
     else
         idm_oc_name_map(p->source, base);
     snprintf(name, sizeof name, "%s", base);
-    for (unsigned n = 2; nameset_has(taken, name); n++) {
+    for (unsigned n = 2; taken_has(taken, name, p->kind); n++) {
         char suffix[16];
         int sl = snprintf(suffix, sizeof suffix, "-%u", n);
         size_t bl = strlen(base);
@@ -904,7 +930,7 @@ assign(struct conv *c, struct nameset *taken, struct pend *p, bool keep)
         memcpy(name + bl, suffix, (size_t)sl + 1);
     }
     p->name = strdup(name);
-    if (!p->name || !nameset_add(taken, p->name)) {
+    if (!p->name || !nameset_add(&taken->placed, p->name)) {
         c->nomem = true;
         return;
     }
@@ -934,14 +960,16 @@ assign(struct conv *c, struct nameset *taken, struct pend *p, bool keep)
 static bool
 name_all(struct conv *c, const struct idm_oc_options *o)
 {
-    struct nameset taken = {0};
+    struct taken taken = {0};
     bool ok = true;
-    for (size_t i = 0; o && i < o->reserved_count && ok; i++)
-        ok = nameset_add(&taken, o->reserved[i]);
+    for (size_t i = 0; o && i < o->reserved_count && ok; i++) {
+        unsigned k = o->reserved_kinds ? (unsigned)o->reserved_kinds[i] : IDM_KIND_COUNT;
+        ok = nameset_add(&taken.reserved[k < IDM_KIND_COUNT ? k : IDM_KIND_COUNT], o->reserved[i]);
+    }
     struct pend **order = malloc((c->npend ? c->npend : 1) * sizeof *order);
     if (!order || !ok) {
         free(order);
-        free(taken.slots);
+        taken_cleanup(&taken);
         return false;
     }
     for (size_t i = 0; i < c->npend; i++)
@@ -952,14 +980,14 @@ name_all(struct conv *c, const struct idm_oc_options *o)
         struct pend *p = order[i];
         if (p->kind != IDM_METAMATERIAL &&
             idm_name_check(p->source, strlen(p->source)) == IDM_NAME_OK &&
-            !nameset_has(&taken, p->source))
+            !taken_has(&taken, p->source, p->kind))
             assign(c, &taken, p, true);
     }
     for (size_t i = 0; i < c->npend && !c->nomem; i++)
         if (!order[i]->name)
             assign(c, &taken, order[i], false);
     free(order);
-    free(taken.slots);
+    taken_cleanup(&taken);
     return !c->nomem;
 }
 

@@ -23,7 +23,9 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         return 0;
     (void)idm_doc_form_detect(doc);
     static const char *const reserved[] = {"Eiche", "Meta-1", "unnamed"};
-    const struct idm_oc_options opts = {"P", reserved, 3};
+    static const enum idm_kind kinds[] = {IDM_TEXTURE, IDM_METAMATERIAL, IDM_MATERIAL};
+    /* the first byte decides whether the reserved names carry kinds (a merge) */
+    const struct idm_oc_options opts = {"P", reserved, 3, size > 0 && (data[0] & 1) ? kinds : NULL};
     struct idm_report report;
     idm_report_init(&report, 50);
     struct idm_oc_result out;

@@ -324,12 +324,10 @@ has_warning(const cJSON *rep, const char *rule, const char *needle)
     return false;
 }
 
-/* An OpenConfiguration document with its maps: converted, every conversion a warning. */
+/* A small OpenConfiguration scene: two materials, one with a diffuse map in an old-style name. */
 static void
-test_openconfiguration(void **state)
+oc_zip(struct gen_buf *zip)
 {
-    (void)state;
-    project("oc");
     struct du_archive z;
     du_open(&z, DU_ZIP);
     du_text(&z, "scene.json",
@@ -342,8 +340,17 @@ test_openconfiguration(void **state)
     du_jpeg(&jpg, 256, 256, 0);
     du_file(&z, "IG/Beds/Eiche.tex/standard.jpeg", jpg.data, jpg.len);
     gen_buf_free(&jpg);
+    du_close(&z, zip);
+}
+
+/* An OpenConfiguration document with its maps: converted, every conversion a warning. */
+static void
+test_openconfiguration(void **state)
+{
+    (void)state;
+    project("oc");
     struct gen_buf zip;
-    du_close(&z, &zip);
+    oc_zip(&zip);
     struct th_response r;
     du_put(&server, "oc", "", &zip, &r);
     if (r.status != 200)
@@ -364,6 +371,42 @@ test_openconfiguration(void **state)
     du_get(&server, "/v1/projects/oc/materials/Stoff_weiss", &r);
     th_response_free(&r);
     du_get(&server, "/v1/projects/oc/textures/Eiche/images/diffuse_std.jpg", &r);
+    th_response_free(&r);
+    gen_buf_free(&zip);
+}
+
+/* Merged into a project that holds a converted name for another kind (a texture named
+ * IG_Beds_Eiche), the material is suffixed away instead of colliding (R-NAME-2), the texture
+ * stays; merged again, the names come out the same and nothing changes. */
+static void
+test_openconfiguration_merge(void **state)
+{
+    (void)state;
+    project("ocm");
+    struct th_response r;
+    assert_int_equal(th_json_request(&server, "PUT", "/v1/projects/ocm/textures/IG_Beds_Eiche",
+                                     "{\"PatchSize\":{\"Width\":1,\"Height\":1}}", &r),
+                     0);
+    if (r.status != 201)
+        fail_msg("PUT texture: %ld %s", r.status, r.body);
+    th_response_free(&r);
+    struct gen_buf zip;
+    oc_zip(&zip);
+    for (int round = 0; round < 2; round++) {
+        du_put(&server, "ocm", "?mode=merge", &zip, &r);
+        if (r.status != 200)
+            fail_msg("merge %d: %ld %s", round, r.status, r.body);
+        cJSON *rep = th_json(&r);
+        th_response_free(&r);
+        assert_true(has_warning(rep, "R-NAME-2", "IG_Beds_Eiche-2"));
+        assert_int_equal(cJSON_IsTrue(obj(rep, "changed")), round == 0);
+        cJSON_Delete(rep);
+    }
+    du_get(&server, "/v1/projects/ocm/materials/IG_Beds_Eiche-2", &r);
+    th_response_free(&r);
+    du_get(&server, "/v1/projects/ocm/textures/IG_Beds_Eiche", &r);
+    th_response_free(&r);
+    du_get(&server, "/v1/projects/ocm/materials/Stoff_weiss", &r);
     th_response_free(&r);
     gen_buf_free(&zip);
 }
@@ -446,6 +489,7 @@ main(void)
         cmocka_unit_test(test_export_round_trip),
         cmocka_unit_test(test_cli_import_export),
         cmocka_unit_test(test_openconfiguration),
+        cmocka_unit_test(test_openconfiguration_merge),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }

@@ -370,6 +370,50 @@ test_deterministic(void **state)
     cJSON_Delete(rev);
 }
 
+/* Reserved names with kinds (a merge into a project): a name the project holds for the same
+ * kind is the entity the converted one replaces, kept as it is; one held by another kind is
+ * suffixed away, so that the merge cannot collide (R-NAME-2). */
+static void
+test_reserved_kinds(void **state)
+{
+    static const struct {
+        enum idm_kind kind;
+        const char *material, *texture;
+        bool suffixed;
+    } cases[] = {
+        {IDM_MATERIAL, "IG_Beds_Eiche", "Eiche", false},
+        {IDM_TEXTURE, "IG_Beds_Eiche-2", "Eiche", true},
+        {IDM_METAMATERIAL, "IG_Beds_Eiche-2", "Eiche", true},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        cJSON *doc =
+            parse_q("{'materials': {'IG.Beds.Eiche': {'ig': {'shininess': 5, 'diffuse': {'map': "
+                    "{'map': 'IG/Beds/Eiche.tex/standard.jpeg'}}}}}}");
+        const char *reserved[] = {"ig_beds_eiche", "eiche"};
+        const enum idm_kind kinds[] = {cases[i].kind, IDM_TEXTURE};
+        struct idm_oc_options opt = {
+            .reserved = reserved, .reserved_count = 2, .reserved_kinds = kinds};
+        struct idm_report r;
+        idm_report_init(&r, 0);
+        struct idm_oc_result out;
+        assert_int_equal(idm_oc_convert(doc, &opt, &out, &r), IDM_OK);
+        expect_valid(out.index);
+        if (entity(out.index, "Materials", cases[i].material) == NULL) {
+            print_message("reserved as a %s: want material %s\n", idm_kind_name(cases[i].kind),
+                          cases[i].material);
+            dump_report(&r);
+            fail();
+        }
+        assert_non_null(entity(out.index, "Textures", cases[i].texture));
+        assert_int_equal(find_issue(&r, IDM_WARNING, "R-NAME-2", "/materials/IG.Beds.Eiche") !=
+                             NULL,
+                         cases[i].suffixed);
+        idm_oc_result_cleanup(&out);
+        idm_report_cleanup(&r);
+        cJSON_Delete(doc);
+    }
+}
+
 /* Reserved names (already in the project) are never given out; long names stay <= 128 with
  * their suffix; the array form; refusals. */
 static void
@@ -432,9 +476,10 @@ int
 main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_detect),        cmocka_unit_test(test_name_map),
-        cmocka_unit_test(test_ig_form),       cmocka_unit_test(test_flat_form),
-        cmocka_unit_test(test_deterministic), cmocka_unit_test(test_names_and_shapes),
+        cmocka_unit_test(test_detect),         cmocka_unit_test(test_name_map),
+        cmocka_unit_test(test_ig_form),        cmocka_unit_test(test_flat_form),
+        cmocka_unit_test(test_deterministic),  cmocka_unit_test(test_names_and_shapes),
+        cmocka_unit_test(test_reserved_kinds),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
