@@ -95,10 +95,12 @@ struct idm_oc_image {
 };
 
 /* Storage the caller owns; idm_oc_result_cleanup frees everything in it. */
+struct idm_oc_match;
 struct idm_oc_result {
     cJSON *index; /* the converted index */
     struct idm_oc_image *images;
     size_t image_count;
+    struct idm_oc_match *match; /* private: what idm_oc_image_match searches */
 };
 
 struct idm_oc_options {
@@ -128,7 +130,8 @@ void idm_oc_result_cleanup(struct idm_oc_result *r);
  * r->image_count: equal under ASCII case folding, or one a suffix of the other at a '/'
  * boundary (an archive may hold "Eiche.tex/standard.jpeg" for the source's
  * "IG/Beds/Eiche.tex/standard.jpeg", or add a folder of its own). Call again with the result
- * + 1 for further matches.
+ * + 1 for further matches. O(log n) per folder of path (a sorted index of the images' path
+ * tails), so that matching every entry of an archive is not quadratic.
  */
 size_t idm_oc_image_match(const struct idm_oc_result *r, const char *path, size_t from);
 

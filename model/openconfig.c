@@ -76,12 +76,6 @@ idm_oc_name_map(const char *source, char buf[])
         strcpy(buf, "unnamed");
 }
 
-/* A set of names under ASCII case folding: open addressing, never shrinks. */
-struct nameset {
-    const char **slots;
-    size_t cap, count;
-};
-
 static uint32_t
 fold_hash(const char *s)
 {
@@ -95,46 +89,94 @@ fold_hash(const char *s)
     return h;
 }
 
+/* A map from strings (borrowed: they must outlive the map) to indexes, compared under ASCII
+ * case folding or byte for byte (exact): open addressing, never shrinks. What keeps every
+ * find-or-make of the conversion constant-time, so that a document of n materials costs
+ * O(n), not O(n^2) (a 2.5 MB scene of 20,000 materials took 28 s with linear searches). */
+struct keymap {
+    const char **keys;
+    size_t *vals;
+    size_t cap, count;
+    bool exact; /* compared byte for byte, else under ASCII case folding */
+};
+
 static bool
-nameset_has(const struct nameset *set, const char *name)
+key_equal(const struct keymap *m, const char *a, const char *b)
 {
-    if (!set->cap)
-        return false;
-    for (size_t i = fold_hash(name) & (set->cap - 1);; i = (i + 1) & (set->cap - 1)) {
-        if (!set->slots[i])
-            return false;
-        if (strcasecmp(set->slots[i], name) == 0)
-            return true;
+    return m->exact ? strcmp(a, b) == 0 : strcasecmp(a, b) == 0;
+}
+
+/* The index stored for key, or SIZE_MAX. */
+static size_t
+keymap_get(const struct keymap *m, const char *key)
+{
+    if (!m->cap)
+        return SIZE_MAX;
+    for (size_t i = fold_hash(key) & (m->cap - 1);; i = (i + 1) & (m->cap - 1)) {
+        if (!m->keys[i])
+            return SIZE_MAX;
+        if (key_equal(m, m->keys[i], key))
+            return m->vals[i];
     }
+}
+
+/* Stores val for key (not present yet). False when out of memory. */
+static bool
+keymap_put(struct keymap *m, const char *key, size_t val)
+{
+    if (2 * (m->count + 1) > m->cap) {
+        size_t cap = m->cap ? 2 * m->cap : 64;
+        const char **keys = calloc(cap, sizeof *keys);
+        size_t *vals = malloc(cap * sizeof *vals);
+        if (!keys || !vals) {
+            free(keys);
+            free(vals);
+            return false;
+        }
+        for (size_t i = 0; i < m->cap; i++) {
+            if (!m->keys[i])
+                continue;
+            size_t j = fold_hash(m->keys[i]) & (cap - 1);
+            while (keys[j])
+                j = (j + 1) & (cap - 1);
+            keys[j] = m->keys[i];
+            vals[j] = m->vals[i];
+        }
+        free(m->keys);
+        free(m->vals);
+        m->keys = keys;
+        m->vals = vals;
+        m->cap = cap;
+    }
+    size_t j = fold_hash(key) & (m->cap - 1);
+    while (m->keys[j])
+        j = (j + 1) & (m->cap - 1);
+    m->keys[j] = key;
+    m->vals[j] = val;
+    m->count++;
+    return true;
+}
+
+static void
+keymap_cleanup(struct keymap *m)
+{
+    free(m->keys);
+    free(m->vals);
+    memset(m, 0, sizeof *m);
+}
+
+/* A set of names under ASCII case folding: a keymap whose values are not used. */
+static bool
+nameset_has(const struct keymap *set, const char *name)
+{
+    return keymap_get(set, name) != SIZE_MAX;
 }
 
 /* Adds name (borrowed: it must outlive the set). False when out of memory. */
 static bool
-nameset_add(struct nameset *set, const char *name)
+nameset_add(struct keymap *set, const char *name)
 {
-    if (2 * (set->count + 1) > set->cap) {
-        size_t cap = set->cap ? 2 * set->cap : 64;
-        const char **slots = calloc(cap, sizeof *slots);
-        if (!slots)
-            return false;
-        for (size_t i = 0; i < set->cap; i++) {
-            if (!set->slots[i])
-                continue;
-            size_t j = fold_hash(set->slots[i]) & (cap - 1);
-            while (slots[j])
-                j = (j + 1) & (cap - 1);
-            slots[j] = set->slots[i];
-        }
-        free(set->slots);
-        set->slots = slots;
-        set->cap = cap;
-    }
-    size_t j = fold_hash(name) & (set->cap - 1);
-    while (set->slots[j])
-        j = (j + 1) & (set->cap - 1);
-    set->slots[j] = name;
-    set->count++;
-    return true;
+    return keymap_put(set, name, 0);
 }
 
 /* ---- conversion state ----------------------------------------------------------------- */
@@ -166,6 +208,11 @@ struct conv {
     size_t nref, cap_ref;
     struct idm_oc_image *images;
     size_t nimg, cap_img;
+    struct keymap textures; /* folded texture key (pend key) -> pend */
+    struct keymap metas;    /* canonical JSON (pend key) -> pend */
+    struct keymap image_of; /* folded "<texture key>/<file>" (img_keys) -> image */
+    char **img_keys;        /* per image, owned; n_img_keys of them */
+    size_t n_img_keys, cap_img_keys;
 };
 
 static void warn(struct conv *c, const char *rule, const char *pointer, const char *fmt, ...)
@@ -310,16 +357,19 @@ texture_for(struct conv *c, const char *path, const char *pointer, bool *tex_fol
         snprintf(source, sizeof source, "%.*s", (int)(dot ? (size_t)(dot - file) : strlen(file)),
                  file);
     }
-    for (size_t i = 0; i < c->npend; i++)
-        if (c->pends[i].kind == IDM_TEXTURE && strcasecmp(c->pends[i].key, key) == 0)
-            return i;
+    size_t found = keymap_get(&c->textures, key);
+    if (found != SIZE_MAX)
+        return found;
     cJSON *doc = cJSON_CreateObject();
     if (!doc || !idm_json_add(doc, "Extensions", oc_extension("path", key))) {
         cJSON_Delete(doc);
         c->nomem = true;
         return SIZE_MAX;
     }
-    return pend_add(c, IDM_TEXTURE, source, pointer, key, doc);
+    size_t made = pend_add(c, IDM_TEXTURE, source, pointer, key, doc);
+    if (made != SIZE_MAX && !keymap_put(&c->textures, c->pends[made].key, made))
+        c->nomem = true;
+    return made;
 }
 
 /* A map slot: map is the member's value (a path string or {map: path}); param the map
@@ -389,10 +439,17 @@ convert_map(struct conv *c, size_t mat, const cJSON *map, const char *pointer, c
         warn(c, "R-TEX-5", pointer,
              "'%s' is imported as '%s' (the spec's file name for the %s map)", file, img.file,
              image);
-    for (size_t i = 0; i < c->nimg; i++) {
-        const struct idm_oc_image *o = &c->images[i];
-        if (strcasecmp(o->file, img.file) != 0 || strcasecmp(c->pends[tex].key, o->texture) != 0)
-            continue;
+    char *img_key = malloc(strlen(c->pends[tex].key) + 1 + strlen(img.file) + 1);
+    if (!img_key) {
+        c->nomem = true;
+        free(ptr);
+        return;
+    }
+    sprintf(img_key, "%s/%s", c->pends[tex].key, img.file); /* a file name holds no '/' */
+    size_t same = keymap_get(&c->image_of, img_key);
+    if (same != SIZE_MAX) {
+        free(img_key);
+        const struct idm_oc_image *o = &c->images[same];
         if (strcasecmp(o->path, p) != 0)
             warn(c, "R-TEX-5", pointer,
                  "'%s' would be the same image '%s' as '%s' (named at %s); only the first is "
@@ -402,12 +459,17 @@ convert_map(struct conv *c, size_t mat, const cJSON *map, const char *pointer, c
         return;
     }
     struct idm_oc_image *grown = idm_grow(c->images, &c->cap_img, c->nimg, sizeof *grown);
-    if (!grown) {
+    if (grown)
+        c->images = grown;
+    char **keys =
+        grown ? idm_grow(c->img_keys, &c->cap_img_keys, c->n_img_keys, sizeof *keys) : NULL;
+    if (!keys) {
+        free(img_key);
         c->nomem = true;
         free(ptr);
         return;
     }
-    c->images = grown;
+    c->img_keys = keys;
     img.path = strdup(p);
     img.pointer = strdup(pointer);
     img.texture = strdup(c->pends[tex].key); /* the key for now; the name once assigned */
@@ -415,8 +477,16 @@ convert_map(struct conv *c, size_t mat, const cJSON *map, const char *pointer, c
         free(img.path);
         free(img.pointer);
         free(img.texture);
+        free(img_key);
+        c->nomem = true;
+    } else if (!keymap_put(&c->image_of, img_key, c->nimg)) {
+        free(img.path);
+        free(img.pointer);
+        free(img.texture);
+        free(img_key);
         c->nomem = true;
     } else {
+        c->img_keys[c->n_img_keys++] = img_key;
         c->images[c->nimg++] = img;
     }
     free(ptr);
@@ -557,6 +627,15 @@ convert_mapping(struct conv *c, cJSON *doc, const cJSON *v, const char *pointer)
         cJSON_Delete(m);
 }
 
+/* Object members by name in byte order (names are unique: the reader refuses a member named
+ * twice, and a tree made otherwise keeps its first in idm_json_add). */
+static int
+member_cmp(const void *a, const void *b)
+{
+    const cJSON *x = *(const cJSON *const *)a, *y = *(const cJSON *const *)b;
+    return strcmp(x->string, y->string);
+}
+
 /* taxonomy and parameters -> the metamaterial for that combination, made or found. */
 static size_t
 metamaterial_for(struct conv *c, const cJSON *taxonomy, const cJSON *params, const char *tax_ptr,
@@ -582,12 +661,7 @@ metamaterial_for(struct conv *c, const cJSON *taxonomy, const cJSON *params, con
         size_t i = 0;
         const cJSON *m;
         cJSON_ArrayForEach(m, taxonomy) order[i++] = m;
-        for (size_t a = 1; a < n; a++)
-            for (size_t b = a; b > 0 && strcmp(order[b - 1]->string, order[b]->string) > 0; b--) {
-                const cJSON *x = order[b];
-                order[b] = order[b - 1];
-                order[b - 1] = x;
-            }
+        qsort(order, n, sizeof *order, member_cmp);
         for (i = 0; i < n; i++)
             put(c, t, order[i]->string, cJSON_Duplicate(order[i], true));
         free(order);
@@ -630,12 +704,12 @@ metamaterial_for(struct conv *c, const cJSON *taxonomy, const cJSON *params, con
         c->nomem = true;
         return SIZE_MAX;
     }
-    for (size_t i = 0; i < c->npend; i++)
-        if (c->pends[i].kind == IDM_METAMATERIAL && strcmp(c->pends[i].key, key) == 0) {
-            free(key);
-            cJSON_Delete(doc);
-            return i;
-        }
+    size_t found = keymap_get(&c->metas, key);
+    if (found != SIZE_MAX) {
+        free(key);
+        cJSON_Delete(doc);
+        return found;
+    }
     uint32_t h = 2166136261u;
     for (const char *s = key; *s; s++)
         h = (h ^ (unsigned char)*s) * 16777619u;
@@ -653,6 +727,8 @@ metamaterial_for(struct conv *c, const cJSON *taxonomy, const cJSON *params, con
     const char *where = tax_ptr ? tax_ptr : par_ptr ? par_ptr : "";
     size_t at = pend_add(c, IDM_METAMATERIAL, name, where, key, doc);
     free(key);
+    if (at != SIZE_MAX && !keymap_put(&c->metas, c->pends[at].key, at))
+        c->nomem = true;
     return at;
 }
 
@@ -887,8 +963,8 @@ pend_order(const void *x, const void *y)
 /* The names not to give out: those placed by this conversion, and the reserved ones; of these,
  * with kinds, only the reserved names of other kinds than the one asking. */
 struct taken {
-    struct nameset placed;
-    struct nameset reserved[IDM_KIND_COUNT + 1]; /* per kind; [IDM_KIND_COUNT]: kind unknown */
+    struct keymap placed;
+    struct keymap reserved[IDM_KIND_COUNT + 1]; /* per kind; [IDM_KIND_COUNT]: kind unknown */
 };
 
 static bool
@@ -905,9 +981,9 @@ taken_has(const struct taken *t, const char *name, enum idm_kind kind)
 static void
 taken_cleanup(struct taken *t)
 {
-    free(t->placed.slots);
+    keymap_cleanup(&t->placed);
     for (int k = 0; k <= IDM_KIND_COUNT; k++)
-        free(t->reserved[k].slots);
+        keymap_cleanup(&t->reserved[k]);
 }
 
 /* Gives p its name: its mapping, suffixed until free. */
@@ -1009,6 +1085,83 @@ conv_cleanup(struct conv *c)
         free(c->images[i].texture);
     }
     free(c->images);
+    for (size_t i = 0; i < c->n_img_keys; i++)
+        free(c->img_keys[i]);
+    free(c->img_keys);
+    keymap_cleanup(&c->textures);
+    keymap_cleanup(&c->metas);
+    keymap_cleanup(&c->image_of);
+}
+
+/* A path's tail at a '/' (or the whole path) and its image: the index of idm_oc_image_match,
+ * sorted by tail under ASCII case folding, then image. */
+struct tail {
+    const char *s;
+    size_t image;
+};
+
+struct idm_oc_match {
+    struct tail *tails;  /* every tail of every image's path, whole ones included */
+    struct tail *wholes; /* the whole paths only */
+    size_t ntails, nwholes;
+};
+
+static int
+tail_cmp(const void *a, const void *b)
+{
+    const struct tail *x = a, *y = b;
+    int c = strcasecmp(x->s, y->s);
+    return c ? c : (x->image > y->image) - (x->image < y->image);
+}
+
+/* The first image >= from in the sorted list whose tail is s, or SIZE_MAX. */
+static size_t
+tail_find(const struct tail *list, size_t n, const char *s, size_t from)
+{
+    const struct tail probe = {s, from};
+    size_t lo = 0, hi = n;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (tail_cmp(&list[mid], &probe) < 0)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < n && strcasecmp(list[lo].s, s) == 0 ? list[lo].image : SIZE_MAX;
+}
+
+static bool
+match_build(struct idm_oc_result *r)
+{
+    size_t n = 0;
+    for (size_t i = 0; i < r->image_count; i++) {
+        n++;
+        for (const char *p = r->images[i].path; *p; p++)
+            n += *p == '/' && p[1] != '\0';
+    }
+    struct idm_oc_match *m = calloc(1, sizeof *m);
+    if (!m)
+        return false;
+    m->tails = malloc((n ? n : 1) * sizeof *m->tails);
+    m->wholes = malloc((r->image_count ? r->image_count : 1) * sizeof *m->wholes);
+    if (!m->tails || !m->wholes) {
+        free(m->tails);
+        free(m->wholes);
+        free(m);
+        return false;
+    }
+    for (size_t i = 0; i < r->image_count; i++) {
+        const char *path = r->images[i].path;
+        m->wholes[m->nwholes++] = (struct tail){path, i};
+        m->tails[m->ntails++] = (struct tail){path, i};
+        for (const char *p = path; *p; p++)
+            if (*p == '/' && p[1] != '\0')
+                m->tails[m->ntails++] = (struct tail){p + 1, i};
+    }
+    qsort(m->tails, m->ntails, sizeof *m->tails, tail_cmp);
+    qsort(m->wholes, m->nwholes, sizeof *m->wholes, tail_cmp);
+    r->match = m;
+    return true;
 }
 
 void
@@ -1023,6 +1176,11 @@ idm_oc_result_cleanup(struct idm_oc_result *r)
         free(r->images[i].texture);
     }
     free(r->images);
+    if (r->match) {
+        free(r->match->tails);
+        free(r->match->wholes);
+        free(r->match);
+    }
     memset(r, 0, sizeof *r);
 }
 
@@ -1033,7 +1191,7 @@ idm_oc_convert(const cJSON *doc, const struct idm_oc_options *options, struct id
     if (!doc || !out || !report)
         return IDM_BADARG;
     memset(out, 0, sizeof *out);
-    struct conv c = {.report = report};
+    struct conv c = {.report = report, .metas.exact = true};
     size_t errors = report->errors;
     const cJSON *mats =
         cJSON_IsObject(doc) ? cJSON_GetObjectItemCaseSensitive(doc, "materials") : NULL;
@@ -1094,18 +1252,16 @@ idm_oc_convert(const cJSON *doc, const struct idm_oc_options *options, struct id
             cJSON_CreateString(c.pends[c.refs[r].to].name));
     /* Images: the texture's key becomes its name. */
     for (size_t k = 0; k < c.nimg && !c.nomem; k++) {
-        for (size_t p = 0; p < c.npend; p++) {
-            if (c.pends[p].kind != IDM_TEXTURE || strcasecmp(c.pends[p].key, c.images[k].texture))
-                continue;
-            char *name = strdup(c.pends[p].name);
-            if (!name) {
-                c.nomem = true;
-                break;
-            }
-            free(c.images[k].texture);
-            c.images[k].texture = name;
+        size_t p = keymap_get(&c.textures, c.images[k].texture);
+        if (p == SIZE_MAX)
+            continue;
+        char *name = strdup(c.pends[p].name);
+        if (!name) {
+            c.nomem = true;
             break;
         }
+        free(c.images[k].texture);
+        c.images[k].texture = name;
     }
     struct idm_index_entry *entries = malloc((c.npend ? c.npend : 1) * sizeof *entries);
     if (!entries || c.nomem) {
@@ -1122,28 +1278,14 @@ idm_oc_convert(const cJSON *doc, const struct idm_oc_options *options, struct id
         out->image_count = c.nimg;
         c.images = NULL;
         c.nimg = 0;
+        if (!match_build(out)) {
+            idm_oc_result_cleanup(out);
+            res = IDM_NOMEM;
+        }
     }
 out:
     conv_cleanup(&c);
     return res;
-}
-
-/* True when the shorter of a and b is a suffix of the longer one starting at a '/'. */
-static bool
-suffix_match(const char *a, const char *b)
-{
-    size_t la = strlen(a), lb = strlen(b);
-    if (la < lb) {
-        const char *t = a;
-        a = b;
-        b = t;
-        size_t tl = la;
-        la = lb;
-        lb = tl;
-    }
-    if (la == lb)
-        return strcasecmp(a, b) == 0;
-    return lb > 0 && a[la - lb - 1] == '/' && strcasecmp(a + la - lb, b) == 0;
 }
 
 size_t
@@ -1151,8 +1293,18 @@ idm_oc_image_match(const struct idm_oc_result *r, const char *path, size_t from)
 {
     if (!r || !path)
         return r ? r->image_count : 0;
-    for (size_t i = from; i < r->image_count; i++)
-        if (suffix_match(r->images[i].path, path))
-            return i;
-    return r->image_count;
+    const struct idm_oc_match *m = r->match;
+    if (!m || !path[0])
+        return r->image_count;
+    /* an image path that path is a tail of (or equal to) */
+    size_t best = tail_find(m->tails, m->ntails, path, from);
+    /* an image path that is a tail of path */
+    for (const char *p = path; *p; p++) {
+        if (*p != '/' || p[1] == '\0')
+            continue;
+        size_t k = tail_find(m->wholes, m->nwholes, p + 1, from);
+        if (k < best)
+            best = k;
+    }
+    return best < r->image_count ? best : r->image_count;
 }

@@ -370,6 +370,51 @@ test_deterministic(void **state)
     cJSON_Delete(rev);
 }
 
+/* A scene of 50,000 materials, each with a map of its own and a taxonomy of its own: every
+ * find-or-make of the conversion and every match of an archive entry is a lookup, not a scan.
+ * With linear searches this took minutes (20,000 materials: 28 s to convert, 6 s to match),
+ * past the test's timeout; the bound is that timeout, never a measured time. */
+static void
+test_large_scene(void **state)
+{
+    enum { N = 50000 };
+    cJSON *doc = cJSON_CreateObject();
+    cJSON *mats = cJSON_AddObjectToObject(doc, "materials");
+    char path[96], name[32];
+    for (int i = 0; i < N; i++) {
+        cJSON *m = cJSON_CreateObject();
+        cJSON *ig = cJSON_AddObjectToObject(m, "ig");
+        cJSON *map = cJSON_AddObjectToObject(cJSON_AddObjectToObject(ig, "diffuse"), "map");
+        snprintf(path, sizeof path, "IG/Set/T%d.tex/standard.jpeg", i);
+        cJSON_AddStringToObject(map, "map", path);
+        cJSON *tax = cJSON_AddObjectToObject(ig, "taxonomy");
+        cJSON_AddStringToObject(tax, "mat", "wood");
+        snprintf(name, sizeof name, "k%d", i);
+        cJSON_AddStringToObject(tax, name, "x");
+        snprintf(name, sizeof name, "IG.M%d", i);
+        cJSON_AddItemToObject(mats, name, m);
+    }
+    struct idm_report r;
+    idm_report_init(&r, 0);
+    struct idm_oc_result out;
+    assert_int_equal(idm_oc_convert(doc, NULL, &out, &r), IDM_OK);
+    assert_int_equal(out.image_count, N);
+    assert_int_equal(cJSON_GetArraySize(cJSON_GetObjectItem(out.index, "Metamaterials")), N);
+    for (int i = 0; i < N; i++) {
+        const struct idm_oc_image *im = &out.images[i];
+        /* an archive wrapping the scene in a folder of its own, and one that holds less */
+        snprintf(path, sizeof path, "export/%s", im->path);
+        assert_int_equal(idm_oc_image_match(&out, path, 0), (size_t)i);
+        const char *tex = strstr(im->path, "/T");
+        assert_non_null(tex);
+        assert_int_equal(idm_oc_image_match(&out, tex + 1, 0), (size_t)i);
+        assert_int_equal(idm_oc_image_match(&out, tex + 1, (size_t)i + 1), out.image_count);
+    }
+    idm_oc_result_cleanup(&out);
+    idm_report_cleanup(&r);
+    cJSON_Delete(doc);
+}
+
 /* Reserved names with kinds (a merge into a project): a name the project holds for the same
  * kind is the entity the converted one replaces, kept as it is; one held by another kind is
  * suffixed away, so that the merge cannot collide (R-NAME-2). */
@@ -479,7 +524,7 @@ main(void)
         cmocka_unit_test(test_detect),         cmocka_unit_test(test_name_map),
         cmocka_unit_test(test_ig_form),        cmocka_unit_test(test_flat_form),
         cmocka_unit_test(test_deterministic),  cmocka_unit_test(test_names_and_shapes),
-        cmocka_unit_test(test_reserved_kinds),
+        cmocka_unit_test(test_reserved_kinds), cmocka_unit_test(test_large_scene),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
