@@ -23,6 +23,8 @@ static const struct command commands[] = {
     {"derive", srv_cmd_derive, "make one texture derivative from a file (idmatd derive --help)"},
     {"import", srv_cmd_import, "import a data-set archive into a project (idmatd import --help)"},
     {"export", srv_cmd_export, "write a project as a data-set zip (idmatd export --help)"},
+    {"backup", srv_cmd_backup,
+     "copy the data directory consistently, online (idmatd backup --help)"},
 };
 
 static void
