@@ -44,6 +44,7 @@ enum api_access {
     API_ACCESS_READ,       /* read the {project} of the path */
     API_ACCESS_WRITE,      /* change the {project} of the path */
     API_ACCESS_ADMIN,      /* server-wide administration */
+    API_ACCESS_METRICS,    /* GET /metrics: a metrics or an admin token for every project */
 };
 
 /* How a route takes its request body; decides the size limit the server applies. */
@@ -123,8 +124,9 @@ struct api_transport {
 struct api_caller {
     bool authenticated; /* a valid bearer token was presented */
     int64_t token_id;
-    int scope;          /* enum db_scope: 1 read, 2 write, 3 admin; 0 anonymous */
-    int64_t project_id; /* the token's project; 0 = every project */
+    int scope;            /* enum db_scope: 1 read, 2 write, 3 admin, 4 metrics; 0 anonymous */
+    int64_t project_id;   /* the token's project; 0 = every project */
+    char token_name[129]; /* the token's label (never its secret), for the access log */
 };
 
 struct db_project;
@@ -218,6 +220,9 @@ enum api_match_result api_route_match(enum api_method method, char *path, struct
 /* The method for an HTTP method token. */
 enum api_method api_method_of(const char *token);
 
+/* The token of a method ("GET"); "" for API_METHOD_OTHER. Static storage. */
+const char *api_method_name(enum api_method m);
+
 /* The table itself, for the tests and the OpenAPI check. */
 const struct api_route *api_routes(size_t *count);
 
@@ -292,9 +297,6 @@ void api_file(struct api_response *res, int status, const char *content_type, in
  * format), so that gc collects the derivatives made with others. Once at start-up; false when
  * they cannot be written. */
 bool api_derive_settings_record(const struct api_ctx *ctx);
-
-/* The body of GET /metrics (Prometheus text format); malloc'd, caller frees. */
-char *api_metrics_text(const struct api_ctx *ctx);
 
 /* Frees what res owns and zeroes it. */
 void api_response_cleanup(struct api_response *res);

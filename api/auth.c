@@ -89,13 +89,14 @@ authenticate(struct api_request *req, struct api_response *res)
     }
     req->caller = (struct api_caller){
         .authenticated = true, .token_id = t.id, .scope = (int)t.scope, .project_id = t.project_id};
+    snprintf(req->caller.token_name, sizeof req->caller.token_name, "%s", t.label);
     return true;
 }
 
 static bool
 token_covers(const struct api_caller *c, int64_t project_id, enum db_scope need)
 {
-    return c->authenticated && c->scope >= (int)need &&
+    return c->authenticated && db_scope_includes((enum db_scope)c->scope, need) &&
            (c->project_id == 0 || c->project_id == project_id);
 }
 
@@ -110,13 +111,13 @@ static void
 insufficient(struct api_request *req, struct api_response *res, enum db_scope need)
 {
     char detail[160];
+    const char *scope = need == DB_SCOPE_METRICS ? "metrics or admin" : db_scope_name(need);
     if (!req->caller.authenticated) {
-        snprintf(detail, sizeof detail, "this needs a token with the %s scope",
-                 db_scope_name(need));
+        snprintf(detail, sizeof detail, "this needs a token with the %s scope", scope);
         challenge(res, 401, NULL, NULL, "R-API-AUTH", "header", "Authorization", detail);
         return;
     }
-    snprintf(detail, sizeof detail, "the token lacks the %s scope for this %s", db_scope_name(need),
+    snprintf(detail, sizeof detail, "the token lacks the %s scope for this %s", scope,
              req->project ? "project" : "server");
     challenge(res, 403, "insufficient_scope", db_scope_name(need), "R-API-SCOPE", "header",
               "Authorization", detail);
@@ -130,9 +131,10 @@ api_authorize(struct api_request *req, struct api_response *res)
     enum api_access access = req->route->access;
     if (access == API_ACCESS_PUBLIC)
         return true;
-    enum db_scope need = access == API_ACCESS_READ    ? DB_SCOPE_READ
-                         : access == API_ACCESS_WRITE ? DB_SCOPE_WRITE
-                                                      : DB_SCOPE_ADMIN;
+    enum db_scope need = access == API_ACCESS_READ      ? DB_SCOPE_READ
+                         : access == API_ACCESS_WRITE   ? DB_SCOPE_WRITE
+                         : access == API_ACCESS_METRICS ? DB_SCOPE_METRICS
+                                                        : DB_SCOPE_ADMIN;
     bool per_project = strncmp(req->route->pattern, "/v1/projects/{project}", 22) == 0;
     if (!per_project) {
         if (token_covers(&req->caller, 0, need) && req->caller.project_id == 0)

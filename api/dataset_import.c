@@ -2,6 +2,7 @@
 #include "api_dataset.h"
 
 #include "api_image_check.h"
+#include "api_metrics.h"
 #include "db_dataset.h"
 #include "db_sha256.h"
 #include "handlers.h"
@@ -16,6 +17,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
 #include <time.h>
 
 #define ERRORS_MAX 1000 /* problems listed at most (the rest counted in the detail) */
@@ -605,6 +607,7 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
 {
     double t0 = now_seconds();
     memset(out, 0, sizeof *out);
+    api_metrics_import_begin();
     struct import im = {.ctx = ctx, .opt = opt, .progress = progress};
     pthread_mutex_init(&im.lock, NULL);
     pthread_cond_init(&im.cond, NULL);
@@ -1016,6 +1019,11 @@ out:
     db_project_cleanup(&p);
     pthread_mutex_destroy(&im.lock);
     pthread_cond_destroy(&im.cond);
+    struct stat sb;
+    const cJSON *entries = cJSON_GetObjectItemCaseSensitive(out->report, "entries");
+    api_metrics_import_end(out->status == 200,
+                           cJSON_IsNumber(entries) ? (uint64_t)entries->valuedouble : 0,
+                           fstat(fd, &sb) == 0 ? (uint64_t)sb.st_size : 0);
 }
 
 void

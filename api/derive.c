@@ -337,6 +337,7 @@ serve_spec(struct api_request *req, struct api_response *res, const struct db_pr
         return;
     }
     /* a miss: computed once, off this thread */
+    atomic_fetch_add(&stats->misses, 1);
     bool full = false;
     struct parked *park = calloc(1, sizeof *park);
     if (park != NULL)
@@ -624,106 +625,4 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
         struct api_derive_job *job = api_derive_submit(ctx->derive, &spec, &full);
         api_derive_release(&job); /* nobody waits: the cache is the point */
     }
-}
-
-/* Room for the whole /metrics text. */
-#define METRICS_MAX 12288
-
-/* The counters and gauges of a work pool as /metrics lines named prefix_total,
- * prefix_rejected_total, prefix_queued and prefix_running, for what (a plural noun); nothing
- * for a NULL pool. */
-static void
-pool_metrics(char *out, size_t len, struct api_work_pool *pool, const char *prefix,
-             const char *what)
-{
-    if (pool == NULL)
-        return;
-    struct api_work_pool_stats *j = api_work_pool_stats(pool);
-    snprintf(out, len,
-             "# HELP %s_total %s handed to a worker.\n"
-             "# TYPE %s_total counter\n"
-             "%s_total %llu\n"
-             "# HELP %s_rejected_total %s refused with 503: every worker busy and the queue "
-             "full, or no worker free within the wait.\n"
-             "# TYPE %s_rejected_total counter\n"
-             "%s_rejected_total %llu\n"
-             "# HELP %s_queued %s waiting for a worker.\n"
-             "# TYPE %s_queued gauge\n"
-             "%s_queued %u\n"
-             "# HELP %s_running %s being handled by a worker.\n"
-             "# TYPE %s_running gauge\n"
-             "%s_running %u\n",
-             prefix, what, prefix, prefix, (unsigned long long)atomic_load(&j->started), prefix,
-             what, prefix, prefix, (unsigned long long)atomic_load(&j->rejected), prefix, what,
-             prefix, prefix, atomic_load(&j->queued), prefix, what, prefix, prefix,
-             atomic_load(&j->running));
-}
-
-char *
-api_metrics_text(const struct api_ctx *ctx)
-{
-    struct api_derive_stats *s = api_derive_pool_stats(ctx->derive);
-    char *text = malloc(METRICS_MAX);
-    if (text == NULL)
-        return NULL;
-    int n = snprintf(
-        text, METRICS_MAX,
-        "# HELP idmatd_derive_computed_total Derivatives computed and stored.\n"
-        "# TYPE idmatd_derive_computed_total counter\n"
-        "idmatd_derive_computed_total %llu\n"
-        "# HELP idmatd_derive_cache_hits_total Derivative requests served from the cache.\n"
-        "# TYPE idmatd_derive_cache_hits_total counter\n"
-        "idmatd_derive_cache_hits_total %llu\n"
-        "# HELP idmatd_derive_joined_total Requests that joined a computation in progress "
-        "(single flight).\n"
-        "# TYPE idmatd_derive_joined_total counter\n"
-        "idmatd_derive_joined_total %llu\n"
-        "# HELP idmatd_derive_rejected_total Requests refused because the queue was full.\n"
-        "# TYPE idmatd_derive_rejected_total counter\n"
-        "idmatd_derive_rejected_total %llu\n"
-        "# HELP idmatd_derive_failed_total Derivative computations that failed.\n"
-        "# TYPE idmatd_derive_failed_total counter\n"
-        "idmatd_derive_failed_total %llu\n"
-        "# HELP idmatd_derive_evicted_total Derivatives evicted from the cache, least "
-        "recently used first (--derive-cache-bytes).\n"
-        "# TYPE idmatd_derive_evicted_total counter\n"
-        "idmatd_derive_evicted_total %llu\n"
-        "# HELP idmatd_derive_evicted_bytes_total Bytes of the derivatives evicted.\n"
-        "# TYPE idmatd_derive_evicted_bytes_total counter\n"
-        "idmatd_derive_evicted_bytes_total %llu\n"
-        "# HELP idmatd_derive_queued Derivative jobs waiting for a worker.\n"
-        "# TYPE idmatd_derive_queued gauge\n"
-        "idmatd_derive_queued %u\n"
-        "# HELP idmatd_derive_running Derivative jobs being computed.\n"
-        "# TYPE idmatd_derive_running gauge\n"
-        "idmatd_derive_running %u\n",
-        (unsigned long long)atomic_load(&s->computed), (unsigned long long)atomic_load(&s->hits),
-        (unsigned long long)atomic_load(&s->joined), (unsigned long long)atomic_load(&s->rejected),
-        (unsigned long long)atomic_load(&s->failed), (unsigned long long)atomic_load(&s->evicted),
-        (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
-        atomic_load(&s->running));
-    if (n > 0 && n < METRICS_MAX) {
-        pool_metrics(text + n, METRICS_MAX - (size_t)n, ctx->json_pool, "idmatd_json_parses",
-                     "Large JSON bodies");
-        size_t used = strlen(text);
-        pool_metrics(text + used, METRICS_MAX - used, ctx->upload_pool, "idmatd_upload_decodes",
-                     "Uploads");
-    }
-    api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
-    return text;
-}
-
-void
-api_metrics(struct api_request *req, struct api_response *res)
-{
-    char *text = api_metrics_text(req->ctx);
-    if (text == NULL) {
-        api_db_failure(res, DB_NOMEM);
-        return;
-    }
-    res->status = 200;
-    res->content_type = "text/plain; version=0.0.4";
-    res->body = text;
-    res->body_len = strlen(text);
-    api_header_add(res, "Cache-Control", "no-store");
 }

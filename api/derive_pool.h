@@ -45,6 +45,7 @@ struct api_derive_stats {
     atomic_ullong failed;   /* jobs that ended in an error */
     atomic_ullong hits;     /* answered from the cache: by the request, or by a job that found
                                its derivative made meanwhile */
+    atomic_ullong misses;   /* requests that found no cached derivative (computed or joined) */
     atomic_ullong evicted;  /* derivatives evicted, least recently used first */
     atomic_ullong evicted_bytes;
     atomic_uint queued;  /* jobs waiting now */

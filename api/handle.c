@@ -70,26 +70,6 @@ refused_from_headers(struct api_request *req, struct api_response *res)
     return false;
 }
 
-void
-api_server_metrics(const struct api_ctx *ctx, char *out, size_t cap)
-{
-    const struct api_server_stats *s = ctx->server_stats;
-    if (s == NULL || cap == 0)
-        return;
-    snprintf(out, cap,
-             "# HELP idmatd_http_requests_in_flight Requests begun and not yet completed.\n"
-             "# TYPE idmatd_http_requests_in_flight gauge\n"
-             "idmatd_http_requests_in_flight %ld\n"
-             "# HELP idmatd_http_connections_open Open client connections.\n"
-             "# TYPE idmatd_http_connections_open gauge\n"
-             "idmatd_http_connections_open %ld\n"
-             "# HELP idmatd_http_slow_closed_total Connections closed for a slow head or body.\n"
-             "# TYPE idmatd_http_slow_closed_total counter\n"
-             "idmatd_http_slow_closed_total %ld\n",
-             atomic_load(&s->requests_in_flight), atomic_load(&s->connections_open),
-             atomic_load(&s->slow_closed));
-}
-
 bool
 api_admit(struct api_request *req, struct api_response *res)
 {

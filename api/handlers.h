@@ -65,12 +65,10 @@ api_handler_fn api_image_delete;
  * a read also takes <map>_<res>); answers 422 (PUT) or 404 and returns false otherwise. */
 bool api_image_file_check(struct api_request *req, struct api_response *res);
 
-/* Appends the HTTP server's gauges (ctx->server_stats) in the Prometheus text format to out
- * (cap bytes, NUL-terminated; cut when short). */
-void api_server_metrics(const struct api_ctx *ctx, char *out, size_t cap);
+/* metrics.c */
+api_handler_fn api_metrics;
 
 /* derive.c */
-api_handler_fn api_metrics;
 struct db_image;
 /* Answers GET of a derivative of tex: map and resolution in format f, IMG_FORMAT_UNKNOWN to
  * negotiate by Accept. */

@@ -6,6 +6,7 @@
 #include "handlers.h"
 
 #include "api_util.h"
+#include "db_tokens.h"
 #include "db_store.h"
 #include "idm_name.h"
 #include "idm_patch.h"
@@ -357,10 +358,10 @@ api_project_list(struct api_request *req, struct api_response *res)
     bool more = false;
     /* only what the caller may read: public projects, and those its token is for */
     const struct api_caller *who = &req->caller;
-    enum db_result r =
-        db_project_list(req->ctx->db, page.has_after ? page.after : NULL, page.limit,
-                        who->authenticated && who->project_id == 0,
-                        who->authenticated ? who->project_id : 0, list_one, &c, &more);
+    bool reads = who->authenticated && db_scope_includes((enum db_scope)who->scope, DB_SCOPE_READ);
+    enum db_result r = db_project_list(req->ctx->db, page.has_after ? page.after : NULL, page.limit,
+                                       reads && who->project_id == 0, reads ? who->project_id : 0,
+                                       list_one, &c, &more);
     if (r != DB_OK) {
         cJSON_Delete(c.items);
         api_db_failure(res, r);

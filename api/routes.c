@@ -24,7 +24,7 @@ static const struct api_route routes[] = {
     {API_GET, "/material-index.schema.json", API_ACCESS_PUBLIC, API_BODY_NONE, api_index_schema_doc,
      0},
     {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root, 0},
-    {API_GET, "/metrics", API_ACCESS_ADMIN, API_BODY_NONE, api_metrics, 0},
+    {API_GET, "/metrics", API_ACCESS_METRICS, API_BODY_NONE, api_metrics, 0},
     {API_GET, "/v1/projects", API_ACCESS_PUBLIC, API_BODY_NONE, api_project_list, 0},
     {API_GET, "/v1/materials", API_ACCESS_PUBLIC, API_BODY_NONE, api_search, 0},
     {API_POST, "/v1/projects", API_ACCESS_ADMIN, API_BODY_JSON, api_project_create, 0},
@@ -68,6 +68,12 @@ api_routes(size_t *count)
 {
     *count = sizeof routes / sizeof routes[0];
     return routes;
+}
+
+const char *
+api_method_name(enum api_method m)
+{
+    return m >= 0 && m < API_METHOD_COUNT ? method_names[m] : "";
 }
 
 enum api_method

@@ -429,7 +429,7 @@ api_search(struct api_request *req, struct api_response *res)
         q.after = (int64_t)after;
     }
     const struct api_caller *c = &req->caller;
-    bool reads = c->authenticated && c->scope >= DB_SCOPE_READ;
+    bool reads = c->authenticated && db_scope_includes((enum db_scope)c->scope, DB_SCOPE_READ);
     q.all_private = reads && c->project_id == 0;
     q.also_private = reads ? c->project_id : 0;
     struct search_ctx sc = {0};

@@ -92,7 +92,8 @@ api_token_create(struct api_request *req, struct api_response *res)
         snprintf(ptr, sizeof ptr, "/%.120s", m->string);
         if (strcmp(m->string, "scope") == 0) {
             if (!cJSON_IsString(m) || !db_scope_of(m->valuestring, &scope))
-                field_error(errors, ptr, "scope must be \"read\", \"write\" or \"admin\"");
+                field_error(errors, ptr,
+                            "scope must be \"read\", \"write\", \"admin\" or \"metrics\"");
         } else if (strcmp(m->string, "project") == 0) {
             if (cJSON_IsString(m) &&
                 idm_name_check(m->valuestring, strlen(m->valuestring)) == IDM_NAME_OK)
@@ -118,6 +119,10 @@ api_token_create(struct api_request *req, struct api_response *res)
     }
     if (cJSON_IsObject(doc) && cJSON_GetObjectItemCaseSensitive(doc, "scope") == NULL)
         field_error(errors, "/scope", "scope is required");
+    if (scope == DB_SCOPE_METRICS && project != NULL)
+        field_error(errors, "/project",
+                    "a metrics token reads the server's /metrics: it is bound to no project "
+                    "(project null or absent)");
     if (cJSON_GetArraySize(errors) > 0) {
         api_problem_errors(res, 422, "the token request is invalid", errors);
         cJSON_Delete(doc);

@@ -14,12 +14,17 @@
 #define DB_TOKEN_PREFIX "idmat_"
 #define DB_TOKEN_SECRET_MAX 64
 
-enum db_scope { DB_SCOPE_READ = 1, DB_SCOPE_WRITE, DB_SCOPE_ADMIN };
+/* read < write < admin, each including the ones before. metrics stands aside: it reads
+ * GET /metrics (which admin may too) and includes nothing else, so that a Prometheus scraper
+ * holds no right to any project. */
+enum db_scope { DB_SCOPE_READ = 1, DB_SCOPE_WRITE, DB_SCOPE_ADMIN, DB_SCOPE_METRICS };
 
-/* "read", "write", "admin"; static storage. */
+/* "read", "write", "admin", "metrics"; static storage. */
 const char *db_scope_name(enum db_scope scope);
 /* The scope for its name; false when unknown. */
 bool db_scope_of(const char *name, enum db_scope *out);
+/* True when a token of scope have may do what needs scope need. */
+bool db_scope_includes(enum db_scope have, enum db_scope need);
 
 struct db_token {
     int64_t id;

@@ -8,19 +8,29 @@
 #include <sys/random.h>
 #include <time.h>
 
-static const char *const scope_names[] = {
-    [DB_SCOPE_READ] = "read", [DB_SCOPE_WRITE] = "write", [DB_SCOPE_ADMIN] = "admin"};
+static const char *const scope_names[] = {[DB_SCOPE_READ] = "read",
+                                          [DB_SCOPE_WRITE] = "write",
+                                          [DB_SCOPE_ADMIN] = "admin",
+                                          [DB_SCOPE_METRICS] = "metrics"};
 
 const char *
 db_scope_name(enum db_scope scope)
 {
-    return scope >= DB_SCOPE_READ && scope <= DB_SCOPE_ADMIN ? scope_names[scope] : "none";
+    return scope >= DB_SCOPE_READ && scope <= DB_SCOPE_METRICS ? scope_names[scope] : "none";
+}
+
+bool
+db_scope_includes(enum db_scope have, enum db_scope need)
+{
+    if (need == DB_SCOPE_METRICS)
+        return have == DB_SCOPE_METRICS || have == DB_SCOPE_ADMIN;
+    return have >= DB_SCOPE_READ && have <= DB_SCOPE_ADMIN && have >= need;
 }
 
 bool
 db_scope_of(const char *name, enum db_scope *out)
 {
-    for (int s = DB_SCOPE_READ; s <= DB_SCOPE_ADMIN; s++)
+    for (int s = DB_SCOPE_READ; s <= DB_SCOPE_METRICS; s++)
         if (name != NULL && strcmp(name, scope_names[s]) == 0) {
             *out = (enum db_scope)s;
             return true;

@@ -101,7 +101,8 @@ info:
     project; or server administration (creating and deleting projects, tokens). Tokens are
     sent as `Authorization: Bearer idmat_…`, never in the query string (400 R-API-AUTH). A
     token has a scope, `read`, `write` (includes read) or `admin`, and is bound to one project
-    or to all. A missing, unknown, expired or revoked token where one is needed is answered
+    or to all; or the scope `metrics`, bound to no project, which reads `GET /metrics` (as
+    admin may) and nothing else: a Prometheus scraper holds no right to any project. A missing, unknown, expired or revoked token where one is needed is answered
     401 with a Bearer challenge (R-API-AUTH), a token without the scope 403
     `insufficient_scope` (R-API-SCOPE). A private project is answered 404 to whoever may not
     read it, exactly like one that does not exist.
@@ -356,24 +357,47 @@ paths:
       operationId: getMetrics
       summary: Counters for monitoring
       description: |
-        Prometheus text exposition format 0.0.4 (`Content-Type: text/plain; version=0.0.4`,
-        `Cache-Control: no-store`), counters since the server started. Needs an admin token.
+        Prometheus text exposition format 0.0.4 (`Content-Type: text/plain; version=0.0.4;
+        charset=utf-8`, `Cache-Control: no-store`): every family with `# HELP` and `# TYPE`,
+        counters named `…_total`, counted since the server started. Needs a token of scope
+        `metrics` (made for a scraper: it can read nothing else) or `admin`, bound to no
+        project; anonymous 401, any other token 403.
+
+        Requests are labelled by `method` and `route`, the route pattern of the table below
+        (`/v1/projects/{project}/materials/{name}`, never the path asked for, so the series are
+        bounded), `route="unmatched"` (with `method=""`) for requests no route took (404, 405,
+        and what is refused before routing), and by `status`. HEAD counts with its GET route.
 
         | metric | type | what |
         |---|---|---|
+        | `idmatd_http_requests_total{method,route,status}` | counter | requests answered |
+        | `idmatd_http_requests_unanswered_total{method,route}` | counter | requests that ended without an answer (the client closed first) |
+        | `idmatd_http_request_duration_seconds{method,route}` | histogram | time from the request line to the answer sent; buckets 0.5 ms to 120 s (`_bucket{le}` cumulative, `_sum`, `_count`) |
+        | `idmatd_http_requests_in_flight` | gauge | requests begun and not yet completed |
+        | `idmatd_http_connections_open` | gauge | open client connections |
+        | `idmatd_http_slow_closed_total` | counter | connections closed for a slow head or body |
         | `idmatd_derive_computed_total` | counter | derivatives computed and stored |
         | `idmatd_derive_cache_hits_total` | counter | derivative requests answered from the cache (a 304 is not counted) |
+        | `idmatd_derive_cache_misses_total` | counter | derivative requests that found none cached and waited for one (computed or joined) |
         | `idmatd_derive_joined_total` | counter | requests that joined a computation of the same derivative in progress (single flight): N requests at once for a missing derivative count 1 computed and N-1 joined |
         | `idmatd_derive_rejected_total` | counter | requests answered 503 because the derivative queue (`--derive-queue`) was full, or the server was stopping |
         | `idmatd_derive_failed_total` | counter | derivative computations that failed (a sheen with alpha asked for as JPEG, an unreadable source) |
-        | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now |
+        | `idmatd_derive_evicted_total`, `idmatd_derive_evicted_bytes_total` | counter | derivatives (and their bytes) evicted from the cache, least recently used first |
+        | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now (the queue depth) |
         | `idmatd_derive_running` | gauge | derivative jobs being computed now (at most `--derive-workers`) |
+        | `idmatd_derive_cache_entries`, `idmatd_derive_cache_bytes` | gauge | derivatives cached and the bytes of their blobs |
         | `idmatd_upload_decodes_total` | counter | uploads handed to an upload worker (decode, checks, store) |
         | `idmatd_upload_decodes_rejected_total` | counter | uploads answered 503: the queue (`--upload-queue`) full, or no worker within `--decode-wait` |
         | `idmatd_upload_decodes_queued` | gauge | received uploads waiting for an upload worker now |
         | `idmatd_upload_decodes_running` | gauge | uploads being decoded, checked and stored now (at most `--max-decodes`) |
         | `idmatd_json_parses_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for JSON bodies of 64 KiB or more (`--max-parses`, `--parse-queue`) |
+        | `idmatd_imports_started_total`, `…_succeeded_total`, `…_failed_total` | counter | data-set imports (PUT …/dataset, with or without `?async=1`) begun, committed, ended without a commit |
+        | `idmatd_imports_in_progress` | gauge | imports running now |
+        | `idmatd_imports_entries_total`, `idmatd_imports_bytes_total` | counter | archive entries and archive bytes of the committed imports |
+        | `idmatd_db_bytes`, `idmatd_db_wal_bytes` | gauge | the database file and its write-ahead log |
+        | `idmatd_blobs`, `idmatd_blob_bytes` | gauge | blobs in the blob store (images and derivatives) and their bytes |
       security:
+        - bearerAuth: [metrics]
         - bearerAuth: [admin]
       responses:
         '200':
@@ -388,6 +412,17 @@ paths:
               schema:
                 type: string
               example: |
+                # HELP idmatd_http_requests_total Requests answered, by route and status.
+                # TYPE idmatd_http_requests_total counter
+                idmatd_http_requests_total{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}",status="200"} 41
+                idmatd_http_requests_total{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}",status="304"} 9
+                # HELP idmatd_http_request_duration_seconds Time from a request's first line to its completion.
+                # TYPE idmatd_http_request_duration_seconds histogram
+                idmatd_http_request_duration_seconds_bucket{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}",le="0.0005"} 30
+                idmatd_http_request_duration_seconds_bucket{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}",le="0.001"} 45
+                idmatd_http_request_duration_seconds_bucket{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}",le="+Inf"} 50
+                idmatd_http_request_duration_seconds_sum{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}"} 0.412
+                idmatd_http_request_duration_seconds_count{method="GET",route="/v1/projects/{project}/textures/{name}/images/{file}"} 50
                 # HELP idmatd_derive_computed_total Derivatives computed and stored.
                 # TYPE idmatd_derive_computed_total counter
                 idmatd_derive_computed_total 3
@@ -3462,8 +3497,9 @@ components:
       scheme: bearer
       bearerFormat: idmat_…
       description: |
-        A token of scope read, write or admin, bound to one project or to all. The roles an
-        operation lists are the scope it needs; write includes read, admin includes both.
+        A token of scope read, write or admin, bound to one project or to all, or of scope
+        metrics (bound to none: it reads GET /metrics only). The roles an operation lists are
+        the scopes it takes; write includes read, admin includes both.
   parameters:
     Project:
       name: project
@@ -4306,8 +4342,8 @@ components:
                 - DiffuseMap: '/v1/projects/acme/textures/Oak/images/diffuse_std.jpg?v=9f86d081884c7d659a2feaa0c55ad015a3bf4f1b2b0b822cd15d6c15b0f00a08'
     Scope:
       type: string
-      enum: [read, write, admin]
-      description: read; write (includes read); admin (everything, projects and tokens too).
+      enum: [read, write, admin, metrics]
+      description: read; write (includes read); admin (everything, projects and tokens too); metrics (GET /metrics and nothing else; bound to no project, 422 at /project otherwise).
     TokenCreate:
       type: object
       required: [scope]

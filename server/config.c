@@ -43,6 +43,9 @@ static const struct option_def options[] = {
              "HTTP worker threads; 0 = one per CPU core"),
     {"log-format", "IDMATD_LOG_FORMAT", OPT_LOG_FORMAT, offsetof(struct srv_config, log_format), 0,
      "text", 0, 0, "log lines as text or json"},
+    STR_OPT("access-log", "IDMATD_ACCESS_LOG", access_log, "stderr",
+            "where the access log goes, one JSON line per request: stderr, a file (appended "
+            "to), or off"),
     {"cors-origin", "IDMATD_CORS_ORIGIN", OPT_LIST, offsetof(struct srv_config, cors_origins),
      sizeof(((struct srv_config *)0)->cors_origins), "", 0, 0,
      "an origin browsers may call from (https://dealer.example); repeatable, or comma-separated"},

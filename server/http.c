@@ -1,6 +1,7 @@
 /* libmicrohttpd glue; see srv_http.h. */
 #include "srv_http.h"
 
+#include "api_metrics.h"
 #include "srv_log.h"
 
 #include <arpa/inet.h>
@@ -378,15 +379,20 @@ log_and_free(struct srv_request *r, struct MHD_Connection *conn, const char *out
     char remote[INET6_ADDRSTRLEN];
     client_address(conn, remote, sizeof remote);
     redact_target(&r->target);
+    double ms = ms_since(&r->start);
+    const struct api_route *route = r->match.route;
+    api_metrics_request(route, r->status, ms / 1e3);
     struct srv_access a = {
         .request_id = r->request_id[0] ? r->request_id : "-",
         .remote = remote,
         .method = r->method ? r->method : "-",
+        .route = route ? route->pattern : NULL,
         .target = r->target,
+        .token = r->areq.caller.authenticated ? r->areq.caller.token_name : NULL,
         .status = r->status,
         .bytes_in = r->bytes_in,
         .bytes_out = r->bytes_out,
-        .duration_ms = ms_since(&r->start),
+        .duration_ms = ms,
         .user_agent = r->routed && headers
                           ? MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "User-Agent")
                           : NULL,

@@ -165,6 +165,10 @@ srv_cmd_serve(int argc, char **argv)
         break;
     }
     srv_log_init(cfg.log_format);
+    if (srv_log_access_open(cfg.access_log, err, sizeof err) != 0) {
+        fprintf(stderr, "idmatd serve: %s\n", err);
+        return 2;
+    }
 
     if (make_dirs(cfg.data_dir) != 0) {
         fprintf(stderr, "idmatd serve: data directory %s is not usable: %s\n", cfg.data_dir,

@@ -22,6 +22,7 @@ struct srv_config {
     char data_dir[4096];
     long threads;
     enum srv_log_format log_format;
+    char access_log[4096];   /* "stderr", "off" or a file */
     char cors_origins[2048]; /* comma-separated; the flag is repeatable */
     char tls_cert[4096];
     char tls_key[4096];

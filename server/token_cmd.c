@@ -18,12 +18,13 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd token create --data-dir DIR --scope read|write|admin [--project NAME]\n"
-          "                           [--name LABEL] [--expires DAYS]\n"
+    fputs("usage: idmatd token create --data-dir DIR --scope read|write|admin|metrics\n"
+          "                           [--project NAME] [--name LABEL] [--expires DAYS]\n"
           "       idmatd token list   --data-dir DIR\n"
           "       idmatd token revoke --data-dir DIR ID\n\n"
           "--data-dir defaults to $IDMATD_DATA_DIR, then ./var. A token without --project is\n"
-          "good for every project. The secret is printed once and only its hash is kept.\n",
+          "good for every project. The secret is printed once and only its hash is kept.\n"
+          "A metrics token reads GET /metrics and nothing else (for a Prometheus scraper).\n",
           out);
 }
 
@@ -83,7 +84,12 @@ srv_cmd_token(int argc, char **argv)
 
     enum db_scope scope = DB_SCOPE_READ;
     if (strcmp(action, "create") == 0 && !db_scope_of(scope_name, &scope)) {
-        fprintf(stderr, "idmatd token create: --scope must be read, write or admin\n");
+        fprintf(stderr, "idmatd token create: --scope must be read, write, admin or metrics\n");
+        return 2;
+    }
+    if (scope == DB_SCOPE_METRICS && project != NULL) {
+        fprintf(stderr, "idmatd token create: a metrics token is bound to no project (it reads "
+                        "the server's /metrics only); leave --project out\n");
         return 2;
     }
     if (strcmp(action, "create") != 0 && strcmp(action, "list") != 0 &&

@@ -212,3 +212,11 @@ foreach(t dataset dataset_hostile dataset_crash)
 endforeach()
 set_tests_properties(test_http_dataset_hostile PROPERTIES LABELS "http;hostile")
 set_tests_properties(test_http_dataset_crash PROPERTIES LABELS "http;fault")
+
+# Operations (point 5 of the reliability issue): /metrics as Prometheus text, the metrics scope,
+# the JSON access log, and `idmatd backup` taken while a server writes, restored.
+idmat_http_test(test_http_ops SOURCES test_ops.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+target_include_directories(test_http_ops PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_ops PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
+  PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP m)
+target_compile_options(test_http_ops PRIVATE -Wno-missing-field-initializers)

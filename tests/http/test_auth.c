@@ -589,7 +589,7 @@ test_query_token_refused_and_redacted(void **state)
         assert_string_equal(wa, CHALLENGE ", error=\"invalid_request\"");
         th_response_free(&r);
         char needle[80];
-        snprintf(needle, sizeof needle, "id=%s", rid);
+        snprintf(needle, sizeof needle, "\"request_id\":\"%s\"", rid);
         if (!th_log_wait(&server, needle, "=REDACTED", 5000)) {
             th_dump_log(&server);
             fail_msg("the access line of %s... does not show the token as REDACTED", forms[i][0]);
@@ -602,7 +602,8 @@ test_query_token_refused_and_redacted(void **state)
                      0);
     assert_int_equal(r.status, 400);
     th_response_free(&r);
-    if (!th_log_wait(&server, "id=query-token-short", "access_token=REDACTED", 5000)) {
+    if (!th_log_wait(&server, "\"request_id\":\"query-token-short\"", "access_token=REDACTED",
+                     5000)) {
         th_dump_log(&server);
         fail_msg("the access line of ?access_token=ab does not say REDACTED");
     }

@@ -199,7 +199,8 @@ test_access_log_has_request_id(void **state)
     struct th_response r;
     assert_int_equal(th_request(&server, "GET", "/v1?x=1", mine, NULL, 0, &r), 0);
     th_response_free(&r);
-    bool found = th_log_wait(&server, "id=find-me-in-the-log", "\"GET /v1?x=1\" 200", 5000);
+    bool found = th_log_wait(&server, "\"request_id\":\"find-me-in-the-log\"",
+                             "\"path\":\"/v1?x=1\",\"status\":200", 5000);
     if (!found)
         th_dump_log(&server);
     assert_true(found);

@@ -270,7 +270,8 @@ test_chunked_cut_at_the_limit(void **state)
         fail_msg("the server took all %zu bytes of a body over its 64 KiB limit", sent);
     if (got > 0 && strncmp(answer, "HTTP/1.1 413", 12) != 0)
         fail_msg("want 413, got: %.300s", answer);
-    assert_true(th_log_wait(&small, "\"PUT /v1/projects/Chunks/materials/M\" 413", NULL, 5000));
+    assert_true(th_log_wait(&small, "\"path\":\"/v1/projects/Chunks/materials/M\",\"status\":413",
+                            "\"method\":\"PUT\"", 5000));
     struct th_response r;
     assert_int_equal(th_request(&small, "GET", "/healthz", NULL, NULL, 0, &r), 0);
     assert_int_equal(r.status, 200);
@@ -479,9 +480,11 @@ test_tokens_never_logged(void **state)
     assert_int_equal(th_request_as(&server, NULL, "GET", "/v1", hdrs3, NULL, 0, &r), 0);
     th_response_free(&r);
 
-    assert_true(th_log_wait(&server, "id=redact-query", "token=idmat_REDACTED&x=1", 5000));
-    assert_true(th_log_wait(&server, "id=redact-path", "/v1/projects/idmat_REDACTED", 5000));
-    assert_true(th_log_wait(&server, "id=redact-ua", "idmat_REDACTED)", 5000));
+    assert_true(
+        th_log_wait(&server, "\"request_id\":\"redact-query\"", "token=idmat_REDACTED&x=1", 5000));
+    assert_true(th_log_wait(&server, "\"request_id\":\"redact-path\"",
+                            "/v1/projects/idmat_REDACTED", 5000));
+    assert_true(th_log_wait(&server, "\"request_id\":\"redact-ua\"", "idmat_REDACTED)", 5000));
     assert_false(th_log_wait(&server, secret + 6, NULL, 0));
 }
 
