@@ -1,8 +1,9 @@
 /*
  * The authorization matrix: every route of api/routes.c, on objects of a public project A and
  * a private project B, called with each kind of credential (none, bad tokens of four sorts,
- * tokens of each scope bound to A, to B or to all), against a table of expected statuses
- * written out below from the access rules of issue 4, not computed from the server's code.
+ * tokens of each scope bound to A, to B or to all, a metrics token), against a table of
+ * expected statuses written out below from the access rules of issue 4 and the metrics scope,
+ * not computed from the server's code.
  *
  * Allowed calls hit real fixtures and must answer their real success status; every denied
  * call that would change something is checked to have changed nothing (the resource read back
@@ -36,33 +37,37 @@ enum tok {
     T_READ_B,  /* read, bound to B */
     T_WRITE_B, /* write, bound to B */
     T_ADMIN,   /* admin for all projects (the server's admin.token) */
+    T_METRICS, /* metrics (for a scraper): /metrics, and otherwise no more than none */
     N_TOK
 };
 
 static const char *const tok_names[N_TOK] = {
     "none",    "malformed", "unknown", "revoked", "expired", "read-A",
-    "write-A", "admin-A",   "read-B",  "write-B", "admin",
+    "write-A", "admin-A",   "read-B",  "write-B", "admin",   "metrics",
 };
 
 /*
  * Expected statuses, one column per credential:
- *   none mal  unk  rev  exp  rdA  wrA  adA  rdB  wrB  admin
+ *   none mal  unk  rev  exp  rdA  wrA  adA  rdB  wrB  admin metrics
  * Bad credentials are 401 everywhere, public routes included (RFC 6750 3.1: invalid_token).
  * Server-wide administration needs an admin token for all projects: a project-bound admin is
  * 403. A is public: anyone reads it; writing needs write on A. B is private: whoever may not
  * read it gets 404, as for a project that does not exist; read-B may read and is 403 on
- * writes. Deleting a project needs admin on it. `ok` is the route's success status.
+ * writes. Deleting a project needs admin on it. A metrics token reads /metrics (as admin does);
+ * everywhere else it is answered as a request without a token, except 403 where that gets
+ * 401 (it is a token, without the scope). `ok` is the route's success status.
  * (Every class takes `ok`, so that the names can be handed through the row macros below.)
  */
 /* clang-format off */
-#define PUBLIC(ok)       {ok,  401, 401, 401, 401, ok,  ok,  ok,  ok,  ok,  ok }
-#define SERVER_ADMIN(ok) {401, 401, 401, 401, 401, 403, 403, 403, 403, 403, ok }
-#define A_READ(ok)       {ok,  401, 401, 401, 401, ok,  ok,  ok,  ok,  ok,  ok }
-#define A_WRITE(ok)      {401, 401, 401, 401, 401, 403, ok,  ok,  403, 403, ok }
-#define A_ADMIN(ok)      {401, 401, 401, 401, 401, 403, 403, ok,  403, 403, ok }
-#define B_READ(ok)       {404, 401, 401, 401, 401, 404, 404, 404, ok,  ok,  ok }
-#define B_WRITE(ok)      {404, 401, 401, 401, 401, 404, 404, 404, 403, ok,  ok }
-#define B_ADMIN(ok)      {404, 401, 401, 401, 401, 404, 404, 404, 403, 403, ok }
+#define PUBLIC(ok)       {ok,  401, 401, 401, 401, ok,  ok,  ok,  ok,  ok,  ok,  ok }
+#define SERVER_ADMIN(ok) {401, 401, 401, 401, 401, 403, 403, 403, 403, 403, ok,  403}
+#define METRICS(ok)      {401, 401, 401, 401, 401, 403, 403, 403, 403, 403, ok,  ok }
+#define A_READ(ok)       {ok,  401, 401, 401, 401, ok,  ok,  ok,  ok,  ok,  ok,  ok }
+#define A_WRITE(ok)      {401, 401, 401, 401, 401, 403, ok,  ok,  403, 403, ok,  403}
+#define A_ADMIN(ok)      {401, 401, 401, 401, 401, 403, 403, ok,  403, 403, ok,  403}
+#define B_READ(ok)       {404, 401, 401, 401, 401, 404, 404, 404, ok,  ok,  ok,  404}
+#define B_WRITE(ok)      {404, 401, 401, 401, 401, 404, 404, 404, 403, ok,  ok,  404}
+#define B_ADMIN(ok)      {404, 401, 401, 401, 401, 404, 404, 404, 403, 403, ok,  404}
 /* clang-format on */
 
 enum op {
@@ -153,7 +158,7 @@ static const struct row rows[] = {
     {"GET",    "/openapi.yaml",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/material-index.schema.json", NULL, NULL, OP_PLAIN, PUBLIC(200)},
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
-    {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          SERVER_ADMIN(200)},
+    {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          METRICS(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/v1/materials",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"POST",   "/v1/projects",     NULL, JSON, OP_POST_PROJECT,   SERVER_ADMIN(201)},
@@ -404,6 +409,8 @@ setup(void **state)
     make_token("{\"scope\":\"write\",\"project\":\"B\"}", secrets[T_WRITE_B],
                sizeof secrets[T_WRITE_B]);
     snprintf(secrets[T_ADMIN], sizeof secrets[T_ADMIN], "%s", admin);
+    make_token("{\"scope\":\"metrics\",\"name\":\"scraper\"}", secrets[T_METRICS],
+               sizeof secrets[T_METRICS]);
 
     /* The expired token was good until now; it must stop being so. */
     struct th_response r;
