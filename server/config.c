@@ -45,7 +45,7 @@ static const struct option_def options[] = {
      "text", 0, 0, "log lines as text or json"},
     STR_OPT("access-log", "IDMATD_ACCESS_LOG", access_log, "stderr",
             "where the access log goes, one JSON line per request: stderr, a file (appended "
-            "to), or off"),
+            "to; reopened on SIGHUP), or off"),
     {"cors-origin", "IDMATD_CORS_ORIGIN", OPT_LIST, offsetof(struct srv_config, cors_origins),
      sizeof(((struct srv_config *)0)->cors_origins), "", 0, 0,
      "an origin browsers may call from (https://dealer.example); repeatable, or comma-separated"},

@@ -18,6 +18,7 @@
 
 static enum srv_log_format log_format = SRV_LOG_TEXT;
 static int access_fd = STDERR_FILENO; /* -1: the access log is off */
+static char access_path[4096];        /* the file, "" for stderr or off */
 
 static const char *const level_names[] = {"debug", "info", "warn", "error"};
 
@@ -191,6 +192,23 @@ srv_log_access_open(const char *dest, char *err, size_t errlen)
         return -1;
     }
     access_fd = fd;
+    snprintf(access_path, sizeof access_path, "%s", dest);
+    return 0;
+}
+
+int
+srv_log_access_reopen(char *err, size_t errlen)
+{
+    if (access_path[0] == '\0')
+        return 0;
+    int fd = open(access_path, O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC | O_NOCTTY, 0640);
+    if (fd < 0 || dup2(fd, access_fd) < 0 || fcntl(access_fd, F_SETFD, FD_CLOEXEC) != 0) {
+        snprintf(err, errlen, "cannot reopen --access-log %s: %s", access_path, strerror(errno));
+        if (fd >= 0)
+            close(fd);
+        return -1;
+    }
+    close(fd);
     return 0;
 }
 

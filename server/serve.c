@@ -182,6 +182,7 @@ srv_cmd_serve(int argc, char **argv)
     sigemptyset(&stop_signals);
     sigaddset(&stop_signals, SIGTERM);
     sigaddset(&stop_signals, SIGINT);
+    sigaddset(&stop_signals, SIGHUP); /* reopens --access-log FILE (after logrotate moved it) */
     pthread_sigmask(SIG_BLOCK, &stop_signals, NULL);
     signal(SIGPIPE, SIG_IGN);
 
@@ -316,7 +317,9 @@ srv_cmd_serve(int argc, char **argv)
                 strerror(errno));
 
     int sig = 0;
-    sigwait(&stop_signals, &sig);
+    while (sigwait(&stop_signals, &sig) == 0 && sig == SIGHUP)
+        if (srv_log_access_reopen(err, sizeof err) != 0)
+            srv_log(SRV_LOG_WARN, "SIGHUP: %s; the access log goes on where it was", err);
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
     srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &workers);

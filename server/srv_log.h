@@ -25,6 +25,11 @@ void srv_log(enum srv_log_level level, const char *fmt, ...) __attribute__((form
  * (created mode 0640). Once at start-up; -1 with err set when the file cannot be opened. */
 int srv_log_access_open(const char *dest, char *err, size_t errlen);
 
+/* Opens the access log file anew (for log rotation, on SIGHUP) and puts it in place of the old
+ * one with dup2(2), so that a line being written goes to one file or the other, never to a
+ * closed descriptor. Nothing to do for stderr or off; -1 with err set when it cannot open. */
+int srv_log_access_reopen(char *err, size_t errlen);
+
 /* One line per finished request. Strings may be NULL. */
 struct srv_access {
     const char *request_id;

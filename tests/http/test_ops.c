@@ -11,6 +11,7 @@
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -670,9 +671,26 @@ test_access_log(void **state)
     assert_int_equal(secret_seen, 0);
     /* and nothing of it went to stderr */
     assert_false(th_log_wait(&s, "\"msg\":\"access\"", NULL, 0));
+
+    /* log rotation: the file moved away, SIGHUP, and the next lines go to a new file */
+    char rotated[320];
+    snprintf(rotated, sizeof rotated, "%s.1", log);
+    assert_int_equal(rename(log, rotated), 0);
+    assert_int_equal(kill(s.pid, SIGHUP), 0);
+    const char *h6[] = {"X-Request-Id: log-rotated", NULL};
+    for (int i = 0; i < 250 && access(log, F_OK) != 0; i++) {
+        assert_int_equal(th_request(&s, "GET", "/v1", h6, NULL, 0, &r), 0);
+        th_response_free(&r);
+        usleep(20000);
+    }
+    wait_for(log, "log-rotated");
+    lines = read_access_log(rotated);
+    assert_non_null(line_of(lines, "log-plain"));
+    cJSON_Delete(lines);
     assert_int_equal(th_server_stop(&s), 0);
     th_server_cleanup(&s);
     unlink(log);
+    unlink(rotated);
 
     /* off: no access lines anywhere */
     const char *off[] = {"--access-log", "off", NULL};
