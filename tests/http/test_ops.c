@@ -180,7 +180,7 @@ parse_exposition(const char *text, struct exposition *e)
                 }
                 value[v] = '\0';
                 if (is_le)
-                    snprintf(s->le, sizeof s->le, "%s", value);
+                    snprintf(s->le, sizeof s->le, "%.31s", value);
                 p++;
                 if (*p == ',') {
                     p++;
@@ -683,6 +683,8 @@ test_access_log(void **state)
         th_response_free(&r);
         usleep(20000);
     }
+    assert_int_equal(th_request(&s, "GET", "/v1", h6, NULL, 0, &r), 0); /* after the reopen */
+    th_response_free(&r);
     wait_for(log, "log-rotated");
     lines = read_access_log(rotated);
     assert_non_null(line_of(lines, "log-plain"));
