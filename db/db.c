@@ -3,6 +3,7 @@
 
 #include <errno.h>
 #include <stdarg.h>
+#include <stdatomic.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -11,16 +12,38 @@
 #include <sys/stat.h>
 
 #define DB_FILE "idmat.db"
+/* Most writes in one group transaction: a steady stream of writers still commits. */
+#define GROUP_MAX 256
 #define DEFAULT_BUSY_MS 5000
 #define DEFAULT_MAX_READERS 16
+
+/* A write of the open group, waiting in db_write_end() for the group's COMMIT. */
+struct group_member {
+    enum db_result result; /* its own; a failed COMMIT replaces DB_OK */
+    bool done;             /* the group is over: result is final */
+    struct group_member *next;
+};
+
+/* Group commit (see db_write_begin): the transaction the writes of this moment share. All of
+ * it under writer_lock, except wanting. */
+struct group {
+    atomic_uint wanting;          /* threads waiting in db_write_begin() for writer_lock */
+    bool open;                    /* BEGIN IMMEDIATE ran; COMMIT is to come */
+    bool hurry;                   /* a write of db_write_try_begin() is in it: commit at its end */
+    unsigned writes;              /* writes released into it (their savepoint kept) */
+    struct group_member *members; /* every write that ended in it, failed ones too */
+    pthread_cond_t over;          /* broadcast when a group was committed or rolled back */
+    struct db_write_stats stats;
+};
 
 struct db {
     char *path;
     int busy_timeout_ms;
     int schema_version;
 
-    pthread_mutex_t writer_lock;
+    pthread_mutex_t writer_lock; /* held by the write running on the writer connection */
     sqlite3 *writer;
+    struct group group;
 
     pthread_mutex_t pool_lock;
     sqlite3 **idle; /* reader connections not in use */
@@ -361,6 +384,7 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     db->search_facts = opt.search_facts;
     db->idle = calloc(db->max_readers, sizeof *db->idle);
     pthread_mutex_init(&db->writer_lock, NULL);
+    pthread_cond_init(&db->group.over, NULL);
     pthread_mutex_init(&db->pool_lock, NULL);
     if (db->path == NULL || db->idle == NULL) {
         db_close(&db);
@@ -396,6 +420,7 @@ db_close(struct db **dbp)
     if (db->writer != NULL)
         db_conn_close(db->writer);
     pthread_mutex_destroy(&db->writer_lock);
+    pthread_cond_destroy(&db->group.over);
     pthread_mutex_destroy(&db->pool_lock);
     db_blobstore_close(&db->blobs);
     free(db->idle);
@@ -434,10 +459,136 @@ db_reader_release(struct db *db, sqlite3 *conn)
     db_conn_close(conn); /* more readers were in use than the pool keeps */
 }
 
+/*
+ * Group commit. A write is a SAVEPOINT on the writer connection inside a transaction that the
+ * writes of the moment share: the first to take the writer runs BEGIN IMMEDIATE, each runs its
+ * statements in a savepoint of its own and releases it (or rolls it back: a failed write undoes
+ * only itself), and whoever ends a write while no other thread waits for the writer (or with
+ * GROUP_MAX writes in) runs the COMMIT, one fsync for all of them. Every write of the group is
+ * answered only after that COMMIT returned, with its own result; when the COMMIT fails, every
+ * write that was to be in it fails with the COMMIT's result, and nothing of the group stays.
+ *
+ * The writes that wait while a COMMIT (an fsync) runs are the next group, so that with n writers
+ * at once a group holds about n writes. Each write still runs alone on the connection, in
+ * order: revisions, the change log and the checks inside a write see the writes before it in
+ * the group as committed. No thread may wait for another thread in between db_write_begin()
+ * and db_write_end(), and none may hold a lock that a writer takes: a write waits in
+ * db_write_end() for the writes after it.
+ */
+
+int (*db_commit_fault)(void *arg);
+void *db_commit_fault_arg;
+
+void
+db_write_stats(struct db *db, struct db_write_stats *out)
+{
+    pthread_mutex_lock(&db->writer_lock);
+    *out = db->group.stats;
+    pthread_mutex_unlock(&db->writer_lock);
+}
+
+/* Ends the group with result r (DB_OK: committed): every write in it that succeeded gets r,
+ * and every member is woken. Under writer_lock. */
+static void
+group_close(struct db *db, enum db_result r)
+{
+    struct group *g = &db->group;
+    for (struct group_member *m = g->members; m != NULL; m = m->next) {
+        if (m->result == DB_OK)
+            m->result = r;
+        m->done = true;
+    }
+    if (r == DB_OK && g->writes > 0) {
+        g->stats.groups++;
+        g->stats.writes += g->writes;
+        if (g->writes > g->stats.largest_group)
+            g->stats.largest_group = g->writes;
+    } else if (r != DB_OK) {
+        g->stats.failed_groups++;
+    }
+    g->open = false;
+    g->hurry = false;
+    g->writes = 0;
+    g->members = NULL;
+    pthread_cond_broadcast(&g->over);
+}
+
+/* Commits the open group (rolls it back when no write of it is left to commit). Under
+ * writer_lock. */
+static void
+group_commit(struct db *db)
+{
+    sqlite3 *w = db->writer;
+    if (db->group.writes == 0) {
+        db_exec(w, "ROLLBACK");
+        group_close(db, DB_OK);
+        return;
+    }
+    int rc = db_commit_fault != NULL ? db_commit_fault(db_commit_fault_arg) : SQLITE_OK;
+    if (rc == SQLITE_OK)
+        rc = sqlite3_exec(w, "COMMIT", NULL, NULL, NULL);
+    enum db_result r = db_result_of(rc);
+    /* each write checked its deferred foreign keys (write_close), so this is not expected */
+    if ((rc & 0xff) == SQLITE_CONSTRAINT)
+        r = DB_DANGLING;
+    if (r != DB_OK && !sqlite3_get_autocommit(w))
+        sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+    group_close(db, r);
+}
+
+/* Leaves the writer after a write ended (me NULL: none began): commits the group unless another
+ * write waits to join it, waits until the group is over when me is in it, unlocks. */
+static void
+writer_leave(struct db *db, struct group_member *me)
+{
+    struct group *g = &db->group;
+    if (g->open && (g->hurry || atomic_load(&g->wanting) == 0 || g->writes >= GROUP_MAX))
+        group_commit(db);
+    while (me != NULL && !me->done)
+        pthread_cond_wait(&g->over, &db->writer_lock);
+    pthread_mutex_unlock(&db->writer_lock);
+}
+
+/* With writer_lock held: joins the open group or opens one, then begins this write's
+ * savepoint. NULL and *r set when it cannot. */
+static sqlite3 *
+write_open(struct db *db, enum db_result *r)
+{
+    sqlite3 *w = db->writer;
+    *r = DB_OK;
+    if (!db->group.open) {
+        if (!sqlite3_get_autocommit(w)) /* a failed ROLLBACK left one open */
+            sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+        *r = db_exec(w, "BEGIN IMMEDIATE");
+        db->group.open = *r == DB_OK;
+    }
+    if (*r == DB_OK)
+        *r = db_exec(w, "SAVEPOINT write");
+    if (*r == DB_OK)
+        return w;
+    if (db->group.open && sqlite3_get_autocommit(w)) /* the group's transaction went with it */
+        group_close(db, *r);
+    writer_leave(db, NULL);
+    return NULL;
+}
+
+sqlite3 *
+db_write_begin(struct db *db, enum db_result *r)
+{
+    atomic_fetch_add(&db->group.wanting, 1);
+    pthread_mutex_lock(&db->writer_lock);
+    atomic_fetch_sub(&db->group.wanting, 1);
+    return write_open(db, r);
+}
+
 sqlite3 *
 db_writer_lock(struct db *db)
 {
+    atomic_fetch_add(&db->group.wanting, 1);
     pthread_mutex_lock(&db->writer_lock);
+    atomic_fetch_sub(&db->group.wanting, 1);
+    if (db->group.open) /* the raw connection is outside any group */
+        group_commit(db);
     return db->writer;
 }
 
@@ -447,16 +598,10 @@ db_writer_unlock(struct db *db)
     pthread_mutex_unlock(&db->writer_lock);
 }
 
-sqlite3 *
-db_write_begin(struct db *db, enum db_result *r)
+unsigned
+db_writers_waiting(struct db *db)
 {
-    sqlite3 *w = db_writer_lock(db);
-    *r = db_exec(w, "BEGIN IMMEDIATE");
-    if (*r != DB_OK) {
-        db_writer_unlock(db);
-        return NULL;
-    }
-    return w;
+    return atomic_load(&db->group.wanting);
 }
 
 sqlite3 *
@@ -466,28 +611,63 @@ db_write_try_begin(struct db *db, enum db_result *r)
         *r = DB_BUSY;
         return NULL;
     }
-    *r = db_exec(db->writer, "BEGIN IMMEDIATE");
-    if (*r != DB_OK) {
-        db_writer_unlock(db);
-        return NULL;
+    /* such a write would rather not be written than wait (an HTTP thread's): it does not wait
+     * for the writes after it, its group is committed as soon as it ends */
+    sqlite3 *w = write_open(db, r);
+    if (w != NULL)
+        db->group.hurry = true;
+    return w;
+}
+
+/* True while a deferred foreign key of the transaction is violated (the COMMIT would fail). */
+static bool
+deferred_fk_pending(sqlite3 *w)
+{
+    int cur = 0, high = 0;
+    return sqlite3_db_status(w, SQLITE_DBSTATUS_DEFERRED_FKS, &cur, &high, 0) == SQLITE_OK &&
+           cur > 0;
+}
+
+/* Ends the write's savepoint: kept in the group when r is DB_OK, rolled back otherwise.
+ * Returns the write's result. A deferred foreign key is checked here, not at the COMMIT: the
+ * COMMIT would fail the whole group for one write's dangling reference. */
+static enum db_result
+write_close(sqlite3 *w, enum db_result r)
+{
+    if (r == DB_OK && deferred_fk_pending(w))
+        r = DB_DANGLING;
+    if (r == DB_OK)
+        r = db_exec(w, "RELEASE write");
+    if (r != DB_OK && !sqlite3_get_autocommit(w)) {
+        enum db_result undo = db_exec(w, "ROLLBACK TO write");
+        if (undo == DB_OK)
+            undo = db_exec(w, "RELEASE write");
+        if (undo != DB_OK) /* the group cannot go on: it ends with everything undone */
+            sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
     }
-    return db->writer;
+    return r;
 }
 
 enum db_result
 db_write_end(struct db *db, sqlite3 *w, enum db_result r)
 {
-    if (r == DB_OK) {
-        int rc = sqlite3_exec(w, "COMMIT", NULL, NULL, NULL);
-        r = db_result_of(rc);
-        /* a deferred foreign key fails only now: a reference would dangle */
-        if ((rc & 0xff) == SQLITE_CONSTRAINT)
-            r = DB_DANGLING;
+    struct group *g = &db->group;
+    struct group_member me = {.result = write_close(w, r)};
+    if (sqlite3_get_autocommit(w)) {
+        /* SQLite rolled the whole transaction back (a full disk, an I/O error, no memory):
+         * the writes before this one in the group are gone too */
+        enum db_result lost = me.result != DB_OK ? me.result : DB_ERROR;
+        group_close(db, lost);
+        me.result = lost;
+        writer_leave(db, NULL);
+        return me.result;
     }
-    if (r != DB_OK && !sqlite3_get_autocommit(w))
-        sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
-    db_writer_unlock(db);
-    return r;
+    if (me.result == DB_OK)
+        g->writes++;
+    me.next = g->members;
+    g->members = &me;
+    writer_leave(db, &me);
+    return me.result;
 }
 
 struct db_blobstore *

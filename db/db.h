@@ -68,6 +68,17 @@ void db_close(struct db **db);
 /* DB_OK when a reader connection answers a query. */
 enum db_result db_ping(struct db *db);
 
+/* Writes are committed in groups (db.c: group commit): the writes that wait for the writer
+ * while a COMMIT runs share the next transaction, one COMMIT and one fsync, and each is answered
+ * after it. These count what was committed since db_open(). */
+struct db_write_stats {
+    uint64_t groups;        /* COMMITs of at least one write: one fsync of the WAL each */
+    uint64_t writes;        /* writes committed in them */
+    uint64_t failed_groups; /* groups whose COMMIT (or transaction) failed: all their writes */
+    uint64_t largest_group; /* most writes one COMMIT committed */
+};
+void db_write_stats(struct db *db, struct db_write_stats *out);
+
 /* The schema version in force (PRAGMA user_version). */
 int db_schema_version(const struct db *db);
 

@@ -16,9 +16,12 @@
 sqlite3 *db_reader_acquire(struct db *db, enum db_result *result);
 void db_reader_release(struct db *db, sqlite3 *conn);
 
-/* Takes the writer connection; only one thread holds it at a time. */
+/* For tests: the writer connection itself, in autocommit (the open group, if any, is committed
+ * first), until db_writer_unlock(). The server's writes go through db_write_begin(). */
 sqlite3 *db_writer_lock(struct db *db);
 void db_writer_unlock(struct db *db);
+/* For tests: how many threads wait in db_write_begin() (or db_writer_lock()) for the writer. */
+unsigned db_writers_waiting(struct db *db);
 
 /* The db_result for an SQLite result code (extended or primary). */
 enum db_result db_result_of(int sqlite_rc);
@@ -40,10 +43,13 @@ void db_conn_close(sqlite3 *conn);
 /* Runs BEGIN IMMEDIATE / COMMIT / ROLLBACK on the writer. */
 enum db_result db_exec(sqlite3 *conn, const char *sql);
 
-/* A write transaction on the writer connection: db_write_begin() takes the writer and runs BEGIN
- * IMMEDIATE (NULL and *r set when it cannot); db_write_end() commits when r is DB_OK, rolls back
- * otherwise, gives the writer back and returns the outcome (DB_DANGLING when a deferred foreign
- * key fails at COMMIT). */
+/* A write on the writer connection, all or nothing: db_write_begin() takes the writer and begins
+ * the write (NULL and *r set when it cannot); db_write_end() keeps it when r is DB_OK, undoes it
+ * otherwise, gives the writer back and returns the outcome once it is durable: DB_OK only after
+ * the COMMIT of the write's group returned (DB_DANGLING when a deferred foreign key is left
+ * violated; the COMMIT's failure when it failed). Writes are committed in groups (db.c): between
+ * the two calls a thread must neither wait for another thread nor hold a lock another writer
+ * may take, and the transaction is not the write's own (no BEGIN, COMMIT or ROLLBACK on w). */
 sqlite3 *db_write_begin(struct db *db, enum db_result *r);
 /* db_write_begin() that does not wait for another thread's write: NULL and DB_BUSY then. */
 sqlite3 *db_write_try_begin(struct db *db, enum db_result *r);
@@ -98,6 +104,12 @@ int64_t db_mtime_ns(const struct stat *sb);
 
 /* fsync(2) of a directory, so that names made or removed in it are durable; 0 or -1 (errno). */
 int db_fsync_dir(const char *path);
+
+/* For tests only: when set, each group's COMMIT first calls it; an SQLite result code other than
+ * SQLITE_OK fails the COMMIT with that code (the group is rolled back, as when the COMMIT's write
+ * or fsync fails). */
+extern int (*db_commit_fault)(void *arg);
+extern void *db_commit_fault_arg;
 
 /* For tests only: when set, db_gc() calls it with the path of each blob file it is about to
  * judge for removal (before it takes the store lock), so that a test can commit the same blob

@@ -97,9 +97,14 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
     if (!make_secret(secret))
         return DB_IO;
     db_sha256(secret, strlen(secret), hash);
-    sqlite3 *w = db_writer_lock(db);
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL) {
+        memset(secret, 0, DB_TOKEN_SECRET_MAX);
+        return r;
+    }
     sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(
+    r = db_result_of(
         db_prepare(w,
                    "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
                    "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) "
@@ -120,7 +125,7 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
     db_finish(st);
     if (r == DB_OK)
         r = token_read(w, "t.id = ?1", NULL, sqlite3_last_insert_rowid(w), out);
-    db_writer_unlock(db);
+    r = db_write_end(db, w, r);
     if (r != DB_OK)
         memset(secret, 0, DB_TOKEN_SECRET_MAX);
     return r;
@@ -172,9 +177,12 @@ db_token_list(struct db *db, int64_t project_id, db_token_fn *fn, void *arg)
 enum db_result
 db_token_revoke(struct db *db, int64_t id, struct db_token *out)
 {
-    sqlite3 *w = db_writer_lock(db);
+    enum db_result r;
+    sqlite3 *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
     sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(db_prepare(
+    r = db_result_of(db_prepare(
         w, "UPDATE tokens SET revoked_at = coalesce(revoked_at, ?2) WHERE id = ?1", &st));
     if (r == DB_OK) {
         sqlite3_bind_int64(st, 1, id);
@@ -186,8 +194,7 @@ db_token_revoke(struct db *db, int64_t id, struct db_token *out)
     db_finish(st);
     if (r == DB_OK)
         r = token_read(w, "t.id = ?1", NULL, id, out);
-    db_writer_unlock(db);
-    return r;
+    return db_write_end(db, w, r);
 }
 
 enum db_result

@@ -6,3 +6,5 @@ idmat_unit_test(test_store_checks SOURCES test_store_checks.c LIBS idmat_db PkgC
 target_include_directories(test_store_checks PRIVATE ${PROJECT_SOURCE_DIR}/db)
 idmat_unit_test(test_derivative_cache SOURCES test_derivative_cache.c LIBS idmat_db PkgConfig::SQLITE)
 target_include_directories(test_derivative_cache PRIVATE ${PROJECT_SOURCE_DIR}/db)
+idmat_unit_test(test_group_commit SOURCES test_group_commit.c LIBS idmat_db PkgConfig::SQLITE Threads::Threads)
+target_include_directories(test_group_commit PRIVATE ${PROJECT_SOURCE_DIR}/db)

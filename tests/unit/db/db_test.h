@@ -12,6 +12,7 @@
 #include <sys/stat.h>
 
 #include "db_internal.h"
+#include "db_store.h"
 
 static inline int
 dt_remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
@@ -64,6 +65,28 @@ dt_query_int(struct db *db, const char *sql)
     long long v = sqlite3_column_int64(st, 0);
     dt_query_end(db, c, st);
     return v;
+}
+
+/* A new directory /tmp/<prefix>-XXXXXX (into dir) with a database holding one public project
+ * called name (into *project); 0, or -1. Undo with dt_close_project(). */
+static inline int
+dt_open_project(char *dir, size_t n, const char *prefix, struct db **db, const char *name,
+                struct db_project *project)
+{
+    if (dt_make_dir(dir, n, prefix) != 0)
+        return -1;
+    char err[256];
+    if (db_open(dir, NULL, db, err, sizeof err) != DB_OK)
+        return -1;
+    return db_project_create(*db, name, "", false, project) == DB_OK ? 0 : -1;
+}
+
+static inline int
+dt_close_project(const char *dir, struct db **db, struct db_project *project)
+{
+    db_project_cleanup(project);
+    db_close(db);
+    return dt_remove_dir(dir);
 }
 
 /* The first column of the first row of sql, as text copied into buf (n bytes); returns buf. */

@@ -25,20 +25,13 @@ static struct db_project project;
 static int
 setup(void **state)
 {
-    if (dt_make_dir(dir, sizeof dir, "idmat-storetest") != 0)
-        return -1;
-    char err[256];
-    if (db_open(dir, NULL, &db, err, sizeof err) != DB_OK)
-        return -1;
-    return db_project_create(db, "acme", "", false, &project) == DB_OK ? 0 : -1;
+    return dt_open_project(dir, sizeof dir, "idmat-storetest", &db, "acme", &project);
 }
 
 static int
 teardown(void **state)
 {
-    db_project_cleanup(&project);
-    db_close(&db);
-    return dt_remove_dir(dir);
+    return dt_close_project(dir, &db, &project);
 }
 
 static int64_t
