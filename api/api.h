@@ -72,6 +72,10 @@ struct api_ctx {
     /* Where JSON bodies of API_JSON_POOL_MIN_BYTES and more are handled (off the HTTP
      * threads, a bounded number at once); NULL: inline. */
     struct api_work_pool *json_pool;
+    /* Where the other writing requests (PUT, PATCH, POST, DELETE) run: a write waits for the
+     * COMMIT of its group (db.h, group commit), which must not hold an HTTP thread; and the
+     * more writes wait at once, the more one COMMIT takes. NULL: inline. */
+    struct api_work_pool *write_pool;
     /* Where PUT .../dataset runs (a pool like json_pool, of its own, so that an import of
      * minutes does not hold a JSON worker); NULL: inline. */
     struct api_work_pool *dataset_pool;

@@ -659,6 +659,31 @@ pool_metrics(char *out, size_t len, struct api_work_pool *pool, const char *pref
              atomic_load(&j->running));
 }
 
+/* The database's group commit (db_write_stats). */
+static void
+commit_metrics(char *out, size_t len, struct db *db)
+{
+    struct db_write_stats w;
+    db_write_stats(db, &w);
+    snprintf(out, len,
+             "# HELP idmatd_db_commits_total Database transactions committed, one fsync each; "
+             "each holds the writes that waited for the one before (group commit).\n"
+             "# TYPE idmatd_db_commits_total counter\n"
+             "idmatd_db_commits_total %llu\n"
+             "# HELP idmatd_db_committed_writes_total Writes committed in them.\n"
+             "# TYPE idmatd_db_committed_writes_total counter\n"
+             "idmatd_db_committed_writes_total %llu\n"
+             "# HELP idmatd_db_failed_commits_total Transactions whose commit failed, failing "
+             "every write in them.\n"
+             "# TYPE idmatd_db_failed_commits_total counter\n"
+             "idmatd_db_failed_commits_total %llu\n"
+             "# HELP idmatd_db_commit_writes_max Most writes one commit held.\n"
+             "# TYPE idmatd_db_commit_writes_max gauge\n"
+             "idmatd_db_commit_writes_max %llu\n",
+             (unsigned long long)w.groups, (unsigned long long)w.writes,
+             (unsigned long long)w.failed_groups, (unsigned long long)w.largest_group);
+}
+
 char *
 api_metrics_text(const struct api_ctx *ctx)
 {
@@ -708,6 +733,11 @@ api_metrics_text(const struct api_ctx *ctx)
         size_t used = strlen(text);
         pool_metrics(text + used, METRICS_MAX - used, ctx->upload_pool, "idmatd_upload_decodes",
                      "Uploads");
+        used = strlen(text);
+        pool_metrics(text + used, METRICS_MAX - used, ctx->write_pool, "idmatd_writes",
+                     "Writing requests");
+        used = strlen(text);
+        commit_metrics(text + used, METRICS_MAX - used, ctx->db);
     }
     api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
     return text;

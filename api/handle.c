@@ -30,6 +30,12 @@ api_handle(struct api_request *req, struct api_response *res)
         api_work_pool_defer(req->ctx->upload_pool, req, res);
         return;
     }
+    /* every other write waits for its group's COMMIT (an fsync): on a worker */
+    if (req->method != API_GET && req->method != API_HEAD && req->method != API_OPTIONS &&
+        req->ctx->write_pool != NULL) {
+        api_work_pool_defer(req->ctx->write_pool, req, res);
+        return;
+    }
     req->route->handler(req, res);
     if (res->status == 0)
         api_problem(res, 500, NULL, "the handler gave no answer");

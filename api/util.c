@@ -654,6 +654,15 @@ api_db_failure(struct api_response *res, enum db_result r)
         api_retry_after(res, API_RETRY_DISK_FULL_S);
         return;
     }
+    if (r == DB_IO) {
+        /* the file system failed a write or its fsync (a failed COMMIT fails every write of its
+         * group): transient as far as the client can tell, and not the request's fault */
+        api_problem(res, 503, NULL,
+                    "the database could not store this write (an I/O error); it was not "
+                    "acknowledged, try again");
+        api_retry_after(res, API_RETRY_BUSY_S);
+        return;
+    }
     if (r == DB_QUOTA) {
         /* the project's own limit: it does not clear by waiting, so no Retry-After */
         api_problem(res, 507, "R-API-PROJECT-SIZE",

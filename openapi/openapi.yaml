@@ -74,7 +74,15 @@ info:
     answered 400. Nothing by
     that name can exist. When the database is busy or the server is out of memory the answer
     is 503 with `Retry-After`; so is a JSON body of 64 KiB or more when every worker that
-    parses large bodies (`--max-parses`) is busy and `--parse-queue` of them wait already.
+    parses large bodies (`--max-parses`) is busy and `--parse-queue` of them wait already, and
+    a write (PUT, PATCH, POST, DELETE) when `--write-queue` writes wait for the `--max-writes`
+    write workers already.
+
+    Writes are durable when answered: the writes that arrive together are committed together
+    (one transaction, one fsync; each keeps its own revision and its own answer, and one that
+    fails, with 412 for instance, fails alone), and each is answered only after that commit.
+    When the database cannot write (an I/O error, a failed commit) every write of that commit
+    is answered 503 with `Retry-After` and none of them is kept.
 
     ## JSON
     Bodies are UTF-8 JSON (RFC 8259) read strictly: no U+0000 in strings or member names
@@ -373,6 +381,11 @@ paths:
         | `idmatd_upload_decodes_queued` | gauge | received uploads waiting for an upload worker now |
         | `idmatd_upload_decodes_running` | gauge | uploads being decoded, checked and stored now (at most `--max-decodes`) |
         | `idmatd_json_parses_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for JSON bodies of 64 KiB or more (`--max-parses`, `--parse-queue`) |
+        | `idmatd_writes_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for the other writing requests, PUT, PATCH, POST and DELETE (`--max-writes`, `--write-queue`) |
+        | `idmatd_db_commits_total` | counter | database transactions committed, one fsync each; the writes that waited while one committed go into the next (group commit) |
+        | `idmatd_db_committed_writes_total` | counter | writes committed in them: over `idmatd_db_commits_total`, the writes per fsync |
+        | `idmatd_db_failed_commits_total` | counter | transactions that failed (their COMMIT or the file system), failing every write in them |
+        | `idmatd_db_commit_writes_max` | gauge | the most writes one commit held |
       security:
         - bearerAuth: [admin]
       responses:

@@ -81,6 +81,12 @@ static const struct option_def options[] = {
              "threads; 0 = one per core"),
     LONG_OPT("parse-queue", "IDMATD_PARSE_QUEUE", parse_queue, "64", 1, 100000,
              "large JSON bodies that may wait for a parse worker (503 with Retry-After beyond)"),
+    LONG_OPT("max-writes", "IDMATD_MAX_WRITES", max_writes, "32", 1, 1024,
+             "writing requests (PUT, PATCH, POST, DELETE) handled at once, off the HTTP threads; "
+             "the writes waiting while one commits are committed together, so this bounds the "
+             "writes of one commit"),
+    LONG_OPT("write-queue", "IDMATD_WRITE_QUEUE", write_queue, "1024", 1, 100000,
+             "writing requests that may wait for a write worker (503 with Retry-After beyond)"),
     LONG_OPT("max-upload-bytes", "IDMATD_MAX_UPLOAD_BYTES", max_upload_bytes, "536870912", 1024,
              (long)1 << 40, "largest image upload in bytes (413 beyond, before it is read)"),
     LONG_OPT("max-archive-entries", "IDMATD_MAX_ARCHIVE_ENTRIES", max_archive_entries, "100000", 1,

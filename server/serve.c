@@ -130,6 +130,7 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
 struct workers {
     struct api_work_pool *json;
     struct api_work_pool *uploads;
+    struct api_work_pool *writes;  /* the other writing requests */
     struct api_work_pool *dataset; /* PUT .../dataset */
     struct api_imports *imports;   /* ?async=1 */
     struct api_derive_pool *derive;
@@ -146,6 +147,7 @@ stop_workers(void *arg)
     api_work_pool_free(&w->dataset);
     api_work_pool_free(&w->uploads);
     api_work_pool_free(&w->json);
+    api_work_pool_free(&w->writes);
     api_derive_pool_free(&w->derive);
 }
 
@@ -183,7 +185,8 @@ srv_cmd_serve(int argc, char **argv)
 
     struct db_options dbo = {
         .busy_timeout_ms = (int)cfg.busy_timeout_ms,
-        .max_readers = (size_t)cfg.threads * 2,
+        /* the HTTP threads and every write worker read (a look-up before the write) */
+        .max_readers = (size_t)(cfg.threads * 2 + cfg.max_writes),
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
         .search_facts = api_search_facts,
     };
@@ -233,9 +236,16 @@ srv_cmd_serve(int argc, char **argv)
         .wait_ms = -1,
         .what = "parsing large JSON bodies",
     };
+    const struct api_work_pool_opts write_opts = {
+        .workers = (unsigned)cfg.max_writes,
+        .queue = (unsigned)cfg.write_queue,
+        .wait_ms = -1,
+        .what = "writing",
+    };
     workers.uploads = api_work_pool_new(&upload_opts);
     workers.json = api_work_pool_new(&json_opts);
-    if (workers.uploads == NULL || workers.json == NULL) {
+    workers.writes = api_work_pool_new(&write_opts);
+    if (workers.uploads == NULL || workers.json == NULL || workers.writes == NULL) {
         fprintf(stderr, "idmatd serve: cannot start %ld upload and %ld JSON parse workers\n",
                 cfg.max_decodes, cfg.max_parses);
         stop_workers(&workers);
@@ -255,6 +265,7 @@ srv_cmd_serve(int argc, char **argv)
     }
     struct api_ctx ctx = {
         .json_pool = workers.json,
+        .write_pool = workers.writes,
         .dataset_pool = workers.dataset,
         .imports = workers.imports,
         .max_archive_entries = (uint64_t)cfg.max_archive_entries,

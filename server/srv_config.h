@@ -40,6 +40,8 @@ struct srv_config {
     long max_project_bytes; /* stored documents of one project, together */
     long max_parses;        /* large JSON bodies handled at once; 0 = one per core */
     long parse_queue;       /* large JSON bodies that may wait; more get 503 */
+    long max_writes;        /* writing requests handled at once (group commit); 0 = 32 */
+    long write_queue;       /* writing requests that may wait for a write worker */
     long max_upload_bytes;  /* image uploads (413 beyond, before the body is read) */
     /* data-set archives (PUT .../dataset): entries, expanded bytes, expansion ratio */
     long max_archive_entries, max_archive_bytes, max_archive_ratio;
