@@ -87,6 +87,9 @@ target_link_libraries(test_http_json PRIVATE idmat_test_fixtures m)
 # Hostile clients: requests built to cost memory, slots or secrets (issue 10). Mounts a tmpfs
 # for the full-disk case where it may.
 idmat_http_test(test_http_hostile SOURCES test_hostile.c LABELS hostile)
+# 32 writers, readers and slow clients on one project at once (no 5xx, no lost update)
+idmat_http_test(test_http_load SOURCES test_load.c LABELS load)
+target_link_libraries(test_http_load PRIVATE idmat_test_fixtures)
 target_link_libraries(test_http_hostile PRIVATE idmat_test_fixtures)
 
 # The harness's own proof (label harness, tests/http/harness.h): test_harness_proof, whose one

@@ -9,6 +9,7 @@
 #include <ftw.h>
 #include <limits.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <pthread.h>
 #include <setjmp.h>
 #include <signal.h>
@@ -511,9 +512,21 @@ th_run_group(const char *name, const struct CMUnitTest *tests, size_t n, int (*s
 int
 th_connect(const struct th_server *s)
 {
+    return th_connect_from(s, NULL);
+}
+
+int
+th_connect_from(const struct th_server *s, const char *src)
+{
     int fd = socket(AF_INET, SOCK_STREAM, 0);
     if (fd < 0)
         return -1;
+    struct sockaddr_in from = {.sin_family = AF_INET};
+    if (src != NULL && (inet_pton(AF_INET, src, &from.sin_addr) != 1 ||
+                        bind(fd, (struct sockaddr *)&from, sizeof from) != 0)) {
+        close(fd);
+        return -1;
+    }
     struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)s->port)};
     sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     if (connect(fd, (struct sockaddr *)&sin, sizeof sin) != 0) {
@@ -521,6 +534,16 @@ th_connect(const struct th_server *s)
         return -1;
     }
     return fd;
+}
+
+bool
+th_closed_by_server(int fd)
+{
+    struct pollfd p = {.fd = fd, .events = POLLIN};
+    if (poll(&p, 1, 0) <= 0)
+        return false;
+    char c;
+    return recv(fd, &c, 1, MSG_DONTWAIT) <= 0;
 }
 
 static bool
@@ -698,15 +721,33 @@ th_request_as(const struct th_server *s, const char *token, const char *method, 
     return th_request_url(url, token, NULL, method, headers, body, body_len, out);
 }
 
+/* th_keep_alive(): this thread's handle, kept with its connections between requests. */
+static _Thread_local CURL *kept;
+static _Thread_local bool keep;
+
+void
+th_keep_alive(bool on)
+{
+    keep = on;
+    if (!on && kept != NULL) {
+        curl_easy_cleanup(kept);
+        kept = NULL;
+    }
+}
+
 int
 th_request_url(const char *url, const char *token, const char *cainfo, const char *method,
                const char *const *headers, const char *body, size_t body_len,
                struct th_response *out)
 {
     memset(out, 0, sizeof *out);
-    CURL *c = curl_easy_init();
+    CURL *c = keep && kept != NULL ? kept : curl_easy_init();
     if (c == NULL)
         fail_msg("curl_easy_init failed");
+    if (keep && kept == c)
+        curl_easy_reset(c); /* the options go, the connection stays */
+    else if (keep)
+        kept = c;
     struct buffer hb = {0}, bb = {0};
     struct curl_slist *hl = NULL;
     for (size_t i = 0; headers != NULL && headers[i] != NULL; i++)
@@ -738,7 +779,8 @@ th_request_url(const char *url, const char *token, const char *cainfo, const cha
     if (rc == CURLE_OK)
         curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &out->status);
     curl_slist_free_all(hl);
-    curl_easy_cleanup(c);
+    if (!keep)
+        curl_easy_cleanup(c);
     out->headers = hb.data ? hb.data : strdup("");
     out->body = bb.data ? bb.data : strdup("");
     out->body_len = bb.len;

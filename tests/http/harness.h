@@ -93,6 +93,14 @@ int th_run_group(const char *name, const struct CMUnitTest *tests, size_t n,
  * send (half a request, say); the caller closes it. -1 when it cannot be made. */
 int th_connect(const struct th_server *s);
 
+/* th_connect from the loopback address src ("127.0.0.2", ...; NULL: the default), so that a
+ * test can be several clients for --max-connections-per-ip. */
+int th_connect_from(const struct th_server *s, const char *src);
+
+/* True when the server has closed fd (a read sees the end, or the connection was reset); does
+ * not wait. */
+bool th_closed_by_server(int fd);
+
 /* True when a line of the server's log contains needle (and also, when not NULL, also);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
 bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);
@@ -126,6 +134,11 @@ int th_request(const struct th_server *s, const char *method, const char *path,
 int th_request_as(const struct th_server *s, const char *token, const char *method,
                   const char *path, const char *const *headers, const char *body, size_t body_len,
                   struct th_response *out);
+
+/* From now on this thread's requests (th_request*) reuse one connection, kept alive between
+ * them, as a client with a connection of its own does; th_keep_alive(false) closes it and goes
+ * back to a connection per request (the default). */
+void th_keep_alive(bool on);
 
 /* th_request_as against an absolute URL, http:// or https://. cainfo, when not NULL, is the PEM
  * file of the certificates to trust (a self-signed server certificate, say); peer and host

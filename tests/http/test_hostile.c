@@ -279,35 +279,6 @@ test_chunked_cut_at_the_limit(void **state)
     th_server_cleanup(&small);
 }
 
-/* A TCP connection to s from the loopback address src (127.0.0.2, ...). */
-static int
-connect_from(const struct th_server *s, const char *src)
-{
-    int fd = socket(AF_INET, SOCK_STREAM, 0);
-    assert_true(fd >= 0);
-    struct sockaddr_in from = {.sin_family = AF_INET};
-    inet_pton(AF_INET, src, &from.sin_addr);
-    assert_int_equal(bind(fd, (struct sockaddr *)&from, sizeof from), 0);
-    struct sockaddr_in to = {.sin_family = AF_INET, .sin_port = htons((uint16_t)s->port)};
-    to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    if (connect(fd, (struct sockaddr *)&to, sizeof to) != 0) {
-        close(fd);
-        return -1;
-    }
-    return fd;
-}
-
-/* True when the server has closed fd (a read sees the end, or the connection was reset). */
-static bool
-closed_by_server(int fd)
-{
-    struct pollfd p = {.fd = fd, .events = POLLIN};
-    if (poll(&p, 1, 0) <= 0)
-        return false;
-    char c;
-    return recv(fd, &c, 1, MSG_DONTWAIT) <= 0;
-}
-
 /* Deliver 3: slow clients from several addresses fill every slot, trickling their heads a
  * byte at a time (so an idle timeout never fires): a fresh client is still served, the slow
  * ones are closed by --header-timeout, and a body below --min-body-rate is cut. */
@@ -339,10 +310,10 @@ test_slowloris(void **state)
              * the server has not seen closed yet: then this one is refused; try again */
             int fd = -1;
             for (int tries = 0; fd < 0 && tries < 50; tries++) {
-                fd = connect_from(&s, src);
+                fd = th_connect_from(&s, src);
                 if (fd >= 0 && send(fd, head, 1, MSG_NOSIGNAL) == 1) {
                     usleep(20 * 1000);
-                    if (!closed_by_server(fd))
+                    if (!th_closed_by_server(fd))
                         break;
                 }
                 if (fd >= 0)
@@ -367,7 +338,7 @@ test_slowloris(void **state)
     th_response_free(&r);
 
     /* a slow body on a connection of its own */
-    int body_fd = connect_from(&s, "127.0.0.9");
+    int body_fd = th_connect_from(&s, "127.0.0.9");
     assert_true(body_fd >= 0);
     char put[512];
     int n = snprintf(put, sizeof put,
@@ -388,14 +359,14 @@ test_slowloris(void **state)
         for (int i = 0; i < ADDRS * PER; i++) {
             if (fds[i] < 0)
                 continue;
-            if (closed_by_server(fds[i]) || send(fds[i], "a", 1, MSG_NOSIGNAL) != 1) {
+            if (th_closed_by_server(fds[i]) || send(fds[i], "a", 1, MSG_NOSIGNAL) != 1) {
                 close(fds[i]);
                 fds[i] = -1;
             } else {
                 open_heads++;
             }
         }
-        if (body_open && (closed_by_server(body_fd) ||
+        if (body_open && (th_closed_by_server(body_fd) ||
                           send(body_fd, filler, sizeof filler, MSG_NOSIGNAL) != sizeof filler))
             body_open = false;
     }
