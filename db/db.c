@@ -2,6 +2,7 @@
 #include "db_internal.h"
 
 #include <errno.h>
+#include <semaphore.h>
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <stdbool.h>
@@ -20,7 +21,7 @@
 /* A write of the open group, waiting in db_write_end() for the group's COMMIT. */
 struct group_member {
     enum db_result result; /* its own; a failed COMMIT replaces DB_OK */
-    bool done;             /* the group is over: result is final */
+    sem_t over;            /* posted once, when the group is over and result final */
     struct group_member *next;
 };
 
@@ -32,7 +33,6 @@ struct group {
     bool hurry;                   /* a write of db_write_try_begin() is in it: commit at its end */
     unsigned writes;              /* writes released into it (their savepoint kept) */
     struct group_member *members; /* every write that ended in it, failed ones too */
-    pthread_cond_t over;          /* broadcast when a group was committed or rolled back */
     struct db_write_stats stats;
 };
 
@@ -384,7 +384,6 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     db->search_facts = opt.search_facts;
     db->idle = calloc(db->max_readers, sizeof *db->idle);
     pthread_mutex_init(&db->writer_lock, NULL);
-    pthread_cond_init(&db->group.over, NULL);
     pthread_mutex_init(&db->pool_lock, NULL);
     if (db->path == NULL || db->idle == NULL) {
         db_close(&db);
@@ -420,7 +419,6 @@ db_close(struct db **dbp)
     if (db->writer != NULL)
         db_conn_close(db->writer);
     pthread_mutex_destroy(&db->writer_lock);
-    pthread_cond_destroy(&db->group.over);
     pthread_mutex_destroy(&db->pool_lock);
     db_blobstore_close(&db->blobs);
     free(db->idle);
@@ -488,15 +486,17 @@ db_write_stats(struct db *db, struct db_write_stats *out)
 }
 
 /* Ends the group with result r (DB_OK: committed): every write in it that succeeded gets r,
- * and every member is woken. Under writer_lock. */
+ * and each member is woken, by a semaphore of its own (no herd of waiters for one lock).
+ * Under writer_lock. */
 static void
 group_close(struct db *db, enum db_result r)
 {
     struct group *g = &db->group;
-    for (struct group_member *m = g->members; m != NULL; m = m->next) {
+    for (struct group_member *m = g->members, *next; m != NULL; m = next) {
+        next = m->next; /* once posted, m may be gone */
         if (m->result == DB_OK)
             m->result = r;
-        m->done = true;
+        sem_post(&m->over);
     }
     if (r == DB_OK && g->writes > 0) {
         g->stats.groups++;
@@ -510,7 +510,6 @@ group_close(struct db *db, enum db_result r)
     g->hurry = false;
     g->writes = 0;
     g->members = NULL;
-    pthread_cond_broadcast(&g->over);
 }
 
 /* Commits the open group (rolls it back when no write of it is left to commit). Under
@@ -536,17 +535,21 @@ group_commit(struct db *db)
     group_close(db, r);
 }
 
-/* Leaves the writer after a write ended (me NULL: none began): commits the group unless another
- * write waits to join it, waits until the group is over when me is in it, unlocks. */
+/* Leaves the writer after a write ended (me NULL: none began, or it is not in the group):
+ * commits the group unless another write waits to join it, unlocks, and when me is in the
+ * group waits until the group is over. */
 static void
 writer_leave(struct db *db, struct group_member *me)
 {
     struct group *g = &db->group;
     if (g->open && (g->hurry || atomic_load(&g->wanting) == 0 || g->writes >= GROUP_MAX))
         group_commit(db);
-    while (me != NULL && !me->done)
-        pthread_cond_wait(&g->over, &db->writer_lock);
     pthread_mutex_unlock(&db->writer_lock);
+    if (me == NULL)
+        return;
+    while (sem_wait(&me->over) != 0 && errno == EINTR)
+        ;
+    sem_destroy(&me->over);
 }
 
 /* With writer_lock held: joins the open group or opens one, then begins this write's
@@ -664,6 +667,7 @@ db_write_end(struct db *db, sqlite3 *w, enum db_result r)
     }
     if (me.result == DB_OK)
         g->writes++;
+    sem_init(&me.over, 0, 0);
     me.next = g->members;
     g->members = &me;
     writer_leave(db, &me);
