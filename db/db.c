@@ -614,8 +614,14 @@ db_write_try_begin(struct db *db, enum db_result *r)
         *r = DB_BUSY;
         return NULL;
     }
-    /* such a write would rather not be written than wait (an HTTP thread's): it does not wait
-     * for the writes after it, its group is committed as soon as it ends */
+    /* Such a write would rather not be written than wait (an HTTP thread's): not in a group
+     * of other writes that wait for their COMMIT, and its own group (only it: nobody joins
+     * while it holds the writer) is committed as soon as it ends. */
+    if (db->group.open) {
+        pthread_mutex_unlock(&db->writer_lock);
+        *r = DB_BUSY;
+        return NULL;
+    }
     sqlite3 *w = write_open(db, r);
     if (w != NULL)
         db->group.hurry = true;

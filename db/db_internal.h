@@ -51,7 +51,9 @@ enum db_result db_exec(sqlite3 *conn, const char *sql);
  * the two calls a thread must neither wait for another thread nor hold a lock another writer
  * may take, and the transaction is not the write's own (no BEGIN, COMMIT or ROLLBACK on w). */
 sqlite3 *db_write_begin(struct db *db, enum db_result *r);
-/* db_write_begin() that does not wait for another thread's write: NULL and DB_BUSY then. */
+/* db_write_begin() that does not wait for another thread's write: NULL and DB_BUSY then (also
+ * while a group is open, whose COMMIT it would wait for); the write is committed alone, at its
+ * db_write_end(), which waits for nothing but that COMMIT. */
 sqlite3 *db_write_try_begin(struct db *db, enum db_result *r);
 enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
 
