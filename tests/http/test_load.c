@@ -38,9 +38,15 @@ enum {
     READS = 200, /* requests per reader */
     SLOW_HEADS = 8,
     SLOW_BODIES = 4,
-    /* the daemon's peak resident set after all of it, in kB (it is about 25 MB) */
-    MAX_HWM_KB = 96 * 1024,
 };
+
+/* The daemon's peak resident set after all of it, in kB: about 23 MB. Under AddressSanitizer
+ * freed memory sits in its quarantine (up to 256 MB) and every block has its shadow. */
+#if defined(__SANITIZE_ADDRESS__)
+#define MAX_HWM_KB (768 * 1024)
+#else
+#define MAX_HWM_KB (96 * 1024)
+#endif
 
 static struct th_server server;
 
