@@ -65,7 +65,8 @@ while [ "$i" -le "$TEXTURES" ]; do
     i=$((i + 1))
 done
 
-IDMATD_PID=
+# shellcheck source=bench/idmatd.sh
+. "$(dirname "$0")/idmatd.sh"
 NGINX_PID=
 cleanup() {
     [ -n "$IDMATD_PID" ] && kill "$IDMATD_PID" 2>/dev/null && wait "$IDMATD_PID" 2>/dev/null
@@ -77,24 +78,11 @@ trap cleanup EXIT INT TERM
 
 # Starts idmatd on a fresh data directory; sets URL, TOKEN, IDMATD_PID.
 start_idmatd() {
-    rm -rf "$WORK/data" "$WORK/port"
-    "$IDMATD" serve --port 0 --port-file "$WORK/port" --data-dir "$WORK/data" \
-        --threads "$SRV_THREADS" --derive-workers "$WORKERS" 2>"$WORK/idmatd.log" &
-    IDMATD_PID=$!
-    n=0
-    while [ ! -s "$WORK/port" ]; do
-        n=$((n + 1))
-        [ "$n" -lt 200 ] || die "idmatd did not start (see $WORK/idmatd.log)"
-        sleep 0.05
-    done
-    URL=http://127.0.0.1:$(cat "$WORK/port")
-    TOKEN=$(cat "$WORK/data/admin.token")
+    idmatd_start "$IDMATD" --threads "$SRV_THREADS" --derive-workers "$WORKERS"
     api POST /v1/projects '{"Name":"bench","Visibility":"public"}' >/dev/null
 }
 stop_idmatd() {
-    kill "$IDMATD_PID"
-    wait "$IDMATD_PID" || die "idmatd exited $? on SIGTERM"
-    IDMATD_PID=
+    idmatd_stop
 }
 # api METHOD PATH JSON: a JSON request as admin; fails unless 2xx.
 api() {
