@@ -33,7 +33,8 @@ struct group {
     bool hurry;                   /* a write of db_write_try_begin() is in it: commit at its end */
     unsigned writes;              /* writes released into it (their savepoint kept) */
     struct group_member *members; /* every write that ended in it, failed ones too */
-    struct db_write_stats stats;
+    /* db_write_stats(), atomic: /metrics reads them on an HTTP thread without the writer */
+    atomic_ullong groups, writes_committed, failed_groups, largest_group;
 };
 
 struct db {
@@ -480,9 +481,11 @@ void *db_commit_fault_arg;
 void
 db_write_stats(struct db *db, struct db_write_stats *out)
 {
-    pthread_mutex_lock(&db->writer_lock);
-    *out = db->group.stats;
-    pthread_mutex_unlock(&db->writer_lock);
+    const struct group *g = &db->group;
+    out->groups = atomic_load(&g->groups);
+    out->writes = atomic_load(&g->writes_committed);
+    out->failed_groups = atomic_load(&g->failed_groups);
+    out->largest_group = atomic_load(&g->largest_group);
 }
 
 /* Ends the group with result r (DB_OK: committed): every write in it that succeeded gets r,
@@ -499,12 +502,12 @@ group_close(struct db *db, enum db_result r)
         sem_post(&m->over);
     }
     if (r == DB_OK && g->writes > 0) {
-        g->stats.groups++;
-        g->stats.writes += g->writes;
-        if (g->writes > g->stats.largest_group)
-            g->stats.largest_group = g->writes;
+        atomic_fetch_add(&g->groups, 1);
+        atomic_fetch_add(&g->writes_committed, g->writes);
+        if (g->writes > atomic_load(&g->largest_group)) /* only written here, under the lock */
+            atomic_store(&g->largest_group, g->writes);
     } else if (r != DB_OK) {
-        g->stats.failed_groups++;
+        atomic_fetch_add(&g->failed_groups, 1);
     }
     g->open = false;
     g->hurry = false;
