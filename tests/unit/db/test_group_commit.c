@@ -1,8 +1,9 @@
 /*
  * Group commit (db.c): writes of many threads at once share one transaction and one COMMIT,
  * each keeps its own result and revision, a failing write undoes only itself, a failed COMMIT
- * fails every write of its group and keeps none, and no write is answered (nor visible to a
- * reader) before its group's COMMIT.
+ * fails every write of its group and keeps none, a full database in the middle of a group
+ * leaves no half of it, and no write is answered (nor visible to a reader) before its group's
+ * COMMIT.
  *
  * A group is made deterministic by holding the writer (db_writer_lock) until every thread of
  * the test waits for it: released, they run one after the other, each finding the next still
@@ -44,6 +45,7 @@ teardown(void **state)
 struct writer {
     pthread_t thread;
     char name[32];
+    const char *doc; /* NULL: a small one */
     enum db_kind kind;
     int64_t if_revision;
     const struct db_ref *refs;
@@ -63,8 +65,9 @@ put_one(struct writer *w, const char *name, int64_t *revision)
     struct db_entity e;
     struct db_conflict c;
     bool created;
-    enum db_result r = db_entity_put(db, project.id, w->kind, name, "{\"Shininess\":8}", NULL,
-                                     w->refs, w->n_refs, w->if_revision, &e, &created, &c);
+    enum db_result r =
+        db_entity_put(db, project.id, w->kind, name, w->doc ? w->doc : "{\"Shininess\":8}", NULL,
+                      w->refs, w->n_refs, w->if_revision, &e, &created, &c);
     if (r == DB_OK) {
         *revision = e.revision;
         db_entity_cleanup(&e);
@@ -95,13 +98,17 @@ write_one(void *arg)
     return NULL;
 }
 
-/* Runs the writers at once; with gate, as one group (see the top of the file). */
+/* Runs the writers at once; with gate, as one group (see the top of the file), after sql (NULL:
+ * none) was run on the writer. */
 static void
-run_writers(struct writer *w, size_t n, bool gate)
+run_writers_after(struct writer *w, size_t n, bool gate, const char *sql)
 {
     atomic_store(&returned, 0);
-    if (gate)
-        (void)db_writer_lock(db);
+    if (gate) {
+        sqlite3 *conn = db_writer_lock(db);
+        if (sql != NULL)
+            assert_int_equal(sqlite3_exec(conn, sql, NULL, NULL, NULL), SQLITE_OK);
+    }
     for (size_t i = 0; i < n; i++)
         assert_int_equal(pthread_create(&w[i].thread, NULL, write_one, &w[i]), 0);
     if (gate) {
@@ -111,6 +118,12 @@ run_writers(struct writer *w, size_t n, bool gate)
     }
     for (size_t i = 0; i < n; i++)
         assert_int_equal(pthread_join(w[i].thread, NULL), 0);
+}
+
+static void
+run_writers(struct writer *w, size_t n, bool gate)
+{
+    run_writers_after(w, n, gate, NULL);
 }
 
 static long long
@@ -384,6 +397,53 @@ test_failed_commit_fails_the_group(void **state)
     assert_int_equal(entities(), before_entities + 1);
 }
 
+/* A write that meets a full database in the middle of a group (SQLITE_FULL may take the whole
+ * transaction with it): whatever SQLite undid, every write answered DB_OK is there and every
+ * other one is not, nothing half; and writing goes on once there is room. */
+static void
+test_full_database_leaves_no_half_group(void **state)
+{
+    enum { N = 8, BIG = 2 * 1024 * 1024 };
+    char *big = malloc(BIG + 32);
+    assert_non_null(big);
+    int len = snprintf(big, 32, "{\"Extensions\":{\"x\":\"");
+    memset(big + len, 'a', BIG);
+    strcpy(big + len + BIG, "\"}}");
+    struct writer w[N];
+    memset(w, 0, sizeof w);
+    for (int i = 0; i < N; i++)
+        snprintf(w[i].name, sizeof w[i].name, "Full%d", i);
+    w[3].doc = big;
+    long long pages = dt_query_int(db, "PRAGMA page_count");
+    char sql[96];
+    snprintf(sql, sizeof sql, "PRAGMA max_page_count = %lld", pages + 64);
+    run_writers_after(w, N, true, sql);
+    assert_int_equal(w[3].result, DB_FULL);
+    int ok = 0;
+    for (int i = 0; i < N; i++) {
+        struct db_entity e;
+        enum db_result r = db_entity_get(db, project.id, w[i].name, &e);
+        if (w[i].result == DB_OK) {
+            assert_int_equal(r, DB_OK);
+            assert_int_equal(e.revision, w[i].revision);
+            db_entity_cleanup(&e);
+            ok++;
+        } else {
+            assert_int_equal(r, DB_NOT_FOUND);
+        }
+    }
+    assert_int_equal(entities(), ok);
+    print_message("%d of %d writes committed around the one that met a full database\n", ok, N - 1);
+    /* room again: the writer goes on */
+    sqlite3 *conn = db_writer_lock(db);
+    assert_int_equal(sqlite3_exec(conn, "PRAGMA max_page_count = 1073741823", NULL, NULL, NULL),
+                     SQLITE_OK);
+    db_writer_unlock(db);
+    put_now(DB_MATERIAL, "Room");
+    assert_int_equal(entities(), ok + 1);
+    free(big);
+}
+
 int
 main(void)
 {
@@ -392,6 +452,7 @@ main(void)
         cmocka_unit_test_setup_teardown(test_many_writers_lose_nothing, setup, teardown),
         cmocka_unit_test_setup_teardown(test_failing_writes_fail_alone, setup, teardown),
         cmocka_unit_test_setup_teardown(test_failed_commit_fails_the_group, setup, teardown),
+        cmocka_unit_test_setup_teardown(test_full_database_leaves_no_half_group, setup, teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
