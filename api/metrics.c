@@ -277,6 +277,27 @@ pools_source(struct out *o, const struct api_ctx *ctx)
 {
     pool_source(o, ctx->json_pool, "idmatd_json_parses", "Large JSON bodies");
     pool_source(o, ctx->upload_pool, "idmatd_upload_decodes", "Uploads");
+    pool_source(o, ctx->write_pool, "idmatd_writes", "Writing requests");
+}
+
+/* The database's group commit (db_write_stats). */
+static void
+commit_source(struct out *o, const struct api_ctx *ctx)
+{
+    if (ctx->db == NULL)
+        return;
+    struct db_write_stats w;
+    db_write_stats(ctx->db, &w);
+    single(o, "idmatd_db_commits_total", "counter",
+           "Database transactions committed, one fsync each; each holds the writes that waited "
+           "for the one before (group commit).",
+           w.groups);
+    single(o, "idmatd_db_committed_writes_total", "counter", "Writes committed in them.",
+           w.writes);
+    single(o, "idmatd_db_failed_commits_total", "counter",
+           "Transactions whose commit failed, failing every write in them.", w.failed_groups);
+    single(o, "idmatd_db_commit_writes_max", "gauge", "Most writes one commit held.",
+           w.largest_group);
 }
 
 static void
@@ -322,7 +343,8 @@ store_source(struct out *o, const struct api_ctx *ctx)
 
 /* The registry: every source of families, in the order they are written. */
 static void (*const sources[])(struct out *o, const struct api_ctx *ctx) = {
-    requests_source, server_source, derive_source, pools_source, imports_source, store_source,
+    requests_source, server_source, derive_source, pools_source,
+    commit_source,   imports_source, store_source,
 };
 
 char *
