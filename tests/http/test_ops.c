@@ -629,8 +629,12 @@ test_access_log(void **state)
     while (read(fd, buf, sizeof buf) > 0)
         ;
     close(fd);
-    wait_for(log, "log-raw");
+    /* a line is written when its request completes, which may be after the client has read
+     * the answer: wait for each */
+    wait_for(log, "log-plain");
     wait_for(log, "log-hostile");
+    wait_for(log, "log-anon");
+    wait_for(log, "log-raw");
 
     cJSON *lines = read_access_log(log);
     const cJSON *l = line_of(lines, "log-plain");
