@@ -247,6 +247,10 @@ struct api_upload *api_upload_begin(const struct api_ctx *ctx, const struct api_
 /* Appends len bytes; false when the disk refuses them. */
 bool api_upload_write(struct api_upload *u, const void *data, size_t len);
 
+/* After api_upload_write() failed: the status to answer, 507 when the disk is full, 503 (with
+ * Retry-After) for another failure of the file system. */
+int api_upload_fault_status(const struct api_upload *u);
+
 /* Removes the temporary file and frees u; sets *u NULL. NULL-safe. */
 void api_upload_abort(struct api_upload **u);
 

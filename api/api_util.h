@@ -117,11 +117,13 @@ void api_time(char *out, size_t outlen, int64_t unix_seconds);
 
 /* Retry-After, in seconds, of the answers that ask a client to come back: a moment for a busy
  * database or short memory, a little more for a full worker queue (a large JSON body, an
- * upload: each takes seconds), a restart's worth at shutdown, a minute for a full disk. */
+ * upload: each takes seconds), a restart's worth at shutdown, some seconds for a failing disk
+ * (an I/O error may pass), a minute for a full disk. */
 enum api_retry_after {
     API_RETRY_BUSY_S = 1,
     API_RETRY_QUEUE_S = 2,
     API_RETRY_SHUTDOWN_S = 5,
+    API_RETRY_IO_S = 10,
     API_RETRY_DISK_FULL_S = 60,
 };
 
@@ -142,10 +144,14 @@ enum api_fault {
 /* Answers f with detail (NULL: the table's own words). */
 void api_fault_answer(struct api_response *res, enum api_fault f, const char *detail);
 
-/* Answers a db failure that is not the caller's to explain: 503 for busy or out of memory
- * (with Retry-After), 507 for a full disk (Retry-After) or a project at its limit
- * (R-API-PROJECT-SIZE), 500 otherwise. */
+/* Answers a db failure that is not the caller's to explain: 503 for busy, out of memory or an
+ * I/O error of the storage (with Retry-After), 507 for a full disk (Retry-After) or a project
+ * at its limit (R-API-PROJECT-SIZE), 500 otherwise (a corrupt database, a bug). */
 void api_db_failure(struct api_response *res, enum db_result r);
+
+/* The status api_db_failure() answers r with, for answers built elsewhere (an import's report,
+ * an upload's outcome). */
+int api_db_status(enum db_result r);
 
 /* True when a document of len bytes (its canonical print) may be stored; otherwise answers
  * 413 R-API-ENTITY-SIZE at pointer (the entity's place in the body) and returns false. */

@@ -11,6 +11,7 @@
 #include "idm_name.h"
 #include "idm_openconfig.h"
 
+#include <errno.h>
 #include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -288,11 +289,12 @@ take_mem(struct import *im, size_t i)
             return false;
         }
     }
-    if (db_blob_tmp_open(im->ctx->db, tmp) != DB_OK) {
-        fail(im, 507, "cannot store a temporary file in the data directory");
-    } else if (db_blob_tmp_write(tmp, it->mem, it->mem_len) != DB_OK) {
+    enum db_result r = db_blob_tmp_open(im->ctx->db, tmp);
+    if (r != DB_OK) {
+        fail(im, api_db_status(r), "cannot store a temporary file in the data directory");
+    } else if ((r = db_blob_tmp_write(tmp, it->mem, it->mem_len)) != DB_OK) {
         db_blob_tmp_discard(tmp);
-        fail(im, 507, "cannot write a temporary file in the data directory");
+        fail(im, api_db_status(r), "cannot write a temporary file in the data directory");
     } else {
         return true;
     }
@@ -433,15 +435,18 @@ image_entry(void *ctx, struct ds_reader *r, const struct ds_entry *e)
         return next;
     }
     struct db_blob_tmp *tmp = &im->tmps[idx];
-    if (db_blob_tmp_open(im->ctx->db, tmp) != DB_OK) {
-        fail(im, 507, "cannot store a temporary file in the data directory");
+    enum db_result opened = db_blob_tmp_open(im->ctx->db, tmp);
+    if (opened != DB_OK) {
+        fail(im, api_db_status(opened), "cannot store a temporary file in the data directory");
         return DS_EACH_STOP;
     }
     enum ds_result dr = ds_reader_data(r, tmp_sink, tmp);
     if (dr != DS_OK) {
+        int error = tmp->error;
         db_blob_tmp_discard(tmp);
         if (dr == DS_SINK)
-            fail(im, 507, "cannot write a temporary file in the data directory");
+            fail(im, error == 0 || error == ENOSPC || error == EDQUOT ? 507 : 503,
+                 "cannot write a temporary file in the data directory");
         return DS_EACH_NEXT; /* DS_REFUSED: the problem is listed, the pass ends refused */
     }
     char hex[DB_SHA256_HEX_LEN + 1];
@@ -748,9 +753,11 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
         goto out;
     }
     if (dr != DS_OK) {
-        out->status = dr == DS_NOMEM ? 503 : 500;
+        out->status = dr == DS_NOMEM || dr == DS_IO ? 503 : 500;
         snprintf(out->detail, sizeof out->detail, "the archive could not be read: %s",
                  ds_result_message(dr));
+        if (out->status == 503)
+            snprintf(out->retry_after, sizeof out->retry_after, "10");
         goto out;
     }
     size_t n_entries = ds_reader_count(im.reader);
@@ -984,7 +991,7 @@ api_dataset_import(const struct api_ctx *ctx, const char *project, int fd,
         goto out;
     }
     if (dr != DS_OK && !im.failed)
-        fail(&im, dr == DS_NOMEM ? 503 : 500, ds_result_message(dr));
+        fail(&im, dr == DS_NOMEM || dr == DS_IO ? 503 : 500, ds_result_message(dr));
     if (cancelled(&im) && !im.failed)
         fail(&im, 503, "the import was cancelled (the server is shutting down)");
 
@@ -992,8 +999,9 @@ answer:
     if (im.failed) {
         out->status = im.fail_status;
         snprintf(out->detail, sizeof out->detail, "%.250s; nothing was changed", im.fail_detail);
-        if (im.fail_status == 503)
-            snprintf(out->retry_after, sizeof out->retry_after, "10");
+        if (im.fail_status == 503 || im.fail_status == 507)
+            snprintf(out->retry_after, sizeof out->retry_after, "%s",
+                     im.fail_status == 503 ? "10" : "60");
         goto out;
     }
     if (im.n_errors > 0) {
@@ -1015,9 +1023,10 @@ answer:
         n_new += im.items[i].state != IT_UNCHANGED;
     dbr = n_new > 0 ? db_blob_sync(ctx->db) : DB_OK;
     if (dbr != DB_OK) {
-        out->status = 507;
+        out->status = api_db_status(dbr);
         snprintf(out->detail, sizeof out->detail,
                  "the images could not be made durable; nothing was changed");
+        snprintf(out->retry_after, sizeof out->retry_after, "%s", out->status == 507 ? "60" : "10");
         goto out;
     }
     dimages = calloc(im.n_items ? im.n_items : 1, sizeof *dimages);
@@ -1082,14 +1091,15 @@ answer:
         goto out;
     }
     if (dbr != DB_OK) {
-        out->status = dbr == DB_FULL || dbr == DB_QUOTA ? 507 : dbr == DB_BUSY ? 503 : 500;
+        out->status = api_db_status(dbr);
         out->rule = dbr == DB_QUOTA ? "R-API-PROJECT-SIZE" : NULL;
         snprintf(out->detail, sizeof out->detail,
                  "the data set could not be stored (%s); nothing "
                  "was changed",
                  db_result_name(dbr));
-        if (out->status == 503)
-            snprintf(out->retry_after, sizeof out->retry_after, "5");
+        if (out->status == 503 || dbr == DB_FULL)
+            snprintf(out->retry_after, sizeof out->retry_after, "%s",
+                     out->status == 503 ? "5" : "60");
         goto out;
     }
     cJSON *doc = cJSON_CreateObject();

@@ -116,9 +116,10 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
     struct img_limits limits = {.max_pixels = ctx->max_image_pixels,
                                 .max_edge = ctx->max_image_edge,
                                 .max_scans = IMG_DEFAULT_MAX_SCANS};
-    if (db_blob_tmp_open(ctx->db, &conv) != DB_OK) {
+    enum db_result opened = db_blob_tmp_open(ctx->db, &conv);
+    if (opened != DB_OK) {
         out->verdict = API_IMAGE_FAILED;
-        out->status = 503;
+        out->status = api_db_status(opened);
         snprintf(out->message, sizeof out->message, "cannot open a temporary file");
         goto out;
     }
@@ -171,7 +172,7 @@ api_image_check_commit(const struct api_ctx *ctx, struct db_blob_tmp *tmp,
         conv_open = false;
     if (r != DB_OK || out->info_json == NULL) {
         out->verdict = API_IMAGE_FAILED;
-        out->status = r == DB_FULL || r == DB_IO ? 507 : 503;
+        out->status = r != DB_OK ? api_db_status(r) : 503;
         snprintf(out->message, sizeof out->message, "the image could not be stored: %s",
                  db_result_name(r != DB_OK ? r : DB_NOMEM));
         goto out;

@@ -2,6 +2,7 @@
 #include "api.h"
 #include "api_upload.h"
 
+#include <errno.h>
 #include <stdlib.h>
 
 struct api_upload *
@@ -23,6 +24,12 @@ bool
 api_upload_write(struct api_upload *u, const void *data, size_t len)
 {
     return db_blob_tmp_write(&u->tmp, data, len) == DB_OK;
+}
+
+int
+api_upload_fault_status(const struct api_upload *u)
+{
+    return u->tmp.error == ENOSPC || u->tmp.error == EDQUOT ? 507 : 503;
 }
 
 void

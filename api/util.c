@@ -636,14 +636,34 @@ api_fault_answer(struct api_response *res, enum api_fault f, const char *detail)
         api_retry_after(res, table[f].retry);
 }
 
+int
+api_db_status(enum db_result r)
+{
+    switch (r) {
+    case DB_FULL:
+    case DB_QUOTA:
+        return 507;
+    case DB_BUSY:
+    case DB_NOMEM:
+    case DB_IO:
+        return 503;
+    default:
+        return 500;
+    }
+}
+
 void
 api_db_failure(struct api_response *res, enum db_result r)
 {
-    if (r == DB_BUSY || r == DB_NOMEM) {
+    if (r == DB_BUSY || r == DB_NOMEM || r == DB_IO) {
+        /* DB_IO, a failing disk: nothing was changed (the transaction rolled back) and the
+         * next write is tried afresh, so waiting may be enough */
         api_problem(res, 503, NULL,
-                    r == DB_BUSY ? "the database is busy; try again shortly"
-                                 : "the server is out of memory; try again shortly");
-        api_retry_after(res, API_RETRY_BUSY_S);
+                    r == DB_BUSY    ? "the database is busy; try again shortly"
+                    : r == DB_NOMEM ? "the server is out of memory; try again shortly"
+                                    : "the server could not write to its storage; nothing was "
+                                      "changed, try again later");
+        api_retry_after(res, r == DB_IO ? API_RETRY_IO_S : API_RETRY_BUSY_S);
         return;
     }
     if (r == DB_FULL) {

@@ -17,6 +17,14 @@
 /* The longest name below the root: "/ab/cd/" and 64 hex digits, "/tmp/" and 64. */
 #define LONGEST_BELOW_ROOT (sizeof "/ab/cd/" + DB_SHA256_HEX_LEN)
 
+/* What a failed file operation means: DB_FULL when the disk (or a quota) is full, so that it is
+ * answered 507 and clears once space is back; DB_IO for any other failure. */
+static enum db_result
+io_result(int error)
+{
+    return error == ENOSPC || error == EDQUOT ? DB_FULL : DB_IO;
+}
+
 static enum db_result
 set_io(char *err, size_t errlen, const char *what, const char *path)
 {
@@ -232,7 +240,7 @@ db_blob_tmp_open(struct db *db, struct db_blob_tmp *tmp)
     }
     tmp->error = errno;
     tmp->path[0] = '\0';
-    return DB_IO;
+    return io_result(tmp->error);
 }
 
 enum db_result
@@ -241,7 +249,7 @@ db_blob_tmp_write(struct db_blob_tmp *tmp, const void *data, size_t len)
     if (tmp->fd < 0)
         return DB_ERROR;
     if (tmp->error != 0)
-        return DB_IO;
+        return io_result(tmp->error);
     const unsigned char *p = data;
     while (len > 0) {
         ssize_t n = write(tmp->fd, p, len);
@@ -249,7 +257,7 @@ db_blob_tmp_write(struct db_blob_tmp *tmp, const void *data, size_t len)
             continue;
         if (n <= 0) {
             tmp->error = n < 0 ? errno : ENOSPC;
-            return DB_IO;
+            return io_result(tmp->error);
         }
         if (!tmp->unhashed)
             db_sha256_update(&tmp->hash, p, (size_t)n);
@@ -330,8 +338,9 @@ db_blob_sync(struct db *db)
     if (fd < 0)
         return DB_IO;
     int rc = syncfs(fd);
+    int saved = errno;
     close(fd);
-    return rc == 0 ? DB_OK : DB_IO;
+    return rc == 0 ? DB_OK : io_result(saved);
 }
 
 static enum db_result
@@ -396,7 +405,7 @@ blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *e
     out->bytes = tmp->bytes;
 fail:
     db_blob_tmp_discard(tmp);
-    return r;
+    return r == DB_IO ? io_result(tmp->error) : r;
 }
 
 enum db_result

@@ -54,12 +54,13 @@ struct db_blob_tmp {
 };
 
 /* Creates a new, empty temporary file in <data-dir>/blobs/tmp (mode 0640, unique name, created
- * exclusively). DB_IO when it cannot (tmp->error says why). */
+ * exclusively). DB_FULL when the disk is full (ENOSPC, EDQUOT), DB_IO when it cannot otherwise
+ * (tmp->error says why). */
 enum db_result db_blob_tmp_open(struct db *db, struct db_blob_tmp *tmp);
 
-/* Appends len bytes to the file and to the hash; short writes and EINTR are retried. DB_IO when
- * the file system refuses (tmp->error: ENOSPC when the disk is full); a failure sticks, so
- * later writes and db_blob_commit() fail too. */
+/* Appends len bytes to the file and to the hash; short writes and EINTR are retried. DB_FULL
+ * when the disk is full, DB_IO when the file system refuses otherwise (tmp->error says why); a
+ * failure sticks, so later writes and db_blob_commit() fail too. */
 enum db_result db_blob_tmp_write(struct db_blob_tmp *tmp, const void *data, size_t len);
 
 /* Recomputes the hash and byte count from the file's content, for a file that someone else
@@ -77,7 +78,8 @@ void db_blob_tmp_discard(struct db_blob_tmp *tmp);
  * blobs/ab/cd/<sha256> (creating the directories), fsyncs the directories, and fills *out. When
  * a blob of that hash exists already the new file replaces it (the bytes are the same, and a
  * damaged copy is repaired on the way); *existed (may be NULL) says so. On every return the
- * temporary file is gone: renamed, or discarded on failure (DB_IO; DB_ERROR when the file's
+ * temporary file is gone: renamed, or discarded on failure (DB_FULL when the disk is full,
+ * DB_IO for another failure of the file system; DB_ERROR when the file's
  * size does not match what was written or rehashed: a misuse). No database row is written: the
  * caller's transaction inserts it (db_image_put()), soon, since db_gc() collects a blob without
  * a row after the grace period.
@@ -91,7 +93,8 @@ enum db_result db_blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_
  * three fsyncs per blob would. */
 enum db_result db_blob_commit_unsynced(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out,
                                        bool *existed);
-/* Makes everything written to the blob store so far durable (syncfs of its file system). */
+/* Makes everything written to the blob store so far durable (syncfs of its file system); DB_FULL
+ * or DB_IO when the file system reports a failure. */
 enum db_result db_blob_sync(struct db *db);
 
 /* True when hex is 64 lower-case hex digits (and so a safe file name). */

@@ -96,7 +96,7 @@ struct srv_request {
     size_t body_len, body_cap;
     bool overflow;             /* more body arrived than body_limit */
     struct api_upload *upload; /* the sink of an API_BODY_STREAM body */
-    bool upload_failed;        /* the sink refused bytes (disk full) */
+    int upload_failed;         /* the sink refused bytes: the status to answer (507: disk full) */
     struct api_response early; /* an answer decided from the headers alone */
     bool has_early;
     struct api_request areq;       /* built when the headers are in: admitted before any body */
@@ -879,7 +879,7 @@ take_body(struct srv_request *r, const char *data, size_t size)
     if (r->match.route != NULL &&
         r->match.route->body == API_BODY_STREAM) { /* to the file, never held in memory */
         if (r->upload != NULL && !api_upload_write(r->upload, data, size)) {
-            r->upload_failed = true;
+            r->upload_failed = api_upload_fault_status(r->upload);
             api_upload_abort(&r->upload);
         }
         return;
@@ -901,6 +901,19 @@ take_body(struct srv_request *r, const char *data, size_t size)
     r->body[r->body_len] = '\0';
 }
 
+/* The answer to a streamed body the disk refused: 507 when it is full, 503 when it failed. */
+static void
+upload_failed_problem(const struct srv_request *r, struct api_response *res)
+{
+    if (r->upload_failed == 507) {
+        api_problem(res, 507, NULL, "the server has no room for this upload now");
+        api_header_add(res, "Retry-After", "60");
+    } else {
+        api_problem(res, 503, NULL, "the server could not write this upload to its storage");
+        api_header_add(res, "Retry-After", "10");
+    }
+}
+
 /* A body that passes its limit (or that the disk refuses) on the way is refused at once:
  * reading the rest would cost what the limit is there to prevent. libmicrohttpd 0.9.75 lets
  * no answer be queued while a body is being received, so on plain HTTP the problem is written
@@ -914,7 +927,7 @@ refuse_mid_body(struct srv_request *r, struct MHD_Connection *conn)
     response_init(r, res);
     char detail[128];
     if (r->upload_failed) {
-        api_problem(res, 507, NULL, "the server has no room for this upload now");
+        upload_failed_problem(r, res);
     } else {
         snprintf(detail, sizeof detail, "the request body is larger than the limit of %zu bytes",
                  r->body_limit);
@@ -925,12 +938,14 @@ refuse_mid_body(struct srv_request *r, struct MHD_Connection *conn)
         MHD_get_connection_info(conn, MHD_CONNECTION_INFO_CONNECTION_FD);
     if (r->http->cfg->tls_cert[0] == '\0' && ci != NULL && res->body != NULL) {
         char head[512];
-        int n =
-            snprintf(head, sizeof head,
-                     "HTTP/1.1 %d %s\r\nContent-Type: application/problem+json\r\n"
-                     "Content-Length: %zu\r\nX-Request-Id: %s\r\n%sConnection: close\r\n\r\n",
-                     res->status, MHD_get_reason_phrase_for((unsigned)res->status), res->body_len,
-                     r->request_id, res->status == 507 ? "Retry-After: 60\r\n" : "");
+        int n = snprintf(head, sizeof head,
+                         "HTTP/1.1 %d %s\r\nContent-Type: application/problem+json\r\n"
+                         "Content-Length: %zu\r\nX-Request-Id: %s\r\n%sConnection: close\r\n\r\n",
+                         res->status, MHD_get_reason_phrase_for((unsigned)res->status),
+                         res->body_len, r->request_id,
+                         res->status == 507   ? "Retry-After: 60\r\n"
+                         : res->status == 503 ? "Retry-After: 10\r\n"
+                                              : "");
         if (n > 0 && (size_t)n < sizeof head &&
             send(ci->connect_fd, head, (size_t)n, MSG_NOSIGNAL | MSG_DONTWAIT) == n &&
             send(ci->connect_fd, res->body, res->body_len, MSG_NOSIGNAL | MSG_DONTWAIT) ==
@@ -990,8 +1005,7 @@ on_request(void *cls, struct MHD_Connection *conn, const char *url, const char *
     if (r->has_early)
         return send_response(r, conn, &r->early);
     if (r->upload_failed) {
-        api_problem(&r->early, 507, NULL, "the server has no room for this upload now");
-        api_header_add(&r->early, "Retry-After", "60");
+        upload_failed_problem(r, &r->early);
         return send_response(r, conn, &r->early);
     }
     if (r->overflow) {
