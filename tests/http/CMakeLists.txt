@@ -223,3 +223,31 @@ target_include_directories(test_http_ops PRIVATE ${PROJECT_SOURCE_DIR}/tests/uni
 target_link_libraries(test_http_ops PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG
   PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP m)
 target_compile_options(test_http_ops PRIVATE -Wno-missing-field-initializers)
+
+# Injected I/O faults (label fault): idmatd_faults is idmatd with the test-only shim of
+# fault_inject.c (a SQLite VFS over the unix one, and write/fsync/syncfs/rename of our own code
+# wrapped at link time), which fails on the command in $IDMAT_FAULT_FILE; the release idmatd has
+# neither. test_faults_io runs against it; test_faults (SIGKILL rounds, a full tmpfs, a
+# read-only data directory) against the real idmatd.
+add_executable(idmatd_faults ${PROJECT_SOURCE_DIR}/server/main.c fault_inject.c)
+target_compile_definitions(idmatd_faults PRIVATE IDMAT_VERSION="${PROJECT_VERSION}")
+target_link_libraries(idmatd_faults PRIVATE idmat_server PkgConfig::SQLITE)
+target_link_options(idmatd_faults PRIVATE
+  -Wl,--wrap=write,--wrap=fsync,--wrap=syncfs,--wrap=rename)
+foreach(t faults_io faults)
+  idmat_http_test(test_http_${t} SOURCES test_${t}.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c
+    LABELS fault)
+  target_include_directories(test_http_${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+  target_link_libraries(test_http_${t} PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
+    PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP Threads::Threads)
+  target_compile_options(test_http_${t} PRIVATE -Wno-missing-field-initializers)
+endforeach()
+add_dependencies(test_http_faults_io idmatd_faults)
+set_tests_properties(test_http_faults_io PROPERTIES ENVIRONMENT
+  "IDMATD_BIN=$<TARGET_FILE:idmatd_faults>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
+# The tmpfs cases (full disk, read-only data directory) apart: where mounting is not permitted
+# (no root, no CAP_SYS_ADMIN) the program exits 77 and ctest reports a skip.
+add_test(NAME test_http_faults_disk COMMAND test_http_faults disk)
+set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT 300
+  SKIP_RETURN_CODE 77 FIXTURES_REQUIRED contract_log
+  ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")

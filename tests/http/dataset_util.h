@@ -139,6 +139,22 @@ du_index(unsigned n, const char *extra_material)
     return s;
 }
 
+/* A zip of one material `material` on texture Oak, whose diffuse_low.jpg is img. */
+static inline void
+du_one_texture(struct gen_buf *out, const char *material, const struct gen_buf *img)
+{
+    struct du_archive z;
+    du_open(&z, DU_ZIP);
+    char index[300];
+    snprintf(index, sizeof index,
+             "{\"Version\":\"1.2\",\"Materials\":[{\"Name\":\"%s\",\"DiffuseMap\":\"Oak\"}],"
+             "\"Textures\":[{\"Name\":\"Oak\",\"PatchSize\":{\"Width\":1,\"Height\":1}}]}",
+             material);
+    du_text(&z, "index.json", index);
+    du_file(&z, "Oak.tex/diffuse_low.jpg", img->data, img->len);
+    du_close(&z, out);
+}
+
 /* PUT the archive to .../dataset (query: "" or "?mode=merge" ...); the answer into *r. */
 static inline void
 du_put(const struct th_server *s, const char *project, const char *query, const struct gen_buf *b,

@@ -272,3 +272,39 @@ tf_fill_disk(const char *dir, size_t leave_free, char *ballast, size_t n)
     fclose(f);
     assert_int_equal(truncate(ballast, (off_t)(wrote > leave_free ? wrote - leave_free : 0)), 0);
 }
+
+char *
+tf_padded(const char *head, size_t n, const char *tail)
+{
+    size_t len = strlen(head);
+    char *doc = malloc(len + n + strlen(tail) + 1);
+    assert_non_null(doc);
+    memcpy(doc, head, len);
+    memset(doc + len, 'p', n);
+    strcpy(doc + len + n, tail);
+    return doc;
+}
+
+void
+tf_put_until_full(const struct th_server *s, const char *project, const char *doc)
+{
+    long status = 0;
+    for (int i = 0; i < 8 && status != 507; i++) {
+        char path[160];
+        snprintf(path, sizeof path, "/v1/projects/%s/materials/Big%d", project, i);
+        struct th_response r;
+        assert_int_equal(th_json_request(s, "PUT", path, doc, &r), 0);
+        status = r.status;
+        if (status != 507 && status != 201)
+            fail_msg("a write on a full disk answered %ld: %s", status, r.body);
+        if (status == 507) {
+            th_assert_problem(&r, 507, NULL, NULL, NULL);
+            char ra[32];
+            if (th_header(&r, "Retry-After", ra, sizeof ra) == NULL)
+                fail_msg("507 on a full disk without Retry-After");
+        }
+        th_response_free(&r);
+    }
+    if (status != 507)
+        fail_msg("8 writes of %zu bytes found room on the full disk", strlen(doc));
+}

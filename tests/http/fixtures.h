@@ -72,6 +72,15 @@ void tf_tmpfs_unmount(const char *dir);
 
 /* Fills the file system of dir with dir/ballast, then gives leave_free bytes of it back.
  * The ballast's path goes to ballast (size n); unlinking it frees the space. */
+/* head, n bytes of 'p', tail, as a new string (malloc'd, caller frees): a JSON body of about n
+ * bytes, the padding inside a string of Extensions, say. */
+char *tf_padded(const char *head, size_t n, const char *tail);
+
+/* On a full disk (tf_fill_disk): PUTs doc as materials Big0, Big1, ... of project until one
+ * answers 507 with Retry-After (SQLite may find free pages for the first ones), failing the
+ * test on any other answer than 201 and 507, or when 8 writes found room. */
+void tf_put_until_full(const struct th_server *s, const char *project, const char *doc);
+
 void tf_fill_disk(const char *dir, size_t leave_free, char *ballast, size_t n);
 
 #endif

@@ -478,25 +478,8 @@ test_disk_full_is_507(void **state)
     tf_fill_disk(dir, 0, ballast, sizeof ballast);
 
     /* a write big enough to need new pages: refused with 507, never 500 */
-    size_t n = 200000;
-    char *doc = malloc(n + 64);
-    assert_non_null(doc);
-    int len = sprintf(doc, "{\"Shininess\":2,\"Extensions\":{\"pad\":\"");
-    memset(doc + len, 'p', n);
-    strcpy(doc + len + n, "\"}}");
-    long status = 0;
-    for (int i = 0; i < 8 && status != 507; i++) {
-        char path[96];
-        snprintf(path, sizeof path, "/v1/projects/Full/materials/Big%d", i);
-        assert_int_equal(th_json_request(&full, "PUT", path, doc, &r), 0);
-        status = r.status;
-        if (status != 507 && status != 201)
-            fail_msg("a write on a full disk answered %ld: %s", status, r.body);
-        if (status == 507)
-            th_assert_problem(&r, 507, NULL, NULL, NULL);
-        th_response_free(&r);
-    }
-    assert_int_equal(status, 507);
+    char *doc = tf_padded("{\"Shininess\":2,\"Extensions\":{\"pad\":\"", 200000, "\"}}");
+    tf_put_until_full(&full, "Full", doc);
     /* reads go on */
     tf_call(&full, "GET", "/v1/projects/Full/materials/Kept", NULL, NULL, 200, &r);
     th_response_free(&r);
