@@ -5278,7 +5278,7 @@ components:
           schema:
             $ref: '#/components/schemas/Problem'
     Unavailable:
-      description: The service cannot answer now (database busy or unreachable, out of memory, or an I/O error of its storage, after which nothing was changed); try again after Retry-After.
+      description: The service cannot answer now (database busy or unreachable, out of memory, or an I/O error of its storage, the write then not applied); try again after Retry-After.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'

@@ -125,10 +125,12 @@ test_sqlite_faults(void **state)
     };
     for (unsigned i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         const char *cmd = cases[i].command;
-        char path[128], doc[128], index[256];
+        char path[128], doc[128], failed[128], index[256];
         snprintf(path, sizeof path, "/v1/projects/f/materials/New%u", i);
         snprintf(doc, sizeof doc, "{\"Shininess\":%u,\"Extensions\":{\"round\":\"r%u\"}}", i + 1,
                  i);
+        snprintf(failed, sizeof failed, "{\"Shininess\":%u,\"Extensions\":{\"round\":\"x\"}}",
+                 i + 1);
         snprintf(index, sizeof index,
                  "{\"Version\":\"1.2\",\"Materials\":[{\"Name\":\"R%u\",\"Shininess\":%u}]}", i,
                  i + 1);
@@ -139,7 +141,7 @@ test_sqlite_faults(void **state)
 
         arm(cmd);
         struct th_response r;
-        assert_int_equal(th_json_request(&server, "PUT", path, doc, &r), 0);
+        assert_int_equal(th_json_request(&server, "PUT", path, failed, &r), 0);
         assert_fault(&r, cases[i].want, "PUT material", cmd);
         th_response_free(&r);
         assert_int_equal(th_json_request(&server, "PUT", "/v1/projects/ix/index", index, &r), 0);
@@ -274,19 +276,46 @@ test_short_blob_writes_are_retried(void **state)
     gen_buf_free(&set);
 }
 
-/* After all of the above, the store is sound: `idmatd check` (while the server runs; SQLite's
- * WAL lets it read) finds no fault, and the server answers as before. */
 static void
-test_check_is_clean(void **state)
+check_clean(const char *when)
 {
-    (void)state;
     const char *const args[] = {"check", "--data-dir", server.data_dir, NULL};
     char *out = NULL;
     int rc = th_run(args, &out);
     if (rc != 0)
-        fail_msg("idmatd check after the faults: exit %d\n%s", rc, out ? out : "");
+        fail_msg("idmatd check %s: exit %d\n%s", when, rc, out ? out : "");
     free(out);
-    tf_call(&server, "GET", "/v1/projects/f/materials/Kept", NULL, NULL, 200, NULL);
+}
+
+/* After all of the above, the store is sound: `idmatd check` (while the server runs; SQLite's
+ * WAL lets it read) finds no fault. Then a SIGKILL, and a restart: what the writes that
+ * followed each fault stored is what comes back, not what a failed write had sent (its WAL
+ * frames, left behind a failed COMMIT, were overwritten by the next write). */
+static void
+test_check_is_clean(void **state)
+{
+    (void)state;
+    check_clean("after the faults");
+    char *f = du_snapshot(&server, "f"), *ix = du_snapshot(&server, "ix");
+    char *ds = du_snapshot(&server, "ds");
+    assert_int_equal(th_server_kill(&server), 137);
+    check_clean("after the kill");
+    char dir[sizeof server.data_dir];
+    snprintf(dir, sizeof dir, "%s", server.data_dir);
+    th_server_start(&server, dir, NULL);
+    server.own_dir = true; /* the group's teardown removes it */
+    char *f2 = du_snapshot(&server, "f"), *ix2 = du_snapshot(&server, "ix");
+    char *ds2 = du_snapshot(&server, "ds");
+    assert_string_equal(f, f2);
+    assert_string_equal(ix, ix2);
+    assert_string_equal(ds, ds2);
+    assert_null(strstr(f2, "\"round\":\"x\""));
+    free(f);
+    free(f2);
+    free(ix);
+    free(ix2);
+    free(ds);
+    free(ds2);
 }
 
 int
