@@ -83,6 +83,9 @@ struct rounds {
     char (*created)[32];
     size_t n_created, cap_created;
     char failure[300]; /* the first unexpected answer a writer saw */
+    atomic_uint acked; /* writes answered 2xx, over all rounds */
+    unsigned cut;      /* writes in flight at a kill */
+    unsigned landed;   /* ... of which the restart found applied */
 };
 
 static void
@@ -104,6 +107,8 @@ send_write(struct rounds *w, const char *what, const char *method, const char *p
     if (th_request(w->s, method, path, headers, body, len, &r) != 0)
         return -1;
     int ok = r.status >= 200 && r.status < 300 ? 1 : 0;
+    if (ok)
+        atomic_fetch_add(&w->acked, 1);
     if (!ok && r.status != 503)
         writer_failed(w, what, &r);
     th_response_free(&r);
@@ -265,7 +270,12 @@ verify(struct rounds *w)
         char path[128];
         snprintf(path, sizeof path, "/v1/projects/k/textures/K%u/images/diffuse_low.jpg", slot);
         int c[2] = {p->acked, p->inflight};
-        p->acked = bytes_are_one_of(s, path, w->jpeg, c, 2, "an image");
+        int now = bytes_are_one_of(s, path, w->jpeg, c, 2, "an image");
+        if (p->inflight != NONE) {
+            w->cut++;
+            w->landed += now != p->acked;
+        }
+        p->acked = now;
         p->inflight = NONE;
     }
     for (size_t i = 0; i < w->n_created; i++) {
@@ -282,11 +292,13 @@ verify(struct rounds *w)
         only_material(s, "ix", name, sizeof name);
         snprintf(a, sizeof a, "I%d", w->index.acked);
         snprintf(b, sizeof b, "I%d", w->index.inflight);
+        w->cut += w->index.inflight != NONE;
         if (strcmp(name, a) == 0 || (w->index.acked == NONE && name[0] == '\0'))
             ;
-        else if (w->index.inflight != NONE && strcmp(name, b) == 0)
+        else if (w->index.inflight != NONE && strcmp(name, b) == 0) {
             w->index.acked = w->index.inflight;
-        else
+            w->landed++;
+        } else
             fail_msg("the index of ix names %s, want %s (acknowledged) or %s (in flight)", name, a,
                      b);
         w->index.inflight = NONE;
@@ -298,6 +310,10 @@ verify(struct rounds *w)
         if (v != w->dataset.acked && (v == NONE || v != w->dataset.inflight))
             fail_msg("ds holds '%s', want V%d (acknowledged) or V%d (in flight)", name,
                      w->dataset.acked, w->dataset.inflight);
+        if (w->dataset.inflight != NONE) {
+            w->cut++;
+            w->landed += v != w->dataset.acked;
+        }
         if (v != NONE) {
             int c[1] = {v};
             bytes_are_one_of(s, "/v1/projects/ds/textures/Oak/images/diffuse_low.jpg", w->jpeg, c,
@@ -370,8 +386,9 @@ test_sigkill_rounds(void **state)
         th_server_start(&s, dir, NULL);
         verify(&w);
     }
-    print_message("%zu materials acknowledged and read back; index at I%d, data set V%d\n",
-                  w.n_created, w.index.acked, w.dataset.acked);
+    print_message("%u writes acknowledged (%zu new materials) and read back; %u images, "
+                  "indexes and imports in flight at a kill, %u of them found applied\n",
+                  atomic_load(&w.acked), w.n_created, w.cut, w.landed);
     assert_int_equal(th_server_stop(&s), 0);
     check_clean(dir, "at the end");
     th_server_cleanup(&s);
