@@ -104,8 +104,10 @@ send_write(struct rounds *w, const char *what, const char *method, const char *p
            const char *const *headers, const void *body, size_t len)
 {
     struct th_response r;
-    if (th_request(w->s, method, path, headers, body, len, &r) != 0)
+    if (th_request(w->s, method, path, headers, body, len, &r) != 0) {
+        th_response_free(&r);
         return -1;
+    }
     int ok = r.status >= 200 && r.status < 300 ? 1 : 0;
     if (ok)
         atomic_fetch_add(&w->acked, 1);
