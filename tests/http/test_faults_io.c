@@ -187,9 +187,11 @@ test_sqlite_faults(void **state)
     }
 }
 
+#define WEBP "/v1/projects/f/textures/Oak/images/diffuse_std.webp"
+
 /* The faults of the blob store: a failed write of the streamed body or of an import's file, a
  * failed fsync (of the file, the directory, or the import's syncfs), a failed rename into
- * place. Each hits an image upload and a data-set import. */
+ * place. Each hits an image upload, a data-set import and a derivative to be made. */
 static void
 test_blob_faults(void **state)
 {
@@ -220,6 +222,11 @@ test_blob_faults(void **state)
         assert_fault(&r, cases[i].want, "PUT dataset", cmd);
         th_response_free(&r);
         tf_call(&server, "GET", "/v1/projects/f/materials/Kept", NULL, NULL, 200, NULL);
+        /* a derivative not made yet (its source came last round) cannot be stored: 503,
+         * whatever the fault, since a GET is not refused for want of space */
+        assert_int_equal(th_request(&server, "GET", WEBP, NULL, NULL, 0, &r), 0);
+        assert_fault(&r, 503, "GET of a new derivative", cmd);
+        th_response_free(&r);
         assert_true(th_log_wait(&server, "fault-inject: blob", NULL, 2000));
 
         disarm();
@@ -236,6 +243,10 @@ test_blob_faults(void **state)
             fail_msg("upload after '%s' was cleared: %ld %s", cmd, st, r.body);
         th_response_free(&r);
         assert_image("f", "diffuse_std.jpg", &img);
+        /* another derivative of the new source: made and stored now (WEBP of it is left for
+         * the next round's fault) */
+        tf_call(&server, "GET", "/v1/projects/f/textures/Oak/images/diffuse_std.png", NULL, NULL,
+                200, NULL);
         du_put(&server, "ds", "", &set, &r);
         if (r.status != 200)
             fail_msg("import after '%s' was cleared: %ld %s", cmd, r.status, r.body);
