@@ -7,7 +7,8 @@
  * nothing of the failed write is visible (the project reads as before); once the fault is
  * gone the same write succeeds on the same server, and `idmatd check` finds the store sound.
  * A fault at the WAL's sync is a failure inside COMMIT: the writer connection must come back
- * from it (rolled back) for the next write to succeed.
+ * from it (rolled back) for the next write to succeed. An asynchronous import so met ends
+ * failed with the problem in its record.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -287,6 +288,70 @@ test_short_blob_writes_are_retried(void **state)
     gen_buf_free(&set);
 }
 
+/* PUT .../dataset?async=1 of set, then the import's record once it is over. */
+static cJSON *
+import_async(const struct gen_buf *set)
+{
+    struct th_response r;
+    du_put(&server, "ds", "?async=1", set, &r);
+    if (r.status != 202)
+        fail_msg("async import: %ld %s", r.status, r.body);
+    char location[300];
+    assert_non_null(th_header(&r, "Location", location, sizeof location));
+    th_response_free(&r);
+    cJSON *rec = NULL;
+    for (int i = 0; i < 6000; i++) { /* at most a minute */
+        cJSON_Delete(rec);
+        rec = tf_get_json(&server, location, NULL);
+        const char *st = tf_str(rec, "state");
+        if (strcmp(st, "done") == 0 || strcmp(st, "failed") == 0)
+            return rec;
+        struct timespec ts = {0, 10 * 1000000L};
+        nanosleep(&ts, NULL);
+    }
+    fail_msg("the async import did not end within a minute");
+    return NULL;
+}
+
+/* An asynchronous import met by a fault after its 202 (a write of the streamed body fails the
+ * PUT itself, as above) ends failed, its record holding the problem (503 for an I/O error,
+ * 507 for a full disk), the project as it was; once the fault is gone the same import is
+ * done. */
+static void
+test_async_import_faults(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *command;
+        int want;
+    } cases[] = {{"sqlite-write eio", 503}, {"blob-fsync enospc", 507}, {"blob-rename eio", 503}};
+    for (unsigned i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        struct gen_buf img, set;
+        jpeg(&img, 40 + i);
+        char name[16];
+        snprintf(name, sizeof name, "A%u", i);
+        du_one_texture(&set, name, &img);
+        char *before = du_snapshot(&server, "ds");
+        arm(cases[i].command);
+        cJSON *rec = import_async(&set);
+        disarm();
+        if (strcmp(tf_str(rec, "state"), "failed") != 0)
+            fail_msg("an async import under '%s' ended %s", cases[i].command, tf_str(rec, "state"));
+        assert_int_equal((int)du_num(tf_member(rec, "problem"), "status"), cases[i].want);
+        cJSON_Delete(rec);
+        char *after = du_snapshot(&server, "ds");
+        assert_string_equal(before, after);
+        free(before);
+        free(after);
+        rec = import_async(&set);
+        assert_string_equal(tf_str(rec, "state"), "done");
+        cJSON_Delete(rec);
+        assert_image("ds", "diffuse_low.jpg", &img);
+        gen_buf_free(&img);
+        gen_buf_free(&set);
+    }
+}
+
 static void
 check_clean(const char *when)
 {
@@ -336,6 +401,7 @@ main(void)
         cmocka_unit_test(test_sqlite_faults),
         cmocka_unit_test(test_blob_faults),
         cmocka_unit_test(test_short_blob_writes_are_retried),
+        cmocka_unit_test(test_async_import_faults),
         cmocka_unit_test(test_check_is_clean),
     };
     return th_run_group_tests(tests, start, stop);
