@@ -800,13 +800,16 @@ enum ds_result
 ds_writer_add(struct ds_writer *w, const char *path, uint64_t size, enum ds_method method,
               ds_source_fn source, void *ctx)
 {
-    if (!w || w->failed || !source || !writable_path(path) || size > (uint64_t)INT64_MAX)
+    bool known = size != DS_SIZE_UNKNOWN;
+    if (!w || w->failed || !source || !writable_path(path) ||
+        (known && size > (uint64_t)INT64_MAX) || (!known && method != DS_DEFLATE))
         return DS_BADARG;
     struct archive_entry *e = archive_entry_new();
     if (!e)
         return DS_NOMEM;
     archive_entry_set_pathname(e, path);
-    archive_entry_set_size(e, (la_int64_t)size);
+    if (known)
+        archive_entry_set_size(e, (la_int64_t)size);
     archive_entry_set_filetype(e, AE_IFREG);
     archive_entry_set_perm(e, 0644);
     archive_entry_set_mtime(e, (time_t)w->mtime, 0);
@@ -822,7 +825,7 @@ ds_writer_add(struct ds_writer *w, const char *path, uint64_t size, enum ds_meth
     uint64_t done = 0;
     for (;;) {
         long n = source(ctx, w->buf, DS_CHUNK);
-        if (n < 0 || (uint64_t)n > size - done) {
+        if (n < 0 || (known && (uint64_t)n > size - done)) {
             res = DS_IO;
             goto out;
         }
@@ -834,7 +837,7 @@ ds_writer_add(struct ds_writer *w, const char *path, uint64_t size, enum ds_meth
         }
         done += (uint64_t)n;
     }
-    if (done != size || archive_write_finish_entry(w->a) != ARCHIVE_OK)
+    if ((known && done != size) || archive_write_finish_entry(w->a) != ARCHIVE_OK)
         res = DS_IO;
 out:
     archive_entry_free(e);

@@ -212,12 +212,16 @@ enum ds_method {
 
 struct ds_writer;
 
+#define DS_SIZE_UNKNOWN UINT64_MAX
+
 /* A zip written entry by entry to write; mtime (seconds since the epoch) is given to every
  * entry, so that the same data set gives the same bytes. *out: free with ds_writer_free. */
 enum ds_result ds_writer_new(ds_write_fn write, void *ctx, int64_t mtime, struct ds_writer **out);
 
 /* Adds a regular file entry path ("Oak.tex/diffuse_std.jpg") of exactly size bytes, pulled from
- * source in chunks; a source that yields more or fewer bytes fails the entry (DS_IO). path must
+ * source in chunks; a source that yields more or fewer bytes fails the entry (DS_IO). size
+ * DS_SIZE_UNKNOWN (DS_DEFLATE only): whatever source yields, its sizes written after the data
+ * (a text made while it is written, the index, needs no first pass to count it). path must
  * be a relative name without "..", backslashes or control characters (DS_BADARG otherwise).
  * Returns DS_OK, DS_SINK (write said stop), DS_IO, DS_NOMEM, DS_BADARG. After a failure the
  * writer only accepts ds_writer_free. */
