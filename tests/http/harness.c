@@ -565,7 +565,7 @@ th_dump_log(const struct th_server *s)
 
 struct buffer {
     char *data;
-    size_t len;
+    size_t len, cap;
 };
 
 static size_t
@@ -573,11 +573,19 @@ collect(char *ptr, size_t size, size_t nmemb, void *userdata)
 {
     struct buffer *b = userdata;
     size_t n = size * nmemb;
-    char *grown = realloc(b->data, b->len + n + 1);
-    if (grown == NULL)
-        return 0;
-    memcpy(grown + b->len, ptr, n);
-    b->data = grown;
+    if (b->len + n + 1 > b->cap) {
+        /* doubled, not grown by each piece: a body of many megabytes is copied a few times,
+         * not once per piece (which under ASan made a 30 MB download take a minute) */
+        size_t cap = b->cap ? b->cap : 4096;
+        while (cap < b->len + n + 1)
+            cap *= 2;
+        char *grown = realloc(b->data, cap);
+        if (grown == NULL)
+            return 0;
+        b->data = grown;
+        b->cap = cap;
+    }
+    memcpy(b->data + b->len, ptr, n);
     b->len += n;
     b->data[b->len] = '\0';
     return n;
