@@ -153,6 +153,16 @@ void api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img
 
 /* index.c */
 api_handler_fn api_index_get;
+
+/* The text of GET .../index (project id and stored name, at revision), made a page of
+ * entities at a time: memory is bounded by a page, not by the project. read gives up to max
+ * bytes: the count, API_READ_END at its end, API_READ_ERROR when the project's revision is no
+ * longer `revision` (it changed while being read) or on a failure. One thread at a time. */
+struct api_index_stream;
+struct api_index_stream *api_index_stream_new(const struct api_ctx *ctx, int64_t project_id,
+                                              const char *project, int64_t revision);
+ssize_t api_index_stream_read(struct api_index_stream *s, char *buf, size_t max);
+void api_index_stream_free(struct api_index_stream **s);
 api_handler_fn api_index_put;
 
 /* A validated index as db items (db_index_replace): per entity its name, canonical document

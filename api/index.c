@@ -22,7 +22,7 @@
 #define INDEX_PAGE 64           /* entities read at once */
 #define INDEX_PIECE (64 * 1024) /* text prepared before the client gets it */
 
-struct index_stream {
+struct api_index_stream {
     const struct api_ctx *ctx;
     int64_t project_id, revision;
     char project[DB_NAME_MAX + 1];
@@ -37,7 +37,7 @@ struct index_stream {
 static void
 stream_entity(void *arg, const struct db_entity *e)
 {
-    struct index_stream *s = arg;
+    struct api_index_stream *s = arg;
     struct api_text *t = &s->text;
     api_text_puts(t, s->in_kind++ > 0 ? ",{\"Name\":" : "{\"Name\":");
     api_text_string(t, e->name);
@@ -65,7 +65,7 @@ stream_entity(void *arg, const struct db_entity *e)
 
 /* Prepares the next piece of text; false when the answer must be cut off. */
 static bool
-stream_fill(struct index_stream *s)
+stream_fill(struct api_index_stream *s)
 {
     if (s->off == s->text.len)
         s->text.len = s->off = 0;
@@ -111,11 +111,30 @@ stream_fill(struct index_stream *s)
     return !t->oom;
 }
 
-static ssize_t
-stream_read(void *cls, uint64_t pos, char *buf, size_t max)
+struct api_index_stream *
+api_index_stream_new(const struct api_ctx *ctx, int64_t project_id, const char *project,
+                     int64_t revision)
 {
-    (void)pos; /* read in order, once */
-    struct index_stream *s = cls;
+    struct api_index_stream *s = calloc(1, sizeof *s);
+    if (s == NULL)
+        return NULL;
+    *s = (struct api_index_stream){.ctx = ctx, .project_id = project_id, .revision = revision};
+    snprintf(s->project, sizeof s->project, "%s", project);
+    api_text_puts(&s->text, "{\"Version\":");
+    api_text_string(&s->text, IDM_INDEX_VERSION);
+    api_text_puts(&s->text, ",\"Project\":");
+    api_text_string(&s->text, project);
+    api_text_puts(&s->text, ",");
+    api_text_string(&s->text, idm_kind_key((enum idm_kind)0));
+    api_text_puts(&s->text, ":[");
+    if (s->text.oom)
+        api_index_stream_free(&s);
+    return s;
+}
+
+ssize_t
+api_index_stream_read(struct api_index_stream *s, char *buf, size_t max)
+{
     while (s->off == s->text.len) {
         if (s->done)
             return API_READ_END;
@@ -130,12 +149,29 @@ stream_read(void *cls, uint64_t pos, char *buf, size_t max)
     return (ssize_t)n;
 }
 
+void
+api_index_stream_free(struct api_index_stream **sp)
+{
+    struct api_index_stream *s = sp ? *sp : NULL;
+    if (s == NULL)
+        return;
+    free(s->text.p);
+    free(s);
+    *sp = NULL;
+}
+
+static ssize_t
+stream_read(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    (void)pos; /* read in order, once */
+    return api_index_stream_read(cls, buf, max);
+}
+
 static void
 stream_free(void *cls)
 {
-    struct index_stream *s = cls;
-    free(s->text.p);
-    free(s);
+    struct api_index_stream *s = cls;
+    api_index_stream_free(&s);
 }
 
 void
@@ -152,36 +188,22 @@ api_index_get(struct api_request *req, struct api_response *res)
     api_etag(req->ctx, etag, sizeof etag, p.id, revision);
     /* the ETag is opaque: a mirror's next GET .../changes?since= needs the number itself */
     snprintf(rev, sizeof rev, "%lld", (long long)revision);
-    struct index_stream *s = NULL;
+    struct api_index_stream *s = NULL;
     if (r != DB_OK) {
         api_db_failure(res, r);
     } else if (api_not_modified(req, etag)) {
         api_answer_not_modified(res, etag);
         api_header_add(res, "Idmat-Revision", rev);
-    } else if ((s = calloc(1, sizeof *s)) == NULL) {
+    } else if ((s = api_index_stream_new(req->ctx, p.id, p.name, revision)) == NULL) {
         api_db_failure(res, DB_NOMEM);
     } else {
-        *s = (struct index_stream){.ctx = req->ctx, .project_id = p.id, .revision = revision};
-        snprintf(s->project, sizeof s->project, "%s", p.name);
-        api_text_puts(&s->text, "{\"Version\":");
-        api_text_string(&s->text, IDM_INDEX_VERSION);
-        api_text_puts(&s->text, ",\"Project\":");
-        api_text_string(&s->text, p.name);
-        api_text_puts(&s->text, ",");
-        api_text_string(&s->text, idm_kind_key((enum idm_kind)0));
-        api_text_puts(&s->text, ":[");
-        if (s->text.oom) {
-            stream_free(s);
-            api_db_failure(res, DB_NOMEM);
-        } else {
-            res->status = 200;
-            res->content_type = "application/json";
-            res->read = stream_read;
-            res->read_free = stream_free;
-            res->read_cls = s;
-            api_header_add(res, "ETag", etag);
-            api_header_add(res, "Idmat-Revision", rev);
-        }
+        res->status = 200;
+        res->content_type = "application/json";
+        res->read = stream_read;
+        res->read_free = stream_free;
+        res->read_cls = s;
+        api_header_add(res, "ETag", etag);
+        api_header_add(res, "Idmat-Revision", rev);
     }
     db_project_cleanup(&p);
 }
