@@ -22,6 +22,7 @@ struct db;
 struct api_derive_pool;
 struct api_work_pool;
 struct api_imports;
+struct api_export_pool;
 
 #define API_MAX_PARAMS 4
 #define API_MAX_HEADERS 16
@@ -77,6 +78,8 @@ struct api_ctx {
     struct api_work_pool *dataset_pool;
     /* The imports started with ?async=1 (api_dataset.h); NULL: async refused with 503. */
     struct api_imports *imports;
+    /* Where GET .../dataset makes its zip (api_dataset.h); NULL: exports refused with 503. */
+    struct api_export_pool *exports;
     /* The limits of data-set archives (--max-archive-entries, -bytes, -ratio). */
     uint64_t max_archive_entries, max_archive_bytes;
     double max_archive_ratio;
@@ -186,8 +189,12 @@ struct api_response {
      * at its end, API_READ_ERROR to abort the answer (the connection is closed, so that the
      * client sees a truncated body, never a wrong one). It is called on an I/O thread, one
      * call at a time; free(read_cls) is called once when the answer is done or dropped. The
-     * response owns read_cls while read is set. */
+     * response owns read_cls while read is set. A body made on another thread may have no
+     * byte ready: read then returns API_READ_WAIT, the server parks the connection and calls
+     * read_arm, which returns true when bytes (or the end) are ready now, or else calls
+     * wake(arg) once, from another thread, when they are; read is called again after that. */
     ssize_t (*read)(void *read_cls, uint64_t pos, char *buf, size_t max);
+    bool (*read_arm)(void *read_cls, void (*wake)(void *arg), void *arg);
     void (*read_free)(void *read_cls);
     void *read_cls;
     struct api_header headers[API_MAX_HEADERS];
@@ -195,6 +202,7 @@ struct api_response {
 };
 #define API_READ_END ((ssize_t)-1)
 #define API_READ_ERROR ((ssize_t)-2)
+#define API_READ_WAIT ((ssize_t)-3)
 
 /* --- routing ------------------------------------------------------------------------- */
 

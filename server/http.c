@@ -576,12 +576,21 @@ add_cors(struct srv_http *http, struct MHD_Connection *conn, struct MHD_Response
     MHD_add_response_header(resp, "Access-Control-Max-Age", "600");
 }
 
+/* Called by a worker when a parked request's answer (or the next piece of a streamed body)
+ * is ready. */
+static void
+wake_connection(void *arg)
+{
+    MHD_resume_connection(arg);
+}
+
 /* A body made while it is sent (api_response.read), and where to count its bytes for the
  * access line: the request outlives every read, since libmicrohttpd reads no more once the
  * request completed; the stream itself may outlive the request, and is freed by
  * stream_free. */
 struct body_stream {
     ssize_t (*read)(void *cls, uint64_t pos, char *buf, size_t max);
+    bool (*arm)(void *cls, void (*wake)(void *arg), void *arg);
     void (*free)(void *cls);
     void *cls;
     uint64_t *bytes_out;
@@ -595,6 +604,14 @@ stream_read(void *cls, uint64_t pos, char *buf, size_t max)
     ssize_t n = s->read(s->cls, pos, buf, max);
     if (n == API_READ_END)
         return MHD_CONTENT_READER_END_OF_STREAM;
+    if (n == API_READ_WAIT && s->arm != NULL) {
+        /* Nothing ready: park the connection (no busy loop on this thread) until the maker
+         * wakes it. Suspend first, so that the wake-up can only come after it. */
+        MHD_suspend_connection(s->conn);
+        if (s->arm(s->cls, wake_connection, s->conn))
+            MHD_resume_connection(s->conn);
+        return 0;
+    }
     if (n < 0) {
         /* The client must see the cut at once: with MHD_USE_TURBO libmicrohttpd does not shut
          * the socket down when it drops the connection, and the close would wait for the next
@@ -628,8 +645,8 @@ send_response(struct srv_request *r, struct MHD_Connection *conn, struct api_res
     if (streamed && (stream = malloc(sizeof *stream)) == NULL) {
         resp = NULL; /* no memory for the stream: answered like any failure to respond */
     } else if (streamed) {
-        *stream =
-            (struct body_stream){res->read, res->read_free, res->read_cls, &r->bytes_out, conn};
+        *stream = (struct body_stream){res->read,     res->read_arm, res->read_free,
+                                       res->read_cls, &r->bytes_out, conn};
         /* pieces of 32 KiB: what one read() may write at most */
         resp = MHD_create_response_from_callback(MHD_SIZE_UNKNOWN, 32 * 1024, stream_read, stream,
                                                  stream_free);
@@ -934,13 +951,6 @@ refuse_mid_body(struct srv_request *r, struct MHD_Connection *conn)
         }
     }
     return MHD_NO;
-}
-
-/* Called by a derivative worker when a parked request's answer is ready. */
-static void
-wake_connection(void *arg)
-{
-    MHD_resume_connection(arg);
 }
 
 static enum MHD_Result
