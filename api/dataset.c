@@ -5,8 +5,9 @@
  * imports it (zip, tar, tar.gz; ?mode=replace|merge, ?async=1 for 202 and a progress
  * record), and
  *   curl -o acme.zip .../v1/projects/acme/dataset
- * exports it. PUT runs on the dataset pool (api_handle defers it), never on an I/O thread;
- * GET streams the zip one entry at a time from the response callback.
+ * exports it (?res=low,std,high&format=jpg|png|webp: those images, derivatives included). PUT
+ * runs on the dataset pool (api_handle defers it), never on an I/O thread; GET's zip is made by
+ * an export worker (api_export_start) and drained by the response callback.
  */
 #include "handlers.h"
 
@@ -357,16 +358,21 @@ out:
 static ssize_t
 export_read(void *cls, uint64_t pos, char *buf, size_t max)
 {
-    (void)pos;
-    long n = api_export_read(cls, buf, max);
-    return n < 0 ? API_READ_ERROR : n == 0 ? API_READ_END : (ssize_t)n;
+    (void)pos; /* read in order, once */
+    return api_export_read(cls, buf, max);
+}
+
+static bool
+export_arm(void *cls, void (*wake)(void *arg), void *arg)
+{
+    return api_export_arm(cls, wake, arg);
 }
 
 static void
 export_free(void *cls)
 {
     struct api_export *e = cls;
-    api_export_free(&e);
+    api_export_release(&e);
 }
 
 void
@@ -376,21 +382,20 @@ api_dataset_get(struct api_request *req, struct api_response *res)
     if (!api_find_project(req, res, &p))
         return;
     struct api_dataset_filter f;
-    char bad[80];
-    struct api_export *e = NULL;
-    if (!api_dataset_filter_parse(api_query(req, "res"), api_query(req, "format"), &f, bad,
-                                  sizeof bad)) {
-        char detail[200];
-        snprintf(detail, sizeof detail,
-                 "'%s' is not a resolution (low, std, high) or format (jpg, png, webp)", bad);
-        api_problem_at(
-            res, 400, "R-API-QUERY", "query",
-            api_query(req, "res") && strstr(api_query(req, "res"), bad) ? "res" : "format", detail);
+    const char *param = NULL;
+    char why[200];
+    if (!api_dataset_filter_parse(api_query(req, "res"), api_query(req, "format"), &f, &param, why,
+                                  sizeof why)) {
+        api_problem_at(res, 400, "R-API-QUERY", "query", param, why);
         goto out;
     }
-    enum db_result r = api_export_new(req->ctx, p.id, p.name, &f, &e);
-    if (r != DB_OK) {
-        api_db_failure(res, r);
+    /* the zip is made by an export worker; none idle: refused before any work */
+    bool busy = false;
+    struct api_export *e = api_export_start(req->ctx, p.id, p.name, &f, &busy);
+    if (e == NULL) {
+        api_problem(res, 503, NULL,
+                    busy ? "every export worker is busy; try again" : "out of memory");
+        api_retry_after(res, API_RETRY_QUEUE_S);
         goto out;
     }
     char disposition[200];
@@ -398,6 +403,7 @@ api_dataset_get(struct api_request *req, struct api_response *res)
     res->status = 200;
     res->content_type = "application/zip";
     res->read = export_read;
+    res->read_arm = export_arm;
     res->read_free = export_free;
     res->read_cls = e;
     api_header_add(res, "Content-Disposition", disposition);

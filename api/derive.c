@@ -14,6 +14,8 @@
  */
 #include "handlers.h"
 
+#include "api_dataset.h"
+
 #include "db_blobs.h"
 #include "db_derivatives.h"
 #include "db_images.h"
@@ -631,14 +633,13 @@ api_derivative_warm(const struct api_ctx *ctx, const char *source, enum img_map 
 
 /* The counters and gauges of a work pool as /metrics lines named prefix_total,
  * prefix_rejected_total, prefix_queued and prefix_running, for what (a plural noun); nothing
- * for a NULL pool. */
+ * for NULL. */
 static void
-pool_metrics(char *out, size_t len, struct api_work_pool *pool, const char *prefix,
+pool_metrics(char *out, size_t len, struct api_work_pool_stats *j, const char *prefix,
              const char *what)
 {
-    if (pool == NULL)
+    if (j == NULL)
         return;
-    struct api_work_pool_stats *j = api_work_pool_stats(pool);
     snprintf(out, len,
              "# HELP %s_total %s handed to a worker.\n"
              "# TYPE %s_total counter\n"
@@ -703,11 +704,17 @@ api_metrics_text(const struct api_ctx *ctx)
         (unsigned long long)atomic_load(&s->evicted_bytes), atomic_load(&s->queued),
         atomic_load(&s->running));
     if (n > 0 && n < METRICS_MAX) {
-        pool_metrics(text + n, METRICS_MAX - (size_t)n, ctx->json_pool, "idmatd_json_parses",
-                     "Large JSON bodies");
+        pool_metrics(text + n, METRICS_MAX - (size_t)n,
+                     ctx->json_pool ? api_work_pool_stats(ctx->json_pool) : NULL,
+                     "idmatd_json_parses", "Large JSON bodies");
         size_t used = strlen(text);
-        pool_metrics(text + used, METRICS_MAX - used, ctx->upload_pool, "idmatd_upload_decodes",
-                     "Uploads");
+        pool_metrics(text + used, METRICS_MAX - used,
+                     ctx->upload_pool ? api_work_pool_stats(ctx->upload_pool) : NULL,
+                     "idmatd_upload_decodes", "Uploads");
+        used = strlen(text);
+        pool_metrics(text + used, METRICS_MAX - used,
+                     ctx->exports ? api_export_pool_stats(ctx->exports) : NULL,
+                     "idmatd_dataset_exports", "Data-set exports (GET .../dataset)");
     }
     api_server_metrics(ctx, text + strlen(text), METRICS_MAX - strlen(text));
     return text;

@@ -373,6 +373,7 @@ paths:
         | `idmatd_upload_decodes_queued` | gauge | received uploads waiting for an upload worker now |
         | `idmatd_upload_decodes_running` | gauge | uploads being decoded, checked and stored now (at most `--max-decodes`) |
         | `idmatd_json_parses_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for JSON bodies of 64 KiB or more (`--max-parses`, `--parse-queue`) |
+        | `idmatd_dataset_exports_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for GET …/dataset: exports started on an export worker, refused with 503 (every worker busy; `…_queued` is always 0: none waits), being made now (at most `--max-exports`) |
       security:
         - bearerAuth: [admin]
       responses:
@@ -1161,26 +1162,47 @@ paths:
         `curl -o acme.zip …/v1/projects/acme/dataset`. A zip of `index.json` (the index as GET
         …/index gives it) and `<Texture>.tex/<file>` for every stored image, in the layout PUT
         …/dataset takes: export, import into another project and export again gives the same
-        index and the same image bytes. Streamed (chunked) as it is written, one entry at a
-        time; every entry carries the same time, so one data set gives the same bytes. `res`
-        and `format` choose which stored images go in. Derivatives (sizes or formats never
-        uploaded) are not included in this version.
+        index and the same image bytes. Made by an export worker (`--max-exports`, default 2)
+        and streamed (chunked) as it is written, one entry at a time, at most 256 KiB ahead of
+        the client; every entry carries the same time, so one data set gives the same bytes
+        (`idmatd export` offline writes the same). A project written to during its export
+        cuts the download off (the connection closes): never a zip of two revisions.
+
+        Without `res` and `format`: the stored images as stored. With either, derivatives are
+        included: for every map of a texture that has a stored image, every chosen resolution
+        once (a data set holds one image per map and resolution, R-TEX-5), with exactly the
+        bytes GET …/textures/{texture}/images/`<map>_<res>.<ext>` answers: the stored image
+        when it is that one, else the derivative, made once by the derivative workers
+        (single flight) and kept in their cache, so the next export or GET does not compute it
+        again. A map without any stored image is left out (its GET is 404: nothing to make it
+        from), and so is a derivative that cannot be made in the format (its GET is 422).
+        Entries: `index.json`, then the textures by name, each by map and resolution (low,
+        std, high).
       security:
         - {}
         - bearerAuth: [read]
       parameters:
         - name: res
           in: query
-          description: Comma-separated resolutions to include (low, std, high); all when absent.
+          description: |
+            Comma-separated resolutions (low, std, high), each included for every map that has
+            a stored image, derived where it was not uploaded. Absent: the resolutions stored
+            for each map. A word that is none of them is 400 R-API-QUERY.
           schema:
             type: string
-            examples: ['std,high']
+            examples: ['low,std']
         - name: format
           in: query
-          description: Comma-separated formats to include (jpg, png, webp); all when absent.
+          description: |
+            One format (jpg, png, webp; jpeg for jpg) every chosen image is in, converted
+            where it was not uploaded so. Absent: the stored image of each resolution, else the
+            derivative in its source's format (as GET …/images/`<map>_<res>` answers without
+            Accept). A list or another word is 400 R-API-QUERY: two formats of one resolution
+            would not be a data set.
           schema:
             type: string
-            examples: [jpg]
+            enum: [jpg, jpeg, png, webp]
+            examples: [webp]
       responses:
         '200':
           description: The data set as a zip.
@@ -1209,7 +1231,19 @@ paths:
         '413':
           $ref: '#/components/responses/TooLarge'
         '503':
-          $ref: '#/components/responses/Unavailable'
+          description: |
+            Every export worker (`--max-exports`) is making another export: refused from the
+            request line, before any work, with Retry-After (seconds). Also while the server
+            shuts down.
+          headers:
+            Retry-After:
+              $ref: '#/components/headers/Retry-After'
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
     put:
       tags: [datasets]
       operationId: putDataset

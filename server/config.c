@@ -117,6 +117,9 @@ static const struct option_def options[] = {
     LONG_OPT("decode-wait", "IDMATD_DECODE_WAIT", decode_wait, "30", 0, 3600,
              "seconds a received upload may wait for an upload worker before it is answered 503 "
              "with Retry-After; 0 = taken only when a worker is idle"),
+    LONG_OPT("max-exports", "IDMATD_MAX_EXPORTS", max_exports, "2", 1, 64,
+             "data-set exports (GET .../dataset) made at once, each by a worker of its own; "
+             "beyond, 503 with Retry-After"),
     LONG_OPT("jpeg-quality", "IDMATD_JPEG_QUALITY", jpeg_quality, "90", 1, 100,
              "JPEG quality of derivatives"),
     LONG_OPT("webp-quality", "IDMATD_WEBP_QUALITY", webp_quality, "90", 1, 100,

@@ -6,12 +6,14 @@
  * problem is printed as JSON on stdout), 2 on bad usage.
  */
 #include "srv_commands.h"
+#include "srv_config.h"
 #include "srv_gc.h"
 
 #include "api.h"
 #include "api_dataset.h"
 #include "db.h"
 #include "db_store.h"
+#include "derive_pool.h"
 #include "ds_archive.h"
 #include "img_icc.h"
 #include "img_probe.h"
@@ -94,13 +96,20 @@ progress_run(void *arg)
 {
     struct progress_line *p = arg;
     while (!atomic_load(&p->stop)) {
-        fprintf(stderr, "\r%s %zu/%zu entries", p->what, atomic_load(p->done),
-                atomic_load(p->total));
+        if (atomic_load(p->total) > 0)
+            fprintf(stderr, "\r%s %zu/%zu entries", p->what, atomic_load(p->done),
+                    atomic_load(p->total));
+        else
+            fprintf(stderr, "\r%s %zu entries", p->what, atomic_load(p->done));
         fflush(stderr);
         struct timespec ts = {0, 200 * 1000000L};
         nanosleep(&ts, NULL);
     }
-    fprintf(stderr, "\r%s %zu/%zu entries\n", p->what, atomic_load(p->done), atomic_load(p->total));
+    if (atomic_load(p->total) > 0)
+        fprintf(stderr, "\r%s %zu/%zu entries\n", p->what, atomic_load(p->done),
+                atomic_load(p->total));
+    else
+        fprintf(stderr, "\r%s %zu entries\n", p->what, atomic_load(p->done));
     return NULL;
 }
 
@@ -223,12 +232,27 @@ static void
 export_usage(FILE *out)
 {
     fputs("usage: idmatd export [--data-dir DIR] --project P [--res low,std,high]\n"
-          "                     [--format jpg,png,webp] FILE\n\n"
+          "                     [--format jpg|png|webp] FILE\n\n"
           "Writes project P as a data-set zip (index.json and <Texture>.tex/ folders of the\n"
-          "stored images) to FILE (- for stdout), as GET /v1/projects/P/dataset does; --res and\n"
-          "--format choose which stored images go in. --data-dir defaults to $IDMATD_DATA_DIR,\n"
+          "stored images) to FILE (- for stdout), as GET /v1/projects/P/dataset does: the same\n"
+          "bytes. --res and --format choose the images: every chosen resolution of every map\n"
+          "(in the chosen format), made as the server makes derivatives where it was not\n"
+          "uploaded so (and kept in the derivative cache), with the encoder settings of\n"
+          "IDMATD_* as `idmatd serve` reads them. --data-dir defaults to $IDMATD_DATA_DIR,\n"
           "then ./var.\n",
           out);
+}
+
+static const char *
+env_lookup(const char *name)
+{
+    return getenv(name);
+}
+
+static bool
+file_write(void *arg, const void *data, size_t len)
+{
+    return fwrite(data, 1, len, arg) == len;
 }
 
 int
@@ -239,12 +263,17 @@ srv_cmd_export(int argc, char **argv)
     if (status >= 0)
         return status;
     struct api_dataset_filter f;
-    char bad[80];
-    if (!api_dataset_filter_parse(a.res, a.format, &f, bad, sizeof bad)) {
-        fprintf(stderr,
-                "idmatd export: '%s' is not a resolution (low, std, high) or format "
-                "(jpg, png, webp)\n",
-                bad);
+    const char *param = NULL;
+    char why[200];
+    if (!api_dataset_filter_parse(a.res, a.format, &f, &param, why, sizeof why)) {
+        fprintf(stderr, "idmatd export: --%s: %s\n", param, why);
+        return 2;
+    }
+    /* the derivative settings and limits the server would use, so that the bytes are its */
+    struct srv_config cfg;
+    char err[512];
+    if (srv_config_parse(&cfg, 0, NULL, env_lookup, err, sizeof err) != SRV_CONFIG_OK) {
+        fprintf(stderr, "idmatd export: %s\n", err);
         return 2;
     }
     struct db *db = NULL;
@@ -261,35 +290,37 @@ srv_cmd_export(int argc, char **argv)
     }
     struct api_ctx ctx;
     ctx_init(&ctx, db);
-    struct api_export *e = NULL;
-    r = api_export_new(&ctx, p.id, p.name, &f, &e);
+    ctx.max_image_pixels = (uint64_t)cfg.max_image_pixels;
+    ctx.max_image_edge = (uint32_t)cfg.max_image_edge;
+    ctx.jpeg_quality = (int)cfg.jpeg_quality;
+    ctx.webp_quality = (int)cfg.webp_quality;
+    ctx.png_level = (int)cfg.png_level;
+    ctx.webp_method = (int)cfg.webp_method;
+    struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
+                                .max_edge = (uint32_t)cfg.max_image_edge};
+    if (f.res != 0 || f.format != 0)
+        ctx.derive =
+            api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
+                                (uint64_t)cfg.derive_cache_bytes, &limits);
     bool to_stdout = strcmp(a.file, "-") == 0;
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", a.file);
     FILE *out = NULL;
-    if (r == DB_OK)
+    if ((f.res == 0 && f.format == 0) || ctx.derive != NULL)
         out = to_stdout ? stdout : fopen(tmp, "wb");
-    if (r != DB_OK || out == NULL) {
-        fprintf(stderr, "idmatd export: %s\n", r != DB_OK ? db_result_name(r) : strerror(errno));
-        api_export_free(&e);
+    if (out == NULL) {
+        fprintf(stderr, "idmatd export: %s\n",
+                ctx.derive == NULL && (f.res || f.format) ? "cannot start the derivative workers"
+                                                          : strerror(errno));
+        api_derive_pool_free(&ctx.derive);
         db_project_cleanup(&p);
         db_close(&db);
         return 1;
     }
-    atomic_size_t done = 0, total = api_export_total(e);
+    atomic_size_t done = 0, total = 0; /* total: not known before the end */
     struct progress_line line;
     progress_start(&line, "idmatd export:", &done, &total);
-    static char buf[1 << 16];
-    long n;
-    bool ok = true;
-    while ((n = api_export_read(e, buf, sizeof buf)) > 0) {
-        if (fwrite(buf, 1, (size_t)n, out) != (size_t)n) {
-            ok = false;
-            break;
-        }
-        atomic_store(&done, api_export_done(e));
-    }
-    ok = ok && n == 0;
+    bool ok = api_export_write(&ctx, p.id, p.name, &f, file_write, out, &done);
     progress_stop(&line);
     if (!to_stdout) {
         ok = fflush(out) == 0 && fsync(fileno(out)) == 0 && ok;
@@ -298,10 +329,12 @@ srv_cmd_export(int argc, char **argv)
             ok = false;
         if (!ok)
             unlink(tmp);
+    } else {
+        ok = fflush(out) == 0 && ok;
     }
     if (!ok)
         fprintf(stderr, "idmatd export: the zip could not be written completely\n");
-    api_export_free(&e);
+    api_derive_pool_free(&ctx.derive);
     db_project_cleanup(&p);
     db_close(&db);
     return ok ? 0 : 1;

@@ -130,8 +130,9 @@ bootstrap_admin_token(struct db *db, const char *data_dir)
 struct workers {
     struct api_work_pool *json;
     struct api_work_pool *uploads;
-    struct api_work_pool *dataset; /* PUT .../dataset */
-    struct api_imports *imports;   /* ?async=1 */
+    struct api_work_pool *dataset;   /* PUT .../dataset */
+    struct api_imports *imports;     /* ?async=1 */
+    struct api_export_pool *exports; /* GET .../dataset */
     struct api_derive_pool *derive;
 };
 
@@ -142,6 +143,7 @@ static void
 stop_workers(void *arg)
 {
     struct workers *w = arg;
+    api_export_pool_free(&w->exports); /* before the derivative pool its producers wait on */
     api_imports_free(&w->imports);
     api_work_pool_free(&w->dataset);
     api_work_pool_free(&w->uploads);
@@ -247,7 +249,8 @@ srv_cmd_serve(int argc, char **argv)
         .workers = 1, .queue = 8, .wait_ms = -1, .what = "importing data sets"};
     workers.dataset = api_work_pool_new(&dataset_opts);
     workers.imports = api_imports_new(1, 8);
-    if (workers.dataset == NULL || workers.imports == NULL) {
+    workers.exports = api_export_pool_new((unsigned)cfg.max_exports);
+    if (workers.dataset == NULL || workers.imports == NULL || workers.exports == NULL) {
         fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
         stop_workers(&workers);
         db_close(&db);
@@ -257,6 +260,7 @@ srv_cmd_serve(int argc, char **argv)
         .json_pool = workers.json,
         .dataset_pool = workers.dataset,
         .imports = workers.imports,
+        .exports = workers.exports,
         .max_archive_entries = (uint64_t)cfg.max_archive_entries,
         .max_archive_bytes = (uint64_t)cfg.max_archive_bytes,
         .max_archive_ratio = (double)cfg.max_archive_ratio,

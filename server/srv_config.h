@@ -54,6 +54,7 @@ struct srv_config {
     long derive_cache_bytes; /* what cached derivatives may take, LRU beyond; 0 = no limit */
     long max_decodes;        /* upload workers (uploads decoded at once); 0 = one per core */
     long upload_queue;       /* received uploads that may wait for a worker; more get 503 */
+    long max_exports;        /* export workers (GET .../dataset made at once); more get 503 */
     long decode_wait;        /* seconds one may wait for a worker, then 503 */
     long jpeg_quality, webp_quality, webp_method, png_level; /* of derivatives */
     bool warm;           /* compute the standard derivatives right after every upload */

@@ -203,7 +203,7 @@ target_compile_options(test_http_uploads PRIVATE -Wno-missing-field-initializers
 # merge, export round trip; the hostile archives apart (label hostile). Archives built with
 # libarchive's writer, images made by gen.c.
 pkg_check_modules(LIBARCHIVE_HTTP REQUIRED IMPORTED_TARGET libarchive>=3.6)
-foreach(t dataset dataset_hostile dataset_crash)
+foreach(t dataset dataset_export dataset_hostile dataset_crash)
   idmat_http_test(test_http_${t} SOURCES test_${t}.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
   target_include_directories(test_http_${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
   target_link_libraries(test_http_${t} PRIVATE idmat_imaging PkgConfig::PNG PkgConfig::JPEG

@@ -299,10 +299,7 @@ test_export_round_trip(void **state)
     assert_int_equal(e1.body_len, e2.body_len);
     th_response_free(&e2);
 
-    /* a filter that keeps no image: the index alone */
-    du_get(&server, "/v1/projects/src/dataset?res=low&format=png", &e2);
-    assert_true(e2.body_len < e1.body_len / 2);
-    th_response_free(&e2);
+    /* filters (derivatives included): test_dataset_export.c */
     assert_int_equal(
         th_request(&server, "GET", "/v1/projects/src/dataset?res=huge", NULL, NULL, 0, &e2), 0);
     th_assert_problem(&e2, 400, "R-API-QUERY", "query", "res");
