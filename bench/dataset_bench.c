@@ -7,7 +7,9 @@
  *   2. the import (PUT of the zip; seconds, MB/s) and the server's peak memory (VmHWM), also
  *      for a set of N/4 on a fresh server, to see whether it grows with the archive;
  *   3. the re-import of the same zip (nothing decoded: the SHA-256s are the stored ones);
- *   4. the export (GET .../dataset; MB/s) against `zip -0 -r` of the same files.
+ *   4. the export (GET .../dataset; MB/s) against `zip -0 -r` of the same files, and the
+ *      server's peak memory across it;
+ *   5. the export of ?res=low&format=webp: N derivatives made, then the same from the cache.
  * Usage: dataset_bench [N] (default 500). Prints figures; asserts nothing.
  */
 #include "bench_util.h"
@@ -327,16 +329,39 @@ main(int argc, char **argv)
     char url[300];
     snprintf(url, sizeof url, "%s/v1/projects/acme/dataset", s.base);
     struct bench_buffer b = {0};
+    long hwm_e0 = vm_hwm_kb(s.pid);
     double t0 = bench_now();
     long status = bench_request("GET", url, s.token, NULL, 0, &b);
     double exp_s = bench_now() - t0;
     if (status != 200)
         bench_die("GET %s: %ld", url, status);
+    long hwm_e = vm_hwm_kb(s.pid);
     write_file(out, b.data, b.len);
     printf("export: %.2f s, %.1f MB/s (%.1f MB); zip -0 -r of the same files: %.2f s, "
            "%.1f MB/s\n",
            exp_s, (double)b.len / 1e6 / exp_s, (double)b.len / 1e6, zip_s, mb / zip_s);
+    printf("  server peak memory: %ld MB after the export (%ld MB before it)\n", hwm_e / 1024,
+           hwm_e0 / 1024);
     free(b.data);
+
+    /* every image as a derivative never uploaded: made by the derivative workers the first
+     * time, from their cache the second */
+    snprintf(url, sizeof url, "%s/v1/projects/acme/dataset?res=low&format=webp", s.base);
+    double d_s[2];
+    size_t d_len = 0;
+    for (int i = 0; i < 2; i++) {
+        struct bench_buffer d = {0};
+        t0 = bench_now();
+        status = bench_request("GET", url, s.token, NULL, 0, &d);
+        d_s[i] = bench_now() - t0;
+        if (status != 200)
+            bench_die("GET %s: %ld", url, status);
+        d_len = d.len;
+        free(d.data);
+    }
+    printf("export ?res=low&format=webp: %.2f s the first time (%d derivatives made, %.1f ms "
+           "each), %.2f s the second (cached, %.1f MB)\n",
+           d_s[0], n, 1e3 * d_s[0] / n, d_s[1], (double)d_len / 1e6);
     bench_server_stop(&s);
 
     free(zip);
