@@ -362,6 +362,13 @@ export_read(void *cls, uint64_t pos, char *buf, size_t max)
     return api_export_read(cls, buf, max);
 }
 
+static ssize_t
+head_read(void *cls, uint64_t pos, char *buf, size_t max)
+{
+    (void)cls, (void)pos, (void)buf, (void)max;
+    return API_READ_END;
+}
+
 static bool
 export_arm(void *cls, void (*wake)(void *arg), void *arg)
 {
@@ -389,10 +396,12 @@ api_dataset_get(struct api_request *req, struct api_response *res)
         api_problem_at(res, 400, "R-API-QUERY", "query", param, why);
         goto out;
     }
-    /* the zip is made by an export worker; none idle: refused before any work */
+    /* the zip is made by an export worker; none idle: refused before any work. HEAD gets
+     * GET's headers (chunked, no length) and takes no worker. */
     bool busy = false;
-    struct api_export *e = api_export_start(req->ctx, p.id, p.name, &f, &busy);
-    if (e == NULL) {
+    struct api_export *e = NULL;
+    if (req->method != API_HEAD &&
+        (e = api_export_start(req->ctx, p.id, p.name, &f, &busy)) == NULL) {
         api_problem(res, 503, NULL,
                     busy ? "every export worker is busy; try again" : "out of memory");
         api_retry_after(res, API_RETRY_QUEUE_S);
@@ -402,9 +411,9 @@ api_dataset_get(struct api_request *req, struct api_response *res)
     snprintf(disposition, sizeof disposition, "attachment; filename=\"%s.zip\"", p.name);
     res->status = 200;
     res->content_type = "application/zip";
-    res->read = export_read;
-    res->read_arm = export_arm;
-    res->read_free = export_free;
+    res->read = e != NULL ? export_read : head_read;
+    res->read_arm = e != NULL ? export_arm : NULL;
+    res->read_free = e != NULL ? export_free : NULL;
     res->read_cls = e;
     api_header_add(res, "Content-Disposition", disposition);
 out:

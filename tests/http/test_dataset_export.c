@@ -360,8 +360,9 @@ metric_becomes(const struct th_server *s, const char *metric, long long want)
 }
 
 /* A client that starts a large export, takes a little and stalls holds the one export worker:
- * the next export is 503 with Retry-After while other requests are served. When it goes away
- * (a reset) the worker is freed, and the next export is whole. */
+ * the next export is 503 with Retry-After while other requests are served (a HEAD of the
+ * export too: it takes no worker). When the client goes away (a reset) the worker is freed,
+ * and the next export is whole. */
 static void
 test_abort_mid_download(void **state)
 {
@@ -389,6 +390,13 @@ test_abort_mid_download(void **state)
     assert_true(atoi(retry) > 0);
     th_response_free(&r);
     du_get(&server, "/healthz", &r);
+    th_response_free(&r);
+    /* HEAD takes no worker: GET's headers */
+    assert_int_equal(th_request(&server, "HEAD", "/v1/projects/big/dataset", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    char ct[64];
+    assert_non_null(th_header(&r, "Content-Type", ct, sizeof ct));
+    assert_string_equal(ct, "application/zip");
     th_response_free(&r);
     du_get(&server, "/v1/projects/big/index", &r);
     th_response_free(&r);
