@@ -4,9 +4,10 @@
  * serves (the same bytes, made once and cached); each filter gives exactly its entries; the
  * round trip of a derived export; every export worker busy is 503 with Retry-After; a client
  * that goes away mid-download frees its worker (the gauge back to 0, the next export whole)
- * while others are served; the server's peak memory after exporting a project of many large
- * images stays far below the project's bytes; `idmatd export --res --format` offline writes
- * the same zip bytes as the HTTP export. The server runs with one export worker.
+ * while others are served, and a server told to stop during a stalled export exits cleanly;
+ * the server's peak memory after exporting a project of many large images stays far below the
+ * project's bytes; `idmatd export --res --format` offline writes the same zip bytes as the
+ * HTTP export. The group's server runs with one export worker.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -417,6 +418,30 @@ test_abort_mid_download(void **state)
     th_response_free(&r);
 }
 
+/* A stalled client's export on a server told to stop: the worker is stopped, the connection
+ * closed, and the server exits 0 (sanitizers clean), not waiting for the client. */
+static void
+test_stop_during_export(void **state)
+{
+    (void)state;
+    struct th_server s;
+    const char *const extra[] = {"--max-exports", "1", "--shutdown-timeout", "1", NULL};
+    th_server_start(&s, NULL, extra);
+    big_project(&s, "stall", 24);
+    int fd = th_connect(&s);
+    assert_true(fd >= 0);
+    const char req[] = "GET /v1/projects/stall/dataset HTTP/1.1\r\nHost: x\r\n\r\n";
+    assert_int_equal(send(fd, req, sizeof req - 1, 0), (ssize_t)(sizeof req - 1));
+    char buf[4096];
+    struct pollfd pfd = {fd, POLLIN, 0};
+    assert_int_equal(poll(&pfd, 1, 30000), 1);
+    assert_true(recv(fd, buf, sizeof buf, 0) > 12);
+    metric_becomes(&s, "idmatd_dataset_exports_running", 1);
+    assert_int_equal(th_server_stop(&s), 0);
+    close(fd);
+    th_server_cleanup(&s);
+}
+
 /* A server that only exports (freshly started on a data directory with a project of large
  * images) peaks far below the project's bytes: the zip goes out a ring's worth at a time. */
 static void
@@ -522,7 +547,8 @@ main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_derivative_is_the_gets), cmocka_unit_test(test_entry_lists),
         cmocka_unit_test(test_derived_round_trip),     cmocka_unit_test(test_abort_mid_download),
-        cmocka_unit_test(test_export_memory_flat),     cmocka_unit_test(test_cli_same_bytes),
+        cmocka_unit_test(test_stop_during_export),     cmocka_unit_test(test_export_memory_flat),
+        cmocka_unit_test(test_cli_same_bytes),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
