@@ -87,8 +87,8 @@ bool api_dataset_filter_parse(const char *res, const char *format, struct api_da
                               const char **param, char *why, size_t whylen);
 
 /* The zip's entries: `index.json` (the text of GET .../index, deflated, its size written after
- * it), then the textures by name, each one's images by map, resolution (low, std, high) and
- * format (jpeg, png, webp), stored. Every entry has one mtime, so that one project at one
+ * it), then the textures by name, each one's images by map, then resolution (low, std, high),
+ * stored. Every entry has one mtime, so that one project at one
  * revision gives the same bytes, over HTTP and offline (with the same encoder settings).
  * Memory is bounded by a page of entities and one chunk of a blob, whatever the project's
  * size. A project written to while it is exported ends the export with a failure (a cut zip,
@@ -108,9 +108,9 @@ bool api_export_write(const struct api_ctx *ctx, int64_t project_id, const char 
 struct api_work_pool_stats;
 struct api_export_pool;
 struct api_export_pool *api_export_pool_new(unsigned workers);
-/* Ends the running exports (their readers see a failure), joins the workers and frees the pool
- * once the last reader let go; sets *pool NULL. NULL-safe. Call before the connections of
- * the server close, and before ctx->derive is freed. */
+/* Ends the running exports (their readers see a failure; an export outlives the pool until its
+ * reader lets go), joins the workers and frees the pool; sets *pool NULL. NULL-safe. Call
+ * before the connections of the server close, and before ctx->derive is freed. */
 void api_export_pool_free(struct api_export_pool **pool);
 /* Counters for /metrics (queued is always 0: nothing waits for a worker). */
 struct api_work_pool_stats *api_export_pool_stats(struct api_export_pool *pool);
