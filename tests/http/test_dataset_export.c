@@ -360,6 +360,27 @@ metric_becomes(const struct th_server *s, const char *metric, long long want)
     fail_msg("%s stays %lld, want %lld", metric, th_metric(s, metric), want);
 }
 
+/* A raw connection that asks for project's export, reads the start of the 200 and then reads
+ * no more, once the export is running on a worker; the caller closes it. */
+static int
+stalled_export(const struct th_server *s, const char *project)
+{
+    int fd = th_connect(s);
+    assert_true(fd >= 0);
+    char req[256];
+    int n = snprintf(req, sizeof req, "GET /v1/projects/%s/dataset HTTP/1.1\r\nHost: x\r\n\r\n",
+                     project);
+    assert_int_equal(send(fd, req, (size_t)n, 0), (ssize_t)n);
+    char buf[4096];
+    struct pollfd pfd = {fd, POLLIN, 0};
+    assert_int_equal(poll(&pfd, 1, 30000), 1);
+    ssize_t got = recv(fd, buf, sizeof buf, 0);
+    assert_true(got > 12);
+    assert_memory_equal(buf, "HTTP/1.1 200", 12);
+    metric_becomes(s, "idmatd_dataset_exports_running", 1);
+    return fd;
+}
+
 /* A client that starts a large export, takes a little and stalls holds the one export worker:
  * the next export is 503 with Retry-After while other requests are served (a HEAD of the
  * export too: it takes no worker). When the client goes away (a reset) the worker is freed,
@@ -371,17 +392,7 @@ test_abort_mid_download(void **state)
     size_t bytes = big_project(&server, "big", 24);
     assert_true(bytes > 4 * 1024 * 1024); /* far more than the socket buffers and the ring */
 
-    int fd = th_connect(&server);
-    assert_true(fd >= 0);
-    const char req[] = "GET /v1/projects/big/dataset HTTP/1.1\r\nHost: x\r\n\r\n";
-    assert_int_equal(send(fd, req, sizeof req - 1, 0), (ssize_t)(sizeof req - 1));
-    char buf[4096];
-    struct pollfd pfd = {fd, POLLIN, 0};
-    assert_int_equal(poll(&pfd, 1, 30000), 1);
-    ssize_t got = recv(fd, buf, sizeof buf, 0);
-    assert_true(got > 12);
-    assert_memory_equal(buf, "HTTP/1.1 200", 12);
-    metric_becomes(&server, "idmatd_dataset_exports_running", 1);
+    int fd = stalled_export(&server, "big");
 
     struct th_response r;
     assert_int_equal(th_request(&server, "GET", "/v1/projects/big/dataset", NULL, NULL, 0, &r), 0);
@@ -428,15 +439,7 @@ test_stop_during_export(void **state)
     const char *const extra[] = {"--max-exports", "1", "--shutdown-timeout", "1", NULL};
     th_server_start(&s, NULL, extra);
     big_project(&s, "stall", 24);
-    int fd = th_connect(&s);
-    assert_true(fd >= 0);
-    const char req[] = "GET /v1/projects/stall/dataset HTTP/1.1\r\nHost: x\r\n\r\n";
-    assert_int_equal(send(fd, req, sizeof req - 1, 0), (ssize_t)(sizeof req - 1));
-    char buf[4096];
-    struct pollfd pfd = {fd, POLLIN, 0};
-    assert_int_equal(poll(&pfd, 1, 30000), 1);
-    assert_true(recv(fd, buf, sizeof buf, 0) > 12);
-    metric_becomes(&s, "idmatd_dataset_exports_running", 1);
+    int fd = stalled_export(&s, "stall");
     assert_int_equal(th_server_stop(&s), 0);
     close(fd);
     th_server_cleanup(&s);
