@@ -1,5 +1,6 @@
 /* GET /metrics and the counters it reports; see api_metrics.h. */
 #include "api_metrics.h"
+#include "api_dataset.h"
 
 #include "db_backup.h"
 #include "derive_pool.h"
@@ -249,11 +250,10 @@ derive_source(struct out *o, const struct api_ctx *ctx)
 /* The counters and gauges of a work pool, named prefix_total, prefix_rejected_total,
  * prefix_queued and prefix_running, for what (a plural noun); nothing for a NULL pool. */
 static void
-pool_source(struct out *o, struct api_work_pool *pool, const char *prefix, const char *what)
+pool_source(struct out *o, struct api_work_pool_stats *j, const char *prefix, const char *what)
 {
-    if (pool == NULL)
+    if (j == NULL)
         return;
-    struct api_work_pool_stats *j = api_work_pool_stats(pool);
     char name[96], help[200];
     snprintf(name, sizeof name, "%s_total", prefix);
     snprintf(help, sizeof help, "%s handed to a worker.", what);
@@ -275,9 +275,14 @@ pool_source(struct out *o, struct api_work_pool *pool, const char *prefix, const
 static void
 pools_source(struct out *o, const struct api_ctx *ctx)
 {
-    pool_source(o, ctx->json_pool, "idmatd_json_parses", "Large JSON bodies");
-    pool_source(o, ctx->upload_pool, "idmatd_upload_decodes", "Uploads");
-    pool_source(o, ctx->write_pool, "idmatd_writes", "Writing requests");
+    pool_source(o, ctx->json_pool ? api_work_pool_stats(ctx->json_pool) : NULL,
+                "idmatd_json_parses", "Large JSON bodies");
+    pool_source(o, ctx->upload_pool ? api_work_pool_stats(ctx->upload_pool) : NULL,
+                "idmatd_upload_decodes", "Uploads");
+    pool_source(o, ctx->write_pool ? api_work_pool_stats(ctx->write_pool) : NULL, "idmatd_writes",
+                "Writing requests");
+    pool_source(o, ctx->exports ? api_export_pool_stats(ctx->exports) : NULL,
+                "idmatd_dataset_exports", "Data-set exports (GET .../dataset)");
 }
 
 /* The database's group commit (db_write_stats). */
@@ -292,8 +297,7 @@ commit_source(struct out *o, const struct api_ctx *ctx)
            "Database transactions committed, one fsync each; each holds the writes that waited "
            "for the one before (group commit).",
            w.groups);
-    single(o, "idmatd_db_committed_writes_total", "counter", "Writes committed in them.",
-           w.writes);
+    single(o, "idmatd_db_committed_writes_total", "counter", "Writes committed in them.", w.writes);
     single(o, "idmatd_db_failed_commits_total", "counter",
            "Transactions whose commit failed, failing every write in them.", w.failed_groups);
     single(o, "idmatd_db_commit_writes_max", "gauge", "Most writes one commit held.",
@@ -343,7 +347,7 @@ store_source(struct out *o, const struct api_ctx *ctx)
 
 /* The registry: every source of families, in the order they are written. */
 static void (*const sources[])(struct out *o, const struct api_ctx *ctx) = {
-    requests_source, server_source, derive_source, pools_source,
+    requests_source, server_source,  derive_source, pools_source,
     commit_source,   imports_source, store_source,
 };
 
