@@ -1,5 +1,14 @@
 # HTTP tests: each starts the real idmatd (IDMATD_BIN) on port 0 with a temporary data dir.
 add_library(idmat_test_harness STATIC harness.c)
+# A sanitized build runs several times slower: the client's timeout (in the harness) and ctest's
+# scale with it, so that a bound stays a bound and not a race with the machine's load.
+if(IDMAT_SANITIZE)
+  set(IDMAT_TEST_SLOWDOWN 3)
+else()
+  set(IDMAT_TEST_SLOWDOWN 1)
+endif()
+math(EXPR IDMAT_HTTP_TIMEOUT "300 * ${IDMAT_TEST_SLOWDOWN}")
+target_compile_definitions(idmat_test_harness PRIVATE IDMAT_TEST_SLOWDOWN=${IDMAT_TEST_SLOWDOWN})
 target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
   PkgConfig::CJSON Threads::Threads)
@@ -14,7 +23,7 @@ function(idmat_http_test name)
   set(labels http ${T_LABELS})
   # Every exchange is recorded into IDMAT_CONTRACT_LOG for contract_responses (tests/CMakeLists.txt),
   # which the fixture runs after the last HTTP test.
-  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT 300
+  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT ${IDMAT_HTTP_TIMEOUT}
     FIXTURES_REQUIRED contract_log
     ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
 endfunction()
@@ -248,6 +257,6 @@ set_tests_properties(test_http_faults_io PROPERTIES ENVIRONMENT
 # The tmpfs cases (full disk, read-only data directory) apart: where mounting is not permitted
 # (no root, no CAP_SYS_ADMIN) the program exits 77 and ctest reports a skip.
 add_test(NAME test_http_faults_disk COMMAND test_http_faults disk)
-set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT 300
+set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT ${IDMAT_HTTP_TIMEOUT}
   SKIP_RETURN_CODE 77 FIXTURES_REQUIRED contract_log
   ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")

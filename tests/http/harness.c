@@ -4,6 +4,11 @@
 
 #include <arpa/inet.h>
 #include <curl/curl.h>
+
+/* How many times slower than a plain build this one runs (tests/http/CMakeLists.txt). */
+#ifndef IDMAT_TEST_SLOWDOWN
+#define IDMAT_TEST_SLOWDOWN 1
+#endif
 #include <errno.h>
 #include <fcntl.h>
 #include <ftw.h>
@@ -779,7 +784,7 @@ th_request_url(const char *url, const char *token, const char *cainfo, const cha
     curl_easy_setopt(c, CURLOPT_WRITEDATA, &bb);
     curl_easy_setopt(c, CURLOPT_HEADERFUNCTION, collect_headers);
     curl_easy_setopt(c, CURLOPT_HEADERDATA, &hb);
-    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L);
+    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L * IDMAT_TEST_SLOWDOWN);
     curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
     if (cainfo != NULL)
         curl_easy_setopt(c, CURLOPT_CAINFO, cainfo);
