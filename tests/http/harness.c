@@ -9,6 +9,7 @@
 #include <ftw.h>
 #include <limits.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <pthread.h>
 #include <setjmp.h>
 #include <signal.h>
@@ -523,6 +524,59 @@ th_connect(const struct th_server *s)
     return fd;
 }
 
+char *
+th_raw_exchange(const struct th_server *s, const char *raw, size_t len, int timeout_ms,
+                bool *closed)
+{
+    int fd = th_connect(s);
+    assert_true(fd >= 0);
+    size_t off = 0;
+    while (off < len) {
+        ssize_t n = send(fd, raw + off, len - off, MSG_NOSIGNAL);
+        if (n <= 0)
+            break; /* the server may answer and close before it has all of it */
+        off += (size_t)n;
+    }
+    size_t cap = 65536, used = 0;
+    char *out = malloc(cap + 1);
+    assert_non_null(out);
+    *closed = false;
+    for (;;) {
+        struct pollfd p = {.fd = fd, .events = POLLIN};
+        if (poll(&p, 1, timeout_ms) <= 0)
+            break;
+        ssize_t n = recv(fd, out + used, cap - used, 0);
+        if (n <= 0) {
+            *closed = true;
+            break;
+        }
+        used += (size_t)n;
+        if (used == cap) {
+            cap *= 2;
+            out = realloc(out, cap + 1);
+            assert_non_null(out);
+        }
+    }
+    out[used] = '\0';
+    close(fd);
+    return out;
+}
+
+void
+th_raw_response(const char *answer, struct th_response *out)
+{
+    memset(out, 0, sizeof *out);
+    const char *end = strstr(answer, "\r\n\r\n"), *eol = strstr(answer, "\r\n");
+    if (strncmp(answer, "HTTP/1.", 7) != 0 || strlen(answer) < 12 || end == NULL)
+        fail_msg("no HTTP answer: %.200s", answer);
+    out->status = strtol(answer + 9, NULL, 10);
+    out->headers = strndup(eol + 2, (size_t)(end + 2 - (eol + 2)));
+    out->body = strdup(end + 4);
+    if (out->headers == NULL || out->body == NULL)
+        fail_msg("out of memory");
+    out->body_len = strlen(out->body);
+}
+
 static bool
 log_has(const char *path, const char *needle, const char *also)
 {
@@ -693,9 +747,14 @@ th_request_as(const struct th_server *s, const char *token, const char *method, 
               const char *const *headers, const char *body, size_t body_len,
               struct th_response *out)
 {
-    char url[2048];
-    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
-    return th_request_url(url, token, NULL, method, headers, body, body_len, out);
+    size_t size = strlen(path) + 32; /* any length: a test may send a target of any size */
+    char *url = malloc(size);
+    if (url == NULL)
+        fail_msg("out of memory");
+    snprintf(url, size, "http://127.0.0.1:%d%s", s->port, path);
+    int rc = th_request_url(url, token, NULL, method, headers, body, body_len, out);
+    free(url);
+    return rc;
 }
 
 int
@@ -812,7 +871,7 @@ th_assert_problem(const struct th_response *r, long status, const char *rule, co
                 continue;
             if (location != NULL) {
                 const cJSON *w = cJSON_GetObjectItemCaseSensitive(e, location);
-                if (!cJSON_IsString(w) || strcmp(w->valuestring, where) != 0)
+                if (!cJSON_IsString(w) || (where != NULL && strcmp(w->valuestring, where) != 0))
                     continue;
             }
             found = true;

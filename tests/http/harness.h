@@ -93,6 +93,17 @@ int th_run_group(const char *name, const struct CMUnitTest *tests, size_t n,
  * send (half a request, say); the caller closes it. -1 when it cannot be made. */
 int th_connect(const struct th_server *s);
 
+/* Sends raw on a fresh connection (th_connect) and reads the answer until the server closes
+ * the connection (*closed true) or timeout_ms passes without data; returns the bytes read
+ * (malloc'd, NUL-terminated; the caller frees). Not recorded for the contract check. */
+char *th_raw_exchange(const struct th_server *s, const char *raw, size_t len, int timeout_ms,
+                      bool *closed);
+
+/* A raw answer (th_raw_exchange) as a struct th_response: status, header block, body up to
+ * its first NUL. Fails the test when answer is no HTTP response. Free with th_response_free. */
+struct th_response;
+void th_raw_response(const char *answer, struct th_response *out);
+
 /* True when a line of the server's log contains needle (and also, when not NULL, also);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
 bool th_log_wait(const struct th_server *s, const char *needle, const char *also, int timeout_ms);
@@ -147,7 +158,8 @@ cJSON *th_json(const struct th_response *r);
 void th_response_free(struct th_response *r);
 
 /* Asserts that r is an RFC 9457 problem with this status whose errors[] name rule (and, when
- * where is not NULL, carry a member location == where, e.g. "pointer" = "/Shininess"). */
+ * location is not NULL, carry a member location == where, e.g. "pointer" = "/Shininess"; any
+ * string member location when where is NULL). */
 void th_assert_problem(const struct th_response *r, long status, const char *rule,
                        const char *location, const char *where);
 

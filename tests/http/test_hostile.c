@@ -42,45 +42,6 @@ start(void **state)
     return 0;
 }
 
-/* Sends raw on a fresh connection and reads the answer until the server closes the connection
- * or timeout_ms passes without data; returns the bytes read (malloc'd, NUL-terminated). */
-static char *
-raw_exchange(const char *raw, size_t len, int timeout_ms, bool *closed)
-{
-    int fd = th_connect(&server);
-    assert_true(fd >= 0);
-    size_t off = 0;
-    while (off < len) {
-        ssize_t n = send(fd, raw + off, len - off, MSG_NOSIGNAL);
-        if (n <= 0)
-            break; /* the server may answer and close before it has all of it */
-        off += (size_t)n;
-    }
-    size_t cap = 65536, used = 0;
-    char *out = malloc(cap + 1);
-    assert_non_null(out);
-    *closed = false;
-    for (;;) {
-        struct pollfd p = {.fd = fd, .events = POLLIN};
-        if (poll(&p, 1, timeout_ms) <= 0)
-            break;
-        ssize_t n = recv(fd, out + used, cap - used, 0);
-        if (n <= 0) {
-            *closed = true;
-            break;
-        }
-        used += (size_t)n;
-        if (used == cap) {
-            cap *= 2;
-            out = realloc(out, cap + 1);
-            assert_non_null(out);
-        }
-    }
-    out[used] = '\0';
-    close(fd);
-    return out;
-}
-
 static void
 assert_serving(void)
 {
@@ -107,7 +68,7 @@ test_query_flood(void **state)
     long rss_before = 0;
     for (int i = 0; i < 500; i++) {
         bool closed;
-        char *answer = raw_exchange(raw, len, 5000, &closed);
+        char *answer = th_raw_exchange(&server, raw, len, 5000, &closed);
         if (strncmp(answer, "HTTP/1.1 414", 12) != 0 ||
             strstr(answer, "application/problem+json") == NULL ||
             strstr(answer, "R-API-URI-LENGTH") == NULL)
@@ -148,7 +109,7 @@ test_strict_framing(void **state)
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         bool closed;
-        char *answer = raw_exchange(cases[i].raw, strlen(cases[i].raw), 5000, &closed);
+        char *answer = th_raw_exchange(&server, cases[i].raw, strlen(cases[i].raw), 5000, &closed);
         char want[96];
         snprintf(want, sizeof want, "\"header\":\"%s\",\"rule\":\"R-API-FRAMING\"",
                  cases[i].header);
@@ -162,12 +123,12 @@ test_strict_framing(void **state)
     bool closed;
     static const char plus[] =
         "POST /v1/projects HTTP/1.1\r\nHost: x\r\nContent-Length: +5\r\n\r\nhello";
-    char *answer = raw_exchange(plus, sizeof plus - 1, 5000, &closed);
+    char *answer = th_raw_exchange(&server, plus, sizeof plus - 1, 5000, &closed);
     assert_true(strncmp(answer, "HTTP/1.1 400", 12) == 0);
     free(answer);
     /* HTTP/1.0 needs no Host */
     static const char v10[] = "GET /healthz HTTP/1.0\r\n\r\n";
-    answer = raw_exchange(v10, sizeof v10 - 1, 5000, &closed);
+    answer = th_raw_exchange(&server, v10, sizeof v10 - 1, 5000, &closed);
     assert_true(strncmp(answer, "HTTP/1.1 200", 12) == 0 ||
                 strncmp(answer, "HTTP/1.0 200", 12) == 0);
     free(answer);
@@ -217,7 +178,7 @@ test_refused_from_headers(void **state)
             strstr(cases[i].type, "image") || strcmp(cases[i].status, "413") == 0 ? "400000000"
                                                                                   : "1000000");
         bool closed;
-        char *answer = raw_exchange(head, (size_t)n, 10000, &closed);
+        char *answer = th_raw_exchange(&server, head, (size_t)n, 10000, &closed);
         char status[16], rule[64];
         snprintf(status, sizeof status, "HTTP/1.1 %s", cases[i].status);
         snprintf(rule, sizeof rule, "\"rule\":\"%s\"", cases[i].rule ? cases[i].rule : "");
