@@ -228,4 +228,114 @@ du_assert_error(const struct th_response *r, long status, const char *rule, cons
         fail_msg("no error %s at '%s' in %s", rule, entry ? entry : "*", r->body);
 }
 
+/* Hostile data-set archives, each refused from the archive's headers with its rule: links,
+ * paths out of the archive, device entries, duplicate names, too many entries (built against
+ * --max-archive-entries 50), too many bytes (--max-archive-bytes 30000000: 413), a
+ * compression bomb, no or two index files, something that is no archive. Shared by
+ * test_dataset_hostile.c and the bad-input suite (test_badinput.c). */
+enum du_hostile_build {
+    DU_H_SYMLINK,
+    DU_H_DOTDOT,
+    DU_H_ABSOLUTE,
+    DU_H_HARDLINK,
+    DU_H_FIFO,
+    DU_H_DUPLICATE,
+    DU_H_ENTRIES,
+    DU_H_BYTES,
+    DU_H_BOMB,
+    DU_H_TWO_INDEXES,
+    DU_H_NO_INDEX,
+    DU_H_NOT_ARCHIVE,
+};
+
+struct du_hostile {
+    const char *what;
+    enum du_hostile_build build;
+    long status;
+    const char *rule;
+    const char *entry; /* NULL: any */
+};
+
+static const struct du_hostile du_hostile_cases[] = {
+    {"symbolic link", DU_H_SYMLINK, 422, "R-API-ARCHIVE-LINK", "T0.tex/diffuse_low.jpg"},
+    {"../ path", DU_H_DOTDOT, 422, "R-API-ARCHIVE-PATH", NULL},
+    {"absolute path", DU_H_ABSOLUTE, 422, "R-API-ARCHIVE-PATH", NULL},
+    {"hard link", DU_H_HARDLINK, 422, "R-API-ARCHIVE-LINK", "T0.tex/diffuse_low.jpg"},
+    {"fifo", DU_H_FIFO, 422, "R-API-ARCHIVE-TYPE", "T0.tex/diffuse_high.jpg"},
+    {"names equal but for case", DU_H_DUPLICATE, 422, "R-API-ARCHIVE-DUPLICATE", NULL},
+    {"more entries than --max-archive-entries", DU_H_ENTRIES, 422, "R-API-ARCHIVE-ENTRIES", NULL},
+    {"more bytes than --max-archive-bytes", DU_H_BYTES, 413, "R-API-ARCHIVE-BYTES", NULL},
+    {"compression bomb", DU_H_BOMB, 422, "R-API-ARCHIVE-RATIO", NULL},
+    {"two index files", DU_H_TWO_INDEXES, 422, "R-API-ARCHIVE-INDEX", NULL},
+    {"no index file", DU_H_NO_INDEX, 422, "R-API-ARCHIVE-INDEX", NULL},
+    {"not an archive", DU_H_NOT_ARCHIVE, 422, "R-API-ARCHIVE-FORMAT", NULL},
+};
+#define DU_N_HOSTILE (sizeof du_hostile_cases / sizeof du_hostile_cases[0])
+
+/* The archive of case b into *out (gen_buf_free). */
+static inline void
+du_hostile_build(enum du_hostile_build b, struct gen_buf *out)
+{
+    if (b == DU_H_NOT_ARCHIVE) {
+        static const char text[] = "this is a plain text file, not a zip or a tar\n";
+        out->data = malloc(sizeof text);
+        memcpy(out->data, text, sizeof text);
+        out->len = sizeof text - 1;
+        out->cap = 0;
+        return;
+    }
+    struct du_archive z;
+    /* zip has no hard links, fifos or devices: those go in a tar, as does the 31 MB of zeros
+     * (stored, so that it is too many bytes, not a bomb) */
+    du_open(&z, b == DU_H_BYTES || b == DU_H_FIFO || b == DU_H_HARDLINK ? DU_TAR : DU_ZIP);
+    char *index = du_index(1, NULL);
+    if (b != DU_H_NO_INDEX)
+        du_text(&z, "index.json", index);
+    if (b == DU_H_TWO_INDEXES)
+        du_text(&z, "other.json", index);
+    free(index);
+    struct gen_buf jpg;
+    du_jpeg(&jpg, 64, 64, 0);
+    du_file(&z, "T0.tex/diffuse_std.jpg", jpg.data, jpg.len);
+    gen_buf_free(&jpg);
+    switch (b) {
+    case DU_H_SYMLINK:
+        du_entry(&z, "T0.tex/diffuse_low.jpg", DU_SYMLINK, NULL, 0, "/etc/passwd");
+        break;
+    case DU_H_DOTDOT:
+        du_text(&z, "../evil_dataset_entry.jpg", "x");
+        break;
+    case DU_H_ABSOLUTE:
+        du_text(&z, "/tmp/evil_dataset_entry.jpg", "x");
+        break;
+    case DU_H_HARDLINK:
+        du_entry(&z, "T0.tex/diffuse_low.jpg", DU_HARDLINK, NULL, 0, "T0.tex/diffuse_std.jpg");
+        break;
+    case DU_H_FIFO:
+        du_entry(&z, "T0.tex/diffuse_high.jpg", DU_FIFO, NULL, 0, NULL);
+        break;
+    case DU_H_DUPLICATE:
+        du_text(&z, "t0.TEX/Diffuse_Std.jpg", "x");
+        break;
+    case DU_H_ENTRIES:
+        for (int i = 0; i < 60; i++) {
+            char name[64];
+            snprintf(name, sizeof name, "extra/file%d.txt", i);
+            du_text(&z, name, "x");
+        }
+        break;
+    case DU_H_BYTES:
+    case DU_H_BOMB: {
+        size_t n = b == DU_H_BYTES ? 31000000 : 25000000;
+        char *zeros = calloc(1, n);
+        du_file(&z, "T0.tex/diffuse_high.jpg", zeros, n);
+        free(zeros);
+        break;
+    }
+    default:
+        break;
+    }
+    du_close(&z, out);
+}
+
 #endif

@@ -53,120 +53,17 @@ blobs(void)
     return blob_files;
 }
 
-enum build {
-    B_SYMLINK,
-    B_DOTDOT,
-    B_ABSOLUTE,
-    B_HARDLINK,
-    B_FIFO,
-    B_DUPLICATE,
-    B_ENTRIES,
-    B_BYTES,
-    B_BOMB,
-    B_TWO_INDEXES,
-    B_NO_INDEX,
-    B_NOT_ARCHIVE,
-};
-
-struct hostile {
-    const char *what;
-    enum build build;
-    long status;
-    const char *rule;
-    const char *entry; /* NULL: any */
-};
-
-static const struct hostile cases[] = {
-    {"symbolic link", B_SYMLINK, 422, "R-API-ARCHIVE-LINK", "T0.tex/diffuse_low.jpg"},
-    {"../ path", B_DOTDOT, 422, "R-API-ARCHIVE-PATH", NULL},
-    {"absolute path", B_ABSOLUTE, 422, "R-API-ARCHIVE-PATH", NULL},
-    {"hard link", B_HARDLINK, 422, "R-API-ARCHIVE-LINK", "T0.tex/diffuse_low.jpg"},
-    {"fifo", B_FIFO, 422, "R-API-ARCHIVE-TYPE", "T0.tex/diffuse_high.jpg"},
-    {"names equal but for case", B_DUPLICATE, 422, "R-API-ARCHIVE-DUPLICATE", NULL},
-    {"more entries than --max-archive-entries", B_ENTRIES, 422, "R-API-ARCHIVE-ENTRIES", NULL},
-    {"more bytes than --max-archive-bytes", B_BYTES, 413, "R-API-ARCHIVE-BYTES", NULL},
-    {"compression bomb", B_BOMB, 422, "R-API-ARCHIVE-RATIO", NULL},
-    {"two index files", B_TWO_INDEXES, 422, "R-API-ARCHIVE-INDEX", NULL},
-    {"no index file", B_NO_INDEX, 422, "R-API-ARCHIVE-INDEX", NULL},
-    {"not an archive", B_NOT_ARCHIVE, 422, "R-API-ARCHIVE-FORMAT", NULL},
-};
-
-static void
-build(enum build b, struct gen_buf *out)
-{
-    if (b == B_NOT_ARCHIVE) {
-        static const char text[] = "this is a plain text file, not a zip or a tar\n";
-        out->data = malloc(sizeof text);
-        memcpy(out->data, text, sizeof text);
-        out->len = sizeof text - 1;
-        out->cap = 0;
-        return;
-    }
-    struct du_archive z;
-    /* zip has no hard links, fifos or devices: those go in a tar, as does the 31 MB of zeros
-     * (stored, so that it is too many bytes, not a bomb) */
-    du_open(&z, b == B_BYTES || b == B_FIFO || b == B_HARDLINK ? DU_TAR : DU_ZIP);
-    char *index = du_index(1, NULL);
-    if (b != B_NO_INDEX)
-        du_text(&z, "index.json", index);
-    if (b == B_TWO_INDEXES)
-        du_text(&z, "other.json", index);
-    free(index);
-    struct gen_buf jpg;
-    du_jpeg(&jpg, 64, 64, 0);
-    du_file(&z, "T0.tex/diffuse_std.jpg", jpg.data, jpg.len);
-    gen_buf_free(&jpg);
-    switch (b) {
-    case B_SYMLINK:
-        du_entry(&z, "T0.tex/diffuse_low.jpg", DU_SYMLINK, NULL, 0, "/etc/passwd");
-        break;
-    case B_DOTDOT:
-        du_text(&z, "../evil_dataset_entry.jpg", "x");
-        break;
-    case B_ABSOLUTE:
-        du_text(&z, "/tmp/evil_dataset_entry.jpg", "x");
-        break;
-    case B_HARDLINK:
-        du_entry(&z, "T0.tex/diffuse_low.jpg", DU_HARDLINK, NULL, 0, "T0.tex/diffuse_std.jpg");
-        break;
-    case B_FIFO:
-        du_entry(&z, "T0.tex/diffuse_high.jpg", DU_FIFO, NULL, 0, NULL);
-        break;
-    case B_DUPLICATE:
-        du_text(&z, "t0.TEX/Diffuse_Std.jpg", "x");
-        break;
-    case B_ENTRIES:
-        for (int i = 0; i < 60; i++) {
-            char name[64];
-            snprintf(name, sizeof name, "extra/file%d.txt", i);
-            du_text(&z, name, "x");
-        }
-        break;
-    case B_BYTES:
-    case B_BOMB: {
-        size_t n = b == B_BYTES ? 31000000 : 25000000;
-        char *zeros = calloc(1, n);
-        du_file(&z, "T0.tex/diffuse_high.jpg", zeros, n);
-        free(zeros);
-        break;
-    }
-    default:
-        break;
-    }
-    du_close(&z, out);
-}
-
 static void
 test_hostile_archives(void **state)
 {
     (void)state;
     char *before = du_snapshot(&server, "h");
     size_t blobs_before = blobs();
-    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        const struct hostile *c = &cases[i];
+    for (size_t i = 0; i < DU_N_HOSTILE; i++) {
+        const struct du_hostile *c = &du_hostile_cases[i];
         print_message("%s\n", c->what);
         struct gen_buf b;
-        build(c->build, &b);
+        du_hostile_build(c->build, &b);
         struct th_response r;
         du_put(&server, "h", "", &b, &r);
         du_assert_error(&r, c->status, c->rule, c->entry);
