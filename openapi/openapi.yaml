@@ -54,6 +54,7 @@ info:
     | R-API-PATH | 400 | the path contains `%00`, which would cut a name at the NUL |
     | R-API-FRAMING | 400 | the message framing is ambiguous and the connection is closed: `Content-Length` with `Transfer-Encoding`, differing `Content-Length`s, a `Transfer-Encoding` other than one `chunked`, HTTP/1.1 without `Host` or with two, two `Authorization` headers |
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
+    | R-API-HEADER-SIZE | 431 | a header field (name and value) is longer than 8192 bytes, or the head's fields add up to more than 32768; the error names the longest field and the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
     | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a search filter of `GET /v1/materials` outside its values (the error names it), a `q` that cannot be part of a name, any argument with `%00` |
@@ -167,6 +168,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -191,6 +196,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -208,6 +217,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1:
@@ -235,6 +248,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -257,6 +274,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -274,6 +295,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /material-index.schema.json:
@@ -307,6 +332,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -331,6 +360,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -348,6 +381,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /metrics:
@@ -419,6 +456,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -446,6 +487,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -463,6 +508,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /openapi.yaml:
@@ -491,6 +540,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -515,6 +568,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -532,6 +589,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/materials:
@@ -604,6 +665,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -648,6 +713,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -665,6 +734,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects:
@@ -695,6 +768,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -741,6 +818,10 @@ paths:
           $ref: '#/components/responses/NameTaken'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -772,6 +853,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -789,6 +874,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}:
@@ -830,6 +919,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     patch:
@@ -878,6 +971,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -912,6 +1009,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -949,6 +1050,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -966,6 +1071,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/index:
@@ -1016,6 +1125,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1089,6 +1202,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1131,6 +1248,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1148,6 +1269,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/dataset:
@@ -1208,6 +1333,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1303,6 +1432,10 @@ paths:
           $ref: '#/components/responses/NameTaken'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1356,6 +1489,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/changes:
@@ -1421,6 +1558,10 @@ paths:
           $ref: '#/components/responses/SinceGone'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -1455,6 +1596,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1472,6 +1617,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens:
@@ -1504,6 +1653,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -1549,6 +1702,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1582,6 +1739,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1599,6 +1760,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens/{id}:
@@ -1632,6 +1797,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     delete:
@@ -1656,6 +1825,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -1685,6 +1858,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1702,6 +1879,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials:
@@ -1741,6 +1922,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -1773,6 +1958,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1790,6 +1979,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}:
@@ -1839,6 +2032,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1887,6 +2084,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1926,6 +2127,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1962,6 +2167,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -1999,6 +2208,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2016,6 +2229,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}/resolved:
@@ -2076,6 +2293,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}/gltf:
@@ -2155,6 +2374,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '500':
           $ref: '#/components/responses/ServerError'
         '503':
@@ -2211,6 +2432,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '500':
           $ref: '#/components/responses/ServerError'
         '503':
@@ -2252,6 +2475,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2284,6 +2511,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2301,6 +2532,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/metamaterials/{name}:
@@ -2343,6 +2578,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -2391,6 +2630,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2430,6 +2673,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2466,6 +2713,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -2502,6 +2753,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2519,6 +2774,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings:
@@ -2558,6 +2817,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2590,6 +2853,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2607,6 +2874,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings/{name}:
@@ -2649,6 +2920,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -2694,6 +2969,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2733,6 +3012,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2769,6 +3052,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -2805,6 +3092,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2822,6 +3113,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures:
@@ -2861,6 +3156,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2893,6 +3192,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2910,6 +3213,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}:
@@ -2952,6 +3259,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -2996,6 +3307,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3035,6 +3350,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3071,6 +3390,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -3107,6 +3430,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -3124,6 +3451,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images:
@@ -3160,6 +3491,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -3188,6 +3523,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -3205,6 +3544,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images/{file}:
@@ -3277,6 +3620,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '416':
           $ref: '#/components/responses/RangeNotSatisfiable'
         '422':
@@ -3354,6 +3701,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3391,6 +3742,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '422':
           $ref: '#/components/responses/Invalid'
         '503':
@@ -3432,6 +3787,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '416':
           $ref: '#/components/responses/HeadProblem'
         '422':
@@ -3453,6 +3812,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
 components:
@@ -5210,6 +5573,19 @@ components:
             $ref: '#/components/schemas/Problem'
     ServerError:
       description: The server's own fault (a stored image it cannot read, say); nothing changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    HeaderTooLarge:
+      description: |
+        A header field is longer than 8192 bytes, or the fields of the head add up to more
+        than 32768 (R-API-HEADER-SIZE, naming the longest field); the connection is closed.
+        A head larger than the connection's memory (`--connection-memory`) is refused by the
+        HTTP library itself, with 431 and a body that is no problem.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'

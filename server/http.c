@@ -27,6 +27,11 @@
  * fills the connection's memory pool makes the library drop the request without an answer. */
 #define TARGET_MAX 8192
 #define QUERY_ARGS_MAX 64
+/* A header field longer than this (name and value), or a head whose fields add up to more, is
+ * answered 431: no client of idmatd needs more, and a head that fills the connection's memory
+ * pool gets libmicrohttpd's own answer (an HTML 431), not a problem. */
+#define HEADER_FIELD_MAX 8192
+#define HEADER_TOTAL_MAX 32768
 
 /* The slow-client guard: every open connection is listed with what it has done, so that a
  * watchdog thread can close those that take too long over their request head or send their
@@ -708,6 +713,9 @@ struct framing {
     unsigned content_length, transfer_encoding, authorization, host;
     const char *cl_first;
     bool cl_differ, cl_malformed, te_not_chunked;
+    size_t head_bytes;   /* of every field, as "name: value\r\n" */
+    const char *largest; /* the name of the longest field */
+    size_t largest_len;
 };
 
 static enum MHD_Result
@@ -715,6 +723,12 @@ framing_header(void *cls, enum MHD_ValueKind kind, const char *key, const char *
 {
     struct framing *f = cls;
     value = value ? value : "";
+    size_t len = strlen(key) + strlen(value) + 4;
+    f->head_bytes += len;
+    if (len > f->largest_len) {
+        f->largest = key;
+        f->largest_len = len;
+    }
     if (strcasecmp(key, "Content-Length") == 0) {
         if (f->content_length++ == 0)
             f->cl_first = value;
@@ -737,10 +751,12 @@ framing_header(void *cls, enum MHD_ValueKind kind, const char *key, const char *
  * behind a proxy that frames otherwise) is refused, and the connection closed; libmicrohttpd
  * 0.9.75 accepts all of these. Returns the header at fault and a reason, or NULL. */
 static const char *
-framing_fault(struct MHD_Connection *conn, const char *version, const char **why)
+framing_fault(struct MHD_Connection *conn, const char *version, const char **why,
+              struct framing *seen)
 {
     struct framing f = {0};
     MHD_get_connection_values(conn, MHD_HEADER_KIND, framing_header, &f);
+    *seen = f;
     if (f.content_length && f.transfer_encoding) {
         *why = "Content-Length and Transfer-Encoding must not both be sent";
         return "Transfer-Encoding";
@@ -792,7 +808,8 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     bool has_body = declared > 0 || te != NULL;
     guard_touch(http, r->conn_state, 0, has_body ? now_ms() : 0); /* the head is in */
 
-    const char *why = NULL, *fault = framing_fault(conn, version, &why);
+    struct framing head;
+    const char *why = NULL, *fault = framing_fault(conn, version, &why, &head);
     if (fault != NULL) {
         api_problem_at(&r->early, 400, "R-API-FRAMING", "header", fault, why);
         api_header_add(&r->early, "Connection", "close");
@@ -804,6 +821,17 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
                  "the request target is longer than %d bytes or has more than %d query arguments",
                  TARGET_MAX, QUERY_ARGS_MAX);
         api_problem_at(&r->early, 414, "R-API-URI-LENGTH", "path", "", detail);
+        api_header_add(&r->early, "Connection", "close");
+        return answer_early(r, conn, true);
+    }
+    if (head.largest_len > HEADER_FIELD_MAX || head.head_bytes > HEADER_TOTAL_MAX) {
+        char detail[200];
+        snprintf(detail, sizeof detail,
+                 "the request head is %zu bytes and its longest field, %s, %zu: the limits are "
+                 "%d bytes in all and %d for one field",
+                 head.head_bytes, head.largest, head.largest_len, HEADER_TOTAL_MAX,
+                 HEADER_FIELD_MAX);
+        api_problem_at(&r->early, 431, "R-API-HEADER-SIZE", "header", head.largest, detail);
         api_header_add(&r->early, "Connection", "close");
         return answer_early(r, conn, true);
     }
