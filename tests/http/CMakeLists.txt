@@ -212,3 +212,14 @@ foreach(t dataset dataset_hostile dataset_crash)
 endforeach()
 set_tests_properties(test_http_dataset_hostile PROPERTIES LABELS "http;hostile")
 set_tests_properties(test_http_dataset_crash PROPERTIES LABELS "http;fault")
+
+# The bad-input suite (point 2 of the reliability issue): every route of api/routes.c times
+# every hostile input that applies (label hostile); the route table is read with api_routes()
+# so that a new route without a row fails. Image bombs from gen.c, hostile archives from
+# dataset_util.h.
+idmat_http_test(test_http_badinput SOURCES test_badinput.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS hostile)
+target_include_directories(test_http_badinput PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_badinput PRIVATE idmat_api idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP)
+target_compile_options(test_http_badinput PRIVATE -Wno-missing-field-initializers)
