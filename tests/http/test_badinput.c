@@ -53,10 +53,10 @@ static const char *const server_args[] = {"--max-json-bytes",
  * and a 31 MB archive (streamed to a file); the design's goal is 8 x a body plus a constant.
  * Under AddressSanitizer freed memory waits in its quarantine and every byte has a shadow. */
 #if defined(__SANITIZE_ADDRESS__)
-#define MAX_HWM_KIB (1024L * 1024)
+#define MAX_HWM_KIB (512L * 1024)
 #elif defined(__has_feature)
 #if __has_feature(address_sanitizer)
-#define MAX_HWM_KIB (1024L * 1024)
+#define MAX_HWM_KIB (512L * 1024)
 #endif
 #endif
 #ifndef MAX_HWM_KIB
@@ -83,6 +83,14 @@ struct big_string {
     const char *pointer;
 };
 
+/* A header of the route's own with a value that cannot be met, and the answer. */
+struct bad_header {
+    const char *header; /* "Range: ..." */
+    long status;
+    const char *rule;
+    const char *name; /* the header the problem names */
+};
+
 enum stream { S_NONE, S_IMAGE, S_ARCHIVE };
 
 struct route_row {
@@ -93,15 +101,20 @@ struct route_row {
      * then by invalid UTF-8): where a PUT would create it, 422; elsewhere 404. */
     long name_status;
     const char *name_rule;
-    struct bad_query query; /* .query NULL: the route takes no query of its own */
-    struct big_string big;  /* JSON routes */
-    enum stream stream;     /* streamed-body routes */
+    struct bad_query query;   /* .query NULL: the route takes no query of its own */
+    struct big_string big;    /* JSON routes */
+    enum stream stream;       /* streamed-body routes */
+    struct bad_header header; /* .header NULL: none */
 };
 
 #define NAME404 404, "R-NAME-1"
 #define NAME422 422, "R-NAME-1"
 #define NOTFOUND 404, "R-API-NOT-FOUND"
 #define NOPARAM 0, NULL
+#define IF_MATCH_BAD                                                                               \
+    {                                                                                              \
+        "If-Match: \"%FF\", W/\"\", garbage", 412, "R-API-PRECONDITION", "If-Match"                \
+    }
 #define LIMIT_NAN                                                                                  \
     {                                                                                              \
         "limit=NaN", 400, "R-API-QUERY", "limit"                                                   \
@@ -120,10 +133,11 @@ struct route_row {
     {"GET", "/v1/projects/{project}/" kind, PROJ "/" kind, NAME404, CURSOR_BAD},                   \
     {"GET", "/v1/projects/{project}/" kind "/{name}", PROJ "/" kind "/" name, NAME404},            \
     {"PUT", "/v1/projects/{project}/" kind "/{name}", PROJ "/" kind "/" name, NAME422,             \
-     .big = ENTITY_BIG},                                                                            \
+     .big = ENTITY_BIG, .header = IF_MATCH_BAD},                                                    \
     {"PATCH", "/v1/projects/{project}/" kind "/{name}", PROJ "/" kind "/" name, NAME404,           \
-     .big = ENTITY_BIG},                                                                            \
-    {"DELETE", "/v1/projects/{project}/" kind "/{name}", PROJ "/" kind "/" name, NAME404}
+     .big = ENTITY_BIG, .header = IF_MATCH_BAD},                                                    \
+    {"DELETE", "/v1/projects/{project}/" kind "/{name}", PROJ "/" kind "/" name, NAME404,          \
+     .header = IF_MATCH_BAD}
 
 static const struct route_row rows[] = {
     {"GET", "/healthz", "/healthz", NOPARAM},
@@ -160,7 +174,8 @@ static const struct route_row rows[] = {
      NAME404},
     {"GET", "/v1/projects/{project}/textures/{name}/images/{file}",
      PROJ "/textures/Grain/images/diffuse_std.png", 404, "R-TEX-5",
-     {"v=%FF", 404, "R-API-VERSION", "v"}},
+     {"v=%FF", 404, "R-API-VERSION", "v"},
+     .header = {"Range: bytes=99999999999999999999-", 416, "R-API-RANGE", "Range"}},
     {"PUT", "/v1/projects/{project}/textures/{name}/images/{file}",
      PROJ "/textures/Grain/images/diffuse_std.png", 422, "R-TEX-5", .stream = S_IMAGE},
     {"DELETE", "/v1/projects/{project}/textures/{name}/images/{file}",
@@ -224,12 +239,13 @@ ask(const char *what, const char *method, const char *path, const char *const *h
 }
 
 /* A request written to the socket as it is (what libcurl would not send: a head declaring a
- * body that never comes); the answer up to the server's close, or 60 s, parsed into *r. */
+ * body that never comes); the answer up to the server's close, or 60 s (600 under a daemon
+ * wrapper, as the harness's own requests), parsed into *r. */
 static void
 ask_raw(const char *what, const char *raw, size_t len, struct th_response *r)
 {
     bool closed;
-    char *answer = th_raw_exchange(&server, raw, len, 60000, &closed);
+    char *answer = th_raw_exchange(&server, raw, len, th_wrapped() ? 600000 : 60000, &closed);
     if (strncmp(answer, "HTTP/1.", 7) != 0)
         fail_msg("%s: no HTTP answer within the client's timeout: %.200s", what, answer);
     th_raw_response(answer, r);
@@ -377,6 +393,20 @@ target_faults(const struct route_row *row)
         th_response_free(&r);
         free(path);
     }
+}
+
+/* A header value of the route's own that cannot be met (the request otherwise a good one). */
+static void
+header_fault(const struct route_row *row)
+{
+    char what[256];
+    struct th_response r;
+    const char *h[] = {row->header.header, "Content-Type: application/json", NULL};
+    bool body = strcmp(row->method, "PUT") == 0 || strcmp(row->method, "PATCH") == 0;
+    snprintf(what, sizeof what, "%s %s: %s", row->method, row->pattern, row->header.header);
+    ask(what, row->method, row->path, h, body ? "{}" : NULL, body ? 2 : 0, &r);
+    expect(what, &r, row->header.status, row->header.rule, "header", row->header.name);
+    th_response_free(&r);
 }
 
 /* A body where the route takes none: refused from Content-Length. */
@@ -662,6 +692,8 @@ test_every_route_refuses_bad_input(void **state)
         const struct api_route *route = route_of(row);
         print_message("%s %s\n", row->method, row->pattern);
         target_faults(row);
+        if (row->header.header != NULL)
+            header_fault(row);
         if (route->body == API_BODY_NONE)
             no_body_faults(row);
         else if (route->body == API_BODY_JSON)
@@ -679,7 +711,9 @@ test_every_route_refuses_bad_input(void **state)
     long hwm = th_proc_kb(server.pid, "VmHWM");
     print_message("peak RSS of the daemon after the table: %ld KiB (bound %ld KiB)\n", hwm,
                   MAX_HWM_KIB);
-    if (hwm > MAX_HWM_KIB)
+    if (th_wrapped()) /* valgrind's, not idmatd's */
+        print_message("(not checked: the daemon runs under $IDMAT_DAEMON_WRAPPER)\n");
+    else if (hwm > MAX_HWM_KIB)
         fail_msg("the daemon's peak RSS reached %ld KiB, over the bound of %ld KiB", hwm,
                  MAX_HWM_KIB);
 }
