@@ -5,6 +5,7 @@
 
 #include <stdio.h>
 #include <string.h>
+#include <strings.h>
 
 void
 api_handle(struct api_request *req, struct api_response *res)
@@ -57,15 +58,28 @@ refused_from_headers(struct api_request *req, struct api_response *res)
         if (!ok)
             return true;
     }
+    const char *cl = api_header(req, "Content-Length");
+    const char *te = api_header(req, "Transfer-Encoding");
+    bool has_body = (cl != NULL && strspn(cl, "0") != strlen(cl)) || te != NULL;
     if (req->route->body == API_BODY_JSON) {
-        const char *cl = api_header(req, "Content-Length");
-        const char *te = api_header(req, "Transfer-Encoding");
         const char *ct = api_header(req, "Content-Type");
-        if (((cl != NULL && strspn(cl, "0") != strlen(cl)) || te != NULL) &&
-            !api_json_media_type(ct)) {
+        if (has_body && !api_json_media_type(ct)) {
             api_not_json(res, ct);
             return true;
         }
+    }
+    /* No body is decoded: one in a content coding would be stored, or refused, as its
+     * compressed bytes (RFC 9110 8.4.1 lets an origin server answer 415). */
+    const char *ce = api_header(req, "Content-Encoding");
+    if (req->route->body != API_BODY_NONE && has_body && ce != NULL &&
+        strcasecmp(ce, "identity") != 0) {
+        char detail[200];
+        snprintf(detail, sizeof detail,
+                 "the body must be sent as it is, not in a content coding (%.80s): leave out "
+                 "Content-Encoding",
+                 ce);
+        api_problem_at(res, 415, "R-API-MEDIA-TYPE", "header", "Content-Encoding", detail);
+        return true;
     }
     return false;
 }

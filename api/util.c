@@ -37,11 +37,22 @@ api_json_media_type(const char *ct)
     size_t len = strcspn(ct, ";");
     while (len > 0 && ct[len - 1] == ' ')
         len--;
-    if (len == 16 && strncasecmp(ct, "application/json", 16) == 0)
-        return true;
-    /* application/merge-patch+json and other +json types */
-    return len > 17 && strncasecmp(ct, "application/", 12) == 0 &&
-           strncasecmp(ct + len - 5, "+json", 5) == 0;
+    /* application/json, application/merge-patch+json and other +json types */
+    bool json = (len == 16 && strncasecmp(ct, "application/json", 16) == 0) ||
+                (len > 17 && strncasecmp(ct, "application/", 12) == 0 &&
+                 strncasecmp(ct + len - 5, "+json", 5) == 0);
+    /* JSON is UTF-8 (RFC 8259 8.1): a body declared in another charset would be read wrong */
+    for (const char *p = strchr(ct, ';'); json && p != NULL; p = strchr(p + 1, ';')) {
+        const char *name = p + 1 + strspn(p + 1, " \t");
+        if (strncasecmp(name, "charset", 7) != 0)
+            continue;
+        const char *v = name + 7 + strspn(name + 7, " \t");
+        if (*v++ != '=')
+            continue;
+        v += *v == '"';
+        json = strncasecmp(v, "utf-8", 5) == 0 && strchr("\"; \t", v[5]) != NULL;
+    }
+    return json;
 }
 
 /* Answers the reader's fault: 400 for what is not JSON text (syntax, UTF-8), 422 for JSON this

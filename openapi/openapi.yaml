@@ -56,7 +56,7 @@ info:
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
     | R-API-HEADER-SIZE | 431 | a header field (name and value) is longer than 8192 bytes, or the head's fields add up to more than 32768; the error names the longest field and the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
-    | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
+    | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type, or names a `charset` other than `utf-8` (JSON is UTF-8). Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'`. On every route that takes a body, a `Content-Encoding` other than `identity` (no body is decoded; the error names `Content-Encoding`) |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a search filter of `GET /v1/materials` outside its values (the error names it), a `q` that cannot be part of a name, any argument with `%00` |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
     | R-API-SINCE | 410 | `GET …/changes?since=` names a revision that can no longer be answered completely: deletions after it were pruned (`--tombstone-days`), or it is beyond the project's revision (the project was deleted and made again). Reload the index |

@@ -422,6 +422,20 @@ no_body_faults(const struct route_row *row)
     th_response_free(&r);
 }
 
+/* A body in a content coding, which no route decodes: refused from the header. */
+static void
+encoded_body_fault(const struct route_row *row, const char *type, const char *body, size_t len)
+{
+    char what[256], ct[128];
+    struct th_response r;
+    snprintf(ct, sizeof ct, "Content-Type: %s", type);
+    const char *h[] = {ct, "Content-Encoding: gzip", NULL};
+    snprintf(what, sizeof what, "%s %s: Content-Encoding: gzip", row->method, row->pattern);
+    ask(what, row->method, row->path, h, body, len, &r);
+    expect(what, &r, 415, "R-API-MEDIA-TYPE", "header", "Content-Encoding");
+    th_response_free(&r);
+}
+
 /* A body larger than the route's limit, declared in the head and never sent. */
 static void
 over_limit_fault(const struct route_row *row, const char *type)
@@ -512,9 +526,12 @@ json_body_faults(const struct route_row *row)
     free(body);
 
     /* content types that are not JSON */
-    static const char *const types[] = {
-        "Content-Type: text/html", "Content-Type: application/x-www-form-urlencoded",
-        "Content-Type: multipart/form-data; boundary=x", "Content-Type: application/jsonx", NULL};
+    static const char *const types[] = {"Content-Type: text/html",
+                                        "Content-Type: application/x-www-form-urlencoded",
+                                        "Content-Type: multipart/form-data; boundary=x",
+                                        "Content-Type: application/jsonx",
+                                        "Content-Type: application/json; charset=iso-8859-1",
+                                        NULL};
     for (size_t i = 0; types[i] != NULL; i++) {
         const char *h[] = {types[i], NULL};
         snprintf(what, sizeof what, "%s %s: %s", row->method, row->pattern, types[i]);
@@ -522,6 +539,7 @@ json_body_faults(const struct route_row *row)
         expect(what, &r, 415, "R-API-MEDIA-TYPE", "header", "Content-Type");
         th_response_free(&r);
     }
+    encoded_body_fault(row, "application/json", "{}", 2);
     over_limit_fault(row, "application/json");
 }
 
@@ -581,6 +599,10 @@ image_faults(const struct route_row *row)
         gen_buf_free(&b);
         free(path);
     }
+    struct gen_buf png;
+    gen_png_extra(64, 64, &(struct gen_png_extra){0}, &png);
+    encoded_body_fault(row, "image/png", (const char *)png.data, png.len);
+    gen_buf_free(&png);
     over_limit_fault(row, "image/png");
 }
 
@@ -605,6 +627,7 @@ archive_faults(const struct route_row *row)
     ask(what, row->method, row->path, json, "{\"Version\":\"1.2\"}", 17, &r);
     expect(what, &r, 422, "R-API-ARCHIVE-FORMAT", NULL, NULL);
     th_response_free(&r);
+    encoded_body_fault(row, "application/zip", "PK\3\4", 4);
     over_limit_fault(row, "application/zip");
 }
 
