@@ -4,6 +4,10 @@ target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
   PkgConfig::CJSON Threads::Threads)
 
+# Seconds an HTTP test program may run; tests/valgrind.sh raises it, since every daemon runs 20
+# to 50 times slower under valgrind.
+set(IDMAT_HTTP_TIMEOUT 300 CACHE STRING "ctest TIMEOUT of each HTTP test program")
+
 # idmat_http_test(NAME SOURCES... [LABELS ...])
 function(idmat_http_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LABELS" ${ARGN})
@@ -14,7 +18,7 @@ function(idmat_http_test name)
   set(labels http ${T_LABELS})
   # Every exchange is recorded into IDMAT_CONTRACT_LOG for contract_responses (tests/CMakeLists.txt),
   # which the fixture runs after the last HTTP test.
-  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT 300
+  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT ${IDMAT_HTTP_TIMEOUT}
     FIXTURES_REQUIRED contract_log
     ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
 endfunction()
@@ -129,6 +133,15 @@ if(IDMAT_SANITIZE)
     EXPECT_FAILURE "ERROR: LeakSanitizer" "-")
   idmat_harness_test(harness_leak_report_only leak-on-exit ENV "LSAN_OPTIONS=exitcode=0"
     EXPECT_FAILURE "reported a sanitizer error" "exited with status")
+else()
+  # The same leak under valgrind, as tests/valgrind.sh runs every daemon
+  # ($IDMAT_DAEMON_WRAPPER): memcheck's exit status fails the program.
+  find_program(IDMAT_VALGRIND valgrind)
+  if(IDMAT_VALGRIND)
+    idmat_harness_test(harness_valgrind_leak leak-on-exit
+      EXPECT_FAILURE "exited with status 99, want 0" "-"
+      ENV "IDMAT_DAEMON_WRAPPER=${IDMAT_VALGRIND} --quiet --leak-check=full --errors-for-leak-kinds=definite,indirect --error-exitcode=99")
+  endif()
 endif()
 
 # README promises about images: If-Range, encoder flags in the ETag, 507 for an upload on a

@@ -36,6 +36,29 @@ idmatd_bin(void)
     return bin;
 }
 
+/* $IDMAT_DAEMON_WRAPPER: a command the daemons are started under ("valgrind --leak-check=full
+ * ..."), split at white space (no quoting); NULL when unset or empty. */
+static const char *
+wrapper(void)
+{
+    const char *w = getenv("IDMAT_DAEMON_WRAPPER");
+    return w != NULL && w[strspn(w, " \t")] != '\0' ? w : NULL;
+}
+
+bool
+th_wrapped(void)
+{
+    return wrapper() != NULL;
+}
+
+/* How much longer everything takes under a wrapper: valgrind runs a program 20 to 50 times
+ * slower. Scales the harness's waits for start-up, shutdown and answers. */
+static int
+slowdown(void)
+{
+    return wrapper() != NULL ? 10 : 1;
+}
+
 static void
 sleep_ms(long ms)
 {
@@ -203,10 +226,10 @@ at_exit(void)
         if (pid <= 0)
             continue;
         kill(pid, SIGTERM);
-        int status = wait_exit(pid, 30000);
+        int status = wait_exit(pid, 30000 * slowdown());
         if (status == -1) {
             kill(pid, SIGKILL);
-            status = wait_exit(pid, 30000);
+            status = wait_exit(pid, 30000 * slowdown());
         }
         judge_exit(pid, status == -2 ? -1 : status);
     }
@@ -253,10 +276,20 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
     unlink(port_file);
     snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
 
-    const char *argv[64] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
-                            port_file,    "--data-dir", s->data_dir, "--threads", "2"};
-    size_t n = 10;
-    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 62; i++)
+    /* the wrapper's words first, then idmatd's */
+    char *words = strdup(wrapper() ? wrapper() : "");
+    if (words == NULL)
+        fail_msg("out of memory");
+    const char *argv[96];
+    size_t n = 0;
+    for (char *save = NULL, *w = strtok_r(words, " \t", &save); w != NULL && n < 32;
+         w = strtok_r(NULL, " \t", &save))
+        argv[n++] = w;
+    const char *own[] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
+                         port_file,    "--data-dir", s->data_dir, "--threads", "2"};
+    for (size_t i = 0; i < sizeof own / sizeof own[0]; i++)
+        argv[n++] = own[i];
+    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 94; i++)
         argv[n++] = extra[i];
     argv[n] = NULL;
 
@@ -269,12 +302,13 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
             dup2(log, STDERR_FILENO);
             dup2(log, STDOUT_FILENO);
         }
-        execv(argv[0], (char *const *)argv);
+        execvp(argv[0], (char *const *)argv);
         _exit(127);
     }
+    free(words);
     s->pid = pid;
     track(s);
-    for (int waited = 0; waited < 10000; waited += 10) {
+    for (int waited = 0; waited < 10000 * slowdown(); waited += 10) {
         FILE *f = fopen(port_file, "r");
         if (f != NULL) {
             int port = 0;
@@ -297,7 +331,7 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
         sleep_ms(10);
     }
     th_dump_log(s);
-    fail_msg("idmatd did not write its port file within 10 s");
+    fail_msg("idmatd did not write its port file within %d s", 10 * slowdown());
 }
 
 void
@@ -327,12 +361,12 @@ th_server_stop(struct th_server *s)
     if (s->pid <= 0)
         return -1;
     kill(s->pid, SIGTERM);
-    int status = th_server_wait(s, 30000);
+    int status = th_server_wait(s, 30000 * slowdown());
     if (s->pid <= 0)
         return status;
     kill(s->pid, SIGKILL);
-    th_server_wait(s, 30000);
-    fail_msg("idmatd did not stop within 30 s of SIGTERM");
+    th_server_wait(s, 30000 * slowdown());
+    fail_msg("idmatd did not stop within %d s of SIGTERM", 30 * slowdown());
     return -1;
 }
 
@@ -343,7 +377,7 @@ th_server_kill(struct th_server *s)
         return -1;
     th_server_expect_exit(s, 128 + SIGKILL);
     kill(s->pid, SIGKILL);
-    return th_server_wait(s, 30000);
+    return th_server_wait(s, 30000 * slowdown());
 }
 
 /* Runs `idmatd ARGS...` to completion with its stdout on out_fd and its stderr on err_fd;
@@ -789,7 +823,7 @@ th_request_url(const char *url, const char *token, const char *cainfo, const cha
     curl_easy_setopt(c, CURLOPT_WRITEDATA, &bb);
     curl_easy_setopt(c, CURLOPT_HEADERFUNCTION, collect_headers);
     curl_easy_setopt(c, CURLOPT_HEADERDATA, &hb);
-    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L);
+    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L * slowdown());
     curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
     if (cainfo != NULL)
         curl_easy_setopt(c, CURLOPT_CAINFO, cainfo);

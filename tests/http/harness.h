@@ -20,6 +20,11 @@
  * judged after the last group. A daemon reaped by the test itself (waitpid) is a failure too:
  * its exit was not checked. Runs of th_run()/th_run_split() are not judged: the test asserts
  * their exit status (a sanitizer report makes it non-zero).
+ *
+ * With $IDMAT_DAEMON_WRAPPER set ("valgrind --leak-check=full --error-exitcode=99 ..."), every
+ * daemon th_server_start() starts runs under that command (split at white space), and the
+ * harness waits ten times longer for it; the wrapper's exit status is judged as the daemon's
+ * (tests/valgrind.sh). th_run() is not wrapped.
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
@@ -42,6 +47,10 @@ struct th_server {
 /* Starts idmatd. data_dir NULL makes a fresh temporary one. extra is a NULL-terminated list of
  * further arguments (may be NULL). Fails the test (cmocka) when the server does not come up. */
 void th_server_start(struct th_server *s, const char *data_dir, const char *const *extra);
+
+/* True when the daemons run under $IDMAT_DAEMON_WRAPPER: their peak RSS is then the wrapper's
+ * (valgrind's shadow memory), no measure of idmatd's. */
+bool th_wrapped(void);
 
 /* Sends SIGTERM and waits; returns the exit status (or 128+signal), which is judged (above). */
 int th_server_stop(struct th_server *s);
