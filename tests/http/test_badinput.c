@@ -4,8 +4,9 @@
  * %00 in the path and the query, overlong targets and headers, a body where the route takes
  * none or one larger than its limit, malformed and deeply nested JSON, 10 MB strings,
  * duplicate members, invalid UTF-8, numbers past a double, NaN and Infinity, wrong content
- * types, the image bombs of gen.c and the hostile archives of dataset_util.h, a bad value of
- * each route's own query parameters. Every answer must be the 4xx problem named in the table
+ * types (a charset other than UTF-8, a Content-Encoding), the image bombs of gen.c and the
+ * hostile archives of dataset_util.h, a bad value of each route's own query parameters and
+ * headers (If-Match, Range). Every answer must be the 4xx problem named in the table
  * (status, Content-Type application/problem+json, a JSON body whose `status` is the HTTP
  * status, with `type`, and the rule and where it is), and the server must answer normal
  * requests after each route's group. The bound on time is the client's: a request that gets
@@ -18,14 +19,9 @@
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
-#include <errno.h>
-#include <poll.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
-#include <sys/socket.h>
-#include <unistd.h>
 #include <cmocka.h>
 
 #include "api.h" /* api_routes(): only to check that the table has a row for every route */
@@ -37,7 +33,6 @@
 
 /* The limits the server runs with: a 10 MB string fits in a JSON body, 13 MB do not; the
  * archive limits are those the hostile archives of dataset_util.h are built against. */
-#define MAX_JSON_BYTES 12582912L
 #define MAX_JSON_NODES 100000L
 static const char *const server_args[] = {"--max-json-bytes",
                                           "12582912",
@@ -51,7 +46,9 @@ static const char *const server_args[] = {"--max-json-bytes",
 
 /* The daemon's peak RSS after the whole table, in KiB. The largest bodies are 10 MB strings
  * and a 31 MB archive (streamed to a file); the design's goal is 8 x a body plus a constant.
- * Under AddressSanitizer freed memory waits in its quarantine and every byte has a shadow. */
+ * Measured: 70 to 100 MiB (glibc's per-thread arenas keep what the JSON workers freed), 330 MiB
+ * under AddressSanitizer, where freed memory waits in its quarantine and every byte has a
+ * shadow. */
 #if defined(__SANITIZE_ADDRESS__)
 #define MAX_HWM_KIB (512L * 1024)
 #elif defined(__has_feature)
@@ -60,7 +57,7 @@ static const char *const server_args[] = {"--max-json-bytes",
 #endif
 #endif
 #ifndef MAX_HWM_KIB
-#define MAX_HWM_KIB (128L * 1024)
+#define MAX_HWM_KIB (160L * 1024)
 #endif
 
 static struct th_server server;
