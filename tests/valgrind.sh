@@ -33,6 +33,12 @@ export IDMAT_DAEMON_WRAPPER="valgrind --quiet --tool=memcheck --leak-check=full
   --error-exitcode=99 --track-fds=no --num-callers=30 --log-file=$LOGS/%p.log"
 IDMAT_DAEMON_WRAPPER=$(echo $IDMAT_DAEMON_WRAPPER) # one line
 
+# libjpeg-turbo's SIMD decoders compute whole vectors from the padding of their buffers, which
+# memcheck follows into the pixels of some widths (a 78 x 64 JPEG: "conditional jump depends
+# on uninitialised value" in imaging/check.c, origin jinit_d_main_controller; upstream
+# libjpeg-turbo issue 619). Its C paths do not: the daemons run with them.
+export JSIMD_FORCENONE=1
+
 if [ $# -eq 0 ]; then
   set -- -L http -LE hostile
 fi

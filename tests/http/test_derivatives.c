@@ -979,7 +979,9 @@ shutdown_case(const char *timeout)
 static void
 test_shutdown_while_parked(void **state)
 {
-    shutdown_case("30");
+    /* time enough for the queued derivative: under valgrind (tests/valgrind.sh) it takes
+     * minutes */
+    shutdown_case(th_wrapped() ? "600" : "30");
     shutdown_case("0");
 }
 
