@@ -54,8 +54,9 @@ info:
     | R-API-PATH | 400 | the path contains `%00`, which would cut a name at the NUL |
     | R-API-FRAMING | 400 | the message framing is ambiguous and the connection is closed: `Content-Length` with `Transfer-Encoding`, differing `Content-Length`s, a `Transfer-Encoding` other than one `chunked`, HTTP/1.1 without `Host` or with two, two `Authorization` headers |
     | R-API-URI-LENGTH | 414 | the request target is longer than 8192 bytes or has more than 64 query arguments; the connection is closed |
+    | R-API-HEADER-SIZE | 431 | a header field (name and value) is longer than 8192 bytes, or the head's fields add up to more than 32768; the error names the longest field and the connection is closed |
     | R-API-NAME-LENGTH | 422 | a name (Name, a reference, a project) is longer than 128 characters |
-    | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type. Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'` |
+    | R-API-MEDIA-TYPE | 415 | the `Content-Type` is not `application/json` or another `+json` type, or names a `charset` other than `utf-8` (JSON is UTF-8). Note that `curl -d` sends `application/x-www-form-urlencoded`: use `curl --json` or `-H 'Content-Type: application/json'`. On every route that takes a body, a `Content-Encoding` other than `identity` (no body is decoded; the error names `Content-Encoding`) |
     | R-API-QUERY | 400 | a query parameter is invalid: `limit` outside 1..1000, a `cursor` this server did not give out, a `since` that is not a whole number of 0 or more, a search filter of `GET /v1/materials` outside its values (the error names it), a `q` that cannot be part of a name, any argument with `%00` |
     | R-API-NOT-FOUND | 404 | no project or entity of that name (and kind) |
     | R-API-SINCE | 410 | `GET …/changes?since=` names a revision that can no longer be answered completely: deletions after it were pruned (`--tombstone-days`), or it is beyond the project's revision (the project was deleted and made again). Reload the index |
@@ -176,6 +177,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -200,6 +205,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -217,6 +226,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1:
@@ -244,6 +257,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -266,6 +283,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -283,6 +304,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /material-index.schema.json:
@@ -316,6 +341,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -340,6 +369,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -357,6 +390,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /metrics:
@@ -468,6 +505,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -495,6 +536,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -512,6 +557,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /openapi.yaml:
@@ -540,6 +589,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -564,6 +617,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -581,6 +638,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/materials:
@@ -653,6 +714,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -697,6 +762,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -714,6 +783,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects:
@@ -744,6 +817,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -790,6 +867,10 @@ paths:
           $ref: '#/components/responses/NameTaken'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -821,6 +902,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -838,6 +923,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}:
@@ -879,6 +968,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     patch:
@@ -927,6 +1020,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -961,6 +1058,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -998,6 +1099,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1015,6 +1120,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/index:
@@ -1065,6 +1174,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1138,6 +1251,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1180,6 +1297,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1197,6 +1318,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/dataset:
@@ -1278,6 +1403,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           description: |
             Every export worker (`--max-exports`) is making another export: refused from the
@@ -1385,6 +1514,10 @@ paths:
           $ref: '#/components/responses/NameTaken'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1438,6 +1571,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/changes:
@@ -1503,6 +1640,10 @@ paths:
           $ref: '#/components/responses/SinceGone'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -1537,6 +1678,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1554,6 +1699,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens:
@@ -1586,6 +1735,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     post:
@@ -1631,6 +1784,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -1664,6 +1821,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1681,6 +1842,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/tokens/{id}:
@@ -1714,6 +1879,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     delete:
@@ -1738,6 +1907,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -1767,6 +1940,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1784,6 +1961,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials:
@@ -1823,6 +2004,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -1855,6 +2040,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -1872,6 +2061,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}:
@@ -1921,6 +2114,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -1969,6 +2166,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2008,6 +2209,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2044,6 +2249,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -2081,6 +2290,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2098,6 +2311,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}/resolved:
@@ -2158,6 +2375,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/materials/{name}/gltf:
@@ -2237,6 +2456,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '500':
           $ref: '#/components/responses/ServerError'
         '503':
@@ -2293,6 +2514,8 @@ paths:
           $ref: '#/components/responses/TooLarge'
         '414':
           $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '500':
           $ref: '#/components/responses/ServerError'
         '503':
@@ -2334,6 +2557,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2366,6 +2593,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2383,6 +2614,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/metamaterials/{name}:
@@ -2425,6 +2660,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -2473,6 +2712,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2512,6 +2755,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2548,6 +2795,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -2584,6 +2835,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2601,6 +2856,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings:
@@ -2640,6 +2899,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2672,6 +2935,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2689,6 +2956,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/mappings/{name}:
@@ -2731,6 +3002,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -2776,6 +3051,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2815,6 +3094,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -2851,6 +3134,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -2887,6 +3174,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2904,6 +3195,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures:
@@ -2943,6 +3238,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -2975,6 +3274,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -2992,6 +3295,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}:
@@ -3034,6 +3341,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     put:
@@ -3078,6 +3389,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3117,6 +3432,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3153,6 +3472,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
         '507':
@@ -3189,6 +3512,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -3206,6 +3533,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images:
@@ -3242,6 +3573,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
     head:
@@ -3270,6 +3605,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '503':
           $ref: '#/components/responses/HeadProblem'
     options:
@@ -3287,6 +3626,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
   /v1/projects/{project}/textures/{name}/images/{file}:
@@ -3359,6 +3702,10 @@ paths:
           $ref: '#/components/responses/MethodNotAllowed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '416':
           $ref: '#/components/responses/RangeNotSatisfiable'
         '422':
@@ -3436,6 +3783,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '415':
           $ref: '#/components/responses/UnsupportedMediaType'
         '422':
@@ -3473,6 +3824,10 @@ paths:
           $ref: '#/components/responses/PreconditionFailed'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '422':
           $ref: '#/components/responses/Invalid'
         '503':
@@ -3514,6 +3869,10 @@ paths:
           $ref: '#/components/responses/HeadProblem'
         '413':
           $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
         '416':
           $ref: '#/components/responses/HeadProblem'
         '422':
@@ -3535,6 +3894,10 @@ paths:
           $ref: '#/components/responses/BadRequest'
         '413':
           $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
         '503':
           $ref: '#/components/responses/Unavailable'
 components:
@@ -5293,6 +5656,19 @@ components:
             $ref: '#/components/schemas/Problem'
     ServerError:
       description: The server's own fault (a stored image it cannot read, say); nothing changed.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+      content:
+        application/problem+json:
+          schema:
+            $ref: '#/components/schemas/Problem'
+    HeaderTooLarge:
+      description: |
+        A header field is longer than 8192 bytes, or the fields of the head add up to more
+        than 32768 (R-API-HEADER-SIZE, naming the longest field); the connection is closed.
+        A head larger than the connection's memory (`--connection-memory`) is refused by the
+        HTTP library itself, with 431 and a body that is no problem.
       headers:
         X-Request-Id:
           $ref: '#/components/headers/X-Request-Id'

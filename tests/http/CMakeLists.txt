@@ -7,11 +7,15 @@ if(IDMAT_SANITIZE)
 else()
   set(IDMAT_TEST_SLOWDOWN 1)
 endif()
-math(EXPR IDMAT_HTTP_TIMEOUT "300 * ${IDMAT_TEST_SLOWDOWN}")
 target_compile_definitions(idmat_test_harness PRIVATE IDMAT_TEST_SLOWDOWN=${IDMAT_TEST_SLOWDOWN})
 target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
   PkgConfig::CJSON Threads::Threads)
+
+# Seconds an HTTP test program may run (times the slowdown above); tests/valgrind.sh raises it,
+# since every daemon runs 20 to 50 times slower under valgrind.
+set(IDMAT_HTTP_TIMEOUT 300 CACHE STRING "ctest TIMEOUT of each HTTP test program")
+math(EXPR IDMAT_HTTP_TIMEOUT_SCALED "${IDMAT_HTTP_TIMEOUT} * ${IDMAT_TEST_SLOWDOWN}")
 
 # idmat_http_test(NAME SOURCES... [LABELS ...])
 function(idmat_http_test name)
@@ -23,7 +27,7 @@ function(idmat_http_test name)
   set(labels http ${T_LABELS})
   # Every exchange is recorded into IDMAT_CONTRACT_LOG for contract_responses (tests/CMakeLists.txt),
   # which the fixture runs after the last HTTP test.
-  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT ${IDMAT_HTTP_TIMEOUT}
+  set_tests_properties(${name} PROPERTIES LABELS "${labels}" TIMEOUT ${IDMAT_HTTP_TIMEOUT_SCALED}
     FIXTURES_REQUIRED contract_log
     ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
 endfunction()
@@ -141,6 +145,15 @@ if(IDMAT_SANITIZE)
     EXPECT_FAILURE "ERROR: LeakSanitizer" "-")
   idmat_harness_test(harness_leak_report_only leak-on-exit ENV "LSAN_OPTIONS=exitcode=0"
     EXPECT_FAILURE "reported a sanitizer error" "exited with status")
+else()
+  # The same leak under valgrind, as tests/valgrind.sh runs every daemon
+  # ($IDMAT_DAEMON_WRAPPER): memcheck's exit status fails the program.
+  find_program(IDMAT_VALGRIND valgrind)
+  if(IDMAT_VALGRIND)
+    idmat_harness_test(harness_valgrind_leak leak-on-exit
+      EXPECT_FAILURE "exited with status 99, want 0" "-"
+      ENV "IDMAT_DAEMON_WRAPPER=${IDMAT_VALGRIND} --quiet --leak-check=full --errors-for-leak-kinds=definite,indirect --error-exitcode=99")
+  endif()
 endif()
 
 # README promises about images: If-Range, encoder flags in the ETag, 507 for an upload on a
@@ -257,6 +270,17 @@ set_tests_properties(test_http_faults_io PROPERTIES ENVIRONMENT
 # The tmpfs cases (full disk, read-only data directory) apart: where mounting is not permitted
 # (no root, no CAP_SYS_ADMIN) the program exits 77 and ctest reports a skip.
 add_test(NAME test_http_faults_disk COMMAND test_http_faults disk)
-set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT ${IDMAT_HTTP_TIMEOUT}
+set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT ${IDMAT_HTTP_TIMEOUT_SCALED}
   SKIP_RETURN_CODE 77 FIXTURES_REQUIRED contract_log
   ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
+
+# The bad-input suite (point 2 of the reliability issue): every route of api/routes.c times
+# every hostile input that applies (label hostile); the route table is read with api_routes()
+# so that a new route without a row fails. Image bombs from gen.c, hostile archives from
+# dataset_util.h.
+idmat_http_test(test_http_badinput SOURCES test_badinput.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS hostile)
+target_include_directories(test_http_badinput PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_badinput PRIVATE idmat_api idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP)
+target_compile_options(test_http_badinput PRIVATE -Wno-missing-field-initializers)

@@ -41,6 +41,29 @@ idmatd_bin(void)
     return bin;
 }
 
+/* $IDMAT_DAEMON_WRAPPER: a command the daemons are started under ("valgrind --leak-check=full
+ * ..."), split at white space (no quoting); NULL when unset or empty. */
+static const char *
+wrapper(void)
+{
+    const char *w = getenv("IDMAT_DAEMON_WRAPPER");
+    return w != NULL && w[strspn(w, " \t")] != '\0' ? w : NULL;
+}
+
+bool
+th_wrapped(void)
+{
+    return wrapper() != NULL;
+}
+
+/* How much longer everything takes under a wrapper: valgrind runs a program 20 to 50 times
+ * slower. Scales the harness's waits for start-up, shutdown and answers. */
+static int
+slowdown(void)
+{
+    return (wrapper() != NULL ? 10 : 1) * IDMAT_TEST_SLOWDOWN;
+}
+
 static void
 sleep_ms(long ms)
 {
@@ -208,10 +231,10 @@ at_exit(void)
         if (pid <= 0)
             continue;
         kill(pid, SIGTERM);
-        int status = wait_exit(pid, 30000);
+        int status = wait_exit(pid, 30000 * slowdown());
         if (status == -1) {
             kill(pid, SIGKILL);
-            status = wait_exit(pid, 30000);
+            status = wait_exit(pid, 30000 * slowdown());
         }
         judge_exit(pid, status == -2 ? -1 : status);
     }
@@ -258,10 +281,20 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
     unlink(port_file);
     snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
 
-    const char *argv[64] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
-                            port_file,    "--data-dir", s->data_dir, "--threads", "2"};
-    size_t n = 10;
-    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 62; i++)
+    /* the wrapper's words first, then idmatd's */
+    char *words = strdup(wrapper() ? wrapper() : "");
+    if (words == NULL)
+        fail_msg("out of memory");
+    const char *argv[96];
+    size_t n = 0;
+    for (char *save = NULL, *w = strtok_r(words, " \t", &save); w != NULL && n < 32;
+         w = strtok_r(NULL, " \t", &save))
+        argv[n++] = w;
+    const char *own[] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
+                         port_file,    "--data-dir", s->data_dir, "--threads", "2"};
+    for (size_t i = 0; i < sizeof own / sizeof own[0]; i++)
+        argv[n++] = own[i];
+    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 94; i++)
         argv[n++] = extra[i];
     argv[n] = NULL;
 
@@ -274,12 +307,13 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
             dup2(log, STDERR_FILENO);
             dup2(log, STDOUT_FILENO);
         }
-        execv(argv[0], (char *const *)argv);
+        execvp(argv[0], (char *const *)argv);
         _exit(127);
     }
+    free(words);
     s->pid = pid;
     track(s);
-    for (int waited = 0; waited < 10000; waited += 10) {
+    for (int waited = 0; waited < 10000 * slowdown(); waited += 10) {
         FILE *f = fopen(port_file, "r");
         if (f != NULL) {
             int port = 0;
@@ -302,7 +336,7 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
         sleep_ms(10);
     }
     th_dump_log(s);
-    fail_msg("idmatd did not write its port file within 10 s");
+    fail_msg("idmatd did not write its port file within %d s", 10 * slowdown());
 }
 
 void
@@ -332,12 +366,12 @@ th_server_stop(struct th_server *s)
     if (s->pid <= 0)
         return -1;
     kill(s->pid, SIGTERM);
-    int status = th_server_wait(s, 30000);
+    int status = th_server_wait(s, 30000 * slowdown());
     if (s->pid <= 0)
         return status;
     kill(s->pid, SIGKILL);
-    th_server_wait(s, 30000);
-    fail_msg("idmatd did not stop within 30 s of SIGTERM");
+    th_server_wait(s, 30000 * slowdown());
+    fail_msg("idmatd did not stop within %d s of SIGTERM", 30 * slowdown());
     return -1;
 }
 
@@ -348,7 +382,7 @@ th_server_kill(struct th_server *s)
         return -1;
     th_server_expect_exit(s, 128 + SIGKILL);
     kill(s->pid, SIGKILL);
-    return th_server_wait(s, 30000);
+    return th_server_wait(s, 30000 * slowdown());
 }
 
 /* Runs `idmatd ARGS...` to completion with its stdout on out_fd and its stderr on err_fd;
@@ -551,6 +585,59 @@ th_closed_by_server(int fd)
     return recv(fd, &c, 1, MSG_DONTWAIT) <= 0;
 }
 
+char *
+th_raw_exchange(const struct th_server *s, const char *raw, size_t len, int timeout_ms,
+                bool *closed)
+{
+    int fd = th_connect(s);
+    assert_true(fd >= 0);
+    size_t off = 0;
+    while (off < len) {
+        ssize_t n = send(fd, raw + off, len - off, MSG_NOSIGNAL);
+        if (n <= 0)
+            break; /* the server may answer and close before it has all of it */
+        off += (size_t)n;
+    }
+    size_t cap = 65536, used = 0;
+    char *out = malloc(cap + 1);
+    assert_non_null(out);
+    *closed = false;
+    for (;;) {
+        struct pollfd p = {.fd = fd, .events = POLLIN};
+        if (poll(&p, 1, timeout_ms) <= 0)
+            break;
+        ssize_t n = recv(fd, out + used, cap - used, 0);
+        if (n <= 0) {
+            *closed = true;
+            break;
+        }
+        used += (size_t)n;
+        if (used == cap) {
+            cap *= 2;
+            out = realloc(out, cap + 1);
+            assert_non_null(out);
+        }
+    }
+    out[used] = '\0';
+    close(fd);
+    return out;
+}
+
+void
+th_raw_response(const char *answer, struct th_response *out)
+{
+    memset(out, 0, sizeof *out);
+    const char *end = strstr(answer, "\r\n\r\n"), *eol = strstr(answer, "\r\n");
+    if (strncmp(answer, "HTTP/1.", 7) != 0 || strlen(answer) < 12 || end == NULL)
+        fail_msg("no HTTP answer: %.200s", answer);
+    out->status = strtol(answer + 9, NULL, 10);
+    out->headers = strndup(eol + 2, (size_t)(end + 2 - (eol + 2)));
+    out->body = strdup(end + 4);
+    if (out->headers == NULL || out->body == NULL)
+        fail_msg("out of memory");
+    out->body_len = strlen(out->body);
+}
+
 static bool
 log_has(const char *path, const char *needle, const char *also)
 {
@@ -729,9 +816,14 @@ th_request_as(const struct th_server *s, const char *token, const char *method, 
               const char *const *headers, const char *body, size_t body_len,
               struct th_response *out)
 {
-    char url[2048];
-    snprintf(url, sizeof url, "http://127.0.0.1:%d%s", s->port, path);
-    return th_request_url(url, token, NULL, method, headers, body, body_len, out);
+    size_t size = strlen(path) + 32; /* any length: a test may send a target of any size */
+    char *url = malloc(size);
+    if (url == NULL)
+        fail_msg("out of memory");
+    snprintf(url, size, "http://127.0.0.1:%d%s", s->port, path);
+    int rc = th_request_url(url, token, NULL, method, headers, body, body_len, out);
+    free(url);
+    return rc;
 }
 
 /* th_keep_alive(): this thread's handle, kept with its connections between requests. */
@@ -784,7 +876,7 @@ th_request_url(const char *url, const char *token, const char *cainfo, const cha
     curl_easy_setopt(c, CURLOPT_WRITEDATA, &bb);
     curl_easy_setopt(c, CURLOPT_HEADERFUNCTION, collect_headers);
     curl_easy_setopt(c, CURLOPT_HEADERDATA, &hb);
-    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L * IDMAT_TEST_SLOWDOWN);
+    curl_easy_setopt(c, CURLOPT_TIMEOUT, 60L * slowdown());
     curl_easy_setopt(c, CURLOPT_NOSIGNAL, 1L);
     if (cainfo != NULL)
         curl_easy_setopt(c, CURLOPT_CAINFO, cainfo);
@@ -867,7 +959,7 @@ th_assert_problem(const struct th_response *r, long status, const char *rule, co
                 continue;
             if (location != NULL) {
                 const cJSON *w = cJSON_GetObjectItemCaseSensitive(e, location);
-                if (!cJSON_IsString(w) || strcmp(w->valuestring, where) != 0)
+                if (!cJSON_IsString(w) || (where != NULL && strcmp(w->valuestring, where) != 0))
                     continue;
             }
             found = true;

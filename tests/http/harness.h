@@ -20,6 +20,11 @@
  * judged after the last group. A daemon reaped by the test itself (waitpid) is a failure too:
  * its exit was not checked. Runs of th_run()/th_run_split() are not judged: the test asserts
  * their exit status (a sanitizer report makes it non-zero).
+ *
+ * With $IDMAT_DAEMON_WRAPPER set ("valgrind --leak-check=full --error-exitcode=99 ..."), every
+ * daemon th_server_start() starts runs under that command (split at white space), and the
+ * harness waits ten times longer for it; the wrapper's exit status is judged as the daemon's
+ * (tests/valgrind.sh). th_run() is not wrapped.
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
@@ -42,6 +47,10 @@ struct th_server {
 /* Starts idmatd. data_dir NULL makes a fresh temporary one. extra is a NULL-terminated list of
  * further arguments (may be NULL). Fails the test (cmocka) when the server does not come up. */
 void th_server_start(struct th_server *s, const char *data_dir, const char *const *extra);
+
+/* True when the daemons run under $IDMAT_DAEMON_WRAPPER: their peak RSS is then the wrapper's
+ * (valgrind's shadow memory), no measure of idmatd's. */
+bool th_wrapped(void);
 
 /* Sends SIGTERM and waits; returns the exit status (or 128+signal), which is judged (above). */
 int th_server_stop(struct th_server *s);
@@ -100,6 +109,17 @@ int th_connect_from(const struct th_server *s, const char *src);
 /* True when the server has closed fd (a read sees the end, or the connection was reset); does
  * not wait. */
 bool th_closed_by_server(int fd);
+
+/* Sends raw on a fresh connection (th_connect) and reads the answer until the server closes
+ * the connection (*closed true) or timeout_ms passes without data; returns the bytes read
+ * (malloc'd, NUL-terminated; the caller frees). Not recorded for the contract check. */
+char *th_raw_exchange(const struct th_server *s, const char *raw, size_t len, int timeout_ms,
+                      bool *closed);
+
+/* A raw answer (th_raw_exchange) as a struct th_response: status, header block, body up to
+ * its first NUL. Fails the test when answer is no HTTP response. Free with th_response_free. */
+struct th_response;
+void th_raw_response(const char *answer, struct th_response *out);
 
 /* True when a line of the server's log contains needle (and also, when not NULL, also);
  * waits up to timeout_ms for it, since the access line is written after the answer. */
@@ -160,7 +180,8 @@ cJSON *th_json(const struct th_response *r);
 void th_response_free(struct th_response *r);
 
 /* Asserts that r is an RFC 9457 problem with this status whose errors[] name rule (and, when
- * where is not NULL, carry a member location == where, e.g. "pointer" = "/Shininess"). */
+ * location is not NULL, carry a member location == where, e.g. "pointer" = "/Shininess"; any
+ * string member location when where is NULL). */
 void th_assert_problem(const struct th_response *r, long status, const char *rule,
                        const char *location, const char *where);
 
