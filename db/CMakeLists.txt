@@ -9,3 +9,13 @@ target_sources(idmat_db PRIVATE db.c store.c tokens.c sha256.c blobs.c blobs_gc.
 target_include_directories(idmat_db PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_db PUBLIC idmat_flags Threads::Threads PkgConfig::NETTLE
   PRIVATE PkgConfig::SQLITE)
+
+# idmat_s3: the S3 client (db_s3.h) for the S3 blob store to come; nothing links it yet but its
+# tests and bench/s3_bench. Built only where libcurl's headers are (install-deps.sh's test set).
+pkg_check_modules(S3_CURL IMPORTED_TARGET libcurl>=7.75)
+if(S3_CURL_FOUND)
+  add_library(idmat_s3 STATIC s3.c)
+  target_include_directories(idmat_s3 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(idmat_s3 PUBLIC idmat_flags Threads::Threads PkgConfig::S3_CURL
+    PRIVATE idmat_db)
+endif()

@@ -19,6 +19,7 @@ set(IDMAT_CONTRACT_LOG ${CMAKE_BINARY_DIR}/contract-log)
 add_subdirectory(unit)
 add_subdirectory(http)
 add_subdirectory(fuzz)
+add_subdirectory(s3)
 
 # The OpenAPI document must pass the linter (tests/tools, installed by `make tools`).
 set(IDMAT_TOOLS ${PROJECT_SOURCE_DIR}/tests/tools/node_modules/.bin)

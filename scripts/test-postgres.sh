@@ -1,0 +1,130 @@
+#!/bin/sh
+# A throwaway PostgreSQL 15 cluster for tests, in a directory of its own, reachable only through
+# a Unix socket in that directory (no TCP listener, nothing on the machine's ports). Trust
+# authentication: it is for tests on this machine, never for data.
+#
+#   scripts/test-postgres.sh start DIR   initdb (first time) + pg_ctl start; prints the URL
+#   scripts/test-postgres.sh env DIR     prints `export IDMATD_DATABASE=...` for a running cluster
+#   scripts/test-postgres.sh stop DIR    stops it; does nothing when it is not running
+#
+# Installs `postgresql libpq-dev` when missing. The server may not run as root: as root, the
+# cluster belongs to the `postgres` account that Debian's package creates. DIR is created when
+# missing; its path must be traversable by that account and short enough for a socket path
+# (the socket is DIR/.s.PGSQL.5432). `start` on a running cluster only prints the URL again.
+set -eu
+
+usage() {
+  echo "usage: $0 start|stop|env DIR" >&2
+  exit 2
+}
+[ $# -eq 2 ] || usage
+cmd=$1
+mkdir -p "$2"
+DIR=$(cd "$2" && pwd)
+DATA=$DIR/data
+LOG=$DIR/postgres.log
+DBNAME=idmatd
+DBUSER=idmatd
+
+pg_bin() {
+  for d in /usr/lib/postgresql/15/bin /usr/lib/postgresql/*/bin; do
+    [ -x "$d/pg_ctl" ] && { echo "$d"; return 0; }
+  done
+  return 1
+}
+
+install_missing() {
+  missing=""
+  for p in postgresql libpq-dev; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
+      missing="$missing $p"
+  done
+  [ -z "$missing" ] && return 0
+  echo "test-postgres: installing:$missing" >&2
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q >&2
+  # shellcheck disable=SC2086
+  $SUDO apt-get -o DPkg::Lock::Timeout=300 install -y -q --no-install-recommends $missing >&2
+  # Debian's package creates and starts a cluster of its own; ours does not need it.
+}
+
+# Runs a command as the cluster's owner: ourselves, or `postgres` when we are root.
+as_owner() {
+  if [ "$(id -u)" -eq 0 ]; then
+    runuser -u postgres -- "$@"
+  else
+    "$@"
+  fi
+}
+
+url() {
+  # libpq's URI form with the socket directory as host (percent-encoded by being a query value
+  # it need not be, as long as DIR holds no '&' or '#').
+  echo "postgresql:///$DBNAME?host=$DIR&user=$DBUSER"
+}
+
+running() {
+  [ -f "$DATA/postmaster.pid" ] && as_owner "$BIN/pg_ctl" -D "$DATA" status >/dev/null 2>&1
+}
+
+# Also kept in DIR/env for programs (the tests).
+print_env() {
+  echo "export IDMATD_DATABASE='$(url)'" >"$DIR/env"
+  cat "$DIR/env"
+}
+
+case "$cmd" in
+start)
+  install_missing
+  BIN=$(pg_bin) || { echo "test-postgres: no pg_ctl under /usr/lib/postgresql" >&2; exit 1; }
+  if [ ${#DIR} -gt 90 ]; then
+    echo "test-postgres: $DIR is too long for a Unix socket path (max 90 characters)" >&2
+    exit 1
+  fi
+  if [ "$(id -u)" -eq 0 ]; then
+    chown postgres "$DIR"
+    if ! runuser -u postgres -- test -w "$DIR"; then
+      echo "test-postgres: the postgres account cannot reach $DIR (a parent is not o+x)" >&2
+      exit 1
+    fi
+  fi
+  if running; then
+    print_env
+    exit 0
+  fi
+  if [ ! -f "$DATA/PG_VERSION" ]; then
+    rm -rf "$DATA"
+    as_owner "$BIN/initdb" -D "$DATA" -U "$DBUSER" --auth=trust -E UTF8 --locale=C.UTF-8 \
+      >"$DIR/initdb.log" 2>&1 || { cat "$DIR/initdb.log" >&2; exit 1; }
+  fi
+  # No TCP, the socket in DIR, fsync off (a test cluster: speed over durability), small memory.
+  opts="-c listen_addresses= -c unix_socket_directories=$DIR -c fsync=off"
+  opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
+  if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
+    echo "test-postgres: the server did not start; its log:" >&2
+    cat "$LOG" >&2 || true
+    exit 1
+  fi
+  if ! as_owner "$BIN/psql" -h "$DIR" -U "$DBUSER" -d postgres -Atqc \
+    "SELECT 1 FROM pg_database WHERE datname = '$DBNAME'" | grep -q 1; then
+    as_owner "$BIN/createdb" -h "$DIR" -U "$DBUSER" "$DBNAME"
+  fi
+  print_env
+  ;;
+env)
+  BIN=$(pg_bin) || exit 1
+  running || { echo "test-postgres: no cluster running in $DIR" >&2; exit 1; }
+  print_env
+  ;;
+stop)
+  BIN=$(pg_bin) || exit 0
+  if running; then
+    as_owner "$BIN/pg_ctl" -D "$DATA" -m fast -w -t 30 stop >/dev/null ||
+      as_owner "$BIN/pg_ctl" -D "$DATA" -m immediate -w stop >/dev/null || true
+  fi
+  rm -f "$DIR/env"
+  ;;
+*) usage ;;
+esac

@@ -1,0 +1,38 @@
+# Tests on real engines started by the project's own scripts (label s3: a single-node Ceph RGW,
+# label pg: a throwaway PostgreSQL 15 cluster). Each engine is a fixture: its script's start is
+# FIXTURES_SETUP, its stop FIXTURES_CLEANUP (run also when a test failed), in a directory of the
+# build tree. `make test-s3` runs both labels (see the Makefile for why `make test` does not).
+set(IDMAT_S3_DIR ${CMAKE_CURRENT_BINARY_DIR}/rgw)
+set(IDMAT_PG_DIR ${CMAKE_CURRENT_BINARY_DIR}/pg)
+
+if(TARGET idmat_s3)
+  add_test(NAME s3_server_start COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-s3.sh start ${IDMAT_S3_DIR})
+  set_tests_properties(s3_server_start PROPERTIES LABELS s3 FIXTURES_SETUP s3_server TIMEOUT 600)
+  add_test(NAME s3_server_stop COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-s3.sh stop ${IDMAT_S3_DIR})
+  set_tests_properties(s3_server_stop PROPERTIES LABELS s3 FIXTURES_CLEANUP s3_server TIMEOUT 60)
+
+  add_executable(test_s3 test_s3.c)
+  target_link_libraries(test_s3 PRIVATE idmat_flags idmat_s3 idmat_db PkgConfig::CMOCKA
+    PkgConfig::CURL Threads::Threads)
+  add_test(NAME test_s3 COMMAND test_s3)
+  set_tests_properties(test_s3 PROPERTIES LABELS s3 FIXTURES_REQUIRED s3_server TIMEOUT 300
+    ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
+endif()
+
+pkg_check_modules(PQ IMPORTED_TARGET libpq)
+if(PQ_FOUND)
+  add_test(NAME pg_server_start
+    COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-postgres.sh start ${IDMAT_PG_DIR})
+  set_tests_properties(pg_server_start PROPERTIES LABELS pg FIXTURES_SETUP pg_server TIMEOUT 600)
+  add_test(NAME pg_server_stop
+    COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-postgres.sh stop ${IDMAT_PG_DIR})
+  set_tests_properties(pg_server_stop PROPERTIES LABELS pg FIXTURES_CLEANUP pg_server TIMEOUT 60)
+
+  add_executable(test_pg test_pg.c)
+  target_link_libraries(test_pg PRIVATE idmat_flags PkgConfig::CMOCKA PkgConfig::PQ)
+  add_test(NAME test_pg COMMAND test_pg)
+  set_tests_properties(test_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
+else()
+  message(STATUS "libpq not found: the pg tests are left out (scripts/install-deps.sh adds it)")
+endif()
