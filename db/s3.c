@@ -703,6 +703,10 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
     curl_easy_setopt(h, CURLOPT_CONNECTTIMEOUT_MS, s3->opt.connect_timeout_ms);
     curl_easy_setopt(h, CURLOPT_LOW_SPEED_LIMIT, 1L);
     curl_easy_setopt(h, CURLOPT_LOW_SPEED_TIME, s3->opt.stall_timeout_s);
+    /* Larger than libcurl's 16 KB/64 KB: fewer callbacks and syscalls on big bodies (what the
+     * curl tool does too). */
+    curl_easy_setopt(h, CURLOPT_BUFFERSIZE, 256L << 10);
+    curl_easy_setopt(h, CURLOPT_UPLOAD_BUFFERSIZE, 256L << 10);
     curl_easy_setopt(h, CURLOPT_WRITEFUNCTION, on_write);
     curl_easy_setopt(h, CURLOPT_WRITEDATA, q);
     curl_easy_setopt(h, CURLOPT_HEADERFUNCTION, on_header);

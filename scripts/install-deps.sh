@@ -7,13 +7,17 @@
 #   scripts/install-deps.sh --runtime  only the shared libraries the idmatd binary links
 #   scripts/install-deps.sh --fuzz     build dependencies plus clang and its libFuzzer and
 #                                      sanitizer runtimes (tests/fuzz/run.sh)
+#   scripts/install-deps.sh --pg       PostgreSQL 15 for scripts/test-postgres.sh
+#   scripts/install-deps.sh --s3       a single-node Ceph RGW for scripts/test-s3.sh (~70 MB)
 set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
 libwebp-dev liblcms2-dev libarchive-dev nettle-dev"
-TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip"
+TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip libpq-dev"
 FUZZ_PKGS="clang libclang-rt-14-dev"
+PG_PKGS="postgresql libpq-dev"
+S3_PKGS="radosgw ceph-mon ceph-osd curl"
 RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 zlib1g libjpeg62-turbo libwebp7
 libwebpdemux2 libwebpmux3 liblcms2-2 libarchive13 libnettle8"
 
@@ -21,8 +25,10 @@ case "${1:-}" in
   --runtime) want="$RUNTIME_PKGS" ;;
   --build) want="$BUILD_PKGS" ;;
   --fuzz) want="$BUILD_PKGS $FUZZ_PKGS" ;;
+  --pg) want="$PG_PKGS" ;;
+  --s3) want="$S3_PKGS" ;;
   "") want="$BUILD_PKGS $TEST_PKGS" ;;
-  *) echo "usage: $0 [--build | --runtime | --fuzz]" >&2; exit 2 ;;
+  *) echo "usage: $0 [--build | --runtime | --fuzz | --pg | --s3]" >&2; exit 2 ;;
 esac
 
 missing=""
@@ -42,5 +48,6 @@ SUDO=""
 [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -q
+# Waits for another apt run (another build on the machine) instead of failing at once.
 # shellcheck disable=SC2086
-$SUDO apt-get install -y -q --no-install-recommends $missing
+$SUDO apt-get -o DPkg::Lock::Timeout=300 install -y -q --no-install-recommends $missing

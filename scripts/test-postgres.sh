@@ -33,22 +33,6 @@ pg_bin() {
   return 1
 }
 
-install_missing() {
-  missing=""
-  for p in postgresql libpq-dev; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
-      missing="$missing $p"
-  done
-  [ -z "$missing" ] && return 0
-  echo "test-postgres: installing:$missing" >&2
-  SUDO=""
-  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
-  export DEBIAN_FRONTEND=noninteractive
-  $SUDO apt-get update -q >&2
-  # shellcheck disable=SC2086
-  $SUDO apt-get -o DPkg::Lock::Timeout=300 install -y -q --no-install-recommends $missing >&2
-  # Debian's package creates and starts a cluster of its own; ours does not need it.
-}
 
 # Runs a command as the cluster's owner: ourselves, or `postgres` when we are root.
 as_owner() {
@@ -77,7 +61,7 @@ print_env() {
 
 case "$cmd" in
 start)
-  install_missing
+  "$(dirname "$0")/install-deps.sh" --pg >&2
   BIN=$(pg_bin) || { echo "test-postgres: no pg_ctl under /usr/lib/postgresql" >&2; exit 1; }
   if [ ${#DIR} -gt 90 ]; then
     echo "test-postgres: $DIR is too long for a Unix socket path (max 90 characters)" >&2

@@ -32,21 +32,6 @@ SECRET_KEY=idmat-test-secret-key-not-a-secret-0001
 REGION=us-east-1
 BUCKET=idmat-test
 
-install_missing() {
-  missing=""
-  for p in radosgw ceph-mon ceph-osd curl; do
-    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" ||
-      missing="$missing $p"
-  done
-  [ -z "$missing" ] && return 0
-  echo "test-s3: installing:$missing" >&2
-  SUDO=""
-  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
-  export DEBIAN_FRONTEND=noninteractive
-  $SUDO apt-get update -q >&2
-  # shellcheck disable=SC2086
-  $SUDO apt-get -o DPkg::Lock::Timeout=300 install -y -q --no-install-recommends $missing >&2
-}
 
 free_port() {
   python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'
@@ -89,7 +74,7 @@ stop_all() {
   for f in "$PIDS"/*.pid; do
     [ -f "$f" ] || continue
     pid=$(cat "$f")
-    ours "$pid" && kill -TERM "$pid" 2>/dev/null || true
+    if ours "$pid"; then kill -TERM "$pid" 2>/dev/null || true; fi
   done
   i=0
   for f in "$PIDS"/*.pid; do
@@ -99,7 +84,7 @@ stop_all() {
       sleep 0.1
       i=$((i + 1))
     done
-    ours "$pid" && kill -KILL "$pid" 2>/dev/null || true
+    if ours "$pid"; then kill -KILL "$pid" 2>/dev/null || true; fi
     rm -f "$f"
   done
 }
@@ -185,7 +170,7 @@ EOF
 
 case "$cmd" in
 start)
-  install_missing
+  "$(dirname "$0")/install-deps.sh" --s3 >&2
   if [ -f "$DIR/rgw.port" ] && [ "$(signed HEAD "/$BUCKET")" = 200 ]; then
     print_env
     exit 0
@@ -209,7 +194,15 @@ start)
 
   # osd: registered with the mon, then its (memory) store made and started.
   uuid=$(cat /proc/sys/kernel/random/uuid)
-  id=$(ceph_cli osd new "$uuid" 2>>"$LOGS/setup.log") || fail "ceph osd new failed"
+  # The mon may not serve commands yet (EPERM, a zero fsid): retried; `osd new` with the same
+  # uuid gives the same id.
+  i=0
+  until id=$(ceph_cli osd new "$uuid" 2>>"$LOGS/setup.log"); do
+    i=$((i + 1))
+    [ $i -lt 50 ] || fail "ceph osd new kept failing"
+    ours "$(cat "$PIDS/mon.a.pid")" || fail "mon.a exited during start-up"
+    sleep 0.2
+  done
   [ "$id" = 0 ] || fail "unexpected OSD id '$id'"
   ceph-osd -c "$CONF" -i 0 --mkfs --osd-uuid "$uuid" >>"$LOGS/setup.log" 2>&1 ||
     fail "ceph-osd --mkfs failed"
