@@ -43,7 +43,7 @@ temp_file(uint64_t size, unsigned seed, char hex[65])
     unlink(path);
     struct db_sha256 s;
     db_sha256_init(&s);
-    static unsigned char chunk[1 << 16];
+    unsigned char chunk[1 << 16]; /* not static: threads make files at once */
     uint32_t x = seed * 2654435761u + 1;
     for (uint64_t done = 0; done < size;) {
         size_t n = size - done < sizeof(chunk) ? (size_t)(size - done) : sizeof(chunk);
