@@ -60,8 +60,16 @@ print_env() {
 spawn() {
   name=$1
   shift
-  setsid "$@" </dev/null >"$LOGS/$name.out" 2>&1 &
+  setsid "$@" </dev/null >>"$LOGS/$name.out" 2>&1 &
   echo $! >"$PIDS/$name.pid"
+}
+
+start_osd() {
+  spawn osd.0 ceph-osd -c "$CONF" -i 0 -f
+}
+
+start_rgw() {
+  spawn rgw radosgw -c "$CONF" -n client.rgw -f
 }
 
 # A pid of ours: alive and started with our ceph.conf (a recycled pid is someone else's).
@@ -206,16 +214,27 @@ start)
   [ "$id" = 0 ] || fail "unexpected OSD id '$id'"
   ceph-osd -c "$CONF" -i 0 --mkfs --osd-uuid "$uuid" >>"$LOGS/setup.log" 2>&1 ||
     fail "ceph-osd --mkfs failed"
-  spawn osd.0 ceph-osd -c "$CONF" -i 0 -f
+  start_osd
 
   # The gateway creates its pools itself; the user needs them, so it comes after.
-  spawn rgw radosgw -c "$CONF" -n client.rgw -f
+  start_rgw
+  # A daemon's first commands to a mon that has just come up are sometimes refused ('wrong
+  # fsid': the client has no monmap yet) and the OSD then exits (1 start in 4 here): such a
+  # daemon is started again, a few times at most.
   i=0
+  restarts=0
   until [ "$(curl -s -o /dev/null -w '%{http_code}' --max-time 2 "$(endpoint)/" || true)" = 200 ]; do
     i=$((i + 1))
     [ $i -lt 300 ] || fail "radosgw did not answer on $(endpoint) within 60 s"
-    for d in mon.a osd.0 rgw; do
-      ours "$(cat "$PIDS/$d.pid")" || fail "$d exited during start-up"
+    ours "$(cat "$PIDS/mon.a.pid")" || fail "mon.a exited during start-up"
+    for d in osd rgw; do
+      pidf=$PIDS/$d.pid
+      [ $d = osd ] && pidf=$PIDS/osd.0.pid
+      ours "$(cat "$pidf")" && continue
+      restarts=$((restarts + 1))
+      [ $restarts -le 5 ] || fail "$d kept exiting during start-up"
+      echo "test-s3: $d exited during start-up; starting it again" >>"$LOGS/setup.log"
+      "start_$d"
     done
     sleep 0.2
   done
