@@ -8,7 +8,7 @@ DATA       ?= ./var
 
 CMAKE_FLAGS ?= -DIDMAT_WERROR=ON
 
-.PHONY: all deps build run test test-asan tools lint format clean
+.PHONY: all deps build run test test-s3 test-asan tools lint format clean
 
 all: build
 
@@ -28,8 +28,15 @@ tests/tools/node_modules/.package-lock.json: tests/tools/package.json tests/tool
 	cd tests/tools && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
+# The whole suite includes the labels s3 and pg: the tests on a real Ceph RGW and PostgreSQL 15
+# that scripts/test-s3.sh and scripts/test-postgres.sh start (and install when missing) as ctest
+# fixtures; ~15 s more once installed.
 test: build tools
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+
+# Only the tests on the real engines (labels s3, pg), with their fixtures.
+test-s3: build
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) -L 's3|pg'
 
 # The whole suite again under AddressSanitizer and UndefinedBehaviorSanitizer.
 test-asan: deps tools
