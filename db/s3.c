@@ -611,7 +611,7 @@ http_result(struct req *q, struct db_s3_error *err)
     if (err != NULL) {
         err->http_status = st;
         snprintf(err->code, sizeof(err->code), "%s", code);
-        snprintf(err->message, sizeof(err->message), "%s: %ld%s%s%s%s", q->what, st,
+        snprintf(err->message, sizeof(err->message), "%.200s: %ld%s%s%s%.200s", q->what, st,
                  code[0] ? " " : "", code, msg[0] ? ": " : "", msg);
     }
     return r;
