@@ -6,3 +6,6 @@ idmat_unit_test(test_store_checks SOURCES test_store_checks.c LIBS idmat_db PkgC
 target_include_directories(test_store_checks PRIVATE ${PROJECT_SOURCE_DIR}/db)
 idmat_unit_test(test_derivative_cache SOURCES test_derivative_cache.c LIBS idmat_db PkgConfig::SQLITE)
 target_include_directories(test_derivative_cache PRIVATE ${PROJECT_SOURCE_DIR}/db)
+if(TARGET idmat_s3)
+  idmat_unit_test(test_s3_url SOURCES test_s3_url.c LIBS idmat_s3)
+endif()
