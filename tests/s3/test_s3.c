@@ -146,101 +146,115 @@ vm_hwm_kb(void)
     return kb;
 }
 
+/* An object's handle, key, file and hash: what most tests start from. */
+struct obj {
+    struct db_s3 *s3;
+    struct db_s3_error err;
+    char key[256];
+    char hex[65];
+    int fd;
+};
+
+static void
+obj_open(struct obj *o, uint64_t threshold, const char *name, uint64_t size, unsigned seed)
+{
+    memset(o, 0, sizeof(*o));
+    o->s3 = open_s3(threshold);
+    key_of(o->key, sizeof(o->key), name);
+    o->fd = temp_file(size, seed, o->hex);
+}
+
+static void
+obj_close(struct obj *o)
+{
+    close(o->fd);
+    db_s3_free(&o->s3);
+    assert_null(o->s3);
+}
+
 /* ---- tests --------------------------------------------------------------------------------- */
 
 /* PUT, HEAD, GET (whole, a range inside, a range to the end), DELETE, then it is gone. */
 static void
 test_put_get_range_head_delete(void **state)
 {
-    struct db_s3 *s3 = open_s3(32u << 20);
-    struct db_s3_error err;
-    char key[256], hex[65], got[65];
-    key_of(key, sizeof(key), "small object+with spaces&odd=chars");
+    char got[65];
     const uint64_t size = 1000003;
-    int fd = temp_file(size, 1, hex);
-    expect_ok(db_s3_put_fd(s3, key, fd, size, NULL, &err), &err);
+    struct obj o;
+    obj_open(&o, 32u << 20, "small object+with spaces&odd=chars", size, 1);
+    expect_ok(db_s3_put_fd(o.s3, o.key, o.fd, size, NULL, &o.err), &o.err);
 
     uint64_t hsize = 0;
     char etag[DB_S3_ETAG_MAX] = "";
-    expect_ok(db_s3_head(s3, key, &hsize, etag, &err), &err);
+    expect_ok(db_s3_head(o.s3, o.key, &hsize, etag, &o.err), &o.err);
     assert_int_equal(hsize, size);
     assert_true(strlen(etag) > 2 && etag[0] == '"');
 
     struct hashing_sink h;
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, 0, 0, hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, 0, 0, hash_sink, &h, &o.err), &o.err);
     assert_int_equal(h.bytes, size);
     sink_hex(&h, got);
-    assert_string_equal(got, hex);
+    assert_string_equal(got, o.hex);
 
     /* A range inside: exactly those bytes. */
     unsigned char want[5000];
-    assert_int_equal(pread(fd, want, sizeof(want), 123456), (ssize_t)sizeof(want));
+    assert_int_equal(pread(o.fd, want, sizeof(want), 123456), (ssize_t)sizeof(want));
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, 123456, sizeof(want), hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, 123456, sizeof(want), hash_sink, &h, &o.err), &o.err);
     assert_int_equal(h.bytes, sizeof(want));
     assert_memory_equal(h.head, want, sizeof(want));
 
     /* From an offset to the end. */
-    assert_int_equal(pread(fd, want, 10, (off_t)size - 10), 10);
+    assert_int_equal(pread(o.fd, want, 10, (off_t)size - 10), 10);
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, size - 10, 0, hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, size - 10, 0, hash_sink, &h, &o.err), &o.err);
     assert_int_equal(h.bytes, 10);
     assert_memory_equal(h.head, want, 10);
 
     /* A range past the end is refused, and the sink gets nothing. */
     sink_init(&h);
-    assert_int_equal(db_s3_get(s3, key, size + 100, 0, hash_sink, &h, &err), DB_S3_OTHER);
-    assert_int_equal(err.http_status, 416);
-    assert_string_equal(err.code, "InvalidRange");
+    assert_int_equal(db_s3_get(o.s3, o.key, size + 100, 0, hash_sink, &h, &o.err), DB_S3_OTHER);
+    assert_int_equal(o.err.http_status, 416);
+    assert_string_equal(o.err.code, "InvalidRange");
     assert_int_equal(h.bytes, 0);
 
-    expect_ok(db_s3_delete(s3, key, &err), &err);
-    assert_int_equal(db_s3_head(s3, key, &hsize, NULL, &err), DB_S3_NOT_FOUND);
-    assert_int_equal(err.http_status, 404);
-    close(fd);
-    db_s3_free(&s3);
-    assert_null(s3);
+    expect_ok(db_s3_delete(o.s3, o.key, &o.err), &o.err);
+    assert_int_equal(db_s3_head(o.s3, o.key, &hsize, NULL, &o.err), DB_S3_NOT_FOUND);
+    assert_int_equal(o.err.http_status, 404);
+    obj_close(&o);
 }
 
 /* The empty object exists, with size 0. */
 static void
 test_empty_object(void **state)
 {
-    struct db_s3 *s3 = open_s3(32u << 20);
-    struct db_s3_error err;
-    char key[256], hex[65];
-    key_of(key, sizeof(key), "empty");
-    int fd = temp_file(0, 2, hex);
-    expect_ok(db_s3_put_fd(s3, key, fd, 0, hex, &err), &err);
+    struct obj o;
+    obj_open(&o, 32u << 20, "empty", 0, 2);
+    expect_ok(db_s3_put_fd(o.s3, o.key, o.fd, 0, o.hex, &o.err), &o.err);
     uint64_t hsize = 99;
-    expect_ok(db_s3_head(s3, key, &hsize, NULL, &err), &err);
+    expect_ok(db_s3_head(o.s3, o.key, &hsize, NULL, &o.err), &o.err);
     assert_int_equal(hsize, 0);
     struct hashing_sink h;
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, 0, 0, hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, 0, 0, hash_sink, &h, &o.err), &o.err);
     assert_int_equal(h.bytes, 0);
-    expect_ok(db_s3_delete(s3, key, &err), &err);
-    close(fd);
-    db_s3_free(&s3);
+    expect_ok(db_s3_delete(o.s3, o.key, &o.err), &o.err);
+    obj_close(&o);
 }
 
 /* The caller's hash is what the store checks: bytes that do not match it are not stored. */
 static void
 test_wrong_hash_is_refused(void **state)
 {
-    struct db_s3 *s3 = open_s3(32u << 20);
-    struct db_s3_error err;
-    char key[256], hex[65];
-    key_of(key, sizeof(key), "wrong-hash");
-    int fd = temp_file(4096, 3, hex);
-    hex[0] = hex[0] == '0' ? '1' : '0';
-    assert_int_equal(db_s3_put_fd(s3, key, fd, 4096, hex, &err), DB_S3_OTHER);
-    assert_int_equal(err.http_status, 400);
-    assert_string_equal(err.code, "XAmzContentSHA256Mismatch");
-    assert_int_equal(db_s3_head(s3, key, NULL, NULL, &err), DB_S3_NOT_FOUND);
-    close(fd);
-    db_s3_free(&s3);
+    struct obj o;
+    obj_open(&o, 32u << 20, "wrong-hash", 4096, 3);
+    o.hex[0] = o.hex[0] == '0' ? '1' : '0';
+    assert_int_equal(db_s3_put_fd(o.s3, o.key, o.fd, 4096, o.hex, &o.err), DB_S3_OTHER);
+    assert_int_equal(o.err.http_status, 400);
+    assert_string_equal(o.err.code, "XAmzContentSHA256Mismatch");
+    assert_int_equal(db_s3_head(o.s3, o.key, NULL, NULL, &o.err), DB_S3_NOT_FOUND);
+    obj_close(&o);
 }
 
 /* Above the threshold: a multipart upload (S3's ETag says how many parts), the bytes read back
@@ -248,42 +262,40 @@ test_wrong_hash_is_refused(void **state)
 static void
 test_multipart(void **state)
 {
-    struct db_s3 *s3 = open_s3(6u << 20);
-    struct db_s3_error err;
-    char key[256], hex[65], got[65];
-    key_of(key, sizeof(key), "multipart");
+    char got[65];
     const uint64_t size = (13u << 20) + 12345; /* 5 MiB + 5 MiB + the rest */
-    int fd = temp_file(size, 4, hex);
+    struct obj o;
+    obj_open(&o, 6u << 20, "multipart", size, 4);
     long hwm_before = vm_hwm_kb();
-    expect_ok(db_s3_put_fd(s3, key, fd, size, NULL, &err), &err);
+    expect_ok(db_s3_put_fd(o.s3, o.key, o.fd, size, NULL, &o.err), &o.err);
 
     uint64_t hsize = 0;
     char etag[DB_S3_ETAG_MAX] = "";
-    expect_ok(db_s3_head(s3, key, &hsize, etag, &err), &err);
+    expect_ok(db_s3_head(o.s3, o.key, &hsize, etag, &o.err), &o.err);
     assert_int_equal(hsize, size);
     assert_non_null(strstr(etag, "-3\""));
 
     struct hashing_sink h;
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, 0, 0, hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, 0, 0, hash_sink, &h, &o.err), &o.err);
     assert_int_equal(h.bytes, size);
     sink_hex(&h, got);
-    assert_string_equal(got, hex);
+    assert_string_equal(got, o.hex);
     long hwm_after = vm_hwm_kb();
     assert_true(hwm_before > 0);
     assert_true(hwm_after - hwm_before < 8 * 1024); /* a 13 MiB object, streamed both ways */
 
     /* Across the boundary of the first two parts. */
     unsigned char want[4096];
-    assert_int_equal(pread(fd, want, sizeof(want), (5u << 20) - 2048), (ssize_t)sizeof(want));
+    assert_int_equal(pread(o.fd, want, sizeof(want), (5u << 20) - 2048), (ssize_t)sizeof(want));
     sink_init(&h);
-    expect_ok(db_s3_get(s3, key, (5u << 20) - 2048, sizeof(want), hash_sink, &h, &err), &err);
+    expect_ok(db_s3_get(o.s3, o.key, (5u << 20) - 2048, sizeof(want), hash_sink, &h, &o.err),
+              &o.err);
     assert_int_equal(h.bytes, sizeof(want));
     assert_memory_equal(h.head, want, sizeof(want));
 
-    expect_ok(db_s3_delete(s3, key, &err), &err);
-    close(fd);
-    db_s3_free(&s3);
+    expect_ok(db_s3_delete(o.s3, o.key, &o.err), &o.err);
+    obj_close(&o);
 }
 
 /* A key that is not there: not found, with S3's code kept for the message. */
@@ -383,21 +395,17 @@ test_list_with_continuation(void **state)
 static void
 test_sink_stops(void **state)
 {
-    struct db_s3 *s3 = open_s3(32u << 20);
-    struct db_s3_error err;
-    char key[256], hex[65];
-    key_of(key, sizeof(key), "stopped");
-    int fd = temp_file(2u << 20, 6, hex);
-    expect_ok(db_s3_put_fd(s3, key, fd, 2u << 20, hex, &err), &err);
+    struct obj o;
+    obj_open(&o, 32u << 20, "stopped", 2u << 20, 6);
+    expect_ok(db_s3_put_fd(o.s3, o.key, o.fd, 2u << 20, o.hex, &o.err), &o.err);
     struct hashing_sink h;
     sink_init(&h);
     h.stop_after = 1;
-    assert_int_equal(db_s3_get(s3, key, 0, 0, hash_sink, &h, &err), DB_S3_OTHER);
-    assert_non_null(strstr(err.message, "stopped by the sink"));
+    assert_int_equal(db_s3_get(o.s3, o.key, 0, 0, hash_sink, &h, &o.err), DB_S3_OTHER);
+    assert_non_null(strstr(o.err.message, "stopped by the sink"));
     assert_true(h.bytes < (2u << 20));
-    expect_ok(db_s3_delete(s3, key, &err), &err);
-    close(fd);
-    db_s3_free(&s3);
+    expect_ok(db_s3_delete(o.s3, o.key, &o.err), &o.err);
+    obj_close(&o);
 }
 
 /* No credential in a message, whatever failed. */
