@@ -73,6 +73,13 @@ make_file(const char *path, uint64_t size, char hex[65])
 }
 
 static int
+discard_sink(void *ctx, const void *data, size_t len)
+{
+    *(uint64_t *)ctx += len;
+    return 0;
+}
+
+static int
 hash_sink(void *ctx, const void *data, size_t len)
 {
     db_sha256_update(ctx, data, len);
@@ -157,6 +164,16 @@ bench_size(struct bench *b, const char *label, uint64_t size, int reps, uint64_t
     }
     snprintf(what, sizeof(what), "GET %s", label);
     report(what, "db_s3_get (+ SHA-256)", size, reps, bench_now() - t0);
+
+    /* the same, discarding the bytes as curl > /dev/null does */
+    t0 = bench_now();
+    for (int i = 0; i < reps; i++) {
+        uint64_t got = 0;
+        if (db_s3_get(b->s3, key, 0, 0, discard_sink, &got, &err) != DB_S3_OK || got != size) {
+            bench_die("GET %s: %s (%" PRIu64 " bytes)", key, err.message, got);
+        }
+    }
+    report(what, "db_s3_get (discarded)", size, reps, bench_now() - t0);
 
     /* curl: one process per object, as a script would, with the same x-amz-content-sha256
      * (curl does not add it), so that the server checks the same hash for both. */
