@@ -9,8 +9,10 @@
 #
 # Installs `postgresql libpq-dev` when missing. The server may not run as root: as root, the
 # cluster belongs to the `postgres` account that Debian's package creates. DIR is created when
-# missing; its path must be traversable by that account and short enough for a socket path
-# (the socket is DIR/.s.PGSQL.5432). `start` on a running cluster only prints the URL again.
+# missing. The cluster (data/ and the socket) lives in DIR, or, when that account cannot reach
+# DIR (a parent like /root is not o+x) or DIR is too long for a socket path, in a directory
+# /tmp/idmat-pg.XXXXXX that DIR/cluster-dir names and `stop` removes. `start` on a running
+# cluster only prints the URL again.
 set -eu
 
 usage() {
@@ -21,8 +23,11 @@ usage() {
 cmd=$1
 mkdir -p "$2"
 DIR=$(cd "$2" && pwd)
-DATA=$DIR/data
-LOG=$DIR/postgres.log
+# Where the cluster is (see above): DIR unless DIR/cluster-dir says otherwise.
+PGD=$DIR
+[ -f "$DIR/cluster-dir" ] && PGD=$(cat "$DIR/cluster-dir")
+DATA=$PGD/data
+LOG=$PGD/postgres.log
 DBNAME=idmatd
 DBUSER=idmatd
 
@@ -45,8 +50,8 @@ as_owner() {
 
 url() {
   # libpq's URI form with the socket directory as host (percent-encoded by being a query value
-  # it need not be, as long as DIR holds no '&' or '#').
-  echo "postgresql:///$DBNAME?host=$DIR&user=$DBUSER"
+  # it need not be, as long as the path holds no '&' or '#').
+  echo "postgresql:///$DBNAME?host=$PGD&user=$DBUSER"
 }
 
 running() {
@@ -63,16 +68,17 @@ case "$cmd" in
 start)
   "$(dirname "$0")/install-deps.sh" --pg >&2
   BIN=$(pg_bin) || { echo "test-postgres: no pg_ctl under /usr/lib/postgresql" >&2; exit 1; }
-  if [ ${#DIR} -gt 90 ]; then
-    echo "test-postgres: $DIR is too long for a Unix socket path (max 90 characters)" >&2
-    exit 1
-  fi
-  if [ "$(id -u)" -eq 0 ]; then
+  reachable=true
+  if [ "$(id -u)" -eq 0 ] && [ "$PGD" = "$DIR" ]; then
     chown postgres "$DIR"
-    if ! runuser -u postgres -- test -w "$DIR"; then
-      echo "test-postgres: the postgres account cannot reach $DIR (a parent is not o+x)" >&2
-      exit 1
-    fi
+    runuser -u postgres -- test -w "$DIR" || reachable=false
+  fi
+  if [ "$PGD" = "$DIR" ] && { [ ${#DIR} -gt 90 ] || [ $reachable = false ]; }; then
+    PGD=$(mktemp -d /tmp/idmat-pg.XXXXXX)
+    [ "$(id -u)" -eq 0 ] && chown postgres "$PGD"
+    echo "$PGD" >"$DIR/cluster-dir"
+    DATA=$PGD/data
+    LOG=$PGD/postgres.log
   fi
   if running; then
     print_env
@@ -81,19 +87,20 @@ start)
   if [ ! -f "$DATA/PG_VERSION" ]; then
     rm -rf "$DATA"
     as_owner "$BIN/initdb" -D "$DATA" -U "$DBUSER" --auth=trust -E UTF8 --locale=C.UTF-8 \
-      >"$DIR/initdb.log" 2>&1 || { cat "$DIR/initdb.log" >&2; exit 1; }
+      >"$PGD/initdb.log" 2>&1 || { cat "$PGD/initdb.log" >&2; exit 1; }
   fi
-  # No TCP, the socket in DIR, fsync off (a test cluster: speed over durability), small memory.
-  opts="-c listen_addresses= -c unix_socket_directories=$DIR -c fsync=off"
+  # No TCP, the socket beside data/, fsync off (a test cluster: speed over durability), small
+  # memory.
+  opts="-c listen_addresses= -c unix_socket_directories=$PGD -c fsync=off"
   opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
   if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
     echo "test-postgres: the server did not start; its log:" >&2
     cat "$LOG" >&2 || true
     exit 1
   fi
-  if ! as_owner "$BIN/psql" -h "$DIR" -U "$DBUSER" -d postgres -Atqc \
+  if ! as_owner "$BIN/psql" -h "$PGD" -U "$DBUSER" -d postgres -Atqc \
     "SELECT 1 FROM pg_database WHERE datname = '$DBNAME'" | grep -q 1; then
-    as_owner "$BIN/createdb" -h "$DIR" -U "$DBUSER" "$DBNAME"
+    as_owner "$BIN/createdb" -h "$PGD" -U "$DBUSER" "$DBNAME"
   fi
   print_env
   ;;
@@ -109,6 +116,10 @@ stop)
       as_owner "$BIN/pg_ctl" -D "$DATA" -m immediate -w stop >/dev/null || true
   fi
   rm -f "$DIR/env"
+  if [ -f "$DIR/cluster-dir" ]; then
+    case "$PGD" in /tmp/idmat-pg.*) rm -rf "$PGD" ;; esac
+    rm -f "$DIR/cluster-dir"
+  fi
   ;;
 *) usage ;;
 esac
