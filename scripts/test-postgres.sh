@@ -3,7 +3,8 @@
 # a Unix socket in that directory (no TCP listener, nothing on the machine's ports). Trust
 # authentication: it is for tests on this machine, never for data.
 #
-#   scripts/test-postgres.sh start DIR   initdb (first time) + pg_ctl start; prints the URL
+#   scripts/test-postgres.sh start DIR   initdb (first time) + pg_ctl start + an empty database
+#                                        idmatd; prints the URL
 #   scripts/test-postgres.sh env DIR     prints `export IDMATD_DATABASE=...` for a running cluster
 #   scripts/test-postgres.sh stop DIR    stops it; does nothing when it is not running
 #
@@ -98,10 +99,11 @@ start)
     cat "$LOG" >&2 || true
     exit 1
   fi
-  if ! as_owner "$BIN/psql" -h "$PGD" -U "$DBUSER" -d postgres -Atqc \
-    "SELECT 1 FROM pg_database WHERE datname = '$DBNAME'" | grep -q 1; then
-    as_owner "$BIN/createdb" -h "$PGD" -U "$DBUSER" "$DBNAME"
-  fi
+  # Every start that started the server hands out an empty database (the cluster itself is
+  # kept between starts: initdb is most of the start-up time).
+  as_owner env PGOPTIONS="-c client_min_messages=warning" "$BIN/dropdb" -h "$PGD" -U "$DBUSER" \
+    --if-exists "$DBNAME"
+  as_owner "$BIN/createdb" -h "$PGD" -U "$DBUSER" "$DBNAME"
   print_env
   ;;
 env)
