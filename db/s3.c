@@ -662,6 +662,9 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
     char url[4096], hdr[160], errbuf[CURL_ERROR_SIZE] = "";
     snprintf(url, sizeof(url), "%s/%s", s3->url.endpoint, s3->url.bucket);
     if (key != NULL) {
+        if (key[0] == '\0') {
+            return fail(err, DB_S3_OTHER, "%s: an empty key", q->what); /* would be the bucket */
+        }
         strcat(url, "/");
         if (!uri_encode(url, sizeof(url) - 2048, key, true)) {
             return fail(err, DB_S3_OTHER, "%s: the key is too long", q->what);
@@ -695,6 +698,8 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
     curl_easy_setopt(h, CURLOPT_SHARE, s3->share);
     curl_easy_setopt(h, CURLOPT_NOSIGNAL, 1L);
     curl_easy_setopt(h, CURLOPT_PROTOCOLS_STR, "http,https");
+    /* A key is a name, not a path: "a/../b" is that key, not "b". */
+    curl_easy_setopt(h, CURLOPT_PATH_AS_IS, 1L);
     curl_easy_setopt(h, CURLOPT_ERRORBUFFER, errbuf);
     curl_easy_setopt(h, CURLOPT_AWS_SIGV4, s3->sigv4);
     curl_easy_setopt(h, CURLOPT_USERNAME, s3->access_key);

@@ -391,6 +391,50 @@ test_list_with_continuation(void **state)
     db_s3_free(&s3);
 }
 
+/* Keys with path-like segments are names: "a/../b" is its own object, not "b"; an empty key is
+ * refused (it would name the bucket). */
+static void
+test_odd_keys(void **state)
+{
+    struct obj o;
+    obj_open(&o, 32u << 20, "x", 1000, 9);
+    static const char *names[] = {"dots/../b", "dots/./c", "double//slash", "trailing/",
+                                  "ümlaut €"};
+    char key[256];
+    for (size_t i = 0; i < sizeof(names) / sizeof(names[0]); i++) {
+        key_of(key, sizeof(key), names[i]);
+        expect_ok(db_s3_put_fd(o.s3, key, o.fd, 100 + i, NULL, &o.err), &o.err);
+    }
+    struct listing *l = calloc(1, sizeof(*l));
+    char prefix[64];
+    snprintf(prefix, sizeof(prefix), "%s/", g_run);
+    expect_ok(db_s3_list(o.s3, prefix, 0, collect, l, &o.err), &o.err);
+    for (size_t i = 0; i < sizeof(names) / sizeof(names[0]); i++) {
+        key_of(key, sizeof(key), names[i]);
+        uint64_t size = 0;
+        expect_ok(db_s3_head(o.s3, key, &size, NULL, &o.err), &o.err);
+        assert_int_equal(size, 100 + i);
+        bool listed = false;
+        for (int k = 0; k < l->n && k < 64; k++) {
+            listed = listed || (strcmp(l->keys[k], key) == 0 && l->sizes[k] == 100 + i);
+        }
+        if (!listed) {
+            fail_msg("%s: not in the listing", key);
+        }
+        expect_ok(db_s3_delete(o.s3, key, &o.err), &o.err);
+    }
+    free(l);
+    struct hashing_sink h;
+    sink_init(&h);
+    assert_int_equal(db_s3_get(o.s3, "", 0, 0, hash_sink, &h, &o.err), DB_S3_OTHER);
+    assert_non_null(strstr(o.err.message, "empty key"));
+    assert_int_equal(h.bytes, 0);
+    assert_int_equal(db_s3_head(o.s3, "", NULL, NULL, &o.err), DB_S3_OTHER);
+    assert_int_equal(db_s3_delete(o.s3, "", &o.err), DB_S3_OTHER);
+    assert_int_equal(db_s3_put_fd(o.s3, "", o.fd, 10, NULL, &o.err), DB_S3_OTHER);
+    obj_close(&o);
+}
+
 /* A sink that stops ends the GET with a clear error, not a hang. */
 static void
 test_sink_stops(void **state)
@@ -633,6 +677,7 @@ main(void)
         cmocka_unit_test(test_wrong_hash_is_refused),
         cmocka_unit_test(test_multipart),
         cmocka_unit_test(test_missing_key),
+        cmocka_unit_test(test_odd_keys),
         cmocka_unit_test(test_list_with_continuation),
         cmocka_unit_test(test_sink_stops),
         cmocka_unit_test(test_wrong_secret),
