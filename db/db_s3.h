@@ -12,6 +12,9 @@
  * never whole into memory; the only responses held are small XML documents, each capped
  * (DB_S3_XML_MAX). Every request has a connect timeout and a stall timeout (no byte for
  * stall_timeout_s ends it with DB_S3_UNAVAILABLE); requests without a body also a total one.
+ * An unavailable answer (no answer, 5xx) is tried again, `retries` times, after 0.1 s, 0.4 s,
+ * 1.6 s, except a POST and a GET whose sink already had bytes; so the worst case of a call is
+ * (retries + 1) times its timeouts.
  *
  * Thread-safe: one struct db_s3 may be used by any number of threads at once; every call makes
  * its own libcurl easy handle, and the handles share a connection cache (keep-alive).
@@ -49,6 +52,7 @@ struct db_s3_options {
     long connect_timeout_ms;       /* TCP (and TLS) connect [5000] */
     long stall_timeout_s;          /* no byte moving for this long ends a request [30] */
     long request_timeout_ms;       /* total, for requests without a body [30000] */
+    int retries;                   /* more attempts after an "unavailable" answer [2] */
     uint64_t multipart_threshold;  /* db_s3_put_fd() above this size uses multipart [32 MiB] */
     uint64_t multipart_part_bytes; /* part size; S3's minimum is 5 MiB [16 MiB] */
 };

@@ -68,7 +68,8 @@ struct req {
     db_s3_sink sink;
     void *sink_ctx;
     bool sink_stopped;
-    struct buf answer; /* an error body, or the XML answer when want_xml */
+    uint64_t delivered; /* bytes handed to the sink */
+    struct buf answer;  /* an error body, or the XML answer when want_xml */
     bool want_xml;
     char etag[DB_S3_ETAG_MAX];
     uint64_t content_length; /* of the answer, from its header */
@@ -120,6 +121,7 @@ db_s3_options_default(struct db_s3_options *o)
     o->connect_timeout_ms = 5000;
     o->stall_timeout_s = 30;
     o->request_timeout_ms = 30000;
+    o->retries = 2;
     o->multipart_threshold = 32u << 20;
     o->multipart_part_bytes = 16u << 20;
 }
@@ -425,6 +427,7 @@ on_write(char *data, size_t size, size_t n, void *ctx)
     }
     bool ok = q->status == 200 || q->status == 206;
     if (ok && q->sink != NULL) {
+        q->delivered += len;
         if (q->sink(q->sink_ctx, data, len) != 0) {
             q->sink_stopped = true;
             return 0; /* CURLE_WRITE_ERROR */
@@ -736,17 +739,40 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
     if (!has_body && q->sink == NULL) {
         curl_easy_setopt(h, CURLOPT_TIMEOUT_MS, s3->opt.request_timeout_ms);
     }
-    q->status = 0;
     q->curl = h;
-    CURLcode rc = curl_easy_perform(h);
-    curl_easy_getinfo(h, CURLINFO_RESPONSE_CODE, &q->status);
-    if (rc != CURLE_OK &&
-        !(rc == CURLE_WRITE_ERROR && q->status >= 300 && !q->sink_stopped && !q->answer.overflow)) {
-        r = curl_result(q, rc, errbuf, err);
-    } else if (q->status < 200 || q->status >= 300) {
-        r = http_result(q, err);
-    } else {
-        r = DB_S3_OK;
+    /* An answer of "unavailable" is tried again after 0.1 s, 0.4 s ... (opt.retries times),
+     * unless it is a POST (initiating an upload twice would leave one behind) or the sink has
+     * already had bytes (they would come twice). The body is read again from its start. */
+    const struct body start = q->body;
+    for (int attempt = 0;; attempt++) {
+        q->status = 0;
+        q->etag[0] = '\0';
+        q->content_length = 0;
+        q->answer.len = 0;
+        q->answer.overflow = false;
+        q->body = start;
+        errbuf[0] = '\0';
+        CURLcode rc = curl_easy_perform(h);
+        curl_easy_getinfo(h, CURLINFO_RESPONSE_CODE, &q->status);
+        if (rc != CURLE_OK && !(rc == CURLE_WRITE_ERROR && q->status >= 300 && !q->sink_stopped &&
+                                !q->answer.overflow)) {
+            r = curl_result(q, rc, errbuf, err);
+        } else if (q->status < 200 || q->status >= 300) {
+            r = http_result(q, err);
+        } else {
+            r = DB_S3_OK;
+        }
+        if (r != DB_S3_UNAVAILABLE || attempt >= s3->opt.retries || q->delivered > 0 ||
+            strcmp(q->method, "POST") == 0) {
+            break;
+        }
+        struct timespec pause = {.tv_nsec = 100000000L};
+        for (int i = 0; i < attempt && pause.tv_sec < 2; i++) {
+            pause.tv_nsec *= 4;
+            pause.tv_sec += pause.tv_nsec / 1000000000L;
+            pause.tv_nsec %= 1000000000L;
+        }
+        nanosleep(&pause, NULL);
     }
     curl_easy_cleanup(h);
     curl_slist_free_all(headers);

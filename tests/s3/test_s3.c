@@ -579,7 +579,8 @@ test_unreachable(void **state)
     assert_int_equal(db_s3_put_fd(s3, key, fd, 100000, hex, &err), DB_S3_UNAVAILABLE);
     db_s3_free(&s3);
 
-    /* Silent: accepts, never answers. */
+    /* Silent: accepts, never answers (no retries, or this would take three times as long). */
+    o.retries = 0;
     assert_int_equal(listen(s, 16), 0);
     pthread_t t;
     assert_int_equal(pthread_create(&t, NULL, silent_server, &s), 0);
@@ -597,6 +598,94 @@ test_unreachable(void **state)
     close(s);
     pthread_join(t, NULL);
     close(fd);
+}
+
+/* A server that answers each connection's first request with the next of its answers and then
+ * closes the connection. */
+struct scripted {
+    int listener;
+    const char *answers[4];
+    int served;
+};
+
+static void *
+scripted_server(void *arg)
+{
+    struct scripted *sc = arg;
+    for (int i = 0; i < 4 && sc->answers[i] != NULL; i++) {
+        int c = accept(sc->listener, NULL, NULL);
+        if (c < 0) {
+            break;
+        }
+        char req[8192];
+        size_t got = 0;
+        while (got < sizeof(req) - 1) {
+            ssize_t n = read(c, req + got, sizeof(req) - 1 - got);
+            if (n <= 0) {
+                break;
+            }
+            got += (size_t)n;
+            req[got] = '\0';
+            if (strstr(req, "\r\n\r\n") != NULL) {
+                break;
+            }
+        }
+        size_t len = strlen(sc->answers[i]);
+        if (write(c, sc->answers[i], len) == (ssize_t)len) {
+            sc->served++;
+        }
+        close(c);
+    }
+    return NULL;
+}
+
+#define SLOW_DOWN                                                                                  \
+    "HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/xml\r\nContent-Length: 79\r\n"  \
+    "Connection: close\r\n\r\n"                                                                    \
+    "<Error><Code>SlowDown</Code><Message>Please reduce your rate.</Message></Error>"
+#define GET_OK "HTTP/1.1 200 OK\r\nContent-Length: 5\r\nConnection: close\r\n\r\nhello"
+
+/* 503 SlowDown is tried again (and then succeeds); without retries it is "unavailable" with
+ * S3's code. */
+static void
+test_retry_after_503(void **state)
+{
+    assert_int_equal(strlen(strstr(SLOW_DOWN, "<Error>")), 79); /* its Content-Length */
+    for (int retries = 2; retries >= 0; retries -= 2) {
+        struct scripted sc = {.answers = {SLOW_DOWN, GET_OK}};
+        int port;
+        sc.listener = listen_loopback(&port);
+        assert_int_equal(listen(sc.listener, 4), 0);
+        pthread_t t;
+        assert_int_equal(pthread_create(&t, NULL, scripted_server, &sc), 0);
+        struct db_s3_options o;
+        db_s3_options_default(&o);
+        o.retries = retries;
+        o.request_timeout_ms = 5000;
+        char url[256];
+        snprintf(url, sizeof(url), "s3://idmat-test?endpoint=http://127.0.0.1:%d", port);
+        struct db_s3 *s3 = NULL;
+        struct db_s3_error err;
+        assert_int_equal(db_s3_open(url, &o, &s3, &err), DB_S3_OK);
+        struct hashing_sink h;
+        sink_init(&h);
+        enum db_s3_result r = db_s3_get(s3, "k", 0, 0, hash_sink, &h, &err);
+        if (retries > 0) {
+            expect_ok(r, &err);
+            assert_int_equal(h.bytes, 5);
+            assert_memory_equal(h.head, "hello", 5); /* the 503's body did not reach the sink */
+            assert_int_equal(sc.served, 2);
+        } else {
+            assert_int_equal(r, DB_S3_UNAVAILABLE);
+            assert_int_equal(err.http_status, 503);
+            assert_string_equal(err.code, "SlowDown");
+            assert_int_equal(sc.served, 1);
+        }
+        db_s3_free(&s3);
+        shutdown(sc.listener, SHUT_RDWR);
+        close(sc.listener);
+        pthread_join(t, NULL);
+    }
 }
 
 /* One handle, four threads writing and reading their own objects at once. */
@@ -683,6 +772,7 @@ main(void)
         cmocka_unit_test(test_wrong_secret),
         cmocka_unit_test(test_missing_credentials),
         cmocka_unit_test(test_unreachable),
+        cmocka_unit_test(test_retry_after_503),
         cmocka_unit_test(test_threads_share_a_handle),
     };
     int rc = cmocka_run_group_tests(tests, NULL, NULL);
