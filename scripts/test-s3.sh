@@ -84,15 +84,21 @@ stop_all() {
     pid=$(cat "$f")
     if ours "$pid"; then kill -TERM "$pid" 2>/dev/null || true; fi
   done
+  # Everything is in memory, nothing to flush: a second for a clean exit, then KILL.
   i=0
   for f in "$PIDS"/*.pid; do
     [ -f "$f" ] || continue
     pid=$(cat "$f")
-    while ours "$pid" && [ $i -lt 30 ]; do
+    while ours "$pid" && [ $i -lt 10 ]; do
       sleep 0.1
       i=$((i + 1))
     done
     if ours "$pid"; then kill -KILL "$pid" 2>/dev/null || true; fi
+    j=0
+    while ours "$pid" && [ $j -lt 50 ]; do # gone before stop returns
+      sleep 0.1
+      j=$((j + 1))
+    done
     rm -f "$f"
   done
 }
