@@ -8,3 +8,6 @@ idmat_unit_test(test_derivative_cache SOURCES test_derivative_cache.c LIBS idmat
 target_include_directories(test_derivative_cache PRIVATE ${PROJECT_SOURCE_DIR}/db)
 idmat_unit_test(test_group_commit SOURCES test_group_commit.c LIBS idmat_db PkgConfig::SQLITE Threads::Threads)
 target_include_directories(test_group_commit PRIVATE ${PROJECT_SOURCE_DIR}/db)
+if(TARGET idmat_s3)
+  idmat_unit_test(test_s3_url SOURCES test_s3_url.c LIBS idmat_s3)
+endif()
