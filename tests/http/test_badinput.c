@@ -192,11 +192,6 @@ static const struct route_row rows[] = {
 /* clang-format on */
 #define N_ROWS (sizeof rows / sizeof rows[0])
 
-static const char *const method_names[API_METHOD_COUNT] = {
-    [API_GET] = "GET",     [API_HEAD] = "HEAD",     [API_POST] = "POST",       [API_PUT] = "PUT",
-    [API_PATCH] = "PATCH", [API_DELETE] = "DELETE", [API_OPTIONS] = "OPTIONS",
-};
-
 /* The route of api/routes.c a row stands for; fails the test when there is none. */
 static const struct api_route *
 route_of(const struct route_row *row)
@@ -204,7 +199,7 @@ route_of(const struct route_row *row)
     size_t n;
     const struct api_route *routes = api_routes(&n);
     for (size_t i = 0; i < n; i++)
-        if (strcmp(method_names[routes[i].method], row->method) == 0 &&
+        if (strcmp(api_method_name(routes[i].method), row->method) == 0 &&
             strcmp(routes[i].pattern, row->pattern) == 0)
             return &routes[i];
     fail_msg("the table's %s %s is no route of api/routes.c", row->method, row->pattern);
@@ -675,11 +670,11 @@ test_every_route_has_a_row(void **state)
     for (size_t i = 0; i < n; i++) {
         size_t found = 0;
         for (size_t j = 0; j < N_ROWS; j++)
-            found += strcmp(method_names[routes[i].method], rows[j].method) == 0 &&
+            found += strcmp(api_method_name(routes[i].method), rows[j].method) == 0 &&
                      strcmp(routes[i].pattern, rows[j].pattern) == 0;
         if (found != 1)
             fail_msg("%s %s has %zu rows in the bad-input table, want 1",
-                     method_names[routes[i].method], routes[i].pattern, found);
+                     api_method_name(routes[i].method), routes[i].pattern, found);
     }
     for (size_t j = 0; j < N_ROWS; j++) {
         route_of(&rows[j]);
