@@ -17,6 +17,8 @@
 api_handler_fn api_healthz;
 api_handler_fn api_root;
 api_handler_fn api_openapi;
+api_handler_fn api_catalog_index;
+api_handler_fn api_catalog_asset;
 api_handler_fn api_index_schema_doc;
 
 /* projects.c */

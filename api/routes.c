@@ -24,6 +24,8 @@ static const struct api_route routes[] = {
     {API_GET, "/material-index.schema.json", API_ACCESS_PUBLIC, API_BODY_NONE, api_index_schema_doc,
      0},
     {API_GET, "/v1", API_ACCESS_PUBLIC, API_BODY_NONE, api_root, 0},
+    {API_GET, "/", API_ACCESS_PUBLIC, API_BODY_NONE, api_catalog_index, 0},
+    {API_GET, "/catalog/{asset}", API_ACCESS_PUBLIC, API_BODY_NONE, api_catalog_asset, 0},
     {API_GET, "/metrics", API_ACCESS_METRICS, API_BODY_NONE, api_metrics, 0},
     {API_GET, "/v1/projects", API_ACCESS_PUBLIC, API_BODY_NONE, api_project_list, 0},
     {API_GET, "/v1/materials", API_ACCESS_PUBLIC, API_BODY_NONE, api_search, 0},

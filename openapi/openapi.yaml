@@ -144,6 +144,11 @@ tags:
     description: Whole data sets as archives (index JSON + `.tex` folders), in and out.
   - name: tokens
     description: Bearer tokens, for administrators.
+  - name: catalog
+    description: |
+      The web catalog: static pages built into the binary that browse, search, preview and
+      upload through this API alone. Outside the data model: no token is needed to load them
+      (what they show is asked of the API with the visitor's token, from session storage).
 paths:
   /healthz:
     get:
@@ -626,6 +631,246 @@ paths:
     options:
       tags: [service]
       operationId: optionsOpenApi
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /:
+    get:
+      tags: [catalog]
+      operationId: getCatalog
+      summary: The web catalog
+      description: |
+        The catalog's page (HTML). Its views are chosen by the URL's fragment
+        (`#/p/{project}`, `#/p/{project}/m/{material}`, `#/search?...`), so this one page
+        serves them all. Revalidated on every use (`Cache-Control: public, no-cache`, strong
+        ETag). 404 R-API-ROUTE when idmatd was built without the catalog (`-DIDMAT_CATALOG=OFF`).
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The file.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Content-Security-Policy:
+              description: "`default-src 'self'` and the like: the page loads only this server's resources and runs no inline script."
+              required: true
+              schema:
+                type: string
+          content:
+            text/html:
+              schema:
+                type: string
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [catalog]
+      operationId: headCatalog
+      summary: The web catalog, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The file's headers.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Content-Security-Policy:
+              description: "`default-src 'self'` and the like: the page loads only this server's resources and runs no inline script."
+              required: true
+              schema:
+                type: string
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [catalog]
+      operationId: optionsCatalog
+      summary: The methods the resource allows
+      description: |
+        204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is
+        answered here too (`Access-Control-Allow-Methods`, `-Headers`, `-Max-Age`).
+      security: []
+      responses:
+        '204':
+          $ref: '#/components/responses/Options'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+  /catalog/{asset}:
+    parameters:
+      - name: asset
+        in: path
+        required: true
+        description: A file of the catalog's bundle (`app.js`, `app.css`, `favicon.svg`, `index.html`); looked up in the built-in table, never a path on disk.
+        schema:
+          type: string
+          examples: [app.js]
+    get:
+      tags: [catalog]
+      operationId: getCatalogAsset
+      summary: A file of the web catalog
+      description: |
+        The catalog's script (one ES module bundled at build time, three.js included), style
+        sheet and icon, from memory, with their type, a strong ETag and the same
+        Content-Security-Policy; 404 R-API-ROUTE for a name the bundle does not have.
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The file.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Content-Security-Policy:
+              description: "`default-src 'self'` and the like: the page loads only this server's resources and runs no inline script."
+              required: true
+              schema:
+                type: string
+          content:
+            text/javascript:
+              schema:
+                type: string
+            text/css:
+              schema:
+                type: string
+            image/svg+xml:
+              schema:
+                type: string
+            text/html:
+              schema:
+                type: string
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/BadRequest'
+        '404':
+          $ref: '#/components/responses/NotFound'
+        '401':
+          $ref: '#/components/responses/Unauthorized'
+        '405':
+          $ref: '#/components/responses/MethodNotAllowed'
+        '413':
+          $ref: '#/components/responses/TooLarge'
+        '414':
+          $ref: '#/components/responses/TargetTooLong'
+        '431':
+          $ref: '#/components/responses/HeaderTooLarge'
+        '503':
+          $ref: '#/components/responses/Unavailable'
+    head:
+      tags: [catalog]
+      operationId: headCatalogAsset
+      summary: A file of the web catalog, headers only
+      description: 'The GET without its body: the same status and headers.'
+      security: []
+      parameters:
+        - $ref: '#/components/parameters/IfNoneMatch'
+      responses:
+        '200':
+          description: The file's headers.
+          headers:
+            X-Request-Id:
+              $ref: '#/components/headers/X-Request-Id'
+            ETag:
+              $ref: '#/components/headers/ETag'
+            Cache-Control:
+              $ref: '#/components/headers/Cache-Control'
+            Content-Security-Policy:
+              description: "`default-src 'self'` and the like: the page loads only this server's resources and runs no inline script."
+              required: true
+              schema:
+                type: string
+        '304':
+          $ref: '#/components/responses/NotModified'
+        '400':
+          $ref: '#/components/responses/HeadProblem'
+        '404':
+          $ref: '#/components/responses/HeadProblem'
+        '401':
+          $ref: '#/components/responses/HeadProblem'
+        '405':
+          $ref: '#/components/responses/HeadProblem'
+        '413':
+          $ref: '#/components/responses/HeadProblem'
+        '414':
+          $ref: '#/components/responses/HeadProblem'
+        '431':
+          $ref: '#/components/responses/HeadProblem'
+        '503':
+          $ref: '#/components/responses/HeadProblem'
+    options:
+      tags: [catalog]
+      operationId: optionsCatalogAsset
       summary: The methods the resource allows
       description: |
         204 with `Allow`; with `--cors-origin`, a CORS preflight from an allowed origin is

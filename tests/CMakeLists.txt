@@ -57,3 +57,15 @@ add_test(NAME contract_typescript
           --dealer ${PROJECT_SOURCE_DIR}/tests/contract/dealer.ts
           --work ${CMAKE_CURRENT_BINARY_DIR}/contract-ts)
 set_tests_properties(contract_typescript PROPERTIES LABELS contract TIMEOUT 300)
+
+# The web catalog in a real browser (tests/browser): headless Chromium driven by playwright-core
+# (web/package-lock.json) against a real idmatd with a fixture project. Skipped (exit 77) only
+# where no Chromium is installed (scripts/install-deps.sh installs Debian's). Its screenshots go
+# to build/screenshots; docs/ holds the copies the README shows.
+if(IDMAT_CATALOG)
+  add_test(NAME browser_catalog
+    COMMAND ${IDMAT_NODE} --test-reporter=spec ${PROJECT_SOURCE_DIR}/tests/browser/catalog.test.mjs
+            --idmatd $<TARGET_FILE:idmatd> --shots ${CMAKE_BINARY_DIR}/screenshots)
+  set_tests_properties(browser_catalog PROPERTIES LABELS browser TIMEOUT 240 SKIP_RETURN_CODE 77
+    PROCESSORS 2)
+endif()

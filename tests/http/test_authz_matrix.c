@@ -158,6 +158,8 @@ static const struct row rows[] = {
     {"GET",    "/openapi.yaml",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/material-index.schema.json", NULL, NULL, OP_PLAIN, PUBLIC(200)},
     {"GET",    "/v1",              NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/",                NULL, NULL, OP_PLAIN,          PUBLIC(200)},
+    {"GET",    "/catalog/app.js",  NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/metrics",         NULL, NULL, OP_PLAIN,          METRICS(200)},
     {"GET",    "/v1/projects",     NULL, NULL, OP_PLAIN,          PUBLIC(200)},
     {"GET",    "/v1/materials",    NULL, NULL, OP_PLAIN,          PUBLIC(200)},
@@ -609,6 +611,8 @@ row_pattern(const struct row *row, char *out, size_t n, char *proj)
     snprintf(path, sizeof path, "%s%s", row->path, row->op == OP_ENTITY_DELETE ? "/{name}" : "");
     if (row->op == OP_TOKEN_DELETE || strstr(path, "{tok}") != NULL)
         snprintf(path, sizeof path, "/v1/tokens/{id}");
+    if (strncmp(path, "/catalog/", 9) == 0)
+        snprintf(path, sizeof path, "/catalog/{asset}");
     *proj = 0;
     const char *p = project_of(path);
     if (p != NULL && (path[14] == '/' || path[14] == '\0')) {

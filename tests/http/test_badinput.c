@@ -141,6 +141,8 @@ static const struct route_row rows[] = {
     {"GET", "/openapi.yaml", "/openapi.yaml", NOPARAM},
     {"GET", "/material-index.schema.json", "/material-index.schema.json", NOPARAM},
     {"GET", "/v1", "/v1", NOPARAM},
+    {"GET", "/", "/", NOPARAM},
+    {"GET", "/catalog/{asset}", "/catalog/app.js", NOPARAM},
     {"GET", "/metrics", "/metrics", NOPARAM},
     {"GET", "/v1/projects", "/v1/projects", NOPARAM, LIMIT_NAN},
     {"GET", "/v1/materials", "/v1/materials", NOPARAM,

@@ -40,6 +40,8 @@ static const struct route routes[] = {
     {"/openapi.yaml", "GET", false},
     {"/material-index.schema.json", "GET", false},
     {"/v1", "GET", false},
+    {"/", "GET", false},
+    {"/catalog/app.css", "GET", false},
     {"/metrics", "GET", false},
     {"/v1/projects", "GET POST", true},
     {"/v1/projects/C", "GET PATCH DELETE", true},

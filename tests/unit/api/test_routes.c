@@ -29,7 +29,11 @@ test_match_table(void **state)
         {"POST", "/v1", API_MATCH_BAD_METHOD, NULL, "GET, HEAD, OPTIONS"},
         {"BREW", "/v1", API_MATCH_BAD_METHOD, NULL, "GET, HEAD, OPTIONS"},
         {"GET", "/v1/", API_MATCH_NOT_FOUND, NULL, NULL},
-        {"GET", "/", API_MATCH_NOT_FOUND, NULL, NULL},
+        {"GET", "/", API_MATCH_OK, "/", NULL}, /* the web catalog */
+        {"GET", "/catalog/app.js", API_MATCH_OK, "/catalog/{asset}", NULL},
+        {"GET", "/catalog/", API_MATCH_NOT_FOUND, NULL, NULL},
+        {"GET", "/catalog/a/b", API_MATCH_NOT_FOUND, NULL, NULL},
+        {"PUT", "/catalog/app.js", API_MATCH_BAD_METHOD, NULL, "GET, HEAD, OPTIONS"},
         {"GET", "", API_MATCH_NOT_FOUND, NULL, NULL},
         {"GET", "healthz", API_MATCH_NOT_FOUND, NULL, NULL},
         {"GET", "/healthz/", API_MATCH_NOT_FOUND, NULL, NULL},
