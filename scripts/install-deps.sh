@@ -2,8 +2,10 @@
 # Installs the Debian packages idmatd needs and nothing else; does nothing when all are present.
 # The single source of the package lists: docker/Dockerfile runs this same script.
 #
-#   scripts/install-deps.sh            build + test dependencies (what `make run`/`make test` need)
-#   scripts/install-deps.sh --build    only what compiling idmatd needs (the image's build stage)
+#   scripts/install-deps.sh            build + test dependencies (what `make run`/`make test` need),
+#                                      Chromium for the web catalog's browser test included
+#   scripts/install-deps.sh --build    only what compiling idmatd needs (the image's build stage;
+#                                      Node.js and npm bundle the web catalog)
 #   scripts/install-deps.sh --runtime  only the shared libraries the idmatd binary links
 #   scripts/install-deps.sh --fuzz     build dependencies plus clang and its libFuzzer and
 #                                      sanitizer runtimes (tests/fuzz/run.sh)
@@ -14,7 +16,7 @@ set -eu
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
 libwebp-dev liblcms2-dev libarchive-dev nettle-dev"
-TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip libpq-dev"
+TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip libpq-dev chromium"
 FUZZ_PKGS="clang libclang-rt-14-dev"
 PG_PKGS="postgresql libpq-dev"
 S3_PKGS="radosgw ceph-mon ceph-osd curl"
@@ -37,8 +39,10 @@ for p in $want; do
     missing="$missing $p"
   fi
 done
-# The test suite's validators (OpenAPI lint, JSON Schema) run on Node.js; any Node >= 18 will do.
-if [ -z "${1:-}" ] && ! command -v npm >/dev/null 2>&1; then
+# The web catalog is bundled by esbuild (web/package.json) and the test suite's validators
+# (OpenAPI lint, JSON Schema) run on Node.js; any Node >= 18 with npm will do.
+case "${1:-}" in "" | --build | --fuzz) need_npm=1 ;; *) need_npm="" ;; esac
+if [ -n "$need_npm" ] && ! command -v npm >/dev/null 2>&1; then
   missing="$missing nodejs npm"
 fi
 [ -z "$missing" ] && exit 0

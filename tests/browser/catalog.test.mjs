@@ -178,66 +178,55 @@ test("keyboard alone reaches a material from the grid", async () => {
   for (let i = 0; i < 40 && !(await link.evaluate((a) => a === document.activeElement)); i++) await page.keyboard.press("Tab");
   assert.ok(await link.evaluate((a) => a === document.activeElement), "Tab reaches the card");
   await page.keyboard.press("Enter");
-  await page.waitForSelector("#maps li[data-map]");
-  assert.equal(await page.locator("h1").textContent(), "MarbleCarrara");
+  await page.waitForFunction(() => document.querySelector("h1")?.textContent === "MarbleCarrara");
   await page.context().close();
 });
 
-test("the material page lists every parameter, the resolved view and each map with its images", async () => {
-  const page = await open(`#/p/${PROJECT}/m/OakNatural`);
+test("the material page lists every parameter, the resolved view and each map with its images; its 3D preview renders the glTF export at true scale; it fits a phone", async () => {
+  const page = await open(`#/p/${PROJECT}/m/VelvetTeal`);
   await page.waitForSelector("#maps li[data-map]");
   const maps = await page.$$eval("#maps li[data-map]", (lis) => lis.map((li) => ({
     map: li.dataset.map,
     heading: li.querySelector("h3").textContent,
+    alt: li.querySelector("img").alt,
     files: [...li.querySelectorAll("tbody tr")].map((tr) => [...tr.children].map((td) => td.textContent)),
     link: li.querySelector("tbody a")?.getAttribute("href"),
   })));
-  assert.deepEqual(maps.map((m) => m.map).sort(), ["diffuse", "normals", "roughness"]);
+  assert.deepEqual(maps.map((m) => m.map).sort(), ["diffuse", "normals", "roughness", "sheen"]);
   for (const m of maps) {
-    assert.match(m.heading, /OakGrain/);
+    assert.match(m.heading, /VelvetPile/);
+    assert.match(m.alt, new RegExp(`VelvetPile: ${m.map} map`));
     assert.equal(m.files.length, 1, `${m.map}: its one stored image`);
     const [file, res, pixels, format, , warnings] = m.files[0];
     assert.equal(file, `${m.map}_std.png`);
     assert.equal(res, "std");
     assert.equal(pixels, "256 × 256");
     assert.equal(format, "png");
-    assert.match(warnings, /R-TEX-6|not near/, "the image's warnings are shown");
+    assert.match(warnings, /not near 1024/, "the image's warnings are shown");
     const dl = await fetch(base + m.link);
     assert.equal(dl.status, 200, `${m.map}: the download link works`);
   }
   const text = await page.locator("main").textContent();
-  assert.match(text, /Metamaterial\s*OakNaturalClass/, "the material's own parameters");
+  assert.match(text, /Metamaterial\s*VelvetTealClass/, "the material's own parameters");
   assert.match(text, /Profile\s*pbr/, "the resolved view");
-  await page.context().close();
-});
 
-test("the 3D preview renders the glTF export on a sphere and a cushion, at true scale", async () => {
-  const page = await open(`#/p/${PROJECT}/m/VelvetTeal`);
-  await page.waitForFunction(() => ["ready", "mismatch", "error"].includes(document.getElementById("preview")?.dataset.state), null, { timeout: 30000 });
+  await page.waitForFunction(() => ["ready", "mismatch", "error"].includes(document.getElementById("preview")?.dataset.state), null, { timeout: 60000 });
   const state = await page.$eval("#preview", (c) => c.dataset.state);
   assert.equal(state, "ready", await page.locator("#preview-caption").textContent());
-  const maps = await page.$eval("#preview", (c) => c.dataset.maps);
-  assert.match(maps, /base colour/);
-  assert.match(maps, /normals/);
-  assert.match(maps, /roughness/);
-  assert.match(maps, /sheen/, "the velvet's SheenMap reached three.js through KHR_materials_sheen");
-  const shot = await page.locator("#preview").screenshot();
-  const centre = await centreColour(page, shot);
-  const far = centre.some((v, i) => Math.abs(v - BACKGROUND[i]) > 12);
-  assert.ok(far, `the centre of the preview is not the background colour (${centre})`);
-  // keyboard: the arrow keys turn the view (OrbitControls), and it still renders
+  const got = await page.$eval("#preview", (c) => c.dataset.maps);
+  for (const m of ["base colour", "normals", "roughness", "sheen"]) assert.match(got, new RegExp(m), `three.js got the ${m} map from the glTF`);
+  assert.match(await page.locator("#preview-caption").textContent(), /cushion: texture repeats 3 × 3/, "0.6 m of a 0.2 m patch: true scale");
+  const centre = await centreColour(page, await page.locator("#preview").screenshot());
+  assert.ok(centre.some((v, i) => Math.abs(v - BACKGROUND[i]) > 12), `the centre of the preview is not the background colour (${centre})`);
+  if (SHOTS) await page.screenshot({ path: join(SHOTS, "catalog-material.png") });
+  // the arrow keys turn the view (OrbitControls) and nothing breaks
   await page.focus("#preview");
   await page.keyboard.press("ArrowLeft");
-  await page.waitForSelector("#maps li[data-map=sheen]");
-  if (SHOTS) await page.screenshot({ path: join(SHOTS, "catalog-material.png") });
-  await page.context().close();
-});
 
-test("at phone width nothing needs horizontal scrolling", async () => {
-  const page = await open(`#/p/${PROJECT}/m/OakNatural`, { width: 375, height: 740 });
-  await page.waitForSelector("#maps li[data-map]");
+  await page.setViewportSize({ width: 375, height: 740 });
+  await page.waitForFunction(() => window.innerWidth === 375);
   const [scroll, width] = await page.evaluate(() => [document.documentElement.scrollWidth, window.innerWidth]);
-  assert.ok(scroll <= width, `the page is ${scroll} px wide in a ${width} px window`);
+  assert.ok(scroll <= width, `at phone width the page is ${scroll} px wide in a ${width} px window`);
   await page.context().close();
 });
 

@@ -325,7 +325,7 @@ async function mapView(project, param, m, images) {
     h("td", {}, h("a", { href: i.links.self, download: i.file }, i.file)),
     h("td", {}, i.res), h("td", {}, `${i.width} × ${i.height}`), h("td", {}, i.format),
     h("td", {}, fmtBytes(i.bytes)),
-    h("td", { class: i.warnings?.length ? "warn" : "muted" }, i.warnings?.length ? i.warnings.map((w) => w.detail || w.rule).join("; ") : "none")));
+    h("td", { class: i.warnings?.length ? "warn" : "muted" }, i.warnings?.length ? i.warnings.map((w) => `${w.message || w.detail} (${w.rule})`).join("; ") : "none")));
   const li = h("li", { class: "map", "data-map": m.Map },
     thumb,
     h("h3", {}, `${param}: ${m.Texture}`),
@@ -356,7 +356,7 @@ function imageDrop(project, texture, map) {
           });
         progress.value = 1;
         if (put.status === 200 || put.status === 201) {
-          const w = put.json?.warnings?.length ? ` Warnings: ${put.json.warnings.map((x) => x.detail).join("; ")}` : "";
+          const w = put.json?.warnings?.length ? ` Warnings: ${put.json.warnings.map((x) => `${x.message || x.detail} (${x.rule})`).join("; ")}` : "";
           out.append(h("p", {}, `Stored ${name}: ${put.json?.width} × ${put.json?.height}, ${fmtBytes(put.json?.bytes || file.size)}.${w}`));
         } else {
           out.append(problemView(put.json));

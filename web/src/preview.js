@@ -97,9 +97,10 @@ export async function showPreview(canvas, caption, project, name) {
   scene.environment = env;
   scene.add(new THREE.DirectionalLight(0xffffff, 1.2).translateX(1).translateY(2).translateZ(1.5));
   const camera = new THREE.PerspectiveCamera(35, 4 / 3, 0.01, 50);
-  camera.position.set(0, 0.85, 1.85);
+  camera.position.set(0, 0.8, 1.6);
   const controls = new OrbitControls(camera, canvas);
-  controls.target.set(0, 0.17, 0);
+  controls.target.set(0, 0.2, 0);
+  controls.update();
   controls.enableDamping = false;
   controls.listenToKeyEvents(canvas);
   controls.minDistance = 0.4;
