@@ -682,7 +682,7 @@ paths:
               schema:
                 type: string
         '304':
-          $ref: '#/components/responses/NotModified'
+          $ref: '#/components/responses/CatalogNotModified'
         '400':
           $ref: '#/components/responses/BadRequest'
         '404':
@@ -723,7 +723,7 @@ paths:
               schema:
                 type: string
         '304':
-          $ref: '#/components/responses/NotModified'
+          $ref: '#/components/responses/CatalogNotModified'
         '400':
           $ref: '#/components/responses/HeadProblem'
         '404':
@@ -810,7 +810,7 @@ paths:
               schema:
                 type: string
         '304':
-          $ref: '#/components/responses/NotModified'
+          $ref: '#/components/responses/CatalogNotModified'
         '400':
           $ref: '#/components/responses/BadRequest'
         '404':
@@ -851,7 +851,7 @@ paths:
               schema:
                 type: string
         '304':
-          $ref: '#/components/responses/NotModified'
+          $ref: '#/components/responses/CatalogNotModified'
         '400':
           $ref: '#/components/responses/HeadProblem'
         '404':
@@ -5646,6 +5646,15 @@ components:
         application/json:
           schema:
             $ref: '#/components/schemas/TextureEntity'
+    CatalogNotModified:
+      description: The catalog file the browser has (If-None-Match) is current; no body.
+      headers:
+        X-Request-Id:
+          $ref: '#/components/headers/X-Request-Id'
+        ETag:
+          $ref: '#/components/headers/ETag'
+        Cache-Control:
+          $ref: '#/components/headers/Cache-Control'
     NotModified:
       description: The version the client has (If-None-Match) is current; no body.
       headers:

@@ -33,6 +33,7 @@ function(idmat_http_test name)
 endfunction()
 
 idmat_http_test(test_http_basics SOURCES test_basics.c)
+idmat_http_test(test_http_catalog SOURCES test_catalog.c)
 idmat_http_test(test_http_lifecycle SOURCES test_lifecycle.c LABELS fault)
 idmat_http_test(test_http_authz_matrix SOURCES test_authz_matrix.c)
 target_link_libraries(test_http_authz_matrix PRIVATE PkgConfig::SQLITE idmat_api)
