@@ -2641,7 +2641,11 @@ paths:
         versioned URLs (absolute paths, `?v=`): the maps' images, and server-made packed
         derivatives where glTF wants channels together (`metallic_roughness`: roughness in G,
         metalness in B; `diffuse_alpha`: diffuse RGB with the AlphaMap in A), under
-        `.../materials/{name}/images/`. Warnings (what glTF cannot carry, rule R-API-GLTF, and
+        `.../materials/{name}/images/`. The URIs are path-absolute references (RFC 3986): a
+        loader that appends every URI to the asset's folder (three.js's GLTFLoader does) needs
+        this server's origin as its resource path. The mesh's buffer is a `data:` URI, so a page
+        that fetches the asset under a Content-Security-Policy needs `connect-src data:` (the
+        catalog's does). Warnings (what glTF cannot carry, rule R-API-GLTF, and
         those of `/resolved`) are in `asset.extras.warnings`. With `embed=glb` the same asset
         as one self-contained binary `.glb`, its images embedded (PNG or JPEG); while an image
         it needs is still being made, 503 with Retry-After (the derivative is queued: try

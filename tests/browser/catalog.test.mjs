@@ -265,6 +265,11 @@ test("with a write token: a dropped archive uploads with progress and shows the 
   assert.ok(progress.some((v) => v > 0 && v < 1), `the bar moved through the upload (${[...new Set(progress)]})`);
   await page.getByRole("link", { name: "Show the materials now" }).click();
   await page.waitForSelector("#grid li[data-material=AluBrushed]");
+  // with a token, thumbnails are fetched with it (a private project's need it) and shown as blobs
+  await page.waitForFunction(() => {
+    const img = document.querySelector("#grid li[data-material=AluBrushed] img");
+    return img?.complete && img.naturalWidth > 0 && img.src.startsWith("blob:");
+  });
 
   // an image to a texture, on the material page
   await page.goto(`${base}/#/p/${PROJECT}/m/MarbleCarrara`);

@@ -380,7 +380,7 @@ async function materialPage(project, name) {
   }
   const r = resolved.resolved;
   const preview = h("figure", { class: "preview" },
-    h("canvas", { id: "preview", tabindex: "0", role: "img", "aria-label": `3D preview of ${name} on a sphere and a cushion; drag or use the arrow keys to turn it` }),
+    h("canvas", { id: "preview", tabindex: "0", role: "img", "aria-label": `3D preview of ${name} on a sphere and a cushion; drag or use Shift and the arrow keys to turn it, the arrow keys to move it` }),
     h("figcaption", { id: "preview-caption" }, "Loading the glTF export…"));
   const left = h("section", { "aria-labelledby": "h-preview" }, h("h2", { id: "h-preview" }, "Preview"), preview,
     h("p", {}, h("a", { href: `${materialPath(project, name)}/gltf`, download: `${name}.gltf` }, "glTF"), " · ",
