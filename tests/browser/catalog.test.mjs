@@ -171,6 +171,19 @@ test("the taxonomy filters narrow the grid to what /v1/materials finds", async (
   await page.context().close();
 });
 
+test("the grid pages with the search cursor", async () => {
+  const page = await open(`#/p/${PROJECT}?limit=3`);
+  await thumbnailsLoaded(page);
+  const count = () => page.$$eval("#grid > li", (l) => l.length);
+  assert.equal(await count(), 3);
+  await page.getByRole("button", { name: "More materials" }).click();
+  await page.waitForFunction((n) => document.querySelectorAll("#grid > li").length === n, FIRST.length);
+  assert.ok(await page.getByRole("button", { name: "More materials" }).isHidden(), "no more after the last page");
+  const names = await page.$$eval("#grid > li", (l) => l.map((x) => x.dataset.material));
+  assert.deepEqual([...names].sort(), FIRST.map((m) => m.name).sort(), "each material once");
+  await page.context().close();
+});
+
 test("keyboard alone reaches a material from the grid", async () => {
   const page = await open(`#/p/${PROJECT}`);
   await thumbnailsLoaded(page);

@@ -161,7 +161,7 @@ async function materialGrid(title, fixed, params, hashBase, extra) {
   main.append(status, grid, more);
   const q = new URLSearchParams(params);
   for (const [k, v] of Object.entries(fixed)) q.set(k, v);
-  q.set("limit", "24");
+  if (!q.has("limit")) q.set("limit", "24");
   let next = `/v1/materials?${q}`;
   let shown = 0;
   const load = async () => {
