@@ -34,6 +34,7 @@ const FIRST = MATERIALS.slice(0, 4); // the fixture project; the upload brings M
 const BACKGROUND = [0x2b, 0x2f, 0x33]; // preview.js's scene background
 
 let server, base, admin, writeToken, dataDir, browser;
+let serverLog = ""; // idmatd's stderr: its log, and any sanitizer report
 const problems = []; // console errors and page errors, of every page
 
 async function startServer() {
@@ -42,10 +43,9 @@ async function startServer() {
   const log = join(`${dataDir}.log`);
   server = spawn(IDMATD, ["serve", "--port", "0", "--port-file", portFile, "--data-dir", dataDir, "--threads", "4"],
     { stdio: ["ignore", "ignore", "pipe"] });
-  let stderr = "";
-  server.stderr.on("data", (d) => (stderr += d));
+  server.stderr.on("data", (d) => (serverLog += d));
   server.on("exit", (code) => {
-    if (code) writeFileSync(log, stderr);
+    if (code) writeFileSync(log, serverLog);
   });
   for (let i = 0; i < 1000; i++) {
     if (existsSync(portFile)) {
@@ -57,7 +57,7 @@ async function startServer() {
         return;
       }
     }
-    if (server.exitCode !== null) throw new Error(`idmatd exited: ${stderr}`);
+    if (server.exitCode !== null) throw new Error(`idmatd exited: ${serverLog}`);
     await new Promise((r) => setTimeout(r, 10));
   }
   throw new Error("idmatd wrote no port file within 10 s");
@@ -92,10 +92,15 @@ before(async () => {
 
 after(async () => {
   await browser?.close();
+  // a daemon that misbehaved fails the test: its exit status (a leak report makes it non-zero
+  // in the sanitizer build) and any sanitizer report in its log
   if (server && server.exitCode === null) {
+    const exited = new Promise((r) => server.once("exit", (code, signal) => r({ code, signal })));
     server.kill("SIGTERM");
-    await new Promise((r) => server.once("exit", r));
+    const { code, signal } = await exited;
+    assert.equal(code, 0, `idmatd exited with ${code ?? signal}:\n${serverLog.slice(-4000)}`);
   }
+  assert.doesNotMatch(serverLog, /runtime error:|ERROR: (Address|Leak)Sanitizer/, serverLog.slice(-4000));
   if (dataDir) rmSync(dataDir, { recursive: true, force: true });
   assert.deepEqual(problems, [], "console or page errors");
 });
