@@ -61,7 +61,9 @@ async function loadBlob(img) {
   try {
     const res = await fetch(img.dataset.src, { headers: authHeaders() });
     if (!res.ok) throw new ApiError(res.status, null);
-    img.src = URL.createObjectURL(await res.blob());
+    const url = URL.createObjectURL(await res.blob());
+    img.addEventListener("load", () => URL.revokeObjectURL(url), { once: true });
+    img.src = url;
   } catch {
     img.alt = `${img.alt} (not available)`;
   }
