@@ -72,3 +72,21 @@ srv_args_parse(const char *command, int argc, char **argv, const struct srv_arg 
     }
     return SRV_ARGS_OK;
 }
+
+int
+srv_args_exit(enum srv_args_result r, void (*usage)(FILE *out))
+{
+    switch (r) {
+    case SRV_ARGS_OK:
+        return -1;
+    case SRV_ARGS_HELP:
+        usage(stdout);
+        return 0;
+    case SRV_ARGS_USAGE:
+        usage(stderr);
+        return 2;
+    case SRV_ARGS_VALUE:
+        break;
+    }
+    return 2;
+}

@@ -66,17 +66,10 @@ srv_cmd_backup(int argc, char **argv)
     const char *data_dir = NULL, *dest = NULL;
     const struct srv_arg args[] = {SRV_ARG_STR("data-dir", &data_dir)};
     size_t n_pos = 0;
-    switch (srv_args_parse("backup", argc, argv, args, 1, &dest, 1, &n_pos)) {
-    case SRV_ARGS_OK:
-        break;
-    case SRV_ARGS_HELP:
-        usage(stdout);
-        return 0;
-    case SRV_ARGS_USAGE:
-    case SRV_ARGS_VALUE:
-        usage(stderr);
-        return 2;
-    }
+    int exit_status =
+        srv_args_exit(srv_args_parse("backup", argc, argv, args, 1, &dest, 1, &n_pos), usage);
+    if (exit_status >= 0)
+        return exit_status;
     if (n_pos != 1 || dest[0] == '\0') {
         fprintf(stderr, "idmatd backup: DEST, the directory to back up into, is needed\n\n");
         usage(stderr);

@@ -37,17 +37,10 @@ srv_cmd_check(int argc, char **argv)
 {
     const char *data_dir = NULL;
     const struct srv_arg args[] = {SRV_ARG_STR("data-dir", &data_dir)};
-    switch (srv_args_parse("check", argc, argv, args, 1, NULL, 0, NULL)) {
-    case SRV_ARGS_OK:
-        break;
-    case SRV_ARGS_HELP:
-        usage(stdout);
-        return 0;
-    case SRV_ARGS_USAGE:
-    case SRV_ARGS_VALUE:
-        usage(stderr);
-        return 2;
-    }
+    int exit_status =
+        srv_args_exit(srv_args_parse("check", argc, argv, args, 1, NULL, 0, NULL), usage);
+    if (exit_status >= 0)
+        return exit_status;
     struct db *db = NULL;
     int status = srv_open_existing("idmatd check", data_dir, &db);
     if (status != 0)

@@ -83,19 +83,11 @@ srv_cmd_derive(int argc, char **argv)
         SRV_ARG_FLAG("exact", &exact),
     };
     const char *files[2] = {NULL, NULL};
-    switch (
-        srv_args_parse("derive", argc, argv, args, sizeof args / sizeof args[0], files, 2, NULL)) {
-    case SRV_ARGS_OK:
-        break;
-    case SRV_ARGS_HELP:
-        usage(stdout);
-        return 0;
-    case SRV_ARGS_USAGE:
-        usage(stderr);
-        return 2;
-    case SRV_ARGS_VALUE:
-        return 2;
-    }
+    int exit_status = srv_args_exit(
+        srv_args_parse("derive", argc, argv, args, sizeof args / sizeof args[0], files, 2, NULL),
+        usage);
+    if (exit_status >= 0)
+        return exit_status;
     in_path = files[0];
     out_path = files[1];
     if (map_name == NULL || res_name == NULL || in_path == NULL || out_path == NULL) {

@@ -102,18 +102,11 @@ srv_cmd_gc(int argc, char **argv)
         SRV_ARG_NUM("grace", &grace, MIN_GRACE, LONG_MAX, grace_what),
         SRV_ARG_NUM("tombstone-days", &tombstone_days, 0, 36500, "a number of days, 0 to 36500"),
     };
-    switch (srv_args_parse("gc", argc, argv, args, sizeof args / sizeof args[0], NULL, 0, NULL)) {
-    case SRV_ARGS_OK:
-        break;
-    case SRV_ARGS_HELP:
-        gc_usage(stdout);
-        return 0;
-    case SRV_ARGS_USAGE:
-        gc_usage(stderr);
-        return 2;
-    case SRV_ARGS_VALUE:
-        return 2;
-    }
+    int exit_status = srv_args_exit(
+        srv_args_parse("gc", argc, argv, args, sizeof args / sizeof args[0], NULL, 0, NULL),
+        gc_usage);
+    if (exit_status >= 0)
+        return exit_status;
     struct db *db = NULL;
     int status = srv_open_existing("idmatd gc", data_dir, &db);
     if (status != 0)

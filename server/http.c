@@ -903,7 +903,8 @@ begin(struct srv_request *r, struct MHD_Connection *conn, const char *url, const
     memcpy(r->areq.params, r->match.params, sizeof r->areq.params);
     if (!api_admit(&r->areq, &r->early))
         return answer_early(r, conn, has_body);
-    if (route->body == API_BODY_STREAM && (r->upload = api_upload_begin(http->ctx, route)) == NULL) {
+    if (route->body == API_BODY_STREAM &&
+        (r->upload = api_upload_begin(http->ctx, route)) == NULL) {
         api_problem(&r->early, 503, NULL, "the server cannot store uploads right now");
         api_header_add(&r->early, "Retry-After", "10");
         return answer_early(r, conn, has_body);

@@ -12,6 +12,7 @@
 
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdio.h>
 
 enum srv_arg_type {
     SRV_ARG_STRING, /* out: const char **, pointing into argv */
@@ -56,5 +57,9 @@ enum srv_args_result {
 enum srv_args_result srv_args_parse(const char *command, int argc, char **argv,
                                     const struct srv_arg *table, size_t n, const char **pos,
                                     size_t max_pos, size_t *n_pos);
+
+/* What a command does with r: -1 to go on (SRV_ARGS_OK); else the exit status, after the usage
+ * on stdout (help: 0) or stderr (a usage fault: 2); a bad value (said already) exits 2. */
+int srv_args_exit(enum srv_args_result r, void (*usage)(FILE *out));
 
 #endif

@@ -61,19 +61,11 @@ srv_cmd_token(int argc, char **argv)
         SRV_ARG_STR("name", &label),
         SRV_ARG_NUM("expires", &days, 1, 36500, "a number of days, 1 to 36500"),
     };
-    switch (srv_args_parse("token", argc - 1, argv + 1, args, sizeof args / sizeof args[0],
-                           &id_text, 1, NULL)) {
-    case SRV_ARGS_OK:
-        break;
-    case SRV_ARGS_HELP:
-        usage(stdout);
-        return 0;
-    case SRV_ARGS_USAGE:
-        usage(stderr);
-        return 2;
-    case SRV_ARGS_VALUE:
-        return 2;
-    }
+    int exit_status = srv_args_exit(srv_args_parse("token", argc - 1, argv + 1, args,
+                                                   sizeof args / sizeof args[0], &id_text, 1, NULL),
+                                    usage);
+    if (exit_status >= 0)
+        return exit_status;
     if (data_dir == NULL || data_dir[0] == '\0')
         data_dir = "./var";
     /* what POST /v1/tokens takes for a name, so that the token list stays valid JSON */
