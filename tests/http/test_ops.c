@@ -333,14 +333,27 @@ test_metrics_parse_and_count(void **state)
     for (int i = 0; i < 3; i++)
         assert_int_equal(status_of(NULL, "GET", "/v1/projects/NoSuchProjectXq7", NULL), 404);
     assert_int_equal(status_of(NULL, "GET", "/no/route/here", NULL), 404);
+    /* a request is counted when it completes, which may be just after the client read its
+     * answer: scrape until the counts are there (or 5 s have passed; the asserts then say) */
+    const double want_v1 = (v1 < 0 ? 0 : v1) + 5, want_404 = (p404 < 0 ? 0 : p404) + 3;
     char *text = NULL;
-    scrape(NULL, &after, &text);
+    for (int tries = 0;; tries++) {
+        scrape(NULL, &after, &text);
+        if (tries == 200 ||
+            (sample_value(&after, "idmatd_http_requests_total", V1_OK) >= want_v1 &&
+             sample_value(&after, "idmatd_http_requests_total", PROJECT_404) >= want_404 &&
+             sample_value(&after, "idmatd_http_requests_total",
+                          "method=\"\",route=\"unmatched\",status=\"404\"") >= 1))
+            break;
+        free(text);
+        free(after.samples);
+        usleep(25000);
+    }
 
     assert_true(after.n > 20);
-    assert_int_equal((int)sample_value(&after, "idmatd_http_requests_total", V1_OK),
-                     (int)(v1 < 0 ? 0 : v1) + 5);
+    assert_int_equal((int)sample_value(&after, "idmatd_http_requests_total", V1_OK), (int)want_v1);
     assert_int_equal((int)sample_value(&after, "idmatd_http_requests_total", PROJECT_404),
-                     (int)(p404 < 0 ? 0 : p404) + 3);
+                     (int)want_404);
     assert_true(sample_value(&after, "idmatd_http_requests_total",
                              "method=\"\",route=\"unmatched\",status=\"404\"") >= 1);
     /* the route pattern, never the path: the name asked for is nowhere */
