@@ -447,6 +447,26 @@ texture_entity(struct render *r, const char *name)
     return t ? &t->ent : NULL;
 }
 
+/* url ("/v1/projects/{p}/textures/Oak/images/diffuse_std.jpg?v=...") relative to the asset's
+ * own URL (.../projects/{p}/materials/{m}/gltf): "../../textures/Oak/images/...". A loader
+ * resolves it against the asset's folder, whether it follows RFC 3986 or simply appends (as
+ * three.js's GLTFLoader does, which turned a path-absolute "/v1/..." into ".../{m}//v1/..."). */
+static char *
+asset_relative(const char *url)
+{
+    static const char projects[] = "/v1/projects/";
+    const char *rest = strncmp(url, projects, sizeof projects - 1) == 0
+                           ? strchr(url + sizeof projects - 1, '/')
+                           : NULL;
+    if (rest == NULL)
+        return strdup(url);
+    size_t n = strlen(rest) + sizeof "../..";
+    char *out = malloc(n);
+    if (out != NULL)
+        snprintf(out, n, "../..%s", rest);
+    return out;
+}
+
 static char *
 gltf_uri(void *ctx, const struct idm_gltf_image *im)
 {
@@ -473,7 +493,7 @@ gltf_uri(void *ctx, const struct idm_gltf_image *im)
     } else {
         dr = DB_NOT_FOUND;
     }
-    char *uri = dr == DB_OK ? strdup(ref->url) : NULL;
+    char *uri = dr == DB_OK ? asset_relative(ref->url) : NULL;
     if (dr == DB_OK)
         g->n++;
     else if (dr != DB_NOMEM)

@@ -2638,12 +2638,12 @@ paths:
         colour from Diffuse or the DiffuseMap), normalTexture, KHR_materials_sheen (colour from
         the SheenMap's RGB, roughness from its alpha), the alpha mode from Alpha or the AlphaMap,
         emissive, KHR_texture_transform from the mappings. Image URIs are this server's
-        versioned URLs (absolute paths, `?v=`): the maps' images, and server-made packed
-        derivatives where glTF wants channels together (`metallic_roughness`: roughness in G,
-        metalness in B; `diffuse_alpha`: diffuse RGB with the AlphaMap in A), under
-        `.../materials/{name}/images/`. The URIs are path-absolute references (RFC 3986): a
-        loader that appends every URI to the asset's folder (three.js's GLTFLoader does) needs
-        this server's origin as its resource path. The mesh's buffer is a `data:` URI, so a page
+        versioned URLs (`?v=`) relative to the asset's own URL (`../../textures/Oak/images/
+        diffuse_std.jpg?v=…`, resolved against `.../materials/{name}/`, as every glTF loader
+        does): the maps' images, and server-made packed derivatives where glTF wants channels
+        together (`metallic_roughness`: roughness in G, metalness in B; `diffuse_alpha`: diffuse
+        RGB with the AlphaMap in A), under `.../materials/{name}/images/`. The mesh's buffer is
+        a `data:` URI, so a page
         that fetches the asset under a Content-Security-Policy needs `connect-src data:` (the
         catalog's does). Warnings (what glTF cannot carry, rule R-API-GLTF, and
         those of `/resolved`) are in `asset.extras.warnings`. With `embed=glb` the same asset

@@ -489,7 +489,23 @@ decode_body(const struct th_response *r, struct img_pixels *px)
     close(fd);
 }
 
-/* The URI of the image a texture info of material 0 names (e.g. "normalTexture"). */
+/* An image URI of an asset at P "/materials/{name}/gltf", resolved against the asset's URL
+ * as RFC 3986 (and every glTF loader) does: the URI must be relative to the asset,
+ * "../../textures/...", so that a loader appending it to the asset's folder finds it too. */
+static const char *
+resolve_uri(const char *uri)
+{
+    static char resolved[4][1024];
+    static int next;
+    if (strncmp(uri, "../../", 6) != 0)
+        fail_msg("image URI %s is not relative to the asset (../../...)", uri);
+    char *out = resolved[next++ % 4];
+    snprintf(out, sizeof resolved[0], P "/%s", uri + 6);
+    return out;
+}
+
+/* The URI of the image a texture info of material 0 names (e.g. "normalTexture"), resolved
+ * against the asset's URL. */
 static const char *
 texture_uri(const cJSON *gltf, const char *where, const char *info)
 {
@@ -500,7 +516,7 @@ texture_uri(const cJSON *gltf, const char *where, const char *info)
     int tex = (int)num(owner, index);
     const cJSON *t = cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "textures"), tex);
     int img = (int)num(t, "source");
-    return str(cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "images"), img), "uri");
+    return resolve_uri(str(cJSON_GetArrayItem(cJSON_GetObjectItem(gltf, "images"), img), "uri"));
 }
 
 /* Fetches every image of the asset over HTTP into dir, points the URIs at the files, writes
@@ -512,8 +528,7 @@ validate_with_images(cJSON *gltf, const char *dir)
     int i = 0;
     cJSON_ArrayForEach(img, cJSON_GetObjectItem(gltf, "images"))
     {
-        const char *uri = str(img, "uri");
-        assert_int_equal(uri[0], '/'); /* a path on this server */
+        const char *uri = resolve_uri(str(img, "uri")); /* a path on this server */
         assert_non_null(strstr(uri, "?v="));
         struct th_response r;
         get_image(uri, &r);

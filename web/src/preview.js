@@ -133,9 +133,9 @@ export async function showPreview(canvas, caption, project, name) {
   const mine = current;
   canvas.dataset.state = "loading";
   try {
-    // The export's image URIs are absolute paths ("/v1/..."); GLTFLoader would append them to
-    // the asset's directory, so it is told that they are the origin's.
-    const loader = new GLTFLoader().setRequestHeader(authHeaders()).setResourcePath(location.origin);
+    // The export's image URIs are relative to the asset ("../../textures/..."): GLTFLoader
+    // resolves them against the asset's folder by itself.
+    const loader = new GLTFLoader().setRequestHeader(authHeaders());
     const base = materialPath(project, name);
     const [sphereGltf, cushionGltf, sphereRes, cushionRes] = await Promise.all([
       loader.loadAsync(`${base}/gltf?patch=${patchParam(SPHERE_PATCH)}`),
