@@ -7,11 +7,13 @@
 #include "handlers.h"
 #include "work_pool.h"
 
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 /* ---- the counters -------------------------------------------------------------------------- */
 
@@ -325,13 +327,42 @@ imports_source(struct out *o, const struct api_ctx *ctx)
            atomic_load(&imports.bytes));
 }
 
-/* What the store takes. A query of the blob rows per scrape: a scan, milliseconds for a
- * million blobs, and a scrape every few seconds at most. Left out when the database fails. */
+/* The store's sizes take a scan of the blob rows (tens of milliseconds for a million, on the
+ * HTTP thread that answers the scrape), so they are read at most once every SIZES_TTL seconds
+ * whatever the scrape rate; a scrape in between gets the last reading. */
+#define SIZES_TTL 10.0
+static struct {
+    pthread_mutex_t lock;
+    const struct db *db; /* whose reading it is */
+    double at;           /* CLOCK_MONOTONIC seconds */
+    struct db_sizes z;
+    bool ok;
+} sizes = {.lock = PTHREAD_MUTEX_INITIALIZER};
+
+static bool
+sizes_read(struct db *db, struct db_sizes *z)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    double now = (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
+    pthread_mutex_lock(&sizes.lock);
+    if (!sizes.ok || sizes.db != db || now - sizes.at >= SIZES_TTL) {
+        sizes.ok = db_sizes(db, &sizes.z) == DB_OK;
+        sizes.db = db;
+        sizes.at = now;
+    }
+    bool ok = sizes.ok;
+    *z = sizes.z;
+    pthread_mutex_unlock(&sizes.lock);
+    return ok;
+}
+
+/* What the store takes (read at most every SIZES_TTL s). Left out when the database fails. */
 static void
 store_source(struct out *o, const struct api_ctx *ctx)
 {
     struct db_sizes z;
-    if (ctx->db == NULL || db_sizes(ctx->db, &z) != DB_OK)
+    if (ctx->db == NULL || !sizes_read(ctx->db, &z))
         return;
     single(o, "idmatd_db_bytes", "gauge", "Size of the database file.", z.db_bytes);
     single(o, "idmatd_db_wal_bytes", "gauge", "Size of the database's write-ahead log.",

@@ -444,7 +444,7 @@ paths:
         | `idmatd_imports_started_total`, `…_succeeded_total`, `…_failed_total` | counter | data-set imports (PUT …/dataset, with or without `?async=1`) begun, committed, ended without a commit |
         | `idmatd_imports_in_progress` | gauge | imports running now |
         | `idmatd_imports_entries_total`, `idmatd_imports_bytes_total` | counter | archive entries and archive bytes of the committed imports |
-        | `idmatd_db_bytes`, `idmatd_db_wal_bytes` | gauge | the database file and its write-ahead log |
+        | `idmatd_db_bytes`, `idmatd_db_wal_bytes` | gauge | the database file and its write-ahead log (this and the blob and derivative-cache sizes are read at most every 10 s: a scan of the blob rows) |
         | `idmatd_blobs`, `idmatd_blob_bytes` | gauge | blobs in the blob store (images and derivatives) and their bytes |
         | `idmatd_writes_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for the other writing requests, PUT, PATCH, POST and DELETE (`--max-writes`, `--write-queue`) |
         | `idmatd_db_commits_total` | counter | database transactions committed, one fsync each; the writes that waited while one committed go into the next (group commit) |
