@@ -32,7 +32,7 @@ if(PQ_FOUND)
   target_link_libraries(test_pg PRIVATE idmat_flags PkgConfig::CMOCKA PkgConfig::PQ)
   add_test(NAME test_pg COMMAND test_pg)
   set_tests_properties(test_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
-    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations;IDMAT_PG_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations/postgres")
 else()
   message(STATUS "libpq not found: the pg tests are left out (scripts/install-deps.sh adds it)")
 endif()
