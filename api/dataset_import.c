@@ -351,8 +351,8 @@ tmp_sink(void *ctx, const void *data, size_t len)
  * written and checked on the workers, so that the reader's pass over the archive does nothing
  * but read (and a re-import hashes on every checking thread). Larger ones are streamed to their
  * temporary file by the reader. The bytes so held wait for a worker within MEM_BUDGET. */
-#define MEM_ENTRY_MAX (16u << 20)
-#define MEM_BUDGET (48u << 20)
+#define MEM_ENTRY_MAX (8u << 20)
+#define MEM_BUDGET (24u << 20)
 struct mem_sink {
     unsigned char *data;
     size_t len, cap;

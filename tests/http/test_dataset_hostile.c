@@ -79,6 +79,68 @@ test_hostile_archives(void **state)
     free(before);
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define IMPORT_GROWTH_KB (512L * 1024) /* ASan keeps freed blocks in quarantine */
+#else
+#define IMPORT_GROWTH_KB (48L * 1024)
+#endif
+
+/* An archive of large entries: the importer holds what it reads ahead for its checking threads
+ * within a budget (24 MB), so 60 MB of 6 MB entries, each refused as no image, raise the
+ * server's peak memory by a bounded amount, and the server serves meanwhile and after. */
+static void
+test_import_memory_bounded(void **state)
+{
+    (void)state;
+    struct th_server big;
+    th_server_start(&big, NULL, NULL);
+    struct th_response r;
+    assert_int_equal(th_json_request(&big, "POST", "/v1/projects", "{\"Name\":\"m\"}", &r), 0);
+    th_response_free(&r);
+    enum { N = 10, SIZE = 6 << 20 };
+    struct du_archive z;
+    du_open(&z, DU_ZIP);
+    char index[2048] = "{\"Version\":\"1.2\",\"Textures\":[";
+    for (int i = 0; i < N; i++) {
+        size_t used = strlen(index);
+        snprintf(index + used, sizeof index - used,
+                 "%s{\"Name\":\"T%d\",\"PatchSize\":{\"Width\":1,\"Height\":1}}", i ? "," : "", i);
+    }
+    strcat(index, "]}");
+    du_text(&z, "index.json", index);
+    unsigned char *junk = malloc(SIZE);
+    assert_non_null(junk);
+    uint32_t x = 2463534242u;
+    for (int i = 0; i < N; i++) {
+        for (size_t k = 0; k < SIZE; k++) {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            junk[k] = (unsigned char)x;
+        }
+        char name[64];
+        snprintf(name, sizeof name, "T%d.tex/diffuse_std.png", i);
+        du_file(&z, name, junk, SIZE);
+    }
+    free(junk);
+    struct gen_buf b;
+    du_close(&z, &b);
+    long before = th_proc_kb(big.pid, "VmHWM");
+    du_put(&big, "m", "", &b, &r);
+    th_assert_problem(&r, 422, NULL, NULL, NULL);
+    th_response_free(&r);
+    gen_buf_free(&b);
+    long after = th_proc_kb(big.pid, "VmHWM");
+    if (after - before > IMPORT_GROWTH_KB)
+        fail_msg("peak memory grew by %ld kB importing %d MB of %d MB entries (bound %ld kB)",
+                 after - before, N * 6, 6, IMPORT_GROWTH_KB);
+    assert_int_equal(th_request(&big, "GET", "/healthz", NULL, NULL, 0, &r), 0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    assert_int_equal(th_server_stop(&big), 0);
+    th_server_cleanup(&big);
+}
+
 /* A body larger than --max-upload-bytes is refused from its Content-Length, before it is
  * read: 413 R-API-BODY-SIZE. */
 static void
@@ -106,6 +168,7 @@ main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_hostile_archives),
         cmocka_unit_test(test_upload_limit),
+        cmocka_unit_test(test_import_memory_bounded),
     };
     return th_run_group_tests(tests, start, th_group_stop);
 }
