@@ -25,6 +25,7 @@
 #include "bench_util.h"
 #include "db_s3.h"
 #include "db_sha256.h"
+#include "noise.h"
 
 extern char **environ;
 
@@ -54,12 +55,7 @@ make_file(const char *path, uint64_t size, char hex[65])
     db_sha256_init(&s);
     for (uint64_t done = 0; done < size;) {
         size_t n = size - done < sizeof(chunk) ? (size_t)(size - done) : sizeof(chunk);
-        for (size_t i = 0; i < n; i++) {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            chunk[i] = (unsigned char)x;
-        }
+        noise_fill(&x, chunk, n);
         if (write(fd, chunk, n) != (ssize_t)n) {
             bench_die("writing %s", path);
         }

@@ -8,7 +8,8 @@ else()
   set(IDMAT_TEST_SLOWDOWN 1)
 endif()
 target_compile_definitions(idmat_test_harness PRIVATE IDMAT_TEST_SLOWDOWN=${IDMAT_TEST_SLOWDOWN})
-target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+  ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
   PkgConfig::CJSON Threads::Threads)
 

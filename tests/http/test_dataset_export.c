@@ -20,6 +20,7 @@
 #include <time.h>
 
 #include "dataset_util.h"
+#include "noise.h"
 
 static struct th_server server;
 
@@ -303,12 +304,8 @@ noisy_jpeg(struct gen_buf *out, uint32_t w, uint32_t h, unsigned seed)
     struct img_pixels px;
     gen_pattern(&px, w, h, 3, GEN_COLOUR);
     uint32_t x = 2463534242u + seed * 7919u;
-    for (size_t i = 0; i < (size_t)w * h * 3; i++) {
-        x ^= x << 13;
-        x ^= x >> 17;
-        x ^= x << 5;
-        px.data[i] = (unsigned char)(px.data[i] / 2 + (x & 127));
-    }
+    for (size_t i = 0; i < (size_t)w * h * 3; i++)
+        px.data[i] = (unsigned char)(px.data[i] / 2 + (noise_next(&x) & 127));
     struct gen_jpeg opts = {.quality = 95};
     gen_jpeg(&px, &opts, out);
     img_pixels_cleanup(&px);

@@ -14,6 +14,7 @@
 #include <ftw.h>
 
 #include "dataset_util.h"
+#include "noise.h"
 
 static struct th_server server;
 static char outside[512]; /* where "../" entries would land: the data directory's parent */
@@ -112,12 +113,7 @@ test_import_memory_bounded(void **state)
     assert_non_null(junk);
     uint32_t x = 2463534242u;
     for (int i = 0; i < N; i++) {
-        for (size_t k = 0; k < SIZE; k++) {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            junk[k] = (unsigned char)x;
-        }
+        noise_fill(&x, junk, SIZE);
         char name[64];
         snprintf(name, sizeof name, "T%d.tex/diffuse_std.png", i);
         du_file(&z, name, junk, SIZE);

@@ -12,6 +12,7 @@ if(TARGET idmat_s3)
   set_tests_properties(s3_server_stop PROPERTIES LABELS s3 FIXTURES_CLEANUP s3_server TIMEOUT 60)
 
   add_executable(test_s3 test_s3.c)
+  target_include_directories(test_s3 PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(test_s3 PRIVATE idmat_flags idmat_s3 idmat_db PkgConfig::CMOCKA
     PkgConfig::CURL Threads::Threads)
   add_test(NAME test_s3 COMMAND test_s3)

@@ -27,6 +27,7 @@
 #include "db_s3.h"
 #include "db_sha256.h"
 #include "env_file.h"
+#include "noise.h"
 
 static char g_url[1024];
 static char g_run[32]; /* a prefix of this run's keys: runs never see each other's */
@@ -47,12 +48,7 @@ temp_file(uint64_t size, unsigned seed, char hex[65])
     uint32_t x = seed * 2654435761u + 1;
     for (uint64_t done = 0; done < size;) {
         size_t n = size - done < sizeof(chunk) ? (size_t)(size - done) : sizeof(chunk);
-        for (size_t i = 0; i < n; i++) {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            chunk[i] = (unsigned char)x;
-        }
+        noise_fill(&x, chunk, n);
         assert_int_equal(write(fd, chunk, n), (ssize_t)n);
         db_sha256_update(&s, chunk, n);
         done += n;
