@@ -353,12 +353,37 @@ search_open(struct db *db, char *err, size_t errlen)
     return r;
 }
 
+/* The PostgreSQL backend's entry (db/pg.c replaces this stub): until it is built in, a
+ * database URL is refused with a sentence for the operator. */
+static enum db_result
+open_postgres(const char *data_dir, const struct db_options *opt, struct db **out, char *err,
+              size_t errlen)
+{
+    (void)data_dir;
+    (void)opt;
+    (void)out;
+    set_err(err, errlen,
+            "--database: PostgreSQL support is not built in; leave --database (and "
+            "IDMATD_DATABASE) out to use SQLite in the data directory");
+    return DB_ERROR;
+}
+
 enum db_result
 db_open(const char *data_dir, const struct db_options *options, struct db **out, char *err,
         size_t errlen)
 {
     *out = NULL;
     struct db_options opt = options ? *options : (struct db_options){0};
+    if (opt.database != NULL && opt.database[0] != '\0') {
+        /* never the URL itself in the message: it may hold a password */
+        if (strncmp(opt.database, "postgres://", 11) == 0 ||
+            strncmp(opt.database, "postgresql://", 13) == 0)
+            return open_postgres(data_dir, &opt, out, err, errlen);
+        set_err(err, errlen,
+                "--database: not a postgres:// or postgresql:// URL (leave it out for SQLite "
+                "in the data directory)");
+        return DB_ERROR;
+    }
     if (opt.migrations == NULL) {
         opt.migrations = db_embedded_migrations;
         opt.n_migrations = db_embedded_migrations_count;
