@@ -16,6 +16,13 @@ endfunction()
 # Where the HTTP tests record their exchanges for the contract check below.
 set(IDMAT_CONTRACT_LOG ${CMAKE_BINARY_DIR}/contract-log)
 
+# The throwaway engines that tests/s3 starts as fixtures (s3_server: a Ceph RGW when idmat_s3
+# is built; pg_server: PostgreSQL 15 when libpq is there), in directories of the build tree;
+# the HTTP suite's _pgs3 copies (tests/http) run on both.
+set(IDMAT_S3_DIR ${CMAKE_CURRENT_BINARY_DIR}/s3/rgw)
+set(IDMAT_PG_DIR ${CMAKE_CURRENT_BINARY_DIR}/s3/pg)
+pkg_check_modules(PQ IMPORTED_TARGET libpq)
+
 add_subdirectory(unit)
 add_subdirectory(http)
 add_subdirectory(fuzz)

@@ -1,5 +1,5 @@
 # HTTP tests: each starts the real idmatd (IDMATD_BIN) on port 0 with a temporary data dir.
-add_library(idmat_test_harness STATIC harness.c)
+add_library(idmat_test_harness STATIC harness.c backend.c)
 # A sanitized build runs several times slower: the client's timeout (in the harness) and ctest's
 # scale with it, so that a bound stays a bound and not a race with the machine's load.
 if(IDMAT_SANITIZE)
@@ -12,6 +12,29 @@ target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
   PkgConfig::CJSON Threads::Threads)
+# The backend mode (harness.h) makes a database per data directory on the test cluster.
+if(PQ_FOUND)
+  target_link_libraries(idmat_test_harness PRIVATE PkgConfig::PQ)
+  target_compile_definitions(idmat_test_harness PRIVATE IDMAT_TEST_HAVE_PQ=1)
+endif()
+
+# The whole suite runs a second time on PostgreSQL + S3 (the backend mode of harness.h) where
+# both engines can be started: each test NAME gets a copy NAME_pgs3 (label pgs3), registered
+# at the end of this file from the list kept here.
+if(TARGET idmat_s3 AND PQ_FOUND)
+  set(IDMAT_PGS3 ON)
+  set(IDMAT_PGS3_ENV
+    "IDMAT_TEST_BACKEND=pgs3;IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
+else()
+  set(IDMAT_PGS3 OFF)
+  message(STATUS "the HTTP suite on PostgreSQL + S3 (label pgs3) is left out: it needs libpq and "
+    "the S3 blob store (scripts/install-deps.sh)")
+endif()
+# idmat_http_suite(NAME COMMAND...): the test NAME, added with that command, is part of the suite.
+function(idmat_http_suite name)
+  set_property(GLOBAL APPEND PROPERTY IDMAT_HTTP_SUITE ${name})
+  set_property(GLOBAL PROPERTY IDMAT_HTTP_COMMAND_${name} ${ARGN})
+endfunction()
 
 # Seconds an HTTP test program may run (times the slowdown above); tests/valgrind.sh raises it,
 # since every daemon runs 20 to 50 times slower under valgrind.
@@ -25,6 +48,7 @@ function(idmat_http_test name)
   target_link_libraries(${name} PRIVATE idmat_test_harness)
   add_dependencies(${name} idmatd)
   add_test(NAME ${name} COMMAND ${name})
+  idmat_http_suite(${name} ${name})
   set(labels http ${T_LABELS})
   # Every exchange is recorded into IDMAT_CONTRACT_LOG for contract_responses (tests/CMakeLists.txt),
   # which the fixture runs after the last HTTP test.
@@ -158,6 +182,25 @@ else()
   endif()
 endif()
 
+# The backend mode's own proof (label harness; harness.h, "Backend mode"), against
+# fake_idmatd.sh, which only logs how it was run: without the mode (no store flags, no skip),
+# and with it on the real engines (stores made, shared, dropped; the skips).
+add_executable(test_backend_proof test_backend_proof.c)
+target_link_libraries(test_backend_proof PRIVATE idmat_test_harness)
+if(PQ_FOUND)
+  target_link_libraries(test_backend_proof PRIVATE PkgConfig::PQ)
+  target_compile_definitions(test_backend_proof PRIVATE IDMAT_TEST_HAVE_PQ=1)
+endif()
+add_test(NAME harness_backend_local COMMAND test_backend_proof)
+set_tests_properties(harness_backend_local PROPERTIES LABELS harness TIMEOUT 60
+  ENVIRONMENT "IDMATD_BIN=${CMAKE_CURRENT_SOURCE_DIR}/fake_idmatd.sh")
+if(IDMAT_PGS3)
+  add_test(NAME harness_backend_pgs3 COMMAND test_backend_proof)
+  set_tests_properties(harness_backend_pgs3 PROPERTIES LABELS "harness;pgs3" TIMEOUT 60
+    FIXTURES_REQUIRED "pg_server;s3_server"
+    ENVIRONMENT "IDMATD_BIN=${CMAKE_CURRENT_SOURCE_DIR}/fake_idmatd.sh;${IDMAT_PGS3_ENV}")
+endif()
+
 # README promises about images: If-Range, encoder flags in the ETag, 507 for an upload on a
 # full disk (a tmpfs where it may be mounted).
 idmat_http_test(test_http_image_promises SOURCES test_image_promises.c
@@ -272,6 +315,7 @@ set_tests_properties(test_http_faults_io PROPERTIES ENVIRONMENT
 # The tmpfs cases (full disk, read-only data directory) apart: where mounting is not permitted
 # (no root, no CAP_SYS_ADMIN) the program exits 77 and ctest reports a skip.
 add_test(NAME test_http_faults_disk COMMAND test_http_faults disk)
+idmat_http_suite(test_http_faults_disk test_http_faults disk)
 set_tests_properties(test_http_faults_disk PROPERTIES LABELS "http;fault" TIMEOUT ${IDMAT_HTTP_TIMEOUT_SCALED}
   SKIP_RETURN_CODE 77 FIXTURES_REQUIRED contract_log
   ENVIRONMENT "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")
@@ -286,3 +330,20 @@ target_include_directories(test_http_badinput PRIVATE ${PROJECT_SOURCE_DIR}/test
 target_link_libraries(test_http_badinput PRIVATE idmat_api idmat_imaging PkgConfig::PNG
   PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP)
 target_compile_options(test_http_badinput PRIVATE -Wno-missing-field-initializers)
+
+# The suite again on PostgreSQL + S3: the same programs with IDMAT_TEST_BACKEND=pgs3 and the
+# engines' env files, after the engines' fixtures have started them; labels pgs3 and the test's
+# own. A program (or test) that cannot apply there says why and exits 77: a skip.
+if(IDMAT_PGS3)
+  get_property(suite GLOBAL PROPERTY IDMAT_HTTP_SUITE)
+  foreach(t ${suite})
+    get_property(command GLOBAL PROPERTY IDMAT_HTTP_COMMAND_${t})
+    get_test_property(${t} LABELS labels)
+    get_test_property(${t} ENVIRONMENT env)
+    get_test_property(${t} TIMEOUT timeout)
+    add_test(NAME ${t}_pgs3 COMMAND ${command})
+    set_tests_properties(${t}_pgs3 PROPERTIES LABELS "pgs3;${labels}" TIMEOUT ${timeout}
+      SKIP_RETURN_CODE 77 FIXTURES_REQUIRED "contract_log;pg_server;s3_server"
+      ENVIRONMENT "${env};${IDMAT_PGS3_ENV}")
+  endforeach()
+endif()

@@ -2,6 +2,8 @@
 #define _GNU_SOURCE
 #include "harness.h"
 
+#include "backend.h"
+
 #include <arpa/inet.h>
 #include <curl/curl.h>
 
@@ -100,6 +102,7 @@ static struct tracked {
  * at_exit() turns any left into exit status 1. */
 static int unreported;
 static bool at_exit_registered;
+static pid_t at_exit_owner; /* a child forked by a test that exits leaves the daemons alone */
 
 static struct tracked *
 tracked_of(pid_t pid)
@@ -226,6 +229,8 @@ wait_exit(pid_t pid, int timeout_ms)
 static void
 at_exit(void)
 {
+    if (getpid() != at_exit_owner)
+        return;
     for (size_t i = 0; i < TRACKED_MAX; i++) {
         pid_t pid = tracked[i].pid;
         if (pid <= 0)
@@ -238,6 +243,7 @@ at_exit(void)
         }
         judge_exit(pid, status == -2 ? -1 : status);
     }
+    thb_cleanup(); /* the daemons are gone: their databases may be dropped */
     if (unreported > 0) {
         fprintf(stderr, "harness: %d idmatd failure(s) above: exit status 1\n", unreported);
         fflush(NULL);
@@ -246,12 +252,19 @@ at_exit(void)
 }
 
 static void
-track(const struct th_server *s)
+register_at_exit(void)
 {
     if (!at_exit_registered) {
+        at_exit_owner = getpid();
         atexit(at_exit);
         at_exit_registered = true;
     }
+}
+
+static void
+track(const struct th_server *s)
+{
+    register_at_exit();
     struct tracked *t = NULL;
     for (size_t i = 0; t == NULL && i < TRACKED_MAX; i++)
         if (tracked[i].pid == 0)
@@ -261,6 +274,56 @@ track(const struct th_server *s)
     t->pid = s->pid;
     t->expect_status = 0;
     snprintf(t->log_path, sizeof t->log_path, "%s", s->log_path);
+}
+
+/* Starts `[wrap...] idmatd ARGS... [store flags]` (wrap: words split at white space, or NULL;
+ * the store's flags of backend mode, backend.h) with env ("NAME=value", NULL-terminated, or
+ * NULL) set in the child only, its stdout on out_fd and its stderr on err_fd (-1: this
+ * process's). Returns the pid. */
+static pid_t
+spawn(const char *wrap, const char *const *args, const char *const *env, int out_fd, int err_fd)
+{
+    register_at_exit(); /* before a store is made: its database is dropped there */
+    char *words = strdup(wrap != NULL ? wrap : "");
+    if (words == NULL)
+        fail_msg("out of memory");
+    const char *argv[128];
+    size_t n = 0;
+    for (char *save = NULL, *w = strtok_r(words, " \t", &save); w != NULL && n < 32;
+         w = strtok_r(NULL, " \t", &save))
+        argv[n++] = w;
+    argv[n++] = idmatd_bin();
+    for (size_t i = 0; args[i] != NULL && n < 123; i++)
+        argv[n++] = args[i];
+    const char *database, *blobs;
+    if (thb_store_flags(args, &database, &blobs)) {
+        argv[n++] = "--database";
+        argv[n++] = database;
+        argv[n++] = "--blobs";
+        argv[n++] = blobs;
+    }
+    argv[n] = NULL;
+    pid_t pid = fork();
+    if (pid < 0)
+        fail_msg("fork: %s", strerror(errno));
+    if (pid == 0) {
+        for (size_t i = 0; env != NULL && env[i] != NULL; i++)
+            putenv((char *)env[i]);
+        if (out_fd >= 0)
+            dup2(out_fd, STDOUT_FILENO);
+        if (err_fd >= 0)
+            dup2(err_fd, STDERR_FILENO);
+        execvp(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    free(words);
+    return pid;
+}
+
+pid_t
+th_spawn(const char *const *args, const char *const *env, int out_fd, int err_fd)
+{
+    return spawn(NULL, args, env, out_fd, err_fd);
 }
 
 void
@@ -281,36 +344,20 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
     unlink(port_file);
     snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
 
-    /* the wrapper's words first, then idmatd's */
-    char *words = strdup(wrapper() ? wrapper() : "");
-    if (words == NULL)
-        fail_msg("out of memory");
-    const char *argv[96];
+    const char *args[80];
     size_t n = 0;
-    for (char *save = NULL, *w = strtok_r(words, " \t", &save); w != NULL && n < 32;
-         w = strtok_r(NULL, " \t", &save))
-        argv[n++] = w;
-    const char *own[] = {idmatd_bin(), "serve",      "--port",    "0",         "--port-file",
-                         port_file,    "--data-dir", s->data_dir, "--threads", "2"};
+    const char *own[] = {"serve",     "--port",    "0", "--port-file", port_file, "--data-dir",
+                         s->data_dir, "--threads", "2"};
     for (size_t i = 0; i < sizeof own / sizeof own[0]; i++)
-        argv[n++] = own[i];
-    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 94; i++)
-        argv[n++] = extra[i];
-    argv[n] = NULL;
-
-    pid_t pid = fork();
-    if (pid < 0)
-        fail_msg("fork: %s", strerror(errno));
-    if (pid == 0) {
-        int log = open(s->log_path, O_WRONLY | O_CREAT | O_APPEND, 0644);
-        if (log >= 0) {
-            dup2(log, STDERR_FILENO);
-            dup2(log, STDOUT_FILENO);
-        }
-        execvp(argv[0], (char *const *)argv);
-        _exit(127);
-    }
-    free(words);
+        args[n++] = own[i];
+    for (size_t i = 0; extra != NULL && extra[i] != NULL && n < 79; i++)
+        args[n++] = extra[i];
+    args[n] = NULL;
+    /* a log that cannot be made (a read-only place): the daemon writes to the test's output */
+    int log = open(s->log_path, O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+    pid_t pid = spawn(wrapper(), args, NULL, log, log);
+    if (log >= 0)
+        close(log);
     s->pid = pid;
     track(s);
     for (int waited = 0; waited < 10000 * slowdown(); waited += 10) {
@@ -390,20 +437,7 @@ th_server_kill(struct th_server *s)
 static int
 run_idmatd(const char *const *args, int out_fd, int err_fd)
 {
-    const char *argv[64] = {idmatd_bin()};
-    size_t n = 1;
-    for (size_t i = 0; args[i] != NULL && n < 63; i++)
-        argv[n++] = args[i];
-    argv[n] = NULL;
-    pid_t pid = fork();
-    if (pid < 0)
-        fail_msg("fork: %s", strerror(errno));
-    if (pid == 0) {
-        dup2(out_fd, STDOUT_FILENO);
-        dup2(err_fd, STDERR_FILENO);
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
-    }
+    pid_t pid = spawn(NULL, args, NULL, out_fd, err_fd);
     int status = 0;
     waitpid(pid, &status, 0);
     return status_of(status);
@@ -491,6 +525,7 @@ th_server_cleanup(struct th_server *s)
     if (s->own_dir) {
         nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
         unlink(s->log_path);
+        thb_forget(s->data_dir);
     }
 }
 
@@ -533,7 +568,9 @@ th_run_group(const char *name, const struct CMUnitTest *tests, size_t n, int (*s
 {
     group_teardown = teardown;
     group_teardown_failed = false;
+    thb_in_group(true);
     int failed = _cmocka_run_group_tests(name, tests, n, setup, judged_teardown);
+    thb_in_group(false);
     group_teardown = NULL;
     if (group_teardown_failed) {
         fprintf(stderr, "harness: the teardown of group %s failed\n", name);

@@ -25,6 +25,19 @@
  * daemon th_server_start() starts runs under that command (split at white space), and the
  * harness waits ten times longer for it; the wrapper's exit status is judged as the daemon's
  * (tests/valgrind.sh). th_run() is not wrapped.
+ *
+ * Backend mode. With $IDMAT_TEST_BACKEND=pgs3 (the _pgs3 copies of the HTTP tests, label pgs3)
+ * the daemons run on PostgreSQL + S3: the harness reads the env files of the fixtures
+ * ($IDMAT_PG_ENV of scripts/test-postgres.sh, $IDMAT_S3_ENV of scripts/test-s3.sh) and gives
+ * every data directory a daemon is started on (`serve`, by th_server_start, th_spawn or th_run)
+ * a store of its own: a fresh database on the test cluster (CREATE DATABASE) and a fresh key
+ * prefix in the test bucket, passed as --database and --blobs to every idmatd the harness runs
+ * on that data directory (a restart, `idmatd check --data-dir ...`, ...) unless the command
+ * names its own. A command on a data directory no daemon ran on gets no store flags. The S3
+ * credentials are in the environment every idmatd inherits; the data directory stays, for the
+ * temporary files and the local cache. The database is dropped when th_server_cleanup()
+ * removes a data directory the harness made, and every other one at exit. A test or program
+ * that cannot apply there calls th_require_local_store(why).
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
@@ -74,6 +87,26 @@ int th_run(const char *const *args, char **out);
 /* th_run with stdout and stderr apart: each (malloc'd, caller frees) goes to out and err when
  * not NULL. */
 int th_run_split(const char *const *args, char **out, char **err);
+
+/* Starts `idmatd ARGS...` (with the store flags of backend mode) and returns at once: its pid,
+ * for a test that waits for it itself (it is not tracked or judged). env, when not NULL, is a
+ * NULL-terminated list of "NAME=value" set in the child only (the strings must outlive the
+ * call); stdout goes to out_fd and stderr to err_fd, each -1 for this process's. Every idmatd a
+ * test runs goes through here or the functions above. */
+pid_t th_spawn(const char *const *args, const char *const *env, int out_fd, int err_fd);
+
+/* True in backend mode (above): the daemons run on PostgreSQL + S3. */
+bool th_backend_pgs3(void);
+
+/* For what needs the local store (SQLite in the data directory, blob files on its disk): in
+ * backend mode prints why it cannot apply there and skips, the test (cmocka's skip) when called
+ * from a test of th_run_group_tests(), else the whole program (exit 77, which ctest counts as
+ * skipped); does nothing otherwise. */
+void th_require_local_store(const char *why);
+
+/* The --database of the store of data_dir in backend mode (for a test that reads the database
+ * itself); NULL when it has none or outside backend mode. */
+const char *th_store_database(const char *data_dir);
 
 /* Removes the data directory if the harness made it. */
 void th_server_cleanup(struct th_server *s);

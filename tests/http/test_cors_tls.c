@@ -373,26 +373,20 @@ serve_expecting_exit(const char *const *args, char **output)
     if (mkdtemp(dir) == NULL)
         fail_msg("mkdtemp: %s", strerror(errno));
     snprintf(out_path, sizeof out_path, "%s.out", dir);
-    const char *argv[32] = {getenv("IDMATD_BIN"), "serve", "--port",    "0",
-                            "--data-dir",         dir,     "--threads", "1"};
-    size_t n = 8;
+    const char *argv[32] = {"serve", "--port", "0", "--data-dir", dir, "--threads", "1"};
+    size_t n = 7;
     for (size_t i = 0; args[i] != NULL && n < 31; i++)
         argv[n++] = args[i];
     argv[n] = NULL;
-    assert_non_null(argv[0]);
     char lsan[1024];
     const char *was = getenv("LSAN_OPTIONS");
-    snprintf(lsan, sizeof lsan, "%s%ssuppressions=%s", was ? was : "", was && *was ? ":" : "",
-             lsan_supp);
-    pid_t pid = fork();
-    if (pid == 0) {
-        setenv("LSAN_OPTIONS", lsan, 1);
-        int fd = open(out_path, O_WRONLY | O_CREAT | O_TRUNC, 0600);
-        dup2(fd, STDOUT_FILENO);
-        dup2(fd, STDERR_FILENO);
-        execv(argv[0], (char *const *)argv);
-        _exit(127);
-    }
+    snprintf(lsan, sizeof lsan, "LSAN_OPTIONS=%s%ssuppressions=%s", was ? was : "",
+             was && *was ? ":" : "", lsan_supp);
+    const char *env[] = {lsan, NULL};
+    int fd = open(out_path, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+    assert_true(fd >= 0);
+    pid_t pid = th_spawn(argv, env, fd, fd);
+    close(fd);
     int status = 0;
     bool exited = false;
     for (int waited = 0; waited < 10000 && !exited; waited += 10) {

@@ -165,13 +165,9 @@ test_start_files_not_followed(void **state)
     th_server_cleanup(&s);
 
     /* the port file: a server of its own, since the harness names its port file itself */
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        execl(getenv("IDMATD_BIN"), "idmatd", "serve", "--port", "0", "--port-file", port_path,
-              "--data-dir", dir, (char *)NULL);
-        _exit(127);
-    }
+    const char *serve[] = {"serve",   "--port",     "0", "--port-file",
+                           port_path, "--data-dir", dir, NULL};
+    pid_t pid = th_spawn(serve, NULL, -1, -1);
     bool regular = false;
     for (int i = 0; i < 1000 && !regular; i++) { /* until it has written the file (10 s) */
         regular = lstat(port_path, &sb) == 0 && S_ISREG(sb.st_mode);

@@ -2,8 +2,7 @@
 # label pg: a throwaway PostgreSQL 15 cluster). Each engine is a fixture: its script's start is
 # FIXTURES_SETUP, its stop FIXTURES_CLEANUP (run also when a test failed), in a directory of the
 # build tree. `make test-s3` runs both labels (see the Makefile for why `make test` does not).
-set(IDMAT_S3_DIR ${CMAKE_CURRENT_BINARY_DIR}/rgw)
-set(IDMAT_PG_DIR ${CMAKE_CURRENT_BINARY_DIR}/pg)
+# IDMAT_S3_DIR and IDMAT_PG_DIR, the engines' directories, are set in tests/CMakeLists.txt.
 
 if(TARGET idmat_s3)
   add_test(NAME s3_server_start COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-s3.sh start ${IDMAT_S3_DIR})
@@ -20,8 +19,7 @@ if(TARGET idmat_s3)
     ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
 endif()
 
-pkg_check_modules(PQ IMPORTED_TARGET libpq)
-if(PQ_FOUND)
+if(PQ_FOUND) # pkg_check_modules(PQ ...) in tests/CMakeLists.txt
   add_test(NAME pg_server_start
     COMMAND ${PROJECT_SOURCE_DIR}/scripts/test-postgres.sh start ${IDMAT_PG_DIR})
   set_tests_properties(pg_server_start PROPERTIES LABELS pg FIXTURES_SETUP pg_server TIMEOUT 600)

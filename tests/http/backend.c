@@ -1,0 +1,277 @@
+/* The harness's backend mode (harness.h, "Backend mode"); internal interface in backend.h. */
+#define _GNU_SOURCE
+#include "backend.h"
+#include "harness.h"
+
+#include "s3/env_file.h"
+
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stdbool.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cmocka.h>
+
+#ifdef IDMAT_TEST_HAVE_PQ
+#include <libpq-fe.h>
+#endif
+
+/* The store of one data directory: its own database on the test cluster and its own key
+ * prefix in the test bucket, for every daemon and command on that directory. */
+struct store {
+    char dir[256];       /* the data directory as the tests name it; "" = a free slot */
+    char dbname[64];     /* also the S3 key prefix (with a '/') */
+    char database[1024]; /* --database */
+    char blobs[1024];    /* --blobs */
+};
+
+#define STORES_MAX 128
+static struct store stores[STORES_MAX];
+
+static enum { MODE_UNKNOWN, MODE_LOCAL, MODE_PGS3 } mode;
+/* The cluster's maintenance database (the scripts' `idmatd`) and the bucket, from the env files. */
+static char pg_base[1024], blobs_base[1024];
+static unsigned made; /* stores made by this process, for their names */
+
+/* Loads the fixture's env file named by the variable var; fails the test when it cannot. */
+static void
+load_env_file(const char *var, const char *fixture)
+{
+    const char *path = getenv(var);
+    if (path == NULL || path[0] == '\0')
+        fail_msg("IDMAT_TEST_BACKEND=pgs3 needs %s, the env file of %s", var, fixture);
+    if (env_file_load(path) < 0)
+        fail_msg("cannot read %s (%s): is the %s fixture running?", path, var, fixture);
+}
+
+/* Copies the variable name into buf and removes it from this process's environment: only the
+ * daemons and commands of a store get it, as a flag of that store. */
+static void
+take_env(const char *name, char *buf, size_t n, const char *path_var)
+{
+    const char *v = getenv(name);
+    if (v == NULL || v[0] == '\0' || strlen(v) >= n)
+        fail_msg("%s holds no usable %s", getenv(path_var), name);
+    snprintf(buf, n, "%s", v);
+    unsetenv(name);
+}
+
+static void
+init_mode(void)
+{
+    if (mode != MODE_UNKNOWN)
+        return;
+    const char *b = getenv("IDMAT_TEST_BACKEND");
+    if (b == NULL || b[0] == '\0' || strcmp(b, "local") == 0) {
+        mode = MODE_LOCAL;
+        return;
+    }
+    if (strcmp(b, "pgs3") != 0)
+        fail_msg("IDMAT_TEST_BACKEND=%s: want pgs3, local or nothing", b);
+#ifndef IDMAT_TEST_HAVE_PQ
+    fail_msg("IDMAT_TEST_BACKEND=pgs3: the harness was built without libpq");
+#endif
+    /* the S3 credentials stay in the environment, which every daemon inherits */
+    load_env_file("IDMAT_PG_ENV", "pg_server");
+    take_env("IDMATD_DATABASE", pg_base, sizeof pg_base, "IDMAT_PG_ENV");
+    load_env_file("IDMAT_S3_ENV", "s3_server");
+    take_env("IDMATD_BLOBS", blobs_base, sizeof blobs_base, "IDMAT_S3_ENV");
+    mode = MODE_PGS3;
+}
+
+bool
+th_backend_pgs3(void)
+{
+    init_mode();
+    return mode == MODE_PGS3;
+}
+
+/* Whether a cmocka test of a th_run_group() group is running (harness.c says so). */
+static bool in_group;
+
+void
+thb_in_group(bool on)
+{
+    in_group = on;
+}
+
+void
+th_require_local_store(const char *why)
+{
+    if (!th_backend_pgs3())
+        return;
+    fprintf(stderr, "harness: skipped on PostgreSQL + S3 (IDMAT_TEST_BACKEND=pgs3): %s\n", why);
+    fflush(stderr);
+    if (in_group)
+        skip();
+    exit(77); /* ctest's SKIP_RETURN_CODE of the _pgs3 tests */
+}
+
+/* base (a libpq URI: postgresql://[authority]/[dbname][?params]) with its database name
+ * replaced by name. False when base has no such shape. */
+static bool
+url_with_dbname(const char *base, const char *name, char *out, size_t n)
+{
+    const char *scheme = strstr(base, "://");
+    if (scheme == NULL)
+        return false;
+    const char *path = strchr(scheme + 3, '/');
+    const char *query = strchr(scheme + 3, '?');
+    if (path == NULL || (query != NULL && query < path)) /* no path: the name goes before '?' */
+        path = query != NULL ? query : base + strlen(base);
+    const char *rest = path[0] == '/' ? path + strcspn(path, "?") : path;
+    int len = snprintf(out, n, "%.*s/%s%s", (int)(path - base), base, name, rest);
+    return len > 0 && (size_t)len < n;
+}
+
+#ifdef IDMAT_TEST_HAVE_PQ
+/* Runs one statement on the cluster's maintenance database; NULL on success, else libpq's
+ * message (static storage). */
+static const char *
+cluster_exec(const char *sql)
+{
+    static char msg[512];
+    PGconn *c = PQconnectdb(pg_base);
+    if (PQstatus(c) != CONNECTION_OK) {
+        snprintf(msg, sizeof msg, "cannot reach the test cluster: %s", PQerrorMessage(c));
+        PQfinish(c);
+        return msg;
+    }
+    PGresult *r = PQexec(c, sql);
+    bool ok = PQresultStatus(r) == PGRES_COMMAND_OK;
+    if (!ok)
+        snprintf(msg, sizeof msg, "%s", PQerrorMessage(c));
+    PQclear(r);
+    PQfinish(c);
+    return ok ? NULL : msg;
+}
+#else
+static const char *
+cluster_exec(const char *sql)
+{
+    (void)sql;
+    return "built without libpq";
+}
+#endif
+
+/* The slot of dir (trailing '/' ignored); NULL when none. */
+static struct store *
+find_store(const char *dir)
+{
+    size_t len = strlen(dir);
+    while (len > 1 && dir[len - 1] == '/')
+        len--;
+    for (size_t i = 0; i < STORES_MAX; i++)
+        if (stores[i].dir[0] != '\0' && strlen(stores[i].dir) == len &&
+            strncmp(stores[i].dir, dir, len) == 0)
+            return &stores[i];
+    return NULL;
+}
+
+static struct store *
+make_store(const char *dir)
+{
+    struct store *s = NULL;
+    for (size_t i = 0; s == NULL && i < STORES_MAX; i++)
+        if (stores[i].dir[0] == '\0')
+            s = &stores[i];
+    if (s == NULL)
+        fail_msg("the harness makes at most %d stores per program", STORES_MAX);
+    size_t len = strlen(dir);
+    while (len > 1 && dir[len - 1] == '/')
+        len--;
+    if (len >= sizeof s->dir)
+        fail_msg("data directory name too long: %s", dir);
+    /* unique across programs (pid), their runs (time) and this program's stores */
+    snprintf(s->dbname, sizeof s->dbname, "idmat_t%ld_%lld_%u", (long)getpid(),
+             (long long)time(NULL), made++);
+    if (!url_with_dbname(pg_base, s->dbname, s->database, sizeof s->database))
+        fail_msg("the test cluster's URL %s has no database name to replace", pg_base);
+    int n = snprintf(s->blobs, sizeof s->blobs, "%s%cprefix=%s/", blobs_base,
+                     strchr(blobs_base, '?') != NULL ? '&' : '?', s->dbname);
+    if (n < 0 || (size_t)n >= sizeof s->blobs)
+        fail_msg("the test bucket's URL is too long");
+    char sql[128];
+    snprintf(sql, sizeof sql, "CREATE DATABASE %s", s->dbname);
+    const char *why = cluster_exec(sql);
+    if (why != NULL)
+        fail_msg("%s: %s", sql, why);
+    memcpy(s->dir, dir, len);
+    s->dir[len] = '\0';
+    return s;
+}
+
+static void
+drop_store(struct store *s)
+{
+    char sql[128];
+    snprintf(sql, sizeof sql, "DROP DATABASE IF EXISTS %s WITH (FORCE)", s->dbname);
+    const char *why = cluster_exec(sql);
+    if (why != NULL) /* the cluster is thrown away anyway: say so, fail nothing */
+        fprintf(stderr, "harness: %s: %s\n", sql, why);
+    memset(s, 0, sizeof *s);
+}
+
+/* The value of "--name V" or "--name=V" in args; NULL when absent. */
+static const char *
+flag_value(const char *const *args, const char *name)
+{
+    size_t len = strlen(name);
+    for (size_t i = 0; args[i] != NULL; i++) {
+        if (strncmp(args[i], name, len) != 0)
+            continue;
+        if (args[i][len] == '=')
+            return args[i] + len + 1;
+        if (args[i][len] == '\0')
+            return args[i + 1];
+    }
+    return NULL;
+}
+
+bool
+thb_store_flags(const char *const *args, const char **database, const char **blobs)
+{
+    *database = *blobs = NULL;
+    if (!th_backend_pgs3() || args[0] == NULL)
+        return false;
+    const char *dir = flag_value(args, "--data-dir");
+    if (dir == NULL || flag_value(args, "--database") != NULL ||
+        flag_value(args, "--blobs") != NULL)
+        return false; /* no store named, or the test names its own */
+    struct store *s = find_store(dir);
+    if (s == NULL && strcmp(args[0], "serve") == 0)
+        s = make_store(dir);
+    if (s == NULL)
+        return false;
+    *database = s->database;
+    *blobs = s->blobs;
+    return true;
+}
+
+const char *
+th_store_database(const char *data_dir)
+{
+    struct store *s = th_backend_pgs3() ? find_store(data_dir) : NULL;
+    return s != NULL ? s->database : NULL;
+}
+
+void
+thb_forget(const char *data_dir)
+{
+    struct store *s = th_backend_pgs3() ? find_store(data_dir) : NULL;
+    if (s != NULL)
+        drop_store(s);
+}
+
+void
+thb_cleanup(void)
+{
+    for (size_t i = 0; mode == MODE_PGS3 && i < STORES_MAX; i++)
+        if (stores[i].dir[0] != '\0')
+            drop_store(&stores[i]);
+}
