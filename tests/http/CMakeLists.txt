@@ -11,7 +11,7 @@ target_compile_definitions(idmat_test_harness PRIVATE IDMAT_TEST_SLOWDOWN=${IDMA
 target_include_directories(idmat_test_harness PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(idmat_test_harness PUBLIC idmat_flags PkgConfig::CMOCKA PkgConfig::CURL
-  PkgConfig::CJSON Threads::Threads)
+  PkgConfig::CJSON Threads::Threads PRIVATE PkgConfig::SQLITE)
 # The backend mode (harness.h) makes a database per data directory on the test cluster.
 if(PQ_FOUND)
   target_link_libraries(idmat_test_harness PRIVATE PkgConfig::PQ)
@@ -61,7 +61,7 @@ idmat_http_test(test_http_basics SOURCES test_basics.c)
 idmat_http_test(test_http_catalog SOURCES test_catalog.c)
 idmat_http_test(test_http_lifecycle SOURCES test_lifecycle.c LABELS fault)
 idmat_http_test(test_http_authz_matrix SOURCES test_authz_matrix.c)
-target_link_libraries(test_http_authz_matrix PRIVATE PkgConfig::SQLITE idmat_api)
+target_link_libraries(test_http_authz_matrix PRIVATE idmat_api)
 idmat_http_test(test_http_auth SOURCES test_auth.c)
 idmat_http_test(test_http_cors_tls SOURCES test_cors_tls.c)
 
@@ -257,7 +257,7 @@ idmat_http_test(test_http_search SOURCES test_search.c
   ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
 target_include_directories(test_http_search PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
 target_link_libraries(test_http_search PRIVATE idmat_test_fixtures idmat_imaging
-  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::SQLITE)
+  PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
 target_compile_options(test_http_search PRIVATE -Wno-missing-field-initializers)
 
 # Uploads on their worker pool (--max-decodes, --upload-queue, --decode-wait): the HTTP thread

@@ -16,6 +16,7 @@
 #include <unistd.h>
 
 #include <cmocka.h>
+#include <sqlite3.h>
 
 #ifdef IDMAT_TEST_HAVE_PQ
 #include <libpq-fe.h>
@@ -274,4 +275,52 @@ thb_cleanup(void)
     for (size_t i = 0; mode == MODE_PGS3 && i < STORES_MAX; i++)
         if (stores[i].dir[0] != '\0')
             drop_store(&stores[i]);
+}
+
+static int
+count_row(void *arg, int n, char **values, char **names)
+{
+    (void)n;
+    (void)values;
+    (void)names;
+    ++*(int *)arg;
+    return 0;
+}
+
+int
+th_store_exec(const char *data_dir, const char *sqlite_sql, const char *pg_sql)
+{
+    if (th_backend_pgs3()) {
+        struct store *s = find_store(data_dir);
+        if (s == NULL)
+            fail_msg("no daemon ran on %s: it has no store", data_dir);
+#ifdef IDMAT_TEST_HAVE_PQ
+        PGconn *c = PQconnectdb(s->database);
+        if (PQstatus(c) != CONNECTION_OK)
+            fail_msg("the store of %s: %s", data_dir, PQerrorMessage(c));
+        PGresult *r = PQexec(c, pg_sql);
+        ExecStatusType st = PQresultStatus(r);
+        int rows = st == PGRES_TUPLES_OK ? PQntuples(r) : 0;
+        char msg[512];
+        snprintf(msg, sizeof msg, "%s", PQerrorMessage(c));
+        PQclear(r);
+        PQfinish(c);
+        if (st != PGRES_COMMAND_OK && st != PGRES_TUPLES_OK)
+            fail_msg("%s: %s", pg_sql, msg);
+        return rows;
+#else
+        return 0;
+#endif
+    }
+    char path[400];
+    snprintf(path, sizeof path, "%s/idmat.db", data_dir);
+    sqlite3 *db = NULL;
+    if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READWRITE, NULL) != SQLITE_OK)
+        fail_msg("%s: %s", path, db != NULL ? sqlite3_errmsg(db) : "out of memory");
+    char *msg = NULL;
+    int rows = 0;
+    if (sqlite3_exec(db, sqlite_sql, count_row, &rows, &msg) != SQLITE_OK)
+        fail_msg("%s: %s", sqlite_sql, msg);
+    sqlite3_close(db);
+    return rows;
 }

@@ -104,6 +104,12 @@ bool th_backend_pgs3(void);
  * skipped); does nothing otherwise. */
 void th_require_local_store(const char *why);
 
+/* Runs SQL on the store of data_dir, for a test that changes it behind a stopped daemon's back
+ * (an expiry moved into the past, say): sqlite_sql on <data_dir>/idmat.db, or in backend mode
+ * pg_sql on its database (the same schema, in PostgreSQL's dialect). Returns the rows it
+ * returned (of a SELECT, or of one statement with RETURNING); fails the test on an error. */
+int th_store_exec(const char *data_dir, const char *sqlite_sql, const char *pg_sql);
+
 /* The --database of the store of data_dir in backend mode (for a test that reads the database
  * itself); NULL when it has none or outside backend mode. */
 const char *th_store_database(const char *data_dir);

@@ -19,7 +19,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <cmocka.h>
-#include <sqlite3.h>
 
 #include "api.h" /* api_routes(): only to check that the table has a row for every route */
 #include "harness.h"
@@ -360,23 +359,19 @@ index_put_body(const char *proj)
 static void
 expire_token_offline(long id)
 {
-    char dir[256], db_path[300];
+    char dir[256], lite[200], pg[200];
     snprintf(dir, sizeof dir, "%s", server.data_dir);
     assert_int_equal(th_server_stop(&server), 0);
-    snprintf(db_path, sizeof db_path, "%s/idmat.db", dir);
-    sqlite3 *db = NULL;
-    assert_int_equal(sqlite3_open_v2(db_path, &db, SQLITE_OPEN_READWRITE, NULL), SQLITE_OK);
-    sqlite3_stmt *st = NULL;
-    assert_int_equal(sqlite3_prepare_v2(db,
-                                        "UPDATE tokens SET expires_at = CAST(strftime('%s', "
-                                        "'now') AS INTEGER) - 3600 WHERE id = ?1",
-                                        -1, &st, NULL),
-                     SQLITE_OK);
-    sqlite3_bind_int64(st, 1, id);
-    assert_int_equal(sqlite3_step(st), SQLITE_DONE);
-    assert_int_equal(sqlite3_changes(db), 1);
-    sqlite3_finalize(st);
-    assert_int_equal(sqlite3_close(db), SQLITE_OK);
+    /* the token must be there: an expiry of no row would leave it valid, and the matrix wrong */
+    snprintf(lite, sizeof lite,
+             "UPDATE tokens SET expires_at = CAST(strftime('%%s', 'now') AS INTEGER) - 3600 "
+             "WHERE id = %ld RETURNING id",
+             id);
+    snprintf(pg, sizeof pg,
+             "UPDATE tokens SET expires_at = extract(epoch FROM now())::bigint - 3600 "
+             "WHERE id = %ld RETURNING id",
+             id);
+    assert_int_equal(th_store_exec(dir, lite, pg), 1);
     th_server_start(&server, dir, NULL);
     server.own_dir = true; /* the first start made it: cleanup removes it */
 }

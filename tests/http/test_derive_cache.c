@@ -143,18 +143,11 @@ await_metric(const struct th_server *s, const char *name, unsigned long long wan
     fail_msg("%s never reached %llu", name, want);
 }
 
-/* Runs one SQL statement on the database of a stopped server. */
+/* Runs SQL on the store of a stopped server: statements that both dialects read alike. */
 static void
 sql_on(const char *data_dir, const char *stmt)
 {
-    char path[400];
-    snprintf(path, sizeof path, "%s/idmat.db", data_dir);
-    sqlite3 *db = NULL;
-    assert_int_equal(sqlite3_open_v2(path, &db, SQLITE_OPEN_READWRITE, NULL), SQLITE_OK);
-    char *msg = NULL;
-    if (sqlite3_exec(db, stmt, NULL, NULL, &msg) != SQLITE_OK)
-        fail_msg("%s: %s", stmt, msg);
-    sqlite3_close(db);
+    th_store_exec(data_dir, stmt, stmt);
 }
 
 /* The blob SHA-256 of every derivative row, "," separated, into out. */
@@ -470,6 +463,9 @@ test_eviction_least_recently_used(void **state)
 static void
 test_settings_change_collected(void **state)
 {
+    th_require_local_store(
+        "looks at the derivatives' blob files on the data directory's disk, and ages "
+        "them for idmatd gc");
     th_server_start(&other, NULL, NULL);
     project(&other, "acme", "public");
     texture(&other, "acme", "Oak");
@@ -524,6 +520,9 @@ test_settings_change_collected(void **state)
 static void
 test_replaced_source_collected(void **state)
 {
+    th_require_local_store(
+        "looks at the derivatives' blob files on the data directory's disk, and ages "
+        "them for idmatd gc");
     th_server_start(&other, NULL, NULL);
     project(&other, "acme", "public");
     texture(&other, "acme", "Oak");

@@ -571,6 +571,8 @@ int
 main(int argc, char **argv)
 {
     if (argc > 1 && strcmp(argv[1], "disk") == 0) {
+        th_require_local_store("the full or read-only tmpfs is the disk of the SQLite database "
+                               "and the blob files");
         if (!can_mount())
             return 77;
         const struct CMUnitTest disk[] = {

@@ -397,6 +397,8 @@ test_check_is_clean(void **state)
 int
 main(void)
 {
+    th_require_local_store("the faults are injected into SQLite's file system calls and the "
+                           "blob files' writes");
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_sqlite_faults),
         cmocka_unit_test(test_blob_faults),

@@ -426,6 +426,7 @@ test_tokens_never_logged(void **state)
 static void
 test_disk_full_is_507(void **state)
 {
+    th_require_local_store("fills the disk of the SQLite database; PostgreSQL's is elsewhere");
     char dir[64];
     tf_tmpfs_mount("6m", dir, sizeof dir);
     struct th_server full;

@@ -123,6 +123,7 @@ test_environment_sets_flags(void **state)
 static void
 test_restart_keeps_schema_and_refuses_newer(void **state)
 {
+    th_require_local_store("reads and writes the schema version in the SQLite file's header");
     struct th_server s;
     th_server_start(&s, NULL, NULL);
     assert_int_equal(th_server_stop(&s), 0);

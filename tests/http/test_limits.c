@@ -108,6 +108,7 @@ test_json_body_limit(void **state)
 static void
 test_busy_database_is_503_with_retry_after(void **state)
 {
+    th_require_local_store("holds SQLite's write lock from outside the server");
     char path[320];
     snprintf(path, sizeof path, "%s/idmat.db", server.data_dir);
     sqlite3 *db = NULL;

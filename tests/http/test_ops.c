@@ -813,6 +813,9 @@ run_backup(const char *data_dir, const char *dest, char **out)
 static void
 test_backup_while_writing(void **state)
 {
+    th_require_local_store(
+        "idmatd backup copies the SQLite store; pg_dump and the bucket's versioning "
+        "back this one up");
     struct th_server a, b;
     th_server_start(&a, NULL, NULL);
     struct th_response r;

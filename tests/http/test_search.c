@@ -17,7 +17,6 @@
 #include <string.h>
 #include <unistd.h>
 #include <cmocka.h>
-#include <sqlite3.h>
 
 #include "fixtures.h"
 #include "gen.h"
@@ -373,14 +372,8 @@ test_indexed_on_open(void **state)
     th_response_free(&r);
     assert_int_equal(th_server_stop(&s), 0);
 
-    char path[400];
-    snprintf(path, sizeof path, "%s/idmat.db", s.data_dir);
-    sqlite3 *db = NULL;
-    assert_int_equal(sqlite3_open_v2(path, &db, SQLITE_OPEN_READWRITE, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_exec(db, "DELETE FROM material_facts; DELETE FROM material_words",
-                                  NULL, NULL, NULL),
-                     SQLITE_OK);
-    sqlite3_close(db);
+    static const char forget[] = "DELETE FROM material_facts; DELETE FROM material_words";
+    th_store_exec(s.data_dir, forget, forget);
 
     char dir[256];
     snprintf(dir, sizeof dir, "%s", s.data_dir);

@@ -222,6 +222,7 @@ test_bad_usage_exits_2(void **state)
 static void
 test_check_reports_a_damaged_blob_and_exits_1(void **state)
 {
+    th_require_local_store("damages blob files on the data directory's disk");
     char path[512];
     plant_blob(ABC_SHA256, "abc", 0, path, sizeof path);
     sql("INSERT INTO blobs (sha256, bytes, created_at) VALUES ('" ABC_SHA256 "', 3, 0)");
@@ -240,6 +241,7 @@ test_check_reports_a_damaged_blob_and_exits_1(void **state)
 static void
 test_check_of_a_damaged_database_exits_1(void **state)
 {
+    th_require_local_store("overwrites the SQLite file");
     char path[512];
     path_in(path, sizeof path, "idmat.db");
     write_file(path, "this is not an SQLite database, not even its header, and it is long enough");
@@ -250,6 +252,7 @@ test_check_of_a_damaged_database_exits_1(void **state)
 static void
 test_gc_collects_old_garbage_only(void **state)
 {
+    th_require_local_store("plants aged blob files on the data directory's disk");
     char old_orphan[512], new_orphan[512], old_row[512], old_tmp[512], new_tmp[512];
     plant_blob(ORPHAN_OLD, "orphan", 2 * DAY, old_orphan, sizeof old_orphan);
     plant_blob(ORPHAN_NEW, "fresh", 0, new_orphan, sizeof new_orphan);
