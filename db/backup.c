@@ -20,16 +20,16 @@
 
 /* Runs sql (one row of two integers) on conn into *a and *b. */
 static enum db_result
-two_ints(sqlite3 *conn, const char *sql, uint64_t *a, uint64_t *b)
+two_ints(struct dbc *conn, const char *sql, uint64_t *a, uint64_t *b)
 {
-    sqlite3_stmt *st;
+    struct dbq *st;
     int rc = db_prepare(conn, sql, &st);
     if (rc != SQLITE_OK)
         return db_result_of(rc);
-    enum db_result r = db_row_result(sqlite3_step(st));
+    enum db_result r = db_row_result(dbq_step(st));
     if (r == DB_OK) {
-        *a = (uint64_t)sqlite3_column_int64(st, 0);
-        *b = (uint64_t)sqlite3_column_int64(st, 1);
+        *a = (uint64_t)dbq_column_int64(st, 0);
+        *b = (uint64_t)dbq_column_int64(st, 1);
     }
     db_finish(st);
     return r;
@@ -40,12 +40,15 @@ db_sizes(struct db *db, struct db_sizes *out)
 {
     memset(out, 0, sizeof *out);
     enum db_result r;
-    sqlite3 *conn = db_reader_acquire(db, &r);
+    struct dbc *conn = db_reader_acquire(db, &r);
     if (conn == NULL)
         return r;
     uint64_t pages = 0, page_size = 0;
-    r = two_ints(conn, "SELECT page_count, page_size FROM pragma_page_count, pragma_page_size",
-                 &pages, &page_size);
+    r = dbc_dialect(conn) == DBQ_PG
+            ? two_ints(conn, "SELECT pg_database_size(current_database()), 1", &pages, &page_size)
+            : two_ints(conn,
+                       "SELECT page_count, page_size FROM pragma_page_count, pragma_page_size",
+                       &pages, &page_size);
     if (r == DB_OK)
         r = two_ints(conn, "SELECT count(*), coalesce(sum(bytes), 0) FROM blobs", &out->blobs,
                      &out->blob_bytes);
@@ -55,7 +58,7 @@ db_sizes(struct db *db, struct db_sizes *out)
                      "JOIN blobs b ON b.sha256 = d.sha256",
                      &out->derivatives, &out->derivative_bytes);
     out->db_bytes = pages * page_size;
-    const char *file = sqlite3_db_filename(conn, "main");
+    const char *file = dbc_sqlite(conn) ? sqlite3_db_filename(dbc_sqlite(conn), "main") : NULL;
     char wal[DB_BLOB_PATH_MAX];
     struct stat sb;
     if (file != NULL && snprintf(wal, sizeof wal, "%s-wal", file) < (int)sizeof wal &&
@@ -140,7 +143,7 @@ static enum db_result
 copy_database(struct backup *b, const char *partial)
 {
     enum db_result r;
-    sqlite3 *src = db_reader_acquire(b->db, &r);
+    struct dbc *src = db_reader_acquire(b->db, &r);
     if (src == NULL) {
         snprintf(b->err, b->errlen, "no reader connection: %s", db_result_name(r));
         return r;
@@ -149,14 +152,14 @@ copy_database(struct backup *b, const char *partial)
     /* The snapshot: a read transaction begun by its first read, held until the blob list is
      * in. sqlite3_backup_step() uses the source's open transaction, so every step reads the
      * same moment, and writes by the server (other connections) never restart the copy. */
-    r = db_result_of(
-        sqlite3_exec(src, "BEGIN; SELECT count(*) FROM sqlite_schema", NULL, NULL, NULL));
+    r = db_result_of(dbc_exec(src, "BEGIN; SELECT count(*) FROM sqlite_schema", NULL, NULL, NULL));
     if (r != DB_OK) {
-        snprintf(b->err, b->errlen, "cannot begin the snapshot: %s", sqlite3_errmsg(src));
+        snprintf(b->err, b->errlen, "cannot begin the snapshot: %s", dbc_errmsg(src));
         goto out;
     }
     int rc = sqlite3_open_v2(partial, &dst, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL);
-    sqlite3_backup *bk = rc == SQLITE_OK ? sqlite3_backup_init(dst, "main", src, "main") : NULL;
+    sqlite3_backup *bk =
+        rc == SQLITE_OK ? sqlite3_backup_init(dst, "main", dbc_sqlite(src), "main") : NULL;
     if (bk == NULL) {
         r = rc == SQLITE_OK ? db_result_of(sqlite3_errcode(dst)) : db_result_of(rc);
         snprintf(b->err, b->errlen, "cannot start the copy into %s: %s", partial,
@@ -188,15 +191,14 @@ copy_database(struct backup *b, const char *partial)
         goto out;
     }
     /* the blobs of the same snapshot */
-    sqlite3_stmt *st;
+    struct dbq *st;
     rc = db_prepare(src, "SELECT sha256, bytes FROM blobs ORDER BY sha256", &st);
     if (rc != SQLITE_OK) {
         r = db_result_of(rc);
         goto out;
     }
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW && r == DB_OK)
-        r = blob_add(b, (const char *)sqlite3_column_text(st, 0),
-                     (uint64_t)sqlite3_column_int64(st, 1));
+    while ((rc = dbq_step(st)) == SQLITE_ROW && r == DB_OK)
+        r = blob_add(b, (const char *)dbq_column_text(st, 0), (uint64_t)dbq_column_int64(st, 1));
     db_finish(st);
     if (r == DB_OK && rc != SQLITE_DONE)
         r = db_result_of(rc);
@@ -207,7 +209,7 @@ out:
         r = DB_IO;
         snprintf(b->err, b->errlen, "closing %s failed", partial);
     }
-    sqlite3_exec(src, "COMMIT", NULL, NULL, NULL); /* ends the read transaction */
+    dbc_exec(src, "COMMIT", NULL, NULL, NULL); /* ends the read transaction */
     db_reader_release(b->db, src);
     return r;
 }
@@ -389,6 +391,12 @@ db_backup(struct db *db, const char *dest_dir, db_backup_progress_fn *progress, 
     struct db_backup_stats ignored;
     struct db_backup_stats *st = stats ? stats : &ignored;
     memset(st, 0, sizeof *st);
+    if (db_is_pg(db)) {
+        snprintf(err, errlen,
+                 "idmatd backup copies an SQLite installation; back up PostgreSQL with pg_dump "
+                 "and the S3 bucket with its versioning or replication (see README)");
+        return DB_ERROR;
+    }
     struct backup b = {.db = db,
                        .dest = dest_dir,
                        .progress = progress,

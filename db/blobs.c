@@ -409,22 +409,22 @@ fail:
 }
 
 enum db_result
-db_blob_row_insert(sqlite3 *w, const struct db_blob *blob)
+db_blob_row_insert(struct dbc *w, const struct db_blob *blob)
 {
     if (!db_blob_name_ok(blob->sha256) || blob->bytes > INT64_MAX)
         return DB_ERROR;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(
-        sqlite3_prepare_v2(w,
-                           "INSERT INTO blobs (sha256, bytes, created_at) VALUES (?1, ?2, ?3) "
-                           "ON CONFLICT (sha256) DO NOTHING",
-                           -1, &st, NULL));
+        dbq_prepare_v2(w,
+                       "INSERT INTO blobs (sha256, bytes, created_at) VALUES (?1, ?2, ?3) "
+                       "ON CONFLICT (sha256) DO NOTHING",
+                       -1, &st, NULL));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, blob->sha256, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 2, (int64_t)blob->bytes);
-        sqlite3_bind_int64(st, 3, (int64_t)time(NULL));
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, blob->sha256, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 2, (int64_t)blob->bytes);
+        dbq_bind_int64(st, 3, (int64_t)time(NULL));
+        r = db_result_of(dbq_step(st));
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return r;
 }

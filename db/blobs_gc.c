@@ -23,14 +23,14 @@
     "EXISTS (SELECT 1 FROM derivatives WHERE sha256 = ?1)"
 
 static enum db_result
-has_row(sqlite3_stmt *st, const char *hex, bool *yes)
+has_row(struct dbq *st, const char *hex, bool *yes)
 {
-    sqlite3_reset(st);
-    sqlite3_bind_text(st, 1, hex, -1, SQLITE_TRANSIENT);
-    int rc = sqlite3_step(st);
-    *yes = rc == SQLITE_ROW && sqlite3_column_int(st, 0) != 0;
+    dbq_reset(st);
+    dbq_bind_text(st, 1, hex, -1, SQLITE_TRANSIENT);
+    int rc = dbq_step(st);
+    *yes = rc == SQLITE_ROW && dbq_column_int(st, 0) != 0;
     enum db_result r = db_row_result(rc);
-    sqlite3_reset(st); /* ends the statement's read transaction */
+    dbq_reset(st); /* ends the statement's read transaction */
     return r;
 }
 
@@ -140,7 +140,7 @@ each_tmp_file(const struct db_blobstore *bs, tmp_file_fn *fn, void *arg)
 struct gc {
     struct db_blobstore *bs;
     int64_t cutoff_ns; /* a file modified at or before this is old enough to go */
-    sqlite3_stmt *has_row;
+    struct dbq *has_row;
     const atomic_bool *cancel;
     struct db_gc_stats *st;
 };
@@ -184,30 +184,30 @@ gc_rows(struct db *db, struct gc *g, int64_t cutoff_s)
     enum db_result r = DB_OK;
     for (size_t n = GC_BATCH; r == DB_OK && n == GC_BATCH && !cancelled(g->cancel);) {
         n = 0;
-        sqlite3 *w = db_write_begin(db, &r);
+        struct dbc *w = db_write_begin(db, &r);
         if (w == NULL)
             break;
-        sqlite3_stmt *st = NULL;
-        r = db_result_of(sqlite3_prepare_v2(
-            w,
-            "DELETE FROM blobs WHERE sha256 IN (SELECT b.sha256 FROM blobs b "
-            "WHERE b.created_at <= ?1 "
-            "AND NOT EXISTS (SELECT 1 FROM images i WHERE i.sha256 = b.sha256) "
-            "AND NOT EXISTS (SELECT 1 FROM derivatives d WHERE d.sha256 = b.sha256) "
-            "LIMIT ?2) RETURNING sha256",
-            -1, &st, NULL));
+        struct dbq *st = NULL;
+        r = db_result_of(
+            dbq_prepare_v2(w,
+                           "DELETE FROM blobs WHERE sha256 IN (SELECT b.sha256 FROM blobs b "
+                           "WHERE b.created_at <= ?1 "
+                           "AND NOT EXISTS (SELECT 1 FROM images i WHERE i.sha256 = b.sha256) "
+                           "AND NOT EXISTS (SELECT 1 FROM derivatives d WHERE d.sha256 = b.sha256) "
+                           "LIMIT ?2) RETURNING sha256",
+                           -1, &st, NULL));
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, cutoff_s);
-            sqlite3_bind_int(st, 2, GC_BATCH);
+            dbq_bind_int64(st, 1, cutoff_s);
+            dbq_bind_int(st, 2, GC_BATCH);
             int rc;
-            while ((rc = sqlite3_step(st)) == SQLITE_ROW && n < GC_BATCH) {
-                const unsigned char *hex = sqlite3_column_text(st, 0);
+            while ((rc = dbq_step(st)) == SQLITE_ROW && n < GC_BATCH) {
+                const unsigned char *hex = dbq_column_text(st, 0);
                 snprintf(batch[n].sha256, sizeof batch[n].sha256, "%s", hex ? (char *)hex : "");
                 n++;
             }
             r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
         }
-        sqlite3_finalize(st);
+        dbq_finalize(st);
         r = db_write_end(db, w, r);
         if (r != DB_OK)
             break;
@@ -259,11 +259,11 @@ static enum db_result
 gc_derivatives(struct db *db, int64_t cutoff_s, struct db_gc_stats *stats)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
-    r = db_result_of(sqlite3_prepare_v2(
+    struct dbq *st = NULL;
+    r = db_result_of(dbq_prepare_v2(
         w,
         "DELETE FROM derivatives WHERE (created_at <= ?1 AND NOT EXISTS "
         "(SELECT 1 FROM images i WHERE i.sha256 = derivatives.source_sha256)) "
@@ -271,12 +271,12 @@ gc_derivatives(struct db *db, int64_t cutoff_s, struct db_gc_stats *stats)
         "(SELECT 1 FROM derive_settings s WHERE s.settings = derivatives.settings))",
         -1, &st, NULL));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, cutoff_s);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, cutoff_s);
+        r = db_result_of(dbq_step(st));
         if (r == DB_OK)
-            stats->derivatives += (uint64_t)sqlite3_changes(w);
+            stats->derivatives += (uint64_t)dbc_changes(w);
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return db_write_end(db, w, r);
 }
 
@@ -298,14 +298,14 @@ db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db
     if (r == DB_OK)
         r = gc_rows(db, &g, (int64_t)now.tv_sec - grace_seconds);
 
-    sqlite3 *c = NULL;
+    struct dbc *c = NULL;
     if (r == DB_OK)
         c = db_reader_acquire(db, &r);
     if (c != NULL) {
-        r = db_result_of(sqlite3_prepare_v2(c, HAS_ROW_SQL, -1, &g.has_row, NULL));
+        r = db_result_of(dbq_prepare_v2(c, HAS_ROW_SQL, -1, &g.has_row, NULL));
         if (r == DB_OK)
             r = walk_blobs(g.bs, gc_file, &g, cancel, &stats.failures);
-        sqlite3_finalize(g.has_row);
+        dbq_finalize(g.has_row);
         db_reader_release(db, c);
     }
     /* Temporary files need no database: collected even when the passes above failed. */
@@ -322,8 +322,8 @@ db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db
 
 struct check {
     struct db *db;
-    sqlite3 *conn;
-    sqlite3_stmt *has_row;
+    struct dbc *conn;
+    struct dbq *has_row;
     db_report_fn *report;
     void *arg;
     struct db_check_stats *st;
@@ -345,83 +345,82 @@ fault(struct check *c, const char *fmt, ...)
 }
 
 static const char *
-col_text(sqlite3_stmt *st, int col)
+col_text(struct dbq *st, int col)
 {
-    const unsigned char *t = sqlite3_column_text(st, col);
+    const unsigned char *t = dbq_column_text(st, col);
     return t ? (const char *)t : "";
 }
 
 /* Runs sql (no parameters) and hands every row to fn. */
-typedef void check_row_fn(struct check *c, sqlite3_stmt *st);
+typedef void check_row_fn(struct check *c, struct dbq *st);
 
 static enum db_result
 each_row(struct check *c, const char *sql, check_row_fn *fn)
 {
-    sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(sqlite3_prepare_v2(c->conn, sql, -1, &st, NULL));
+    struct dbq *st = NULL;
+    enum db_result r = db_result_of(dbq_prepare_v2(c->conn, sql, -1, &st, NULL));
     int rc = SQLITE_DONE;
     if (r == DB_OK) {
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW)
+        while ((rc = dbq_step(st)) == SQLITE_ROW)
             fn(c, st);
         r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
     }
     if (r == DB_CORRUPT)
-        fault(c, "the database is damaged: %s", sqlite3_errmsg(c->conn));
-    sqlite3_finalize(st);
+        fault(c, "the database is damaged: %s", dbc_errmsg(c->conn));
+    dbq_finalize(st);
     return r;
 }
 
 static void
-integrity_row(struct check *c, sqlite3_stmt *st)
+integrity_row(struct check *c, struct dbq *st)
 {
     if (strcmp(col_text(st, 0), "ok") != 0)
         fault(c, "the database is damaged: %s", col_text(st, 0));
 }
 
 static void
-foreign_key_row(struct check *c, sqlite3_stmt *st)
+foreign_key_row(struct check *c, struct dbq *st)
 {
     const char *table = col_text(st, 0), *parent = col_text(st, 2);
     /* a missing blob row is reported below, with the row that names it */
     if (strcmp(parent, "blobs") == 0 &&
         (strcmp(table, "images") == 0 || strcmp(table, "derivatives") == 0))
         return;
-    if (sqlite3_column_type(st, 1) == SQLITE_NULL)
+    if (dbq_column_type(st, 1) == SQLITE_NULL)
         fault(c, "a row of table %s refers to a missing row of table %s", table, parent);
     else
         fault(c, "row %lld of table %s refers to a missing row of table %s",
-              (long long)sqlite3_column_int64(st, 1), table, parent);
+              (long long)dbq_column_int64(st, 1), table, parent);
 }
 
 static void
-image_without_blob_row(struct check *c, sqlite3_stmt *st)
+image_without_blob_row(struct check *c, struct dbq *st)
 {
     fault(c, "image %lld (%s of entity %lld) names blob %s, which has no row in blobs",
-          (long long)sqlite3_column_int64(st, 0), col_text(st, 2),
-          (long long)sqlite3_column_int64(st, 1), col_text(st, 3));
+          (long long)dbq_column_int64(st, 0), col_text(st, 2), (long long)dbq_column_int64(st, 1),
+          col_text(st, 3));
 }
 
 static void
-image_size_mismatch(struct check *c, sqlite3_stmt *st)
+image_size_mismatch(struct check *c, struct dbq *st)
 {
     fault(c, "image %lld (%s of entity %lld) says %lld bytes, its blob %s has %lld",
-          (long long)sqlite3_column_int64(st, 0), col_text(st, 2),
-          (long long)sqlite3_column_int64(st, 1), (long long)sqlite3_column_int64(st, 4),
-          col_text(st, 3), (long long)sqlite3_column_int64(st, 5));
+          (long long)dbq_column_int64(st, 0), col_text(st, 2), (long long)dbq_column_int64(st, 1),
+          (long long)dbq_column_int64(st, 4), col_text(st, 3), (long long)dbq_column_int64(st, 5));
 }
 
 static void
-derivative_without_blob_row(struct check *c, sqlite3_stmt *st)
+derivative_without_blob_row(struct check *c, struct dbq *st)
 {
     fault(c, "derivative %s names blob %s, which has no row in blobs", col_text(st, 0),
           col_text(st, 1));
 }
 
 static void
-count_into(struct check *c, sqlite3_stmt *st)
+count_into(struct check *c, struct dbq *st)
 {
     uint64_t *where = strcmp(col_text(st, 0), "images") == 0 ? &c->st->images : &c->st->derivatives;
-    *where = (uint64_t)sqlite3_column_int64(st, 1);
+    *where = (uint64_t)dbq_column_int64(st, 1);
 }
 
 static enum db_result
@@ -509,29 +508,29 @@ check_blobs(struct check *c)
 {
     struct db_blob page[CHECK_PAGE];
     char after[DB_SHA256_HEX_LEN + 1] = "";
-    sqlite3_stmt *st = NULL;
-    enum db_result r = db_result_of(sqlite3_prepare_v2(
+    struct dbq *st = NULL;
+    enum db_result r = db_result_of(dbq_prepare_v2(
         c->conn, "SELECT sha256, bytes FROM blobs WHERE sha256 > ?1 ORDER BY sha256 LIMIT ?2", -1,
         &st, NULL));
     for (size_t n = CHECK_PAGE; r == DB_OK && n == CHECK_PAGE;) {
         n = 0;
-        sqlite3_reset(st);
-        sqlite3_bind_text(st, 1, after, -1, SQLITE_TRANSIENT);
-        sqlite3_bind_int(st, 2, CHECK_PAGE);
+        dbq_reset(st);
+        dbq_bind_text(st, 1, after, -1, SQLITE_TRANSIENT);
+        dbq_bind_int(st, 2, CHECK_PAGE);
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW && n < CHECK_PAGE) {
+        while ((rc = dbq_step(st)) == SQLITE_ROW && n < CHECK_PAGE) {
             snprintf(page[n].sha256, sizeof page[n].sha256, "%s", col_text(st, 0));
-            page[n].bytes = (uint64_t)sqlite3_column_int64(st, 1);
+            page[n].bytes = (uint64_t)dbq_column_int64(st, 1);
             n++;
         }
         r = rc == SQLITE_DONE || rc == SQLITE_ROW ? DB_OK : db_result_of(rc);
-        sqlite3_reset(st);
+        dbq_reset(st);
         for (size_t i = 0; r == DB_OK && i < n; i++)
             r = check_blob(c, page[i].sha256, page[i].bytes);
         if (n > 0)
             snprintf(after, sizeof after, "%s", page[n - 1].sha256);
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return r;
 }
 
@@ -562,7 +561,7 @@ db_check(struct db *db, db_report_fn *report, void *arg, struct db_check_stats *
     enum db_result r;
     c.conn = db_reader_acquire(db, &r);
     if (c.conn != NULL)
-        r = db_result_of(sqlite3_prepare_v2(c.conn, HAS_ROW_SQL, -1, &c.has_row, NULL));
+        r = db_result_of(dbq_prepare_v2(c.conn, HAS_ROW_SQL, -1, &c.has_row, NULL));
     if (r == DB_OK)
         r = check_rows(&c);
     if (r == DB_OK)
@@ -581,7 +580,7 @@ db_check(struct db *db, db_report_fn *report, void *arg, struct db_check_stats *
               (unsigned long long)unreadable, bs->root);
     if (r == DB_OK && each_tmp_file(bs, count_tmp, &c) != DB_OK)
         fault(&c, "the directory %s/tmp cannot be read: %s", bs->root, strerror(errno));
-    sqlite3_finalize(c.has_row);
+    dbq_finalize(c.has_row);
     db_reader_release(db, c.conn);
     if (out != NULL)
         *out = stats;

@@ -6,9 +6,9 @@
 #include <string.h>
 
 static void
-copy_col(char *dst, size_t n, sqlite3_stmt *st, int col)
+copy_col(char *dst, size_t n, struct dbq *st, int col)
 {
-    const unsigned char *t = sqlite3_column_text(st, col);
+    const unsigned char *t = dbq_column_text(st, col);
     snprintf(dst, n, "%s", t ? (const char *)t : "");
 }
 
@@ -20,21 +20,21 @@ db_changes_list(struct db *db, int64_t project_id, int64_t since, struct db_chan
     *more = false;
     *revision = *floor = 0;
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_exec(c, "BEGIN"); /* the page belongs to the revision answered */
     if (r == DB_OK)
         r = db_result_of(
             db_prepare(c, "SELECT revision, changes_floor FROM projects WHERE id = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        int rc = sqlite3_step(st);
+        dbq_bind_int64(st, 1, project_id);
+        int rc = dbq_step(st);
         r = db_row_result(rc);
         if (r == DB_OK) {
-            *revision = sqlite3_column_int64(st, 0);
-            *floor = sqlite3_column_int64(st, 1);
+            *revision = dbq_column_int64(st, 0);
+            *floor = dbq_column_int64(st, 1);
         }
     }
     db_finish(st);
@@ -46,21 +46,21 @@ db_changes_list(struct db *db, int64_t project_id, int64_t since, struct db_chan
                                     "AND (revision, id) > (?3, ?4) ORDER BY revision, id LIMIT ?5",
                                     &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        sqlite3_bind_int64(st, 2, since);
-        sqlite3_bind_int64(st, 3, after.revision);
-        sqlite3_bind_int64(st, 4, after.id);
-        sqlite3_bind_int64(st, 5, (int64_t)limit + 1);
+        dbq_bind_int64(st, 1, project_id);
+        dbq_bind_int64(st, 2, since);
+        dbq_bind_int64(st, 3, after.revision);
+        dbq_bind_int64(st, 4, after.id);
+        dbq_bind_int64(st, 5, (int64_t)limit + 1);
         size_t n = 0;
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        while ((rc = dbq_step(st)) == SQLITE_ROW) {
             if (n++ == limit) {
                 *more = true;
                 break;
             }
             struct db_change ch;
-            ch.id = sqlite3_column_int64(st, 0);
-            ch.revision = sqlite3_column_int64(st, 1);
+            ch.id = dbq_column_int64(st, 0);
+            ch.revision = dbq_column_int64(st, 1);
             copy_col(ch.kind, sizeof ch.kind, st, 2);
             copy_col(ch.name, sizeof ch.name, st, 3);
             copy_col(ch.file, sizeof ch.file, st, 4);
@@ -70,7 +70,7 @@ db_changes_list(struct db *db, int64_t project_id, int64_t since, struct db_chan
         r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
     }
     db_finish(st);
-    if (!sqlite3_get_autocommit(c))
+    if (!dbc_get_autocommit(c))
         db_exec(c, "COMMIT");
     db_reader_release(db, c);
     return r;
@@ -81,10 +81,10 @@ db_changes_prune(struct db *db, int64_t before, uint64_t *pruned)
 {
     *pruned = 0;
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(w,
                                 "UPDATE projects SET changes_floor = max(changes_floor, "
                                 "(SELECT max(revision) FROM changes c WHERE c.project_id = "
@@ -93,8 +93,8 @@ db_changes_prune(struct db *db, int64_t before, uint64_t *pruned)
                                 "'deleted' AND at <= ?1)",
                                 &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, before);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, before);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     st = NULL;
@@ -102,10 +102,10 @@ db_changes_prune(struct db *db, int64_t before, uint64_t *pruned)
         r = db_result_of(
             db_prepare(w, "DELETE FROM changes WHERE op = 'deleted' AND at <= ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, before);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, before);
+        r = db_result_of(dbq_step(st));
         if (r == DB_OK)
-            *pruned = (uint64_t)sqlite3_changes(w);
+            *pruned = (uint64_t)dbc_changes(w);
     }
     db_finish(st);
     return db_write_end(db, w, r);

@@ -27,36 +27,36 @@ image_key(const char *texture, const char *map, const char *res)
 }
 
 static enum db_result
-texture_id(sqlite3 *w, int64_t project_id, const char *name, int64_t *id)
+texture_id(struct dbc *w, int64_t project_id, const char *name, int64_t *id)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(w,
                                                "SELECT id FROM entities WHERE project_id = ?1 AND "
                                                "name = ?2 COLLATE NOCASE AND kind = 'texture'",
                                                &st));
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
-    sqlite3_bind_text(st, 2, name, -1, SQLITE_STATIC);
-    int rc = sqlite3_step(st);
+    dbq_bind_int64(st, 1, project_id);
+    dbq_bind_text(st, 2, name, -1, SQLITE_STATIC);
+    int rc = dbq_step(st);
     r = db_row_result(rc);
     if (r == DB_OK)
-        *id = sqlite3_column_int64(st, 0);
+        *id = dbq_column_int64(st, 0);
     db_finish(st);
     return r;
 }
 
 static enum db_result
-entity_touch(sqlite3 *w, int64_t id, int64_t rev)
+entity_touch(struct dbc *w, int64_t id, int64_t rev)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(
         db_prepare(w, "UPDATE entities SET revision = ?2, updated_at = ?3 WHERE id = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, id);
-        sqlite3_bind_int64(st, 2, rev);
-        sqlite3_bind_int64(st, 3, (int64_t)time(NULL));
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, id);
+        dbq_bind_int64(st, 2, rev);
+        dbq_bind_int64(st, 3, (int64_t)time(NULL));
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return r;
@@ -64,20 +64,21 @@ entity_touch(sqlite3 *w, int64_t id, int64_t rev)
 
 /* Writes one image; *outcome 0 unchanged, 1 created, 2 replaced. */
 static enum db_result
-image_write(sqlite3 *w, int64_t tex, int64_t rev, const struct db_dataset_image *im, int *outcome)
+image_write(struct dbc *w, int64_t tex, int64_t rev, const struct db_dataset_image *im,
+            int *outcome)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     char cur[DB_SHA256_HEX_LEN + 1] = "";
     enum db_result r = db_result_of(db_prepare(
         w, "SELECT sha256 FROM images WHERE entity_id = ?1 AND map = ?2 AND res = ?3", &st));
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, tex);
-    sqlite3_bind_text(st, 2, im->spec.map, -1, SQLITE_STATIC);
-    sqlite3_bind_text(st, 3, im->spec.res, -1, SQLITE_STATIC);
-    int rc = sqlite3_step(st);
+    dbq_bind_int64(st, 1, tex);
+    dbq_bind_text(st, 2, im->spec.map, -1, SQLITE_STATIC);
+    dbq_bind_text(st, 3, im->spec.res, -1, SQLITE_STATIC);
+    int rc = dbq_step(st);
     if (rc == SQLITE_ROW)
-        snprintf(cur, sizeof cur, "%s", (const char *)sqlite3_column_text(st, 0));
+        snprintf(cur, sizeof cur, "%s", (const char *)dbq_column_text(st, 0));
     else if (rc != SQLITE_DONE)
         r = db_result_of(rc);
     db_finish(st);
@@ -102,19 +103,19 @@ image_write(sqlite3 *w, int64_t tex, int64_t rev, const struct db_dataset_image 
     if (r != DB_OK)
         return r;
     const struct db_image_spec *s = &im->spec;
-    sqlite3_bind_int64(st, 1, tex);
-    sqlite3_bind_text(st, 2, s->map, -1, SQLITE_STATIC);
-    sqlite3_bind_text(st, 3, s->res, -1, SQLITE_STATIC);
-    sqlite3_bind_text(st, 4, s->file_name, -1, SQLITE_STATIC);
-    sqlite3_bind_text(st, 5, s->format, -1, SQLITE_STATIC);
-    sqlite3_bind_text(st, 6, im->blob.sha256, -1, SQLITE_STATIC);
-    sqlite3_bind_int64(st, 7, (int64_t)im->blob.bytes);
-    sqlite3_bind_int64(st, 8, s->width);
-    sqlite3_bind_int64(st, 9, s->height);
-    sqlite3_bind_int(st, 10, s->channels);
-    sqlite3_bind_text(st, 11, s->info ? s->info : "{}", -1, SQLITE_STATIC);
-    sqlite3_bind_int64(st, 12, (int64_t)time(NULL));
-    r = db_result_of(sqlite3_step(st));
+    dbq_bind_int64(st, 1, tex);
+    dbq_bind_text(st, 2, s->map, -1, SQLITE_STATIC);
+    dbq_bind_text(st, 3, s->res, -1, SQLITE_STATIC);
+    dbq_bind_text(st, 4, s->file_name, -1, SQLITE_STATIC);
+    dbq_bind_text(st, 5, s->format, -1, SQLITE_STATIC);
+    dbq_bind_text(st, 6, im->blob.sha256, -1, SQLITE_STATIC);
+    dbq_bind_int64(st, 7, (int64_t)im->blob.bytes);
+    dbq_bind_int64(st, 8, s->width);
+    dbq_bind_int64(st, 9, s->height);
+    dbq_bind_int(st, 10, s->channels);
+    dbq_bind_text(st, 11, s->info ? s->info : "{}", -1, SQLITE_STATIC);
+    dbq_bind_int64(st, 12, (int64_t)time(NULL));
+    r = db_result_of(dbq_step(st));
     db_finish(st);
     if (r == DB_OK)
         r = entity_touch(w, tex, rev);
@@ -123,10 +124,10 @@ image_write(sqlite3 *w, int64_t tex, int64_t rev, const struct db_dataset_image 
 
 /* Replace mode: deletes the project's images whose key is not in keys (sorted). */
 static enum db_result
-delete_others(sqlite3 *w, int64_t project_id, int64_t rev, char **keys, size_t n_keys,
+delete_others(struct dbc *w, int64_t project_id, int64_t rev, char **keys, size_t n_keys,
               size_t *deleted)
 {
-    sqlite3_stmt *st = NULL, *del = NULL;
+    struct dbq *st = NULL, *del = NULL;
     enum db_result r = db_result_of(db_prepare(
         w,
         "SELECT i.id, e.id, e.name, i.map, i.res FROM images i JOIN entities e ON e.id = "
@@ -138,15 +139,15 @@ delete_others(sqlite3 *w, int64_t project_id, int64_t rev, char **keys, size_t n
         db_finish(st);
         return r;
     }
-    sqlite3_bind_int64(st, 1, project_id);
+    dbq_bind_int64(st, 1, project_id);
     /* collected first: deleting while the SELECT steps over the same table is not defined */
     int64_t *ids = NULL, *texs = NULL;
     size_t n = 0, cap = 0;
     int rc;
-    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
-        char *k = image_key((const char *)sqlite3_column_text(st, 2),
-                            (const char *)sqlite3_column_text(st, 3),
-                            (const char *)sqlite3_column_text(st, 4));
+    while (r == DB_OK && (rc = dbq_step(st)) == SQLITE_ROW) {
+        char *k =
+            image_key((const char *)dbq_column_text(st, 2), (const char *)dbq_column_text(st, 3),
+                      (const char *)dbq_column_text(st, 4));
         if (k == NULL) {
             r = DB_NOMEM;
             break;
@@ -168,14 +169,14 @@ delete_others(sqlite3 *w, int64_t project_id, int64_t rev, char **keys, size_t n
                 break;
             }
         }
-        ids[n] = sqlite3_column_int64(st, 0);
-        texs[n++] = sqlite3_column_int64(st, 1);
+        ids[n] = dbq_column_int64(st, 0);
+        texs[n++] = dbq_column_int64(st, 1);
     }
     db_finish(st);
     for (size_t i = 0; r == DB_OK && i < n; i++) {
-        sqlite3_reset(del);
-        sqlite3_bind_int64(del, 1, ids[i]);
-        r = db_result_of(sqlite3_step(del));
+        dbq_reset(del);
+        dbq_bind_int64(del, 1, ids[i]);
+        r = db_result_of(dbq_step(del));
         if (r == DB_OK)
             r = entity_touch(w, texs[i], rev);
     }
@@ -196,19 +197,19 @@ db_dataset_commit(struct db *db, int64_t project_id, int64_t if_revision, const 
     memset(changes, 0, sizeof *changes);
     int64_t before = 0;
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL) {
         memset(conflict, 0, sizeof *conflict);
         return r;
     }
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(w, "SELECT revision FROM projects WHERE id = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        int rc = sqlite3_step(st);
+        dbq_bind_int64(st, 1, project_id);
+        int rc = dbq_step(st);
         r = db_row_result(rc);
         if (r == DB_OK)
-            before = sqlite3_column_int64(st, 0);
+            before = dbq_column_int64(st, 0);
     }
     db_finish(st);
     int64_t rev = 0;
@@ -259,13 +260,13 @@ enum db_result
 db_dataset_images(struct db *db, int64_t project_id, db_dataset_image_fn *fn, void *arg)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(c, "BEGIN", &st));
     if (r == DB_OK)
-        r = db_result_of(sqlite3_step(st));
+        r = db_result_of(dbq_step(st));
     db_finish(st);
     st = NULL;
     if (r == DB_OK)
@@ -277,12 +278,12 @@ db_dataset_images(struct db *db, int64_t project_id, db_dataset_image_fn *fn, vo
             &st));
     int rc = SQLITE_DONE;
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        dbq_bind_int64(st, 1, project_id);
+        while ((rc = dbq_step(st)) == SQLITE_ROW) {
             struct db_image im = {0};
             const char *t;
 #define COL(dst, i)                                                                                \
-    t = (const char *)sqlite3_column_text(st, i);                                                  \
+    t = (const char *)dbq_column_text(st, i);                                                      \
     snprintf(dst, sizeof dst, "%s", t ? t : "")
             COL(im.map, 1);
             COL(im.res, 2);
@@ -290,12 +291,12 @@ db_dataset_images(struct db *db, int64_t project_id, db_dataset_image_fn *fn, vo
             COL(im.format, 4);
             COL(im.sha256, 5);
 #undef COL
-            im.bytes = (uint64_t)sqlite3_column_int64(st, 6);
-            im.width = sqlite3_column_int64(st, 7);
-            im.height = sqlite3_column_int64(st, 8);
-            im.channels = sqlite3_column_int(st, 9);
-            im.info = (char *)sqlite3_column_text(st, 10);
-            fn(arg, (const char *)sqlite3_column_text(st, 0), &im);
+            im.bytes = (uint64_t)dbq_column_int64(st, 6);
+            im.width = dbq_column_int64(st, 7);
+            im.height = dbq_column_int64(st, 8);
+            im.channels = dbq_column_int(st, 9);
+            im.info = (char *)dbq_column_text(st, 10);
+            fn(arg, (const char *)dbq_column_text(st, 0), &im);
         }
         if (rc != SQLITE_DONE)
             r = db_result_of(rc);
@@ -303,7 +304,7 @@ db_dataset_images(struct db *db, int64_t project_id, db_dataset_image_fn *fn, vo
     db_finish(st);
     st = NULL;
     if (db_prepare(c, "COMMIT", &st) == SQLITE_OK)
-        sqlite3_step(st);
+        dbq_step(st);
     db_finish(st);
     db_reader_release(db, c);
     return r;

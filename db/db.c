@@ -38,16 +38,17 @@ struct group {
 };
 
 struct db {
-    char *path;
+    char *path;   /* SQLite's file */
+    char *pg_url; /* or PostgreSQL's connection URI */
     int busy_timeout_ms;
     int schema_version;
 
     pthread_mutex_t writer_lock; /* held by the write running on the writer connection */
-    sqlite3 *writer;
+    struct dbc *writer;
     struct group group;
 
     pthread_mutex_t pool_lock;
-    sqlite3 **idle; /* reader connections not in use */
+    struct dbc **idle; /* reader connections not in use */
     size_t n_idle;
     size_t max_readers;
     int64_t max_project_bytes;
@@ -151,94 +152,74 @@ db_row_result(int rc)
     return rc == SQLITE_ROW ? DB_OK : rc == SQLITE_DONE ? DB_NOT_FOUND : db_result_of(rc);
 }
 
-/* The statements this thread has handed out and not finished: an idle statement is one that
- * is neither stepping (sqlite3_stmt_busy) nor held by a caller that has not stepped it yet.
- * A connection is used by one thread at a time, so the list is per thread. */
-#define TAKEN_MAX 32
-static _Thread_local sqlite3_stmt *taken[TAKEN_MAX];
-static _Thread_local size_t n_taken;
-
-static bool
-is_taken(const sqlite3_stmt *st)
+int
+db_step_returning(struct dbq *st, int64_t *value, bool *returned)
 {
-    for (size_t i = 0; i < n_taken; i++)
-        if (taken[i] == st)
-            return true;
-    return false;
+    int rc = dbq_step(st);
+    if (returned != NULL)
+        *returned = rc == SQLITE_ROW;
+    if (rc == SQLITE_ROW) {
+        if (value != NULL)
+            *value = dbq_column_int64(st, 0);
+        rc = dbq_step(st);
+    }
+    return rc;
 }
 
 int
-db_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+db_prepare(struct dbc *conn, const char *sql, struct dbq **st)
 {
     *st = NULL;
-    for (sqlite3_stmt *s = sqlite3_next_stmt(conn, NULL); s != NULL;
-         s = sqlite3_next_stmt(conn, s)) {
-        const char *text = sqlite3_sql(s);
-        if (text != NULL && strcmp(text, sql) == 0 && !sqlite3_stmt_busy(s) && !is_taken(s)) {
-            *st = s;
+    for (struct dbq *q = conn->kept; q != NULL; q = q->next)
+        if (!q->taken && (q->sql == sql || strcmp(q->sql, sql) == 0)) {
+            *st = q;
             break;
         }
-    }
     int rc = SQLITE_OK;
     if (*st == NULL)
-        rc = sqlite3_prepare_v3(conn, sql, -1, SQLITE_PREPARE_PERSISTENT, st, NULL);
-    if (rc == SQLITE_OK && n_taken < TAKEN_MAX)
-        taken[n_taken++] = *st;
+        rc = dbq_prepare_kept(conn, sql, st);
+    if (rc == SQLITE_OK)
+        (*st)->taken = true;
     return rc;
 }
 
 void
-db_finish(sqlite3_stmt *st)
+db_finish(struct dbq *st)
 {
     if (st == NULL)
         return;
-    sqlite3_reset(st);
-    sqlite3_clear_bindings(st);
-    for (size_t i = 0; i < n_taken; i++)
-        if (taken[i] == st) {
-            taken[i] = taken[--n_taken];
-            break;
-        }
+    dbq_reset(st);
+    dbq_clear_bindings(st);
+    st->taken = false;
 }
 
 void
-db_conn_close(sqlite3 *conn)
+db_conn_close(struct dbc *conn)
 {
-    if (conn == NULL)
-        return;
-    /* Closing first disconnects the virtual tables (the search index's FTS5), which finalize
-     * the statements they prepared on conn themselves: finalizing those here as well would free
-     * them twice (no kept statement uses a virtual table, see db/search.c, so none holds one
-     * connected). What is left then (BUSY) is ours, the kept statements. */
-    if (sqlite3_close(conn) == SQLITE_OK)
-        return;
-    sqlite3_stmt *s;
-    while ((s = sqlite3_next_stmt(conn, NULL)) != NULL)
-        sqlite3_finalize(s);
-    sqlite3_close(conn);
+    dbc_close(conn);
 }
 
 enum db_result
-db_exec(sqlite3 *conn, const char *sql)
+db_exec(struct dbc *conn, const char *sql)
 {
-    return db_result_of(sqlite3_exec(conn, sql, NULL, NULL, NULL));
+    return db_result_of(dbc_exec(conn, sql, NULL, NULL, NULL));
 }
 
 /* Opens one connection with the settings every connection of ours has. */
 static enum db_result
-open_conn(const char *path, int busy_ms, bool create, sqlite3 **out, char *err, size_t errlen)
+open_conn(const char *path, int busy_ms, bool create, struct dbc **out, char *err, size_t errlen)
 {
     int flags = SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX | (create ? SQLITE_OPEN_CREATE : 0);
-    sqlite3 *conn = NULL;
-    int rc = sqlite3_open_v2(path, &conn, flags, NULL);
+    struct dbc *conn = NULL;
+    int rc = dbc_open_sqlite(path, flags, &conn);
     if (rc != SQLITE_OK) {
         set_err(err, errlen, "cannot open database %s: %s", path,
-                conn ? sqlite3_errmsg(conn) : sqlite3_errstr(rc));
-        sqlite3_close(conn);
+                conn && conn->lite ? dbc_errmsg(conn) : sqlite3_errstr(rc));
+        dbc_close(conn);
         return db_result_of(rc);
     }
-    sqlite3_extended_result_codes(conn, 1);
-    sqlite3_busy_timeout(conn, busy_ms);
+    sqlite3_extended_result_codes(conn->lite, 1);
+    sqlite3_busy_timeout(conn->lite, busy_ms);
     /* journal_mode=WAL is persistent; setting it again on every connection is cheap and makes
      * a database copied in from elsewhere right. */
     static const char setup[] = "PRAGMA journal_mode=WAL;"
@@ -246,11 +227,40 @@ open_conn(const char *path, int busy_ms, bool create, sqlite3 **out, char *err, 
                                 "PRAGMA foreign_keys=ON;"
                                 "PRAGMA trusted_schema=OFF;";
     char *msg = NULL;
-    rc = sqlite3_exec(conn, setup, NULL, NULL, &msg);
+    rc = dbc_exec(conn, setup, NULL, NULL, &msg);
     if (rc != SQLITE_OK) {
         set_err(err, errlen, "cannot set up database %s: %s", path, msg ? msg : sqlite3_errstr(rc));
-        sqlite3_free(msg);
-        sqlite3_close(conn);
+        dbc_free(msg);
+        dbc_close(conn);
+        return db_result_of(rc);
+    }
+    *out = conn;
+    return DB_OK;
+}
+
+/* PostgreSQL has no user_version: a table of one row keeps it. */
+static const char pg_version_table[] =
+    "CREATE TABLE IF NOT EXISTS schema_version (version integer NOT NULL);"
+    "INSERT INTO schema_version SELECT 0 WHERE NOT EXISTS (SELECT 1 FROM schema_version)";
+
+/* Connects to PostgreSQL at url with the settings every connection of ours has: lock waits
+ * end after busy_ms (SQLITE_BUSY, as SQLite's busy timeout), times are UTC. */
+static enum db_result
+open_pg(const char *url, int busy_ms, struct dbc **out, char *err, size_t errlen)
+{
+    char why[512] = "";
+    struct dbc *conn = NULL;
+    int rc = dbc_open_pg(url, &conn, why, sizeof why);
+    if (rc == SQLITE_OK) {
+        char setup[128];
+        snprintf(setup, sizeof setup, "SET lock_timeout = %d; SET TIME ZONE 'UTC'", busy_ms);
+        rc = dbc_exec(conn, setup, NULL, NULL, NULL);
+        if (rc != SQLITE_OK)
+            snprintf(why, sizeof why, "cannot set up the PostgreSQL session: %s", dbc_errmsg(conn));
+    }
+    if (rc != SQLITE_OK) {
+        set_err(err, errlen, "%s", why);
+        dbc_close(conn);
         return db_result_of(rc);
     }
     *out = conn;
@@ -258,30 +268,60 @@ open_conn(const char *path, int busy_ms, bool create, sqlite3 **out, char *err, 
 }
 
 static int
-read_user_version(sqlite3 *conn, int *version)
+read_user_version(struct dbc *conn, int *version)
 {
-    sqlite3_stmt *st = NULL;
-    int rc = sqlite3_prepare_v2(conn, "PRAGMA user_version", -1, &st, NULL);
+    struct dbq *st = NULL;
+    int rc = dbq_prepare_v2(conn,
+                            dbc_dialect(conn) == DBQ_PG ? "SELECT version FROM schema_version"
+                                                        : "PRAGMA user_version",
+                            -1, &st, NULL);
     if (rc == SQLITE_OK) {
-        rc = sqlite3_step(st);
+        rc = dbq_step(st);
         if (rc == SQLITE_ROW) {
-            *version = sqlite3_column_int(st, 0);
+            *version = dbq_column_int(st, 0);
+            rc = SQLITE_OK;
+        } else if (rc == SQLITE_DONE) {
+            *version = 0;
             rc = SQLITE_OK;
         }
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return rc;
+}
+
+static int
+write_user_version(struct dbc *conn, int version, char **msg)
+{
+    char sql[80];
+    snprintf(sql, sizeof sql,
+             dbc_dialect(conn) == DBQ_PG ? "UPDATE schema_version SET version = %d"
+                                         : "PRAGMA user_version = %d",
+             version);
+    return dbc_exec(conn, sql, NULL, NULL, msg);
 }
 
 /* Applies every migration above the current user_version, each in its own transaction. */
 static enum db_result
-migrate(sqlite3 *conn, const struct db_migration *list, size_t n, int *version_out, char *err,
+migrate(struct dbc *conn, const struct db_migration *list, size_t n, int *version_out, char *err,
         size_t errlen)
 {
     int version = 0;
-    int rc = read_user_version(conn, &version);
+    int rc = SQLITE_OK;
+    if (dbc_dialect(conn) == DBQ_PG) { /* under the writers' lock: nodes may start at once */
+        rc = dbc_exec(conn, "BEGIN IMMEDIATE", NULL, NULL, NULL);
+        if (rc == SQLITE_OK)
+            rc = dbc_exec(conn, pg_version_table, NULL, NULL, NULL);
+        if (rc == SQLITE_OK)
+            rc = dbc_exec(conn, "COMMIT", NULL, NULL, NULL);
+        if (rc != SQLITE_OK) {
+            set_err(err, errlen, "cannot make the schema version table: %s", dbc_errmsg(conn));
+            dbc_exec(conn, "ROLLBACK", NULL, NULL, NULL);
+            return db_result_of(rc);
+        }
+    }
+    rc = read_user_version(conn, &version);
     if (rc != SQLITE_OK) {
-        set_err(err, errlen, "cannot read the schema version: %s", sqlite3_errmsg(conn));
+        set_err(err, errlen, "cannot read the schema version: %s", dbc_errmsg(conn));
         return db_result_of(rc);
     }
     int newest = n > 0 ? list[n - 1].version : 0;
@@ -298,30 +338,27 @@ migrate(sqlite3 *conn, const struct db_migration *list, size_t n, int *version_o
             continue;
         /* BEGIN IMMEDIATE: two processes starting at once serialise here, and the second
          * sees the first's user_version. */
-        rc = sqlite3_exec(conn, "BEGIN IMMEDIATE", NULL, NULL, NULL);
+        rc = dbc_exec(conn, "BEGIN IMMEDIATE", NULL, NULL, NULL);
         int now = 0;
         if (rc == SQLITE_OK)
             rc = read_user_version(conn, &now);
         if (rc == SQLITE_OK && now >= m->version) {
-            sqlite3_exec(conn, "COMMIT", NULL, NULL, NULL);
+            dbc_exec(conn, "COMMIT", NULL, NULL, NULL);
             version = now;
             continue;
         }
         char *msg = NULL;
         if (rc == SQLITE_OK)
-            rc = sqlite3_exec(conn, m->sql, NULL, NULL, &msg);
-        if (rc == SQLITE_OK) {
-            char pragma[64];
-            snprintf(pragma, sizeof pragma, "PRAGMA user_version = %d", m->version);
-            rc = sqlite3_exec(conn, pragma, NULL, NULL, &msg);
-        }
+            rc = dbc_exec(conn, m->sql, NULL, NULL, &msg);
         if (rc == SQLITE_OK)
-            rc = sqlite3_exec(conn, "COMMIT", NULL, NULL, &msg);
+            rc = write_user_version(conn, m->version, &msg);
+        if (rc == SQLITE_OK)
+            rc = dbc_exec(conn, "COMMIT", NULL, NULL, &msg);
         if (rc != SQLITE_OK) {
             set_err(err, errlen, "migration %04d_%s failed, nothing of it was applied: %s",
-                    m->version, m->name, msg ? msg : sqlite3_errmsg(conn));
-            sqlite3_free(msg);
-            sqlite3_exec(conn, "ROLLBACK", NULL, NULL, NULL);
+                    m->version, m->name, msg ? msg : dbc_errmsg(conn));
+            dbc_free(msg);
+            dbc_exec(conn, "ROLLBACK", NULL, NULL, NULL);
             return db_result_of(rc) == DB_OK ? DB_ERROR : db_result_of(rc);
         }
         version = m->version;
@@ -335,15 +372,20 @@ migrate(sqlite3 *conn, const struct db_migration *list, size_t n, int *version_o
 static enum db_result
 search_open(struct db *db, char *err, size_t errlen)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(
-        db_prepare(db->writer, "SELECT 1 FROM sqlite_master WHERE name = 'material_facts'", &st));
+        db_prepare(db->writer,
+                   dbc_dialect(db->writer) == DBQ_PG
+                       ? "SELECT 1 FROM pg_tables WHERE tablename = 'material_facts' AND "
+                         "schemaname = current_schema()"
+                       : "SELECT 1 FROM sqlite_master WHERE name = 'material_facts'",
+                   &st));
     if (r == DB_OK)
-        db->search_ready = sqlite3_step(st) == SQLITE_ROW;
+        db->search_ready = dbq_step(st) == SQLITE_ROW;
     db_finish(st);
     if (r != DB_OK || !db->search_ready || db->search_facts == NULL)
         return r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w != NULL) {
         r = db_search_reindex(db, w, DB_REINDEX_MISSING, 0);
         r = db_write_end(db, w, r);
@@ -359,7 +401,11 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
 {
     *out = NULL;
     struct db_options opt = options ? *options : (struct db_options){0};
-    if (opt.migrations == NULL) {
+    bool pg = db_is_pg_url(opt.database);
+    if (pg) {
+        opt.migrations = db_embedded_pg_migrations;
+        opt.n_migrations = db_embedded_pg_migrations_count;
+    } else if (opt.migrations == NULL) {
         opt.migrations = db_embedded_migrations;
         opt.n_migrations = db_embedded_migrations_count;
     }
@@ -386,7 +432,9 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     db->idle = calloc(db->max_readers, sizeof *db->idle);
     pthread_mutex_init(&db->writer_lock, NULL);
     pthread_mutex_init(&db->pool_lock, NULL);
-    if (db->path == NULL || db->idle == NULL) {
+    if (pg)
+        db->pg_url = strdup(opt.database);
+    if (db->path == NULL || db->idle == NULL || (pg && db->pg_url == NULL)) {
         db_close(&db);
         set_err(err, errlen, "out of memory");
         return DB_NOMEM;
@@ -395,7 +443,8 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
 
     enum db_result r = db_blobstore_open(&db->blobs, data_dir, err, errlen);
     if (r == DB_OK)
-        r = open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
+        r = pg ? open_pg(db->pg_url, db->busy_timeout_ms, &db->writer, err, errlen)
+               : open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
     if (r == DB_OK)
         r = migrate(db->writer, opt.migrations, opt.n_migrations, &db->schema_version, err, errlen);
     if (r == DB_OK)
@@ -424,14 +473,15 @@ db_close(struct db **dbp)
     db_blobstore_close(&db->blobs);
     free(db->idle);
     free(db->path);
+    free(db->pg_url);
     free(db);
     *dbp = NULL;
 }
 
-sqlite3 *
+struct dbc *
 db_reader_acquire(struct db *db, enum db_result *result)
 {
-    sqlite3 *conn = NULL;
+    struct dbc *conn = NULL;
     pthread_mutex_lock(&db->pool_lock);
     if (db->n_idle > 0)
         conn = db->idle[--db->n_idle];
@@ -440,12 +490,13 @@ db_reader_acquire(struct db *db, enum db_result *result)
         *result = DB_OK;
         return conn;
     }
-    *result = open_conn(db->path, db->busy_timeout_ms, false, &conn, NULL, 0);
+    *result = db->pg_url != NULL ? open_pg(db->pg_url, db->busy_timeout_ms, &conn, NULL, 0)
+                                 : open_conn(db->path, db->busy_timeout_ms, false, &conn, NULL, 0);
     return *result == DB_OK ? conn : NULL;
 }
 
 void
-db_reader_release(struct db *db, sqlite3 *conn)
+db_reader_release(struct db *db, struct dbc *conn)
 {
     if (conn == NULL)
         return;
@@ -520,7 +571,7 @@ group_close(struct db *db, enum db_result r)
 static void
 group_commit(struct db *db)
 {
-    sqlite3 *w = db->writer;
+    struct dbc *w = db->writer;
     if (db->group.writes == 0) {
         db_exec(w, "ROLLBACK");
         group_close(db, DB_OK);
@@ -528,13 +579,13 @@ group_commit(struct db *db)
     }
     int rc = db_commit_fault != NULL ? db_commit_fault(db_commit_fault_arg) : SQLITE_OK;
     if (rc == SQLITE_OK)
-        rc = sqlite3_exec(w, "COMMIT", NULL, NULL, NULL);
+        rc = dbc_exec(w, "COMMIT", NULL, NULL, NULL);
     enum db_result r = db_result_of(rc);
     /* each write checked its deferred foreign keys (write_close), so this is not expected */
     if ((rc & 0xff) == SQLITE_CONSTRAINT)
         r = DB_DANGLING;
-    if (r != DB_OK && !sqlite3_get_autocommit(w))
-        sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+    if (r != DB_OK && !dbc_get_autocommit(w))
+        dbc_exec(w, "ROLLBACK", NULL, NULL, NULL);
     group_close(db, r);
 }
 
@@ -557,14 +608,14 @@ writer_leave(struct db *db, struct group_member *me)
 
 /* With writer_lock held: joins the open group or opens one, then begins this write's
  * savepoint. NULL and *r set when it cannot. */
-static sqlite3 *
+static struct dbc *
 write_open(struct db *db, enum db_result *r)
 {
-    sqlite3 *w = db->writer;
+    struct dbc *w = db->writer;
     *r = DB_OK;
     if (!db->group.open) {
-        if (!sqlite3_get_autocommit(w)) /* a failed ROLLBACK left one open */
-            sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+        if (!dbc_get_autocommit(w)) /* a failed ROLLBACK left one open */
+            dbc_exec(w, "ROLLBACK", NULL, NULL, NULL);
         *r = db_exec(w, "BEGIN IMMEDIATE");
         db->group.open = *r == DB_OK;
     }
@@ -572,13 +623,13 @@ write_open(struct db *db, enum db_result *r)
         *r = db_exec(w, "SAVEPOINT write");
     if (*r == DB_OK)
         return w;
-    if (db->group.open && sqlite3_get_autocommit(w)) /* the group's transaction went with it */
+    if (db->group.open && dbc_get_autocommit(w)) /* the group's transaction went with it */
         group_close(db, *r);
     writer_leave(db, NULL);
     return NULL;
 }
 
-sqlite3 *
+struct dbc *
 db_write_begin(struct db *db, enum db_result *r)
 {
     atomic_fetch_add(&db->group.wanting, 1);
@@ -587,7 +638,7 @@ db_write_begin(struct db *db, enum db_result *r)
     return write_open(db, r);
 }
 
-sqlite3 *
+struct dbc *
 db_writer_lock(struct db *db)
 {
     atomic_fetch_add(&db->group.wanting, 1);
@@ -610,7 +661,7 @@ db_writers_waiting(struct db *db)
     return atomic_load(&db->group.wanting);
 }
 
-sqlite3 *
+struct dbc *
 db_write_try_begin(struct db *db, enum db_result *r)
 {
     if (pthread_mutex_trylock(&db->writer_lock) != 0) {
@@ -625,7 +676,7 @@ db_write_try_begin(struct db *db, enum db_result *r)
         *r = DB_BUSY;
         return NULL;
     }
-    sqlite3 *w = write_open(db, r);
+    struct dbc *w = write_open(db, r);
     if (w != NULL)
         db->group.hurry = true;
     return w;
@@ -633,10 +684,18 @@ db_write_try_begin(struct db *db, enum db_result *r)
 
 /* True while a deferred foreign key of the transaction is violated (the COMMIT would fail). */
 static bool
-deferred_fk_pending(sqlite3 *w)
+deferred_fk_pending(struct dbc *w)
 {
+    if (dbc_dialect(w) == DBQ_PG) {
+        /* PostgreSQL checks the deferred keys when told to; a violation fails the statement,
+         * and the write rolls back to its savepoint */
+        if (dbc_exec(w, "SET CONSTRAINTS ALL IMMEDIATE", NULL, NULL, NULL) != SQLITE_OK)
+            return true;
+        return dbc_exec(w, "SET CONSTRAINTS ALL DEFERRED", NULL, NULL, NULL) != SQLITE_OK;
+    }
     int cur = 0, high = 0;
-    return sqlite3_db_status(w, SQLITE_DBSTATUS_DEFERRED_FKS, &cur, &high, 0) == SQLITE_OK &&
+    return sqlite3_db_status(dbc_sqlite(w), SQLITE_DBSTATUS_DEFERRED_FKS, &cur, &high, 0) ==
+               SQLITE_OK &&
            cur > 0;
 }
 
@@ -644,28 +703,30 @@ deferred_fk_pending(sqlite3 *w)
  * Returns the write's result. A deferred foreign key is checked here, not at the COMMIT: the
  * COMMIT would fail the whole group for one write's dangling reference. */
 static enum db_result
-write_close(sqlite3 *w, enum db_result r)
+write_close(struct dbc *w, enum db_result r)
 {
     if (r == DB_OK && deferred_fk_pending(w))
         r = DB_DANGLING;
     if (r == DB_OK)
         r = db_exec(w, "RELEASE write");
-    if (r != DB_OK && !sqlite3_get_autocommit(w)) {
+    if (r != DB_OK && !dbc_get_autocommit(w)) {
         enum db_result undo = db_exec(w, "ROLLBACK TO write");
+        if (undo == DB_OK && dbc_dialect(w) == DBQ_PG)
+            undo = db_exec(w, "SET CONSTRAINTS ALL DEFERRED");
         if (undo == DB_OK)
             undo = db_exec(w, "RELEASE write");
         if (undo != DB_OK) /* the group cannot go on: it ends with everything undone */
-            sqlite3_exec(w, "ROLLBACK", NULL, NULL, NULL);
+            dbc_exec(w, "ROLLBACK", NULL, NULL, NULL);
     }
     return r;
 }
 
 enum db_result
-db_write_end(struct db *db, sqlite3 *w, enum db_result r)
+db_write_end(struct db *db, struct dbc *w, enum db_result r)
 {
     struct group *g = &db->group;
     struct group_member me = {.result = write_close(w, r)};
-    if (sqlite3_get_autocommit(w)) {
+    if (dbc_get_autocommit(w)) {
         /* SQLite rolled the whole transaction back (a full disk, an I/O error, no memory):
          * the writes before this one in the group are gone too */
         enum db_result lost = me.result != DB_OK ? me.result : DB_ERROR;
@@ -693,7 +754,7 @@ enum db_result
 db_ping(struct db *db)
 {
     enum db_result r;
-    sqlite3 *conn = db_reader_acquire(db, &r);
+    struct dbc *conn = db_reader_acquire(db, &r);
     if (conn == NULL)
         return r;
     int version = 0;
@@ -709,33 +770,46 @@ db_secret(struct db *db, const char *name, unsigned char out[32])
     if (getrandom(fresh, sizeof fresh, 0) != (ssize_t)sizeof fresh)
         return DB_ERROR;
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(w,
                                 "INSERT INTO secrets(name, value) VALUES (?1, ?2) "
                                 "ON CONFLICT(name) DO NOTHING",
                                 &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        sqlite3_bind_blob(st, 2, fresh, sizeof fresh, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        dbq_bind_blob(st, 2, fresh, sizeof fresh, SQLITE_STATIC);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     st = NULL;
     if (r == DB_OK)
         r = db_result_of(db_prepare(w, "SELECT value FROM secrets WHERE name = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        r = db_row_result(sqlite3_step(st));
-        if (r == DB_OK && sqlite3_column_bytes(st, 0) == 32)
-            memcpy(out, sqlite3_column_blob(st, 0), 32);
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        r = db_row_result(dbq_step(st));
+        if (r == DB_OK && dbq_column_bytes(st, 0) == 32)
+            memcpy(out, dbq_column_blob(st, 0), 32);
         else if (r == DB_OK)
             r = DB_CORRUPT;
     }
     db_finish(st);
     return db_write_end(db, w, r);
+}
+
+bool
+db_is_pg_url(const char *url)
+{
+    return url != NULL &&
+           (strncmp(url, "postgres://", 11) == 0 || strncmp(url, "postgresql://", 13) == 0);
+}
+
+bool
+db_is_pg(const struct db *db)
+{
+    return db->pg_url != NULL;
 }
 
 int

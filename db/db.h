@@ -43,6 +43,10 @@ typedef bool db_search_facts_fn(const char *name, const char *doc, const char *m
                                 struct db_search_facts *out);
 
 struct db_options {
+    /* Where the metadata is: NULL or "": SQLite, <data_dir>/idmat.db; "postgres://..." or
+     * "postgresql://...": PostgreSQL (a libpq connection URI), migrated with the migrations of
+     * migrations/postgres. The data directory is needed either way (the blob store's). */
+    const char *database;
     int busy_timeout_ms; /* how long a statement waits for a lock; 0 = 5000 */
     size_t max_readers;  /* reader connections kept open at most; 0 = 16 */
     /* Most bytes of stored documents per project (entity documents and the index's root
@@ -51,7 +55,8 @@ struct db_options {
     /* How the search index learns a material's facts; NULL: writes leave their materials
      * out of the index, to be indexed by the next db_open() with a function. */
     db_search_facts_fn *search_facts;
-    /* The migrations to apply, in version order; NULL = db_embedded_migrations. */
+    /* The migrations to apply, in version order; NULL = db_embedded_migrations (SQLite's; on
+     * PostgreSQL always db_embedded_pg_migrations). */
     const struct db_migration *migrations;
     size_t n_migrations;
 };
@@ -78,6 +83,11 @@ struct db_write_stats {
     uint64_t largest_group; /* most writes one COMMIT committed */
 };
 void db_write_stats(struct db *db, struct db_write_stats *out);
+
+/* True when url names PostgreSQL (postgres:// or postgresql://). */
+bool db_is_pg_url(const char *url);
+/* True when db keeps its metadata in PostgreSQL. */
+bool db_is_pg(const struct db *db);
 
 /* The schema version in force (PRAGMA user_version). */
 int db_schema_version(const struct db *db);

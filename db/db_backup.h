@@ -45,8 +45,8 @@ struct db_backup_stats {
 
 /* Backs db up into dest_dir, which must not exist or be an empty directory (it is made, mode
  * 0750). progress may be NULL. On failure returns the cause and writes a sentence for an
- * operator into err (errlen bytes; NULL with errlen 0 for none) (a blob missing or damaged in the source: DB_CORRUPT, naming it); what
- * was written stays, without idmat.db. */
+ * operator into err (errlen bytes; NULL with errlen 0 for none) (a blob missing or damaged in the
+ * source: DB_CORRUPT, naming it); what was written stays, without idmat.db. */
 enum db_result db_backup(struct db *db, const char *dest_dir, db_backup_progress_fn *progress,
                          void *arg, struct db_backup_stats *stats, char *err, size_t errlen);
 

@@ -1,24 +1,25 @@
 /*
  * db_internal: what the files of db/ share and nobody else sees: the connection handles and
- * the mapping of SQLite result codes. Only the files of db/ include this (it includes <sqlite3.h>).
+ * the mapping of SQLite result codes (dbq.h speaks them on both engines). Only the files of db/
+ * include this (it includes <sqlite3.h>).
  */
 #ifndef DB_INTERNAL_H
 #define DB_INTERNAL_H
 
 #include <pthread.h>
-#include <sqlite3.h>
+#include "dbq.h"
 
 #include "db.h"
 #include "db_blobs.h"
 
 /* Borrows a reader connection for the calling thread; returns NULL (and *result set) when none
  * can be opened. Give it back with db_reader_release() on every path. */
-sqlite3 *db_reader_acquire(struct db *db, enum db_result *result);
-void db_reader_release(struct db *db, sqlite3 *conn);
+struct dbc *db_reader_acquire(struct db *db, enum db_result *result);
+void db_reader_release(struct db *db, struct dbc *conn);
 
 /* For tests: the writer connection itself, in autocommit (the open group, if any, is committed
  * first), until db_writer_unlock(). The server's writes go through db_write_begin(). */
-sqlite3 *db_writer_lock(struct db *db);
+struct dbc *db_writer_lock(struct db *db);
 void db_writer_unlock(struct db *db);
 /* For tests: how many threads wait in db_write_begin() (or db_writer_lock()) for the writer. */
 unsigned db_writers_waiting(struct db *db);
@@ -30,18 +31,23 @@ enum db_result db_result_of(int sqlite_rc);
  * for none, the error otherwise. */
 enum db_result db_row_result(int sqlite_rc);
 
+/* Steps an INSERT, UPDATE or DELETE ... RETURNING of one integer to its end: the value into
+ * *value and true into *returned when a row came back (both may be NULL). Returns SQLITE_DONE or
+ * the statement's failure, which SQLite may report only at the step after the row. */
+int db_step_returning(struct dbq *st, int64_t *value, bool *returned);
+
 /* Prepared statements are kept on their connection and reused: compiling SQL was a third of
  * the CPU of a cached image GET. db_prepare() hands out an idle statement of the same SQL
  * text on conn (reset, bindings cleared), or compiles one; db_finish() resets it for the next
  * user instead of finalizing it. A statement still in use is never handed out twice. */
-int db_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st);
-void db_finish(sqlite3_stmt *st);
+int db_prepare(struct dbc *conn, const char *sql, struct dbq **st);
+void db_finish(struct dbq *st);
 
 /* Closes conn after finalizing every statement kept on it. */
-void db_conn_close(sqlite3 *conn);
+void db_conn_close(struct dbc *conn);
 
 /* Runs BEGIN IMMEDIATE / COMMIT / ROLLBACK on the writer. */
-enum db_result db_exec(sqlite3 *conn, const char *sql);
+enum db_result db_exec(struct dbc *conn, const char *sql);
 
 /* A write on the writer connection, all or nothing: db_write_begin() takes the writer and begins
  * the write (NULL and *r set when it cannot); db_write_end() keeps it when r is DB_OK, undoes it
@@ -50,12 +56,12 @@ enum db_result db_exec(sqlite3 *conn, const char *sql);
  * violated; the COMMIT's failure when it failed). Writes are committed in groups (db.c): between
  * the two calls a thread must neither wait for another thread nor hold a lock another writer
  * may take, and the transaction is not the write's own (no BEGIN, COMMIT or ROLLBACK on w). */
-sqlite3 *db_write_begin(struct db *db, enum db_result *r);
+struct dbc *db_write_begin(struct db *db, enum db_result *r);
 /* db_write_begin() that does not wait for another thread's write: NULL and DB_BUSY then (also
  * while a group is open, whose COMMIT it would wait for); the write is committed alone, at its
  * db_write_end(), which waits for nothing but that COMMIT. */
-sqlite3 *db_write_try_begin(struct db *db, enum db_result *r);
-enum db_result db_write_end(struct db *db, sqlite3 *w, enum db_result r);
+struct dbc *db_write_try_begin(struct db *db, enum db_result *r);
+enum db_result db_write_end(struct db *db, struct dbc *w, enum db_result r);
 
 /* The search index's side of every write (search.c): which materials' facts to compute again,
  * on the writer w inside the write's transaction. */
@@ -65,15 +71,15 @@ enum db_reindex {
     DB_REINDEX_PROJECT,      /* every material of project id */
     DB_REINDEX_MISSING,      /* every material without facts (id 0) */
 };
-enum db_result db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id);
+enum db_result db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id);
 /* Before material id (DB_REINDEX_MATERIAL) or every material of project id
  * (DB_REINDEX_PROJECT) is deleted: removes their words. The facts rows go with the entities
  * (a foreign key); the full-text rows cannot (a trigger may not write a virtual table while
  * the schema is untrusted), and an orphan would never match anyway (a search joins the facts),
  * but would take space. */
-enum db_result db_search_forget(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id);
+enum db_result db_search_forget(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id);
 /* After a project's visibility or title changed: copies them into its materials' facts. */
-enum db_result db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id);
+enum db_result db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id);
 /* db_options.search_facts (NULL: none); whether the schema has the index (0006). */
 db_search_facts_fn *db_search_facts_of(const struct db *db);
 bool db_search_ready(const struct db *db);
@@ -125,14 +131,14 @@ enum db_result db_hash_fd(int fd, struct db_sha256 *hash, uint64_t *bytes, int *
 
 /* Inserts the row of a blob that db_blob_commit() made durable, unless it exists; inside the
  * caller's write transaction on w. */
-enum db_result db_blob_row_insert(sqlite3 *w, const struct db_blob *blob);
+enum db_result db_blob_row_insert(struct dbc *w, const struct db_blob *blob);
 
 /* db_index_replace inside the caller's write transaction on w (db_write_begin): the caller
  * commits or rolls back. Fills *changes (may be NULL). */
 struct db_index_item;
 struct db_conflict;
 struct db_index_changes;
-enum db_result db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id,
+enum db_result db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id,
                                    int64_t if_revision, const char *extensions,
                                    const struct db_index_item *items, size_t n_items,
                                    struct db_conflict *conflict, int64_t *new_revision,

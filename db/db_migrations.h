@@ -15,5 +15,8 @@ struct db_migration {
 
 extern const struct db_migration db_embedded_migrations[];
 extern const size_t db_embedded_migrations_count;
+/* The same for PostgreSQL (migrations/postgres/NNNN_name.sql). */
+extern const struct db_migration db_embedded_pg_migrations[];
+extern const size_t db_embedded_pg_migrations_count;
 
 #endif

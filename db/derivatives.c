@@ -17,17 +17,17 @@ static void
 touch(struct db *db, const char *key, int64_t now)
 {
     enum db_result r;
-    sqlite3 *w = db_write_try_begin(db, &r);
+    struct dbc *w = db_write_try_begin(db, &r);
     if (w == NULL)
         return;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(
         w, "UPDATE derivatives SET used_at = ?2 WHERE cache_key = ?1 AND used_at <= ?3", &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 2, now);
-        sqlite3_bind_int64(st, 3, now - DB_DERIVATIVE_TOUCH_S);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, key, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 2, now);
+        dbq_bind_int64(st, 3, now - DB_DERIVATIVE_TOUCH_S);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     (void)db_write_end(db, w, r); /* a mark that failed costs nothing but LRU precision */
@@ -37,22 +37,21 @@ enum db_result
 db_derivative_get_at(struct db *db, const char *key, int64_t now, struct db_derivative *out)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(
         c, "SELECT sha256, width, height, used_at FROM derivatives WHERE cache_key = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
-        int rc = sqlite3_step(st);
+        dbq_bind_text(st, 1, key, -1, SQLITE_STATIC);
+        int rc = dbq_step(st);
         r = db_row_result(rc);
         if (r == DB_OK) {
-            snprintf(out->sha256, sizeof out->sha256, "%s",
-                     (const char *)sqlite3_column_text(st, 0));
-            out->width = (uint32_t)sqlite3_column_int64(st, 1);
-            out->height = (uint32_t)sqlite3_column_int64(st, 2);
-            out->used_at = sqlite3_column_int64(st, 3);
+            snprintf(out->sha256, sizeof out->sha256, "%s", (const char *)dbq_column_text(st, 0));
+            out->width = (uint32_t)dbq_column_int64(st, 1);
+            out->height = (uint32_t)dbq_column_int64(st, 2);
+            out->used_at = dbq_column_int64(st, 3);
         }
     }
     db_finish(st);
@@ -75,11 +74,11 @@ db_derivative_put(struct db *db, const struct db_derivative_id *id, const struct
                   uint32_t width, uint32_t height)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     r = db_blob_row_insert(w, blob);
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     if (r == DB_OK)
         r = db_result_of(db_prepare(
             w,
@@ -88,14 +87,14 @@ db_derivative_put(struct db *db, const struct db_derivative_id *id, const struct
             "ON CONFLICT (cache_key) DO NOTHING",
             &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, id->key, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 2, blob->sha256, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 3, width);
-        sqlite3_bind_int64(st, 4, height);
-        sqlite3_bind_int64(st, 5, (int64_t)time(NULL));
-        sqlite3_bind_text(st, 6, id->source, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 7, id->settings, -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, id->key, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 2, blob->sha256, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 3, width);
+        dbq_bind_int64(st, 4, height);
+        dbq_bind_int64(st, 5, (int64_t)time(NULL));
+        dbq_bind_text(st, 6, id->source, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 7, id->settings, -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return db_write_end(db, w, r);
@@ -105,18 +104,18 @@ enum db_result
 db_derive_settings_set(struct db *db, const char *const *settings, size_t n)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     r = db_exec(w, "DELETE FROM derive_settings");
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     if (r == DB_OK)
         r = db_result_of(db_prepare(
             w, "INSERT INTO derive_settings (settings) VALUES (?1) ON CONFLICT DO NOTHING", &st));
     for (size_t i = 0; r == DB_OK && i < n; i++) {
-        sqlite3_reset(st);
-        sqlite3_bind_text(st, 1, settings[i], -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(st));
+        dbq_reset(st);
+        dbq_bind_text(st, 1, settings[i], -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return db_write_end(db, w, r);
@@ -132,18 +131,18 @@ struct victim {
 };
 
 static enum db_result
-cache_bytes(sqlite3 *w, uint64_t *total)
+cache_bytes(struct dbc *w, uint64_t *total)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r =
         db_result_of(db_prepare(w,
                                 "SELECT coalesce(sum(b.bytes), 0) FROM derivatives d "
                                 "JOIN blobs b ON b.sha256 = d.sha256",
                                 &st));
     if (r == DB_OK) {
-        r = db_row_result(sqlite3_step(st));
+        r = db_row_result(dbq_step(st));
         if (r == DB_OK)
-            *total = (uint64_t)sqlite3_column_int64(st, 0);
+            *total = (uint64_t)dbq_column_int64(st, 0);
     }
     db_finish(st);
     return r;
@@ -151,11 +150,11 @@ cache_bytes(sqlite3 *w, uint64_t *total)
 
 /* The least recently used rows, enough to bring total to max (or a batch), into v. */
 static enum db_result
-pick_victims(sqlite3 *w, uint64_t total, uint64_t max, const char *keep, struct victim *v,
+pick_victims(struct dbc *w, uint64_t total, uint64_t max, const char *keep, struct victim *v,
              size_t *n)
 {
     *n = 0;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r =
         db_result_of(db_prepare(w,
                                 "SELECT d.cache_key, d.sha256, b.bytes FROM derivatives d "
@@ -164,15 +163,15 @@ pick_victims(sqlite3 *w, uint64_t total, uint64_t max, const char *keep, struct 
                                 &st));
     if (r != DB_OK)
         return r;
-    sqlite3_bind_text(st, 1, keep ? keep : "", -1, SQLITE_STATIC);
-    sqlite3_bind_int(st, 2, EVICT_BATCH);
+    dbq_bind_text(st, 1, keep ? keep : "", -1, SQLITE_STATIC);
+    dbq_bind_int(st, 2, EVICT_BATCH);
     int rc;
     uint64_t freed = 0;
-    while (total - freed > max && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while (total - freed > max && (rc = dbq_step(st)) == SQLITE_ROW) {
         struct victim *x = &v[(*n)++];
-        snprintf(x->key, sizeof x->key, "%s", (const char *)sqlite3_column_text(st, 0));
-        snprintf(x->sha256, sizeof x->sha256, "%s", (const char *)sqlite3_column_text(st, 1));
-        x->bytes = (uint64_t)sqlite3_column_int64(st, 2);
+        snprintf(x->key, sizeof x->key, "%s", (const char *)dbq_column_text(st, 0));
+        snprintf(x->sha256, sizeof x->sha256, "%s", (const char *)dbq_column_text(st, 1));
+        x->bytes = (uint64_t)dbq_column_int64(st, 2);
         x->unlink = false;
         freed += x->bytes < total - freed ? x->bytes : total - freed;
     }
@@ -182,9 +181,9 @@ pick_victims(sqlite3 *w, uint64_t total, uint64_t max, const char *keep, struct 
 
 /* Deletes the victims' rows, and the row of each blob nothing else names any more. */
 static enum db_result
-delete_victims(sqlite3 *w, struct victim *v, size_t n)
+delete_victims(struct dbc *w, struct victim *v, size_t n)
 {
-    sqlite3_stmt *del = NULL, *blob = NULL;
+    struct dbq *del = NULL, *blob = NULL;
     enum db_result r =
         db_result_of(db_prepare(w, "DELETE FROM derivatives WHERE cache_key = ?1", &del));
     if (r == DB_OK)
@@ -195,15 +194,15 @@ delete_victims(sqlite3 *w, struct victim *v, size_t n)
                        "AND NOT EXISTS (SELECT 1 FROM derivatives d WHERE d.sha256 = ?1)",
                        &blob));
     for (size_t i = 0; r == DB_OK && i < n; i++) {
-        sqlite3_reset(del);
-        sqlite3_bind_text(del, 1, v[i].key, -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(del));
+        dbq_reset(del);
+        dbq_bind_text(del, 1, v[i].key, -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(del));
     }
     for (size_t i = 0; r == DB_OK && i < n; i++) {
-        sqlite3_reset(blob);
-        sqlite3_bind_text(blob, 1, v[i].sha256, -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(blob));
-        v[i].unlink = r == DB_OK && sqlite3_changes(w) > 0;
+        dbq_reset(blob);
+        dbq_bind_text(blob, 1, v[i].sha256, -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(blob));
+        v[i].unlink = r == DB_OK && dbc_changes(w) > 0;
     }
     db_finish(del);
     db_finish(blob);
@@ -242,7 +241,7 @@ db_derivative_evict(struct db *db, uint64_t max_bytes, const char *keep_key,
     while (r == DB_OK && max_bytes > 0) {
         size_t n = 0;
         uint64_t total = 0;
-        sqlite3 *w = db_write_begin(db, &r);
+        struct dbc *w = db_write_begin(db, &r);
         if (w == NULL)
             break;
         r = cache_bytes(w, &total);

@@ -23,61 +23,62 @@ db_image_cleanup(struct db_image *im)
 }
 
 static void
-copy_col(char *dst, size_t size, sqlite3_stmt *st, int col)
+copy_col(char *dst, size_t size, struct dbq *st, int col)
 {
-    const unsigned char *t = sqlite3_column_text(st, col);
+    const unsigned char *t = dbq_column_text(st, col);
     snprintf(dst, size, "%s", t ? (const char *)t : "");
 }
 
 /* Fills *im from a row of IMAGE_COLUMNS; DB_NOMEM when the info cannot be copied. */
 static enum db_result
-image_from_row(sqlite3_stmt *st, struct db_image *im)
+image_from_row(struct dbq *st, struct db_image *im)
 {
     memset(im, 0, sizeof *im);
-    im->id = sqlite3_column_int64(st, 0);
-    im->entity_id = sqlite3_column_int64(st, 1);
+    im->id = dbq_column_int64(st, 0);
+    im->entity_id = dbq_column_int64(st, 1);
     copy_col(im->map, sizeof im->map, st, 2);
     copy_col(im->res, sizeof im->res, st, 3);
     copy_col(im->file_name, sizeof im->file_name, st, 4);
     copy_col(im->format, sizeof im->format, st, 5);
     copy_col(im->sha256, sizeof im->sha256, st, 6);
-    im->bytes = (uint64_t)sqlite3_column_int64(st, 7);
-    im->width = sqlite3_column_int64(st, 8);
-    im->height = sqlite3_column_int64(st, 9);
-    im->channels = sqlite3_column_int(st, 10);
-    const unsigned char *info = sqlite3_column_text(st, 11);
+    im->bytes = (uint64_t)dbq_column_int64(st, 7);
+    im->width = dbq_column_int64(st, 8);
+    im->height = dbq_column_int64(st, 9);
+    im->channels = dbq_column_int(st, 10);
+    const unsigned char *info = dbq_column_text(st, 11);
     im->info = strdup(info ? (const char *)info : "{}");
-    im->created_at = sqlite3_column_int64(st, 12);
+    im->created_at = dbq_column_int64(st, 12);
     return im->info ? DB_OK : DB_NOMEM;
 }
 
 /* Prepares sql with ?1 = entity_id, ?2 = map and ?3 = res (when not NULL). */
 static enum db_result
-prepare_image_query(sqlite3 *conn, const char *sql, int64_t entity_id, const char *map,
-                    const char *res, sqlite3_stmt **st)
+prepare_image_query(struct dbc *conn, const char *sql, int64_t entity_id, const char *map,
+                    const char *res, struct dbq **st)
 {
     enum db_result r = db_result_of(db_prepare(conn, sql, st));
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(*st, 1, entity_id);
+    dbq_bind_int64(*st, 1, entity_id);
     if (map != NULL)
-        sqlite3_bind_text(*st, 2, map, -1, SQLITE_STATIC);
+        dbq_bind_text(*st, 2, map, -1, SQLITE_STATIC);
     if (res != NULL)
-        sqlite3_bind_text(*st, 3, res, -1, SQLITE_STATIC);
+        dbq_bind_text(*st, 3, res, -1, SQLITE_STATIC);
     return DB_OK;
 }
 
 /* Reads the (map, res) image on conn into *out. */
 static enum db_result
-image_read(sqlite3 *conn, int64_t entity_id, const char *map, const char *res, struct db_image *out)
+image_read(struct dbc *conn, int64_t entity_id, const char *map, const char *res,
+           struct db_image *out)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare_image_query(conn,
                                            "SELECT " IMAGE_COLUMNS " FROM images WHERE "
                                            "entity_id = ?1 AND map = ?2 AND res = ?3",
                                            entity_id, map, res, &st);
     if (r == DB_OK) {
-        int rc = sqlite3_step(st);
+        int rc = dbq_step(st);
         r = db_row_result(rc);
         if (r == DB_OK)
             r = image_from_row(st, out);
@@ -99,16 +100,16 @@ sha256_matches(const char *cur, const char *if_sha256)
 /* Inside a write: the image's current blob into cur ("" when there is no image), checked
  * against if_sha256 (see db_image_put). */
 static enum db_result
-image_precondition(sqlite3 *w, int64_t entity_id, const char *map, const char *res,
+image_precondition(struct dbc *w, int64_t entity_id, const char *map, const char *res,
                    const char *if_sha256, char cur[DB_SHA256_HEX_LEN + 1])
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     cur[0] = '\0';
     enum db_result r = prepare_image_query(
         w, "SELECT sha256 FROM images WHERE entity_id = ?1 AND map = ?2 AND res = ?3", entity_id,
         map, res, &st);
     if (r == DB_OK) {
-        int rc = sqlite3_step(st);
+        int rc = dbq_step(st);
         r = rc == SQLITE_DONE ? DB_OK : db_row_result(rc);
         if (rc == SQLITE_ROW)
             copy_col(cur, DB_SHA256_HEX_LEN + 1, st, 0);
@@ -122,9 +123,9 @@ image_precondition(sqlite3 *w, int64_t entity_id, const char *map, const char *r
 /* Every write to an image is a change of its texture: the project's revision grows and the
  * texture takes it (as db_store's writes do). DB_NOT_FOUND unless entity_id is a texture. */
 static enum db_result
-touch_texture(sqlite3 *w, int64_t entity_id)
+touch_texture(struct dbc *w, int64_t entity_id)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     int64_t now = (int64_t)time(NULL), rev = 0;
     enum db_result r =
         db_result_of(db_prepare(w,
@@ -133,12 +134,12 @@ touch_texture(sqlite3 *w, int64_t entity_id)
                                 "kind = 'texture') RETURNING revision",
                                 &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, entity_id);
-        sqlite3_bind_int64(st, 2, now);
-        int rc = sqlite3_step(st);
-        r = db_row_result(rc);
-        if (r == DB_OK)
-            rev = sqlite3_column_int64(st, 0);
+        dbq_bind_int64(st, 1, entity_id);
+        dbq_bind_int64(st, 2, now);
+        bool returned = false;
+        r = db_result_of(db_step_returning(st, &rev, &returned));
+        if (r == DB_OK && !returned)
+            r = DB_NOT_FOUND;
     }
     db_finish(st);
     st = NULL;
@@ -146,10 +147,10 @@ touch_texture(sqlite3 *w, int64_t entity_id)
         r = db_result_of(
             db_prepare(w, "UPDATE entities SET revision = ?2, updated_at = ?3 WHERE id = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, entity_id);
-        sqlite3_bind_int64(st, 2, rev);
-        sqlite3_bind_int64(st, 3, now);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, entity_id);
+        dbq_bind_int64(st, 2, rev);
+        dbq_bind_int64(st, 3, now);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return r;
@@ -183,7 +184,7 @@ db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
         (uint64_t)sb.st_size != blob->bytes)
         return DB_ERROR;
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     char cur[DB_SHA256_HEX_LEN + 1];
@@ -193,7 +194,7 @@ db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
         r = image_precondition(w, entity_id, spec->map, spec->res, if_sha256, cur);
     if (r == DB_OK)
         r = db_blob_row_insert(w, blob);
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     if (r == DB_OK)
         r = prepare_image_query(
             w,
@@ -205,16 +206,16 @@ db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
             "channels = excluded.channels, info = excluded.info, created_at = excluded.created_at",
             entity_id, spec->map, spec->res, &st);
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 4, spec->file_name, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 5, spec->format, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 6, blob->sha256, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 7, (int64_t)blob->bytes);
-        sqlite3_bind_int64(st, 8, spec->width);
-        sqlite3_bind_int64(st, 9, spec->height);
-        sqlite3_bind_int(st, 10, spec->channels);
-        sqlite3_bind_text(st, 11, spec->info ? spec->info : "{}", -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 12, (int64_t)time(NULL));
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 4, spec->file_name, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 5, spec->format, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 6, blob->sha256, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 7, (int64_t)blob->bytes);
+        dbq_bind_int64(st, 8, spec->width);
+        dbq_bind_int64(st, 9, spec->height);
+        dbq_bind_int(st, 10, spec->channels);
+        dbq_bind_text(st, 11, spec->info ? spec->info : "{}", -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 12, (int64_t)time(NULL));
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     if (r == DB_OK && out != NULL)
@@ -232,7 +233,7 @@ db_image_get(struct db *db, int64_t entity_id, const char *map, const char *res,
              struct db_image *out)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
     r = image_read(c, entity_id, map, res, out);
@@ -246,13 +247,13 @@ each_image(struct db *db, const char *sql, int64_t entity_id, const char *map, d
            void *arg)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = prepare_image_query(c, sql, entity_id, map, NULL, &st);
     int rc = SQLITE_DONE;
-    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while (r == DB_OK && (rc = dbq_step(st)) == SQLITE_ROW) {
         struct db_image im;
         r = image_from_row(st, &im);
         if (r == DB_OK)
@@ -288,10 +289,10 @@ enum db_result
 db_images_referenced(struct db *db, int64_t from_id, db_ref_image_fn *fn, void *arg)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     /* the image columns first, so that image_from_row reads them at their usual places */
     r = db_result_of(db_prepare(
         c,
@@ -302,13 +303,13 @@ db_images_referenced(struct db *db, int64_t from_id, db_ref_image_fn *fn, void *
         "ORDER BY r.role, i.map, max(i.width, i.height), " RES_ORDER,
         &st));
     if (r == DB_OK)
-        sqlite3_bind_int64(st, 1, from_id);
+        dbq_bind_int64(st, 1, from_id);
     int rc = SQLITE_DONE;
-    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
-        const char *role = (const char *)sqlite3_column_text(st, 13);
-        const char *name = (const char *)sqlite3_column_text(st, 14);
-        int64_t revision = sqlite3_column_int64(st, 15);
-        if (sqlite3_column_type(st, 0) == SQLITE_NULL) {
+    while (r == DB_OK && (rc = dbq_step(st)) == SQLITE_ROW) {
+        const char *role = (const char *)dbq_column_text(st, 13);
+        const char *name = (const char *)dbq_column_text(st, 14);
+        int64_t revision = dbq_column_int64(st, 15);
+        if (dbq_column_type(st, 0) == SQLITE_NULL) {
             fn(arg, role, name, revision, NULL);
             continue;
         }
@@ -330,7 +331,7 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
                 const char *if_sha256)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     char cur[DB_SHA256_HEX_LEN + 1];
@@ -342,13 +343,13 @@ db_image_delete(struct db *db, int64_t entity_id, const char *map, const char *r
     /* the revision first: the change log's tombstone takes it (0005_changes.sql) */
     if (r == DB_OK)
         r = touch_texture(w, entity_id);
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     if (r == DB_OK)
         r = prepare_image_query(w,
                                 "DELETE FROM images WHERE entity_id = ?1 AND map = ?2 AND res = ?3",
                                 entity_id, map, res, &st);
     if (r == DB_OK)
-        r = db_result_of(sqlite3_step(st));
+        r = db_result_of(dbq_step(st));
     db_finish(st);
     return db_write_end(db, w, r);
 }

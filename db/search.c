@@ -13,31 +13,31 @@ static const char *const num_columns[DB_TAX_NUM] = {"rou", "bri", "con", "fre", 
  * finalizes when its table is disconnected; as long as a kept statement holds the table, a
  * closing connection (db_conn_close, which finalizes whatever is left) would free them twice. */
 static int
-fts_prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+fts_prepare(struct dbc *conn, const char *sql, struct dbq **st)
 {
     *st = NULL;
-    return sqlite3_prepare_v2(conn, sql, -1, st, NULL);
+    return dbq_prepare_v2(conn, sql, -1, st, NULL);
 }
 
 static void
-bind_text_or_null(sqlite3_stmt *st, int i, const char *s)
+bind_text_or_null(struct dbq *st, int i, const char *s)
 {
     if (s != NULL && s[0] != '\0')
-        sqlite3_bind_text(st, i, s, -1, SQLITE_TRANSIENT);
+        dbq_bind_text(st, i, s, -1, SQLITE_TRANSIENT);
     else
-        sqlite3_bind_null(st, i);
+        dbq_bind_null(st, i);
 }
 
 /* Writes the facts of material id (project project_id, visibility public) and its words. */
 struct words_stmts {
-    sqlite3_stmt *del, *ins; /* fts_prepare()d */
+    struct dbq *del, *ins; /* fts_prepare()d */
 };
 
 static enum db_result
-facts_write(sqlite3 *w, const struct words_stmts *ws, int64_t id, int64_t project_id, bool public,
-            const char *project_words, const struct db_search_facts *f)
+facts_write(struct dbc *w, const struct words_stmts *ws, int64_t id, int64_t project_id,
+            bool public, const char *project_words, const struct db_search_facts *f)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(
         w,
         "INSERT INTO material_facts (entity_id, project_id, public, class, mat, coa, rou, bri, "
@@ -49,38 +49,38 @@ facts_write(sqlite3 *w, const struct words_stmts *ws, int64_t id, int64_t projec
         "maps = excluded.maps, thumbnail = excluded.thumbnail",
         &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, id);
-        sqlite3_bind_int64(st, 2, project_id);
-        sqlite3_bind_int(st, 3, public);
+        dbq_bind_int64(st, 1, id);
+        dbq_bind_int64(st, 2, project_id);
+        dbq_bind_int(st, 3, public);
         bind_text_or_null(st, 4, f->cls);
         bind_text_or_null(st, 5, f->mat);
         bind_text_or_null(st, 6, f->coa);
         for (int k = 0; k < DB_TAX_NUM; k++)
             if (!isnan(f->num[k]))
-                sqlite3_bind_double(st, 7 + k, f->num[k]);
+                dbq_bind_double(st, 7 + k, f->num[k]);
         bind_text_or_null(st, 12, f->profile[0] ? f->profile : "phong");
-        sqlite3_bind_int64(st, 13, (int64_t)f->maps);
+        dbq_bind_int64(st, 13, (int64_t)f->maps);
         bind_text_or_null(st, 14, f->thumbnail);
-        r = db_result_of(sqlite3_step(st));
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     if (r == DB_OK) {
-        sqlite3_reset(ws->del);
-        sqlite3_bind_int64(ws->del, 1, id);
-        r = db_result_of(sqlite3_step(ws->del));
+        dbq_reset(ws->del);
+        dbq_bind_int64(ws->del, 1, id);
+        r = db_result_of(dbq_step(ws->del));
     }
     if (r == DB_OK) {
-        sqlite3_reset(ws->ins);
-        sqlite3_bind_int64(ws->ins, 1, id);
-        sqlite3_bind_text(ws->ins, 2, f->words, -1, SQLITE_STATIC);
-        sqlite3_bind_text(ws->ins, 3, project_words, -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(ws->ins));
+        dbq_reset(ws->ins);
+        dbq_bind_int64(ws->ins, 1, id);
+        dbq_bind_text(ws->ins, 2, f->words, -1, SQLITE_STATIC);
+        dbq_bind_text(ws->ins, 3, project_words, -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(ws->ins));
     }
     return r;
 }
 
 enum db_result
-db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
+db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id)
 {
     db_search_facts_fn *fn = db_search_facts_of(db);
     if (!db_search_ready(db))
@@ -108,16 +108,16 @@ db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
                  "DELETE FROM material_facts WHERE entity_id IN (SELECT m.id FROM entities m "
                  "WHERE m.kind = 'material' AND %s)",
                  where[scope]);
-        sqlite3_stmt *st = NULL;
+        struct dbq *st = NULL;
         enum db_result r = db_result_of(db_prepare(w, sql, &st));
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, id);
-            r = db_result_of(sqlite3_step(st));
+            dbq_bind_int64(st, 1, id);
+            r = db_result_of(dbq_step(st));
         }
         db_finish(st);
         return r;
     }
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     struct words_stmts ws = {0};
     enum db_result r = db_result_of(db_prepare(w, sql, &st));
     if (r == DB_OK)
@@ -127,41 +127,40 @@ db_search_reindex(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
             w, "INSERT INTO material_words (rowid, words, project) VALUES (?1, ?2, ?3)", &ws.ins));
     if (r != DB_OK) {
         db_finish(st);
-        sqlite3_finalize(ws.del);
-        sqlite3_finalize(ws.ins);
+        dbq_finalize(ws.del);
+        dbq_finalize(ws.ins);
         return r;
     }
-    sqlite3_bind_int64(st, 1, id);
+    dbq_bind_int64(st, 1, id);
     int rc = SQLITE_DONE;
-    while (r == DB_OK && (rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while (r == DB_OK && (rc = dbq_step(st)) == SQLITE_ROW) {
         struct db_search_facts f;
         memset(&f, 0, sizeof f);
         for (int k = 0; k < DB_TAX_NUM; k++)
             f.num[k] = NAN;
-        const char *meta = (const char *)sqlite3_column_text(st, 3);
-        if (!fn((const char *)sqlite3_column_text(st, 1), (const char *)sqlite3_column_text(st, 2),
-                meta, &f)) {
+        const char *meta = (const char *)dbq_column_text(st, 3);
+        if (!fn((const char *)dbq_column_text(st, 1), (const char *)dbq_column_text(st, 2), meta,
+                &f)) {
             r = DB_NOMEM;
             break;
         }
-        r = facts_write(w, &ws, sqlite3_column_int64(st, 0), sqlite3_column_int64(st, 4),
-                        sqlite3_column_int(st, 5) != 0, (const char *)sqlite3_column_text(st, 6),
-                        &f);
+        r = facts_write(w, &ws, dbq_column_int64(st, 0), dbq_column_int64(st, 4),
+                        dbq_column_int(st, 5) != 0, (const char *)dbq_column_text(st, 6), &f);
     }
     if (r == DB_OK && rc != SQLITE_DONE)
         r = db_result_of(rc);
     db_finish(st);
-    sqlite3_finalize(ws.del);
-    sqlite3_finalize(ws.ins);
+    dbq_finalize(ws.del);
+    dbq_finalize(ws.ins);
     return r;
 }
 
 enum db_result
-db_search_forget(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
+db_search_forget(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id)
 {
     if (!db_search_ready(db))
         return DB_OK;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(fts_prepare(
         w,
         scope == DB_REINDEX_PROJECT
@@ -170,27 +169,27 @@ db_search_forget(struct db *db, sqlite3 *w, enum db_reindex scope, int64_t id)
             : "DELETE FROM material_words WHERE rowid = ?1",
         &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, id);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, id);
+        r = db_result_of(dbq_step(st));
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return r;
 }
 
 enum db_result
-db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id)
+db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id)
 {
     if (!db_search_ready(db))
         return DB_OK;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(
         w,
         "UPDATE material_facts SET public = (SELECT visibility = 'public' FROM projects WHERE "
         "id = ?1) WHERE project_id = ?1",
         &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, project_id);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     st = NULL;
@@ -202,10 +201,10 @@ db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id)
             "project_id = ?1)",
             &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, project_id);
+        r = db_result_of(dbq_step(st));
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     return r;
 }
 
@@ -214,9 +213,9 @@ db_search_project_changed(struct db *db, sqlite3 *w, int64_t project_id)
     "f.con, f.fre, f.ref, f.maps, e.revision"
 
 static const char *
-col_text(sqlite3_stmt *st, int i)
+col_text(struct dbq *st, int i)
 {
-    const unsigned char *t = sqlite3_column_text(st, i);
+    const unsigned char *t = dbq_column_text(st, i);
     return t ? (const char *)t : "";
 }
 
@@ -262,39 +261,39 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
     if (n >= sizeof sql)
         return DB_ERROR;
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(q->match != NULL ? fts_prepare(c, sql, &st) : db_prepare(c, sql, &st));
     if (r == DB_OK) {
         if (q->match != NULL)
-            sqlite3_bind_text(st, 1, q->match, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 2, q->after);
-        sqlite3_bind_int(st, 3, q->all_private);
-        sqlite3_bind_int64(st, 4, q->also_private);
-        sqlite3_bind_int64(st, 5, q->project_id);
+            dbq_bind_text(st, 1, q->match, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 2, q->after);
+        dbq_bind_int(st, 3, q->all_private);
+        dbq_bind_int64(st, 4, q->also_private);
+        dbq_bind_int64(st, 5, q->project_id);
         bind_text_or_null(st, 6, q->cls);
         bind_text_or_null(st, 7, q->mat);
         bind_text_or_null(st, 8, q->coa);
         bind_text_or_null(st, 9, q->profile);
-        sqlite3_bind_int64(st, 10, (int64_t)q->maps);
-        sqlite3_bind_int64(st, 11, (int64_t)limit + 1);
+        dbq_bind_int64(st, 10, (int64_t)q->maps);
+        dbq_bind_int64(st, 11, (int64_t)limit + 1);
         for (int k = 0; k < DB_TAX_NUM; k++) {
             if (!isnan(q->min[k]))
-                sqlite3_bind_double(st, 20 + 2 * k, q->min[k]);
+                dbq_bind_double(st, 20 + 2 * k, q->min[k]);
             if (!isnan(q->max[k]))
-                sqlite3_bind_double(st, 21 + 2 * k, q->max[k]);
+                dbq_bind_double(st, 21 + 2 * k, q->max[k]);
         }
         size_t got = 0;
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        while ((rc = dbq_step(st)) == SQLITE_ROW) {
             if (got++ == limit) {
                 *more = true;
                 break;
             }
             struct db_search_hit h = {
-                .id = sqlite3_column_int64(st, 0),
+                .id = dbq_column_int64(st, 0),
                 .project = col_text(st, 1),
                 .name = col_text(st, 2),
                 .cls = col_text(st, 3),
@@ -302,13 +301,12 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
                 .coa = col_text(st, 5),
                 .profile = col_text(st, 6),
                 .thumbnail = col_text(st, 7),
-                .maps = (unsigned)sqlite3_column_int64(st, 13),
-                .revision = sqlite3_column_int64(st, 14),
+                .maps = (unsigned)dbq_column_int64(st, 13),
+                .revision = dbq_column_int64(st, 14),
             };
             for (int k = 0; k < DB_TAX_NUM; k++)
-                h.num[k] = sqlite3_column_type(st, 8 + k) == SQLITE_NULL
-                               ? NAN
-                               : sqlite3_column_double(st, 8 + k);
+                h.num[k] =
+                    dbq_column_type(st, 8 + k) == SQLITE_NULL ? NAN : dbq_column_double(st, 8 + k);
             fn(arg, &h);
         }
         r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
@@ -316,7 +314,7 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
             r = DB_REFUSED; /* the full-text index did not take the expression */
     }
     if (q->match != NULL)
-        sqlite3_finalize(st);
+        dbq_finalize(st);
     else
         db_finish(st);
     db_reader_release(db, c);

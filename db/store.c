@@ -27,37 +27,37 @@ kind_of(const unsigned char *text)
 }
 
 static char *
-dup_text(sqlite3_stmt *st, int col)
+dup_text(struct dbq *st, int col)
 {
-    const unsigned char *t = sqlite3_column_text(st, col);
+    const unsigned char *t = dbq_column_text(st, col);
     return strdup(t ? (const char *)t : "");
 }
 
 static void
-copy_name(char *dst, sqlite3_stmt *st, int col)
+copy_name(char *dst, struct dbq *st, int col)
 {
-    const unsigned char *t = sqlite3_column_text(st, col);
+    const unsigned char *t = dbq_column_text(st, col);
     snprintf(dst, DB_NAME_MAX + 1, "%s", t ? (const char *)t : "");
 }
 
 /* Prepares sql on conn; on failure returns the result and leaves *st NULL. */
 static enum db_result
-prepare(sqlite3 *conn, const char *sql, sqlite3_stmt **st)
+prepare(struct dbc *conn, const char *sql, struct dbq **st)
 {
     return db_result_of(db_prepare(conn, sql, st));
 }
 
 /* Runs one statement that returns no rows: binds int64s given as pairs (index, value). */
 static enum db_result
-exec_ids(sqlite3 *w, const char *sql, int64_t a, int64_t b)
+exec_ids(struct dbc *w, const char *sql, int64_t a, int64_t b)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w, sql, &st);
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, a);
-        if (sqlite3_bind_parameter_count(st) >= 2)
-            sqlite3_bind_int64(st, 2, b);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_int64(st, 1, a);
+        if (dbq_bind_parameter_count(st) >= 2)
+            dbq_bind_int64(st, 2, b);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return r;
@@ -67,41 +67,41 @@ exec_ids(sqlite3 *w, const char *sql, int64_t a, int64_t b)
  * own: the project's ETag and the index's change whenever anything in the project does, and
  * an entity revision is never used twice in a project, even across delete and re-create. */
 static enum db_result
-touch_project(sqlite3 *w, int64_t project_id, int64_t *revision)
+touch_project(struct dbc *w, int64_t project_id, int64_t *revision)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w,
                                "UPDATE projects SET revision = revision + 1, updated_at = ?2 "
                                "WHERE id = ?1 RETURNING revision",
                                &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
-    sqlite3_bind_int64(st, 2, (int64_t)time(NULL));
-    int rc = sqlite3_step(st);
-    if (rc == SQLITE_ROW && revision != NULL)
-        *revision = sqlite3_column_int64(st, 0);
-    r = db_row_result(rc);
+    dbq_bind_int64(st, 1, project_id);
+    dbq_bind_int64(st, 2, (int64_t)time(NULL));
+    bool returned = false;
+    r = db_result_of(db_step_returning(st, revision, &returned));
+    if (r == DB_OK && !returned)
+        r = DB_NOT_FOUND;
     db_finish(st);
     return r;
 }
 
 /* The bytes project_id stores: its documents and its index Extensions. */
 static enum db_result
-project_bytes(sqlite3 *w, int64_t project_id, int64_t *bytes)
+project_bytes(struct dbc *w, int64_t project_id, int64_t *bytes)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w,
                                "SELECT doc_bytes + coalesce(length(CAST(extensions AS BLOB)), 0) "
                                "FROM projects WHERE id = ?1",
                                &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
-    int rc = sqlite3_step(st);
+    dbq_bind_int64(st, 1, project_id);
+    int rc = dbq_step(st);
     r = db_row_result(rc);
     if (r == DB_OK)
-        *bytes = sqlite3_column_int64(st, 0);
+        *bytes = dbq_column_int64(st, 0);
     db_finish(st);
     return r;
 }
@@ -109,7 +109,7 @@ project_bytes(sqlite3 *w, int64_t project_id, int64_t *bytes)
 /* After a write: DB_QUOTA when it grew the project (from before bytes) past the cap. A write
  * that shrinks a project over the cap (one made before the cap was lowered) goes through. */
 static enum db_result
-check_quota(struct db *db, sqlite3 *w, int64_t project_id, int64_t before)
+check_quota(struct db *db, struct dbc *w, int64_t project_id, int64_t before)
 {
     int64_t cap = db_max_project_bytes(db), after = 0;
     if (cap <= 0)
@@ -132,28 +132,28 @@ db_project_cleanup(struct db_project *p)
 #define PROJECT_COLUMNS "id, name, title, visibility, revision, created_at, updated_at"
 
 static void
-project_from_row(sqlite3_stmt *st, struct db_project *p)
+project_from_row(struct dbq *st, struct db_project *p)
 {
     memset(p, 0, sizeof *p);
-    p->id = sqlite3_column_int64(st, 0);
+    p->id = dbq_column_int64(st, 0);
     copy_name(p->name, st, 1);
     p->title = dup_text(st, 2);
-    p->is_private = strcmp((const char *)sqlite3_column_text(st, 3), "private") == 0;
-    p->revision = sqlite3_column_int64(st, 4);
-    p->created_at = sqlite3_column_int64(st, 5);
-    p->updated_at = sqlite3_column_int64(st, 6);
+    p->is_private = strcmp((const char *)dbq_column_text(st, 3), "private") == 0;
+    p->revision = dbq_column_int64(st, 4);
+    p->created_at = dbq_column_int64(st, 5);
+    p->updated_at = dbq_column_int64(st, 6);
 }
 
 static enum db_result
-project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_counts)
+project_read(struct dbc *conn, const char *name, struct db_project *out, bool with_counts)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r =
         prepare(conn, "SELECT " PROJECT_COLUMNS " FROM projects WHERE name = ?1", &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-    int rc = sqlite3_step(st);
+    dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+    int rc = dbq_step(st);
     if (rc == SQLITE_ROW)
         project_from_row(st, out);
     r = db_row_result(rc);
@@ -163,9 +163,9 @@ project_read(sqlite3 *conn, const char *name, struct db_project *out, bool with_
     r = prepare(conn, "SELECT kind, count(*) FROM entities WHERE project_id = ?1 GROUP BY kind",
                 &st);
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, out->id);
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW)
-            out->counts[kind_of(sqlite3_column_text(st, 0))] = sqlite3_column_int64(st, 1);
+        dbq_bind_int64(st, 1, out->id);
+        while ((rc = dbq_step(st)) == SQLITE_ROW)
+            out->counts[kind_of(dbq_column_text(st, 0))] = dbq_column_int64(st, 1);
         db_finish(st);
         r = rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
     }
@@ -178,7 +178,7 @@ enum db_result
 db_project_lookup(struct db *db, const char *name, struct db_project *out)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
     r = project_read(c, name, out, false);
@@ -190,7 +190,7 @@ enum db_result
 db_project_get(struct db *db, const char *name, struct db_project *out)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
     /* one read transaction: the counts belong to the row read */
@@ -208,20 +208,20 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
                   struct db_project *out)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = prepare(w,
                 "INSERT INTO projects (name, title, visibility, created_at, updated_at) "
                 "VALUES (?1, ?2, ?3, ?4, ?4)",
                 &st);
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 2, title ? title : "", -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 3, is_private ? "private" : "public", -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 2, title ? title : "", -1, SQLITE_STATIC);
+        dbq_bind_text(st, 3, is_private ? "private" : "public", -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 4, (int64_t)time(NULL));
+        r = db_result_of(dbq_step(st));
         db_finish(st);
     }
     bool read = r == DB_OK && (r = project_read(w, name, out, false)) == DB_OK;
@@ -234,7 +234,7 @@ db_project_create(struct db *db, const char *name, const char *title, bool is_pr
 /* Reads the project's id and revision inside a write, and checks if_revision. *p holds the row
  * (the caller cleans it up) only when DB_OK is returned; on a mismatch it is cleaned up here. */
 static enum db_result
-project_check(sqlite3 *w, const char *name, int64_t if_revision, struct db_project *p)
+project_check(struct dbc *w, const char *name, int64_t if_revision, struct db_project *p)
 {
     enum db_result r = project_read(w, name, p, false);
     if (r == DB_OK && if_revision > 0 && p->revision != if_revision) {
@@ -249,25 +249,25 @@ db_project_update(struct db *db, const char *name, int64_t if_revision, const ch
                   const bool *set_private, struct db_project *out)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     struct db_project cur;
     r = project_check(w, name, if_revision, &cur);
     if (r == DB_OK) {
-        sqlite3_stmt *st = NULL;
+        struct dbq *st = NULL;
         r = prepare(w,
                     "UPDATE projects SET title = coalesce(?2, title), visibility = coalesce(?3, "
                     "visibility), revision = revision + 1, updated_at = ?4 WHERE id = ?1",
                     &st);
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, cur.id);
+            dbq_bind_int64(st, 1, cur.id);
             if (title != NULL)
-                sqlite3_bind_text(st, 2, title, -1, SQLITE_STATIC);
+                dbq_bind_text(st, 2, title, -1, SQLITE_STATIC);
             if (set_private != NULL)
-                sqlite3_bind_text(st, 3, *set_private ? "private" : "public", -1, SQLITE_STATIC);
-            sqlite3_bind_int64(st, 4, (int64_t)time(NULL));
-            r = db_result_of(sqlite3_step(st));
+                dbq_bind_text(st, 3, *set_private ? "private" : "public", -1, SQLITE_STATIC);
+            dbq_bind_int64(st, 4, (int64_t)time(NULL));
+            r = db_result_of(dbq_step(st));
             db_finish(st);
         }
         if (r == DB_OK) /* visibility and title are search facts of its materials */
@@ -285,7 +285,7 @@ enum db_result
 db_project_delete(struct db *db, const char *name, int64_t if_revision)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     struct db_project cur;
@@ -310,23 +310,23 @@ db_project_list(struct db *db, const char *after, size_t limit, bool all_private
 {
     enum db_result r;
     *more = false;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = prepare(c,
                 "SELECT " PROJECT_COLUMNS " FROM projects WHERE (?1 IS NULL OR name > ?1) "
                 "AND (visibility = 'public' OR ?3 OR id = ?4) ORDER BY name LIMIT ?2",
                 &st);
     if (r == DB_OK) {
         if (after != NULL)
-            sqlite3_bind_text(st, 1, after, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 2, (int64_t)limit + 1);
-        sqlite3_bind_int(st, 3, all_private);
-        sqlite3_bind_int64(st, 4, also_private);
+            dbq_bind_text(st, 1, after, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 2, (int64_t)limit + 1);
+        dbq_bind_int(st, 3, all_private);
+        dbq_bind_int64(st, 4, also_private);
         size_t n = 0;
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        while ((rc = dbq_step(st)) == SQLITE_ROW) {
             if (n++ == limit) {
                 *more = true;
                 break;
@@ -356,32 +356,32 @@ db_entity_cleanup(struct db_entity *e)
 #define ENTITY_COLUMNS "id, kind, name, doc, warnings, revision, created_at, updated_at"
 
 static void
-entity_from_row(sqlite3_stmt *st, struct db_entity *e)
+entity_from_row(struct dbq *st, struct db_entity *e)
 {
     memset(e, 0, sizeof *e);
-    e->id = sqlite3_column_int64(st, 0);
-    e->kind = kind_of(sqlite3_column_text(st, 1));
+    e->id = dbq_column_int64(st, 0);
+    e->kind = kind_of(dbq_column_text(st, 1));
     copy_name(e->name, st, 2);
     e->doc = dup_text(st, 3);
     e->warnings = dup_text(st, 4);
-    e->revision = sqlite3_column_int64(st, 5);
-    e->created_at = sqlite3_column_int64(st, 6);
-    e->updated_at = sqlite3_column_int64(st, 7);
+    e->revision = dbq_column_int64(st, 5);
+    e->created_at = dbq_column_int64(st, 6);
+    e->updated_at = dbq_column_int64(st, 7);
 }
 
 static enum db_result
-entity_read(sqlite3 *conn, int64_t project_id, const char *name, struct db_entity *out)
+entity_read(struct dbc *conn, int64_t project_id, const char *name, struct db_entity *out)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(conn,
                                "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
                                "AND name = ?2 COLLATE NOCASE",
                                &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
-    sqlite3_bind_text(st, 2, name, -1, SQLITE_STATIC);
-    int rc = sqlite3_step(st);
+    dbq_bind_int64(st, 1, project_id);
+    dbq_bind_text(st, 2, name, -1, SQLITE_STATIC);
+    int rc = dbq_step(st);
     if (rc == SQLITE_ROW)
         entity_from_row(st, out);
     r = db_row_result(rc);
@@ -393,7 +393,7 @@ enum db_result
 db_entity_get(struct db *db, int64_t project_id, const char *name, struct db_entity *out)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
     r = entity_read(c, project_id, name, out);
@@ -403,10 +403,10 @@ db_entity_get(struct db *db, int64_t project_id, const char *name, struct db_ent
 
 /* Inserts the references of entity from_id, resolving each target by name. */
 static enum db_result
-insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref *refs, size_t n,
+insert_refs(struct dbc *w, int64_t project_id, int64_t from_id, const struct db_ref *refs, size_t n,
             struct db_conflict *conflict)
 {
-    sqlite3_stmt *find = NULL, *ins = NULL;
+    struct dbq *find = NULL, *ins = NULL;
     enum db_result r = prepare(w,
                                "SELECT id, kind FROM entities WHERE project_id = ?1 AND "
                                "name = ?2 COLLATE NOCASE",
@@ -415,16 +415,16 @@ insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref
         r = prepare(
             w, "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (?1, ?2, ?3, ?4)", &ins);
     for (size_t i = 0; r == DB_OK && i < n; i++) {
-        sqlite3_reset(find);
-        sqlite3_bind_int64(find, 1, project_id);
-        sqlite3_bind_text(find, 2, refs[i].target, -1, SQLITE_STATIC);
-        int rc = sqlite3_step(find);
+        dbq_reset(find);
+        dbq_bind_int64(find, 1, project_id);
+        dbq_bind_text(find, 2, refs[i].target, -1, SQLITE_STATIC);
+        int rc = dbq_step(find);
         if (rc != SQLITE_ROW) {
             r = rc == SQLITE_DONE ? DB_DANGLING : db_result_of(rc);
-        } else if (kind_of(sqlite3_column_text(find, 1)) != refs[i].kind) {
+        } else if (kind_of(dbq_column_text(find, 1)) != refs[i].kind) {
             r = DB_DANGLING;
             conflict->wrong_kind = true;
-            conflict->found_kind = kind_of(sqlite3_column_text(find, 1));
+            conflict->found_kind = kind_of(dbq_column_text(find, 1));
         }
         if (r == DB_DANGLING) {
             conflict->role = refs[i].role;
@@ -434,12 +434,12 @@ insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref
         }
         if (r != DB_OK)
             break;
-        sqlite3_reset(ins);
-        sqlite3_bind_int64(ins, 1, project_id);
-        sqlite3_bind_int64(ins, 2, from_id);
-        sqlite3_bind_text(ins, 3, refs[i].role, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(ins, 4, sqlite3_column_int64(find, 0));
-        r = db_result_of(sqlite3_step(ins));
+        dbq_reset(ins);
+        dbq_bind_int64(ins, 1, project_id);
+        dbq_bind_int64(ins, 2, from_id);
+        dbq_bind_text(ins, 3, refs[i].role, -1, SQLITE_STATIC);
+        dbq_bind_int64(ins, 4, dbq_column_int64(find, 0));
+        r = db_result_of(dbq_step(ins));
     }
     db_finish(find);
     db_finish(ins);
@@ -449,10 +449,10 @@ insert_refs(sqlite3 *w, int64_t project_id, int64_t from_id, const struct db_ref
 /* Runs check on the entities related to entity id (see struct db_put_check), inside the
  * write: DB_REFUSED when fn refused any of them. */
 static enum db_result
-run_check(sqlite3 *w, int64_t id, const struct db_put_check *check)
+run_check(struct dbc *w, int64_t id, const struct db_put_check *check)
 {
 #define E_COLUMNS "e.id, e.kind, e.name, e.doc, e.warnings, e.revision, e.created_at, e.updated_at"
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r =
         prepare(w,
                 check->incoming ? "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
@@ -465,11 +465,11 @@ run_check(sqlite3 *w, int64_t id, const struct db_put_check *check)
 #undef E_COLUMNS
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, id);
-    sqlite3_bind_text(st, 2, check->role, -1, SQLITE_STATIC);
+    dbq_bind_int64(st, 1, id);
+    dbq_bind_text(st, 2, check->role, -1, SQLITE_STATIC);
     bool refused = false;
     int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while ((rc = dbq_step(st)) == SQLITE_ROW) {
         struct db_entity e;
         entity_from_row(st, &e);
         if (!check->fn(check->arg, &e))
@@ -501,7 +501,7 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
     memset(conflict, 0, sizeof *conflict);
     *created = false;
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     struct db_entity cur;
@@ -520,7 +520,7 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
     } else if (r == DB_OK && if_revision > 0) {
         r = DB_PRECONDITION;
     }
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     int64_t now = (int64_t)time(NULL), id = exists ? cur.id : 0, rev = 0, before = 0;
     if (r == DB_OK)
         r = project_bytes(w, project_id, &before);
@@ -532,27 +532,24 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
                     "updated_at = ?4 WHERE id = ?1",
                     &st);
         if (r == DB_OK)
-            sqlite3_bind_int64(st, 1, id);
+            dbq_bind_int64(st, 1, id);
     } else if (r == DB_OK) {
         r = prepare(w,
                     "INSERT INTO entities (project_id, kind, name, doc, warnings, revision, "
-                    "created_at, updated_at) VALUES (?1, ?5, ?6, ?2, ?3, ?7, ?4, ?4)",
+                    "created_at, updated_at) VALUES (?1, ?5, ?6, ?2, ?3, ?7, ?4, ?4) RETURNING id",
                     &st);
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, project_id);
-            sqlite3_bind_text(st, 5, db_kind_name(kind), -1, SQLITE_STATIC);
-            sqlite3_bind_text(st, 6, name, -1, SQLITE_STATIC);
+            dbq_bind_int64(st, 1, project_id);
+            dbq_bind_text(st, 5, db_kind_name(kind), -1, SQLITE_STATIC);
+            dbq_bind_text(st, 6, name, -1, SQLITE_STATIC);
         }
     }
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 2, doc, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 3, warnings ? warnings : "[]", -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 4, now);
-        sqlite3_bind_int64(st, 7, rev);
-        int rc = sqlite3_step(st);
-        r = db_result_of(rc);
-        if (r == DB_OK && !exists)
-            id = sqlite3_last_insert_rowid(w);
+        dbq_bind_text(st, 2, doc, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 3, warnings ? warnings : "[]", -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 4, now);
+        dbq_bind_int64(st, 7, rev);
+        r = db_result_of(db_step_returning(st, exists ? NULL : &id, NULL));
     }
     db_finish(st);
     if (exists)
@@ -579,9 +576,9 @@ db_entity_put_checked(struct db *db, int64_t project_id, enum db_kind kind, cons
 
 /* Lists who refers to entity id into conflict. Returns how many do. */
 static enum db_result
-referrers(sqlite3 *w, int64_t id, struct db_conflict *conflict)
+referrers(struct dbc *w, int64_t id, struct db_conflict *conflict)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w,
                                "SELECT e.name, e.kind, r.role, count(*) OVER () FROM refs r "
                                "JOIN entities e ON e.id = r.from_id WHERE r.to_id = ?1 "
@@ -589,15 +586,15 @@ referrers(sqlite3 *w, int64_t id, struct db_conflict *conflict)
                                &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, id);
+    dbq_bind_int64(st, 1, id);
     int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while ((rc = dbq_step(st)) == SQLITE_ROW) {
         size_t i = conflict->n_referrers++;
         copy_name(conflict->referrers[i].name, st, 0);
-        conflict->referrers[i].kind = kind_of(sqlite3_column_text(st, 1));
+        conflict->referrers[i].kind = kind_of(dbq_column_text(st, 1));
         snprintf(conflict->referrers[i].role, sizeof conflict->referrers[i].role, "%s",
-                 (const char *)sqlite3_column_text(st, 2));
-        conflict->total_referrers = (size_t)sqlite3_column_int64(st, 3);
+                 (const char *)dbq_column_text(st, 2));
+        conflict->total_referrers = (size_t)dbq_column_int64(st, 3);
     }
     db_finish(st);
     return rc == SQLITE_DONE ? DB_OK : db_result_of(rc);
@@ -609,7 +606,7 @@ db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind, const cha
 {
     memset(conflict, 0, sizeof *conflict);
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     struct db_entity cur;
@@ -639,11 +636,11 @@ db_entity_delete(struct db *db, int64_t project_id, enum db_kind kind, const cha
 }
 
 static enum db_result
-each_entity(sqlite3_stmt *st, size_t limit, db_entity_fn *fn, void *arg, bool *more)
+each_entity(struct dbq *st, size_t limit, db_entity_fn *fn, void *arg, bool *more)
 {
     size_t n = 0;
     int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while ((rc = dbq_step(st)) == SQLITE_ROW) {
         if (n++ == limit) {
             if (more != NULL)
                 *more = true;
@@ -663,10 +660,10 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
 {
     *more = false;
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     /* two statements, as in db_entity_page: `name > ?3` must be a seek in entities_by_kind,
      * which `?3 IS NULL OR name > ?3` is not (every page would scan from the first name) */
     r = prepare(c,
@@ -680,13 +677,13 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
                                 "ORDER BY name COLLATE NOCASE LIMIT ?5",
                 &st);
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        sqlite3_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 1, project_id);
+        dbq_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
         if (after != NULL)
-            sqlite3_bind_text(st, 3, after, -1, SQLITE_STATIC);
+            dbq_bind_text(st, 3, after, -1, SQLITE_STATIC);
         if (q != NULL)
-            sqlite3_bind_text(st, 4, q, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 5, (int64_t)limit + 1);
+            dbq_bind_text(st, 4, q, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 5, (int64_t)limit + 1);
         r = each_entity(st, limit, fn, arg, more);
     }
     db_finish(st);
@@ -697,16 +694,16 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
 /* Inside a read transaction on c: the project's revision and, when extensions is not NULL,
  * its index Extensions (NULL when it has none; caller frees). */
 static enum db_result
-project_head(sqlite3 *c, int64_t project_id, int64_t *revision, char **extensions)
+project_head(struct dbc *c, int64_t project_id, int64_t *revision, char **extensions)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(c, "SELECT revision, extensions FROM projects WHERE id = ?1", &st);
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
-        r = db_row_result(sqlite3_step(st));
+        dbq_bind_int64(st, 1, project_id);
+        r = db_row_result(dbq_step(st));
         if (r == DB_OK) {
-            *revision = sqlite3_column_int64(st, 0);
-            if (extensions != NULL && sqlite3_column_type(st, 1) != SQLITE_NULL &&
+            *revision = dbq_column_int64(st, 0);
+            if (extensions != NULL && dbq_column_type(st, 1) != SQLITE_NULL &&
                 (*extensions = dup_text(st, 1)) == NULL)
                 r = DB_NOMEM;
         }
@@ -721,21 +718,21 @@ db_entity_all(struct db *db, int64_t project_id, db_entity_fn *fn, void *arg,
 {
     *extensions = NULL;
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_exec(c, "BEGIN");
     if (r == DB_OK)
         r = project_head(c, project_id, project_revision, extensions);
     if (r == DB_OK)
         r = prepare(c, "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1", &st);
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
+        dbq_bind_int64(st, 1, project_id);
         r = each_entity(st, SIZE_MAX, fn, arg, NULL);
     }
     db_finish(st);
-    if (!sqlite3_get_autocommit(c))
+    if (!dbc_get_autocommit(c))
         db_exec(c, "COMMIT");
     db_reader_release(db, c);
     return r;
@@ -750,10 +747,10 @@ db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char 
     if (extensions != NULL)
         *extensions = NULL;
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_exec(c, "BEGIN");
     if (r == DB_OK)
         r = project_head(c, project_id, project_revision, extensions);
@@ -768,15 +765,15 @@ db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char 
                                     "AND kind = ?2 ORDER BY name COLLATE NOCASE LIMIT ?4",
                     &st);
     if (r == DB_OK && limit > 0) {
-        sqlite3_bind_int64(st, 1, project_id);
-        sqlite3_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 1, project_id);
+        dbq_bind_text(st, 2, db_kind_name(kind), -1, SQLITE_STATIC);
         if (after != NULL)
-            sqlite3_bind_text(st, 3, after, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 4, (int64_t)limit + 1);
+            dbq_bind_text(st, 3, after, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 4, (int64_t)limit + 1);
         r = each_entity(st, limit, fn, arg, more);
     }
     db_finish(st);
-    if (!sqlite3_get_autocommit(c))
+    if (!dbc_get_autocommit(c))
         db_exec(c, "COMMIT");
     db_reader_release(db, c);
     if (r != DB_OK && extensions != NULL) {
@@ -812,23 +809,23 @@ named_find(struct named *arr, size_t n, const char *name)
 
 /* Loads (id, kind, name, doc, warnings) of every entity of the project, sorted by name. */
 static enum db_result
-load_existing(sqlite3 *w, int64_t project_id, struct named **out, size_t *n_out, char ***names)
+load_existing(struct dbc *w, int64_t project_id, struct named **out, size_t *n_out, char ***names)
 {
     *out = NULL;
     *n_out = 0;
     *names = NULL;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w,
                                "SELECT id, kind, name, doc, warnings FROM entities WHERE "
                                "project_id = ?1",
                                &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
+    dbq_bind_int64(st, 1, project_id);
     size_t cap = 0, n = 0;
     struct named *arr = NULL;
     int rc;
-    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+    while ((rc = dbq_step(st)) == SQLITE_ROW) {
         if (n == cap) {
             cap = cap ? cap * 2 : 64;
             struct named *grown = realloc(arr, cap * sizeof *arr);
@@ -845,8 +842,8 @@ load_existing(sqlite3 *w, int64_t project_id, struct named **out, size_t *n_out,
         }
         (*names)[n] = dup_text(st, 2);
         arr[n] = (struct named){.name = (*names)[n],
-                                .id = sqlite3_column_int64(st, 0),
-                                .kind = kind_of(sqlite3_column_text(st, 1)),
+                                .id = dbq_column_int64(st, 0),
+                                .kind = kind_of(dbq_column_text(st, 1)),
                                 .item = SIZE_MAX,
                                 .doc = dup_text(st, 3),
                                 .warnings = dup_text(st, 4)};
@@ -864,22 +861,22 @@ load_existing(sqlite3 *w, int64_t project_id, struct named **out, size_t *n_out,
 
 /* The project's revision, inside a write. */
 static enum db_result
-project_revision(sqlite3 *w, int64_t project_id, int64_t *revision)
+project_revision(struct dbc *w, int64_t project_id, int64_t *revision)
 {
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = prepare(w, "SELECT revision FROM projects WHERE id = ?1", &st);
     if (r != DB_OK)
         return r;
-    sqlite3_bind_int64(st, 1, project_id);
-    int rc = sqlite3_step(st);
+    dbq_bind_int64(st, 1, project_id);
+    int rc = dbq_step(st);
     if (rc == SQLITE_ROW)
-        *revision = sqlite3_column_int64(st, 0);
+        *revision = dbq_column_int64(st, 0);
     db_finish(st);
     return db_row_result(rc);
 }
 
 enum db_result
-db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_revision,
+db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if_revision,
                     const char *extensions, const struct db_index_item *items, size_t n_items,
                     struct db_conflict *conflict, int64_t *new_revision,
                     struct db_index_changes *changes)
@@ -890,7 +887,7 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
     struct named *old = NULL, *fresh = calloc(n_items ? n_items : 1, sizeof *fresh);
     size_t n_old = 0;
     char **old_names = NULL;
-    sqlite3_stmt *upd = NULL, *ins = NULL, *del = NULL, *ref = NULL;
+    struct dbq *upd = NULL, *ins = NULL, *del = NULL, *ref = NULL;
     if (fresh == NULL)
         r = DB_NOMEM;
     if (r == DB_OK)
@@ -905,7 +902,7 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
     if (r == DB_OK)
         r = prepare(w,
                     "INSERT INTO entities (project_id, kind, name, doc, warnings, revision, "
-                    "created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?7, ?6, ?6)",
+                    "created_at, updated_at) VALUES (?1, ?2, ?3, ?4, ?5, ?7, ?6, ?6) RETURNING id",
                     &ins);
     if (r == DB_OK)
         r = prepare(w, "DELETE FROM entities WHERE id = ?1", &del);
@@ -924,26 +921,26 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
         r = touch_project(w, project_id, &rev);
     *new_revision = rev;
     if (r == DB_OK) {
-        sqlite3_stmt *st = NULL;
+        struct dbq *st = NULL;
         r = prepare(w, "SELECT extensions IS ?2 FROM projects WHERE id = ?1", &st);
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, project_id);
+            dbq_bind_int64(st, 1, project_id);
             if (extensions != NULL)
-                sqlite3_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
-            int rc = sqlite3_step(st);
+                dbq_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
+            int rc = dbq_step(st);
             r = db_row_result(rc);
-            ch.extensions_changed = r == DB_OK && sqlite3_column_int(st, 0) == 0;
+            ch.extensions_changed = r == DB_OK && dbq_column_int(st, 0) == 0;
         }
         db_finish(st);
     }
     if (r == DB_OK) {
-        sqlite3_stmt *st = NULL;
+        struct dbq *st = NULL;
         r = prepare(w, "UPDATE projects SET extensions = ?2 WHERE id = ?1", &st);
         if (r == DB_OK) {
-            sqlite3_bind_int64(st, 1, project_id);
+            dbq_bind_int64(st, 1, project_id);
             if (extensions != NULL)
-                sqlite3_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
-            r = db_result_of(sqlite3_step(st));
+                dbq_bind_text(st, 2, extensions, -1, SQLITE_STATIC);
+            r = db_result_of(dbq_step(st));
         }
         db_finish(st);
     }
@@ -969,13 +966,13 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
             continue;
         }
         ch.updated++;
-        sqlite3_reset(upd);
-        sqlite3_bind_int64(upd, 1, o->id);
-        sqlite3_bind_text(upd, 2, it->doc, -1, SQLITE_STATIC);
-        sqlite3_bind_text(upd, 3, warn, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(upd, 4, now);
-        sqlite3_bind_int64(upd, 5, rev);
-        r = db_result_of(sqlite3_step(upd));
+        dbq_reset(upd);
+        dbq_bind_int64(upd, 1, o->id);
+        dbq_bind_text(upd, 2, it->doc, -1, SQLITE_STATIC);
+        dbq_bind_text(upd, 3, warn, -1, SQLITE_STATIC);
+        dbq_bind_int64(upd, 4, now);
+        dbq_bind_int64(upd, 5, rev);
+        r = db_result_of(dbq_step(upd));
     }
     /* 2. entities not kept go (their images with them) */
     for (size_t i = 0; r == DB_OK && i < n_old; i++) {
@@ -985,9 +982,9 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
             (r = db_search_forget(db, w, DB_REINDEX_MATERIAL, old[i].id)) != DB_OK)
             break;
         ch.deleted++;
-        sqlite3_reset(del);
-        sqlite3_bind_int64(del, 1, old[i].id);
-        r = db_result_of(sqlite3_step(del));
+        dbq_reset(del);
+        dbq_bind_int64(del, 1, old[i].id);
+        r = db_result_of(dbq_step(del));
     }
     /* 3. new entities */
     for (size_t i = 0; r == DB_OK && i < n_items; i++) {
@@ -995,21 +992,19 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
             continue;
         const struct db_index_item *it = &items[i];
         ch.created++;
-        sqlite3_reset(ins);
-        sqlite3_bind_int64(ins, 1, project_id);
-        sqlite3_bind_text(ins, 2, db_kind_name(it->kind), -1, SQLITE_STATIC);
-        sqlite3_bind_text(ins, 3, it->name, -1, SQLITE_STATIC);
-        sqlite3_bind_text(ins, 4, it->doc, -1, SQLITE_STATIC);
-        sqlite3_bind_text(ins, 5, it->warnings ? it->warnings : "[]", -1, SQLITE_STATIC);
-        sqlite3_bind_int64(ins, 6, now);
-        sqlite3_bind_int64(ins, 7, rev);
-        int rc = sqlite3_step(ins);
-        r = db_result_of(rc);
+        dbq_reset(ins);
+        dbq_bind_int64(ins, 1, project_id);
+        dbq_bind_text(ins, 2, db_kind_name(it->kind), -1, SQLITE_STATIC);
+        dbq_bind_text(ins, 3, it->name, -1, SQLITE_STATIC);
+        dbq_bind_text(ins, 4, it->doc, -1, SQLITE_STATIC);
+        dbq_bind_text(ins, 5, it->warnings ? it->warnings : "[]", -1, SQLITE_STATIC);
+        dbq_bind_int64(ins, 6, now);
+        dbq_bind_int64(ins, 7, rev);
+        r = db_result_of(db_step_returning(ins, &fresh[i].id, NULL));
         if (r == DB_CONFLICT) {
             snprintf(conflict->name, sizeof conflict->name, "%s", it->name);
             conflict->kind = it->kind;
         }
-        fresh[i].id = sqlite3_last_insert_rowid(w);
     }
     /* 4. every reference, resolved against the new set */
     if (r == DB_OK)
@@ -1027,12 +1022,12 @@ db_index_replace_in(struct db *db, sqlite3 *w, int64_t project_id, int64_t if_re
                 conflict->found_kind = t ? t->kind : it->refs[k].kind;
                 break;
             }
-            sqlite3_reset(ref);
-            sqlite3_bind_int64(ref, 1, project_id);
-            sqlite3_bind_int64(ref, 2, fresh[i].id);
-            sqlite3_bind_text(ref, 3, it->refs[k].role, -1, SQLITE_STATIC);
-            sqlite3_bind_int64(ref, 4, t->id);
-            r = db_result_of(sqlite3_step(ref));
+            dbq_reset(ref);
+            dbq_bind_int64(ref, 1, project_id);
+            dbq_bind_int64(ref, 2, fresh[i].id);
+            dbq_bind_text(ref, 3, it->refs[k].role, -1, SQLITE_STATIC);
+            dbq_bind_int64(ref, 4, t->id);
+            r = db_result_of(dbq_step(ref));
         }
     }
     if (r == DB_OK)
@@ -1062,7 +1057,7 @@ db_index_replace(struct db *db, int64_t project_id, int64_t if_revision, const c
                  int64_t *new_revision)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL) {
         memset(conflict, 0, sizeof *conflict);
         return r;

@@ -44,34 +44,34 @@ db_scope_of(const char *name, enum db_scope *out)
 #define TOKEN_FROM " FROM tokens t LEFT JOIN projects p ON p.id = t.project_id "
 
 static void
-token_from_row(sqlite3_stmt *st, struct db_token *t)
+token_from_row(struct dbq *st, struct db_token *t)
 {
     memset(t, 0, sizeof *t);
-    t->id = sqlite3_column_int64(st, 0);
-    snprintf(t->label, sizeof t->label, "%s", (const char *)sqlite3_column_text(st, 1));
-    db_scope_of((const char *)sqlite3_column_text(st, 2), &t->scope);
-    t->project_id = sqlite3_column_int64(st, 3);
-    snprintf(t->project, sizeof t->project, "%s", (const char *)sqlite3_column_text(st, 4));
-    t->created_at = sqlite3_column_int64(st, 5);
-    t->expires_at = sqlite3_column_int64(st, 6);
-    t->revoked_at = sqlite3_column_int64(st, 7);
+    t->id = dbq_column_int64(st, 0);
+    snprintf(t->label, sizeof t->label, "%s", (const char *)dbq_column_text(st, 1));
+    db_scope_of((const char *)dbq_column_text(st, 2), &t->scope);
+    t->project_id = dbq_column_int64(st, 3);
+    snprintf(t->project, sizeof t->project, "%s", (const char *)dbq_column_text(st, 4));
+    t->created_at = dbq_column_int64(st, 5);
+    t->expires_at = dbq_column_int64(st, 6);
+    t->revoked_at = dbq_column_int64(st, 7);
 }
 
 /* Reads one token row by the condition's single bound value. */
 static enum db_result
-token_read(sqlite3 *conn, const char *where, const void *blob, int64_t id, struct db_token *out)
+token_read(struct dbc *conn, const char *where, const void *blob, int64_t id, struct db_token *out)
 {
     char sql[512];
     snprintf(sql, sizeof sql, "SELECT " TOKEN_COLUMNS TOKEN_FROM "WHERE %s", where);
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(conn, sql, &st));
     if (r != DB_OK)
         return r;
     if (blob != NULL)
-        sqlite3_bind_blob(st, 1, blob, 32, SQLITE_STATIC);
+        dbq_bind_blob(st, 1, blob, 32, SQLITE_STATIC);
     else
-        sqlite3_bind_int64(st, 1, id);
-    int rc = sqlite3_step(st);
+        dbq_bind_int64(st, 1, id);
+    int rc = dbq_step(st);
     if (rc == SQLITE_ROW)
         token_from_row(st, out);
     r = db_row_result(rc);
@@ -108,33 +108,36 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
         return DB_IO;
     db_sha256(secret, strlen(secret), hash);
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL) {
         memset(secret, 0, DB_TOKEN_SECRET_MAX);
         return r;
     }
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
+    int64_t id = 0;
     r = db_result_of(
         db_prepare(w,
                    "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
-                   "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) "
-                   "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL",
+                   "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) AS one "
+                   "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL "
+                   "RETURNING id",
                    &st));
     if (r == DB_OK) {
-        sqlite3_bind_blob(st, 1, hash, 32, SQLITE_STATIC);
-        sqlite3_bind_text(st, 2, label ? label : "", -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 3, db_scope_name(scope), -1, SQLITE_STATIC);
+        dbq_bind_blob(st, 1, hash, 32, SQLITE_STATIC);
+        dbq_bind_text(st, 2, label ? label : "", -1, SQLITE_STATIC);
+        dbq_bind_text(st, 3, db_scope_name(scope), -1, SQLITE_STATIC);
         if (project != NULL)
-            sqlite3_bind_text(st, 4, project, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 5, (int64_t)time(NULL));
-        sqlite3_bind_int64(st, 6, expires_at);
-        r = db_result_of(sqlite3_step(st));
-        if (r == DB_OK && sqlite3_changes(w) == 0)
+            dbq_bind_text(st, 4, project, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 5, (int64_t)time(NULL));
+        dbq_bind_int64(st, 6, expires_at);
+        bool inserted = false;
+        r = db_result_of(db_step_returning(st, &id, &inserted));
+        if (r == DB_OK && !inserted)
             r = DB_NOT_FOUND; /* no such project */
     }
     db_finish(st);
     if (r == DB_OK)
-        r = token_read(w, "t.id = ?1", NULL, sqlite3_last_insert_rowid(w), out);
+        r = token_read(w, "t.id = ?1", NULL, id, out);
     r = db_write_end(db, w, r);
     if (r != DB_OK)
         memset(secret, 0, DB_TOKEN_SECRET_MAX);
@@ -147,7 +150,7 @@ db_token_lookup(struct db *db, const char *secret, struct db_token *out)
     unsigned char hash[32];
     db_sha256(secret, strlen(secret), hash);
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
     /* The look-up goes through the index on the hash: what an attacker controls is the secret,
@@ -161,18 +164,18 @@ enum db_result
 db_token_list(struct db *db, int64_t project_id, db_token_fn *fn, void *arg)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(c,
                                 "SELECT " TOKEN_COLUMNS TOKEN_FROM
                                 "WHERE ?1 = 0 OR t.project_id = ?1 ORDER BY t.id DESC",
                                 &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, project_id);
+        dbq_bind_int64(st, 1, project_id);
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        while ((rc = dbq_step(st)) == SQLITE_ROW) {
             struct db_token t;
             token_from_row(st, &t);
             fn(arg, &t);
@@ -188,17 +191,17 @@ enum db_result
 db_token_revoke(struct db *db, int64_t id, struct db_token *out)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(
         w, "UPDATE tokens SET revoked_at = coalesce(revoked_at, ?2) WHERE id = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_int64(st, 1, id);
-        sqlite3_bind_int64(st, 2, (int64_t)time(NULL));
-        r = db_result_of(sqlite3_step(st));
-        if (r == DB_OK && sqlite3_changes(w) == 0)
+        dbq_bind_int64(st, 1, id);
+        dbq_bind_int64(st, 2, (int64_t)time(NULL));
+        r = db_result_of(dbq_step(st));
+        if (r == DB_OK && dbc_changes(w) == 0)
             r = DB_NOT_FOUND;
     }
     db_finish(st);
@@ -211,13 +214,13 @@ enum db_result
 db_token_count(struct db *db, int64_t *count)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(c, "SELECT count(*) FROM tokens", &st));
-    if (r == DB_OK && sqlite3_step(st) == SQLITE_ROW)
-        *count = sqlite3_column_int64(st, 0);
+    if (r == DB_OK && dbq_step(st) == SQLITE_ROW)
+        *count = dbq_column_int64(st, 0);
     db_finish(st);
     db_reader_release(db, c);
     return r;

@@ -37,22 +37,22 @@ dt_remove_dir(const char *dir)
 
 /* sql prepared on a reader connection of db (into *conn) and stepped to its first row; fails
  * the test when there is no row. Give both back with dt_query_end(). */
-static inline sqlite3_stmt *
-dt_query_begin(struct db *db, const char *sql, sqlite3 **conn)
+static inline struct dbq *
+dt_query_begin(struct db *db, const char *sql, struct dbc **conn)
 {
     enum db_result r;
     *conn = db_reader_acquire(db, &r);
     assert_non_null(*conn);
-    sqlite3_stmt *st = NULL;
-    assert_int_equal(sqlite3_prepare_v2(*conn, sql, -1, &st, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+    struct dbq *st = NULL;
+    assert_int_equal(dbq_prepare_v2(*conn, sql, -1, &st, NULL), SQLITE_OK);
+    assert_int_equal(dbq_step(st), SQLITE_ROW);
     return st;
 }
 
 static inline void
-dt_query_end(struct db *db, sqlite3 *conn, sqlite3_stmt *st)
+dt_query_end(struct db *db, struct dbc *conn, struct dbq *st)
 {
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     db_reader_release(db, conn);
 }
 
@@ -60,9 +60,9 @@ dt_query_end(struct db *db, sqlite3 *conn, sqlite3_stmt *st)
 static inline long long
 dt_query_int(struct db *db, const char *sql)
 {
-    sqlite3 *c;
-    sqlite3_stmt *st = dt_query_begin(db, sql, &c);
-    long long v = sqlite3_column_int64(st, 0);
+    struct dbc *c;
+    struct dbq *st = dt_query_begin(db, sql, &c);
+    long long v = dbq_column_int64(st, 0);
     dt_query_end(db, c, st);
     return v;
 }
@@ -93,9 +93,9 @@ dt_close_project(const char *dir, struct db **db, struct db_project *project)
 static inline const char *
 dt_query_text(struct db *db, const char *sql, char *buf, size_t n)
 {
-    sqlite3 *c;
-    sqlite3_stmt *st = dt_query_begin(db, sql, &c);
-    snprintf(buf, n, "%s", (const char *)sqlite3_column_text(st, 0));
+    struct dbc *c;
+    struct dbq *st = dt_query_begin(db, sql, &c);
+    snprintf(buf, n, "%s", (const char *)dbq_column_text(st, 0));
     dt_query_end(db, c, st);
     return buf;
 }

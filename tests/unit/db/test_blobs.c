@@ -56,9 +56,9 @@ exec_sql(const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(sql, sizeof sql, fmt, ap);
     va_end(ap);
-    sqlite3 *w = db_writer_lock(db);
+    struct dbc *w = db_writer_lock(db);
     char *msg = NULL;
-    int rc = sqlite3_exec(w, sql, NULL, NULL, &msg);
+    int rc = dbc_exec(w, sql, NULL, NULL, &msg);
     db_writer_unlock(db);
     if (rc != SQLITE_OK)
         fail_msg("%s: %s", sql, msg);
@@ -860,11 +860,11 @@ damage_unlink(const char *path, const char *hex)
 static void
 damage_blob_row(const char *path, const char *hex)
 {
-    sqlite3 *w = db_writer_lock(db);
-    assert_int_equal(sqlite3_exec(w,
-                                  "PRAGMA foreign_keys = OFF; DELETE FROM blobs; "
-                                  "PRAGMA foreign_keys = ON;",
-                                  NULL, NULL, NULL),
+    struct dbc *w = db_writer_lock(db);
+    assert_int_equal(dbc_exec(w,
+                              "PRAGMA foreign_keys = OFF; DELETE FROM blobs; "
+                              "PRAGMA foreign_keys = ON;",
+                              NULL, NULL, NULL),
                      SQLITE_OK);
     db_writer_unlock(db);
 }

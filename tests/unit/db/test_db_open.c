@@ -61,27 +61,27 @@ test_schema_enforces_case_insensitive_uniqueness(void **state)
     struct db *db = NULL;
     char err[256];
     assert_int_equal(db_open(dir, NULL, &db, err, sizeof err), DB_OK);
-    sqlite3 *w = db_writer_lock(db);
-    assert_int_equal(sqlite3_exec(w,
-                                  "INSERT INTO projects (id, name, created_at, updated_at) "
-                                  "VALUES (1, 'acme', 0, 0), (2, 'other', 0, 0);"
-                                  "INSERT INTO entities (project_id, kind, name, doc, created_at, "
-                                  "updated_at) VALUES (1, 'material', 'Oak', '{}', 0, 0);",
-                                  NULL, NULL, NULL),
+    struct dbc *w = db_writer_lock(db);
+    assert_int_equal(dbc_exec(w,
+                              "INSERT INTO projects (id, name, created_at, updated_at) "
+                              "VALUES (1, 'acme', 0, 0), (2, 'other', 0, 0);"
+                              "INSERT INTO entities (project_id, kind, name, doc, created_at, "
+                              "updated_at) VALUES (1, 'material', 'Oak', '{}', 0, 0);",
+                              NULL, NULL, NULL),
                      SQLITE_OK);
-    int rc = sqlite3_exec(w,
-                          "INSERT INTO entities (project_id, kind, name, doc, created_at, "
-                          "updated_at) VALUES (1, 'texture', 'oak', '{}', 0, 0)",
-                          NULL, NULL, NULL);
-    assert_int_equal(db_result_of(rc), DB_CONFLICT);
-    rc = sqlite3_exec(w,
-                      "INSERT INTO entities (project_id, kind, name, doc, created_at, updated_at) "
-                      "VALUES (2, 'texture', 'OAK', '{}', 0, 0)",
+    int rc = dbc_exec(w,
+                      "INSERT INTO entities (project_id, kind, name, doc, created_at, "
+                      "updated_at) VALUES (1, 'texture', 'oak', '{}', 0, 0)",
                       NULL, NULL, NULL);
+    assert_int_equal(db_result_of(rc), DB_CONFLICT);
+    rc = dbc_exec(w,
+                  "INSERT INTO entities (project_id, kind, name, doc, created_at, updated_at) "
+                  "VALUES (2, 'texture', 'OAK', '{}', 0, 0)",
+                  NULL, NULL, NULL);
     assert_int_equal(rc, SQLITE_OK);
     /* a project name is unique case-insensitively too */
-    rc = sqlite3_exec(w, "INSERT INTO projects (name, created_at, updated_at) VALUES ('ACME',0,0)",
-                      NULL, NULL, NULL);
+    rc = dbc_exec(w, "INSERT INTO projects (name, created_at, updated_at) VALUES ('ACME',0,0)",
+                  NULL, NULL, NULL);
     assert_int_equal(db_result_of(rc), DB_CONFLICT);
     db_writer_unlock(db);
     db_close(&db);
@@ -95,30 +95,29 @@ test_schema_enforces_closure(void **state)
     struct db *db = NULL;
     char err[256];
     assert_int_equal(db_open(dir, NULL, &db, err, sizeof err), DB_OK);
-    sqlite3 *w = db_writer_lock(db);
+    struct dbc *w = db_writer_lock(db);
     assert_int_equal(
-        sqlite3_exec(w,
-                     "INSERT INTO projects (id, name, created_at, updated_at) VALUES (1, 'a', 0, "
-                     "0), (2, 'b', 0, 0);"
-                     "INSERT INTO entities (id, project_id, kind, name, doc, created_at, "
-                     "updated_at) VALUES (10, 1, 'material', 'M', '{}', 0, 0), (11, 1, "
-                     "'texture', 'T', '{}', 0, 0), (20, 2, 'texture', 'T', '{}', 0, 0);"
-                     "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (1, 10, "
-                     "'DiffuseMap', 11);",
-                     NULL, NULL, NULL),
+        dbc_exec(w,
+                 "INSERT INTO projects (id, name, created_at, updated_at) VALUES (1, 'a', 0, "
+                 "0), (2, 'b', 0, 0);"
+                 "INSERT INTO entities (id, project_id, kind, name, doc, created_at, "
+                 "updated_at) VALUES (10, 1, 'material', 'M', '{}', 0, 0), (11, 1, "
+                 "'texture', 'T', '{}', 0, 0), (20, 2, 'texture', 'T', '{}', 0, 0);"
+                 "INSERT INTO refs (project_id, from_id, role, to_id) VALUES (1, 10, "
+                 "'DiffuseMap', 11);",
+                 NULL, NULL, NULL),
         SQLITE_OK);
     /* into another project: refused at commit */
-    int rc = sqlite3_exec(w,
-                          "INSERT INTO refs (project_id, from_id, role, to_id) "
-                          "VALUES (1, 10, 'NormalMap', 20)",
-                          NULL, NULL, NULL);
+    int rc = dbc_exec(w,
+                      "INSERT INTO refs (project_id, from_id, role, to_id) "
+                      "VALUES (1, 10, 'NormalMap', 20)",
+                      NULL, NULL, NULL);
     assert_int_equal(db_result_of(rc), DB_CONFLICT);
     /* deleting what is referenced: refused */
-    rc = sqlite3_exec(w, "DELETE FROM entities WHERE id = 11", NULL, NULL, NULL);
+    rc = dbc_exec(w, "DELETE FROM entities WHERE id = 11", NULL, NULL, NULL);
     assert_int_equal(db_result_of(rc), DB_CONFLICT);
     /* deleting the project: everything goes */
-    assert_int_equal(sqlite3_exec(w, "DELETE FROM projects WHERE id = 1", NULL, NULL, NULL),
-                     SQLITE_OK);
+    assert_int_equal(dbc_exec(w, "DELETE FROM projects WHERE id = 1", NULL, NULL, NULL), SQLITE_OK);
     db_writer_unlock(db);
     assert_int_equal(dt_query_int(db, "SELECT count(*) FROM entities WHERE project_id = 1"), 0);
     assert_int_equal(dt_query_int(db, "SELECT count(*) FROM refs"), 0);
@@ -201,13 +200,13 @@ test_readers_are_separate_connections(void **state)
     char err[256];
     assert_int_equal(db_open(dir, NULL, &db, err, sizeof err), DB_OK);
     enum db_result r;
-    sqlite3 *a = db_reader_acquire(db, &r);
-    sqlite3 *b = db_reader_acquire(db, &r);
+    struct dbc *a = db_reader_acquire(db, &r);
+    struct dbc *b = db_reader_acquire(db, &r);
     assert_non_null(a);
     assert_non_null(b);
     assert_ptr_not_equal(a, b);
     db_reader_release(db, a);
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     assert_ptr_equal(c, a); /* the pool hands back an idle connection */
     db_reader_release(db, b);
     db_reader_release(db, c);

@@ -48,9 +48,9 @@ exec_sql(const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(sql, sizeof sql, fmt, ap);
     va_end(ap);
-    sqlite3 *w = db_writer_lock(db);
+    struct dbc *w = db_writer_lock(db);
     char *msg = NULL;
-    int rc = sqlite3_exec(w, sql, NULL, NULL, &msg);
+    int rc = dbc_exec(w, sql, NULL, NULL, &msg);
     db_writer_unlock(db);
     if (rc != SQLITE_OK)
         fail_msg("%s: %s", sql, msg);

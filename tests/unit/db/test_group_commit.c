@@ -80,7 +80,7 @@ write_one(void *arg)
 {
     struct writer *w = arg;
     if (w->raw_sql != NULL) {
-        sqlite3 *conn = db_write_begin(db, &w->result);
+        struct dbc *conn = db_write_begin(db, &w->result);
         if (conn != NULL)
             w->result = db_write_end(db, conn, db_exec(conn, w->raw_sql));
     } else if (w->rounds == 0) {
@@ -105,9 +105,9 @@ run_writers_after(struct writer *w, size_t n, bool gate, const char *sql)
 {
     atomic_store(&returned, 0);
     if (gate) {
-        sqlite3 *conn = db_writer_lock(db);
+        struct dbc *conn = db_writer_lock(db);
         if (sql != NULL)
-            assert_int_equal(sqlite3_exec(conn, sql, NULL, NULL, NULL), SQLITE_OK);
+            assert_int_equal(dbc_exec(conn, sql, NULL, NULL, NULL), SQLITE_OK);
     }
     for (size_t i = 0; i < n; i++)
         assert_int_equal(pthread_create(&w[i].thread, NULL, write_one, &w[i]), 0);
@@ -155,16 +155,16 @@ observe_commit(void *arg)
     (void)arg;
     atomic_store(&seen_returned, atomic_load(&returned));
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
-    sqlite3_stmt *st = NULL;
+    struct dbc *c = db_reader_acquire(db, &r);
+    struct dbq *st = NULL;
     long long n = -2;
-    if (c != NULL && sqlite3_prepare_v2(c, "SELECT count(*) FROM entities WHERE project_id = ?1",
-                                        -1, &st, NULL) == SQLITE_OK) {
-        sqlite3_bind_int64(st, 1, project.id);
-        if (sqlite3_step(st) == SQLITE_ROW)
-            n = sqlite3_column_int64(st, 0);
+    if (c != NULL && dbq_prepare_v2(c, "SELECT count(*) FROM entities WHERE project_id = ?1", -1,
+                                    &st, NULL) == SQLITE_OK) {
+        dbq_bind_int64(st, 1, project.id);
+        if (dbq_step(st) == SQLITE_ROW)
+            n = dbq_column_int64(st, 0);
     }
-    sqlite3_finalize(st);
+    dbq_finalize(st);
     db_reader_release(db, c);
     atomic_store(&seen_entities, n);
     return SQLITE_OK;
@@ -435,8 +435,8 @@ test_full_database_leaves_no_half_group(void **state)
     assert_int_equal(entities(), ok);
     print_message("%d of %d writes committed around the one that met a full database\n", ok, N - 1);
     /* room again: the writer goes on */
-    sqlite3 *conn = db_writer_lock(db);
-    assert_int_equal(sqlite3_exec(conn, "PRAGMA max_page_count = 1073741823", NULL, NULL, NULL),
+    struct dbc *conn = db_writer_lock(db);
+    assert_int_equal(dbc_exec(conn, "PRAGMA max_page_count = 1073741823", NULL, NULL, NULL),
                      SQLITE_OK);
     db_writer_unlock(db);
     put_now(DB_MATERIAL, "Room");
