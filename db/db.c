@@ -401,6 +401,13 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
 {
     *out = NULL;
     struct db_options opt = options ? *options : (struct db_options){0};
+    if (opt.database != NULL && opt.database[0] != '\0' && !db_is_pg_url(opt.database)) {
+        /* never the URL itself in the message: it may hold a password */
+        set_err(err, errlen,
+                "--database: not a postgres:// or postgresql:// URL (leave it out for SQLite "
+                "in the data directory)");
+        return DB_ERROR;
+    }
     bool pg = db_is_pg_url(opt.database);
     if (pg) {
         opt.migrations = db_embedded_pg_migrations;

@@ -38,7 +38,11 @@ static const struct option_def options[] = {
     STR_OPT("port-file", "IDMATD_PORT_FILE", port_file, "",
             "write the bound port to this file once listening"),
     STR_OPT("data-dir", "IDMATD_DATA_DIR", data_dir, "./var",
-            "directory of the database and the blobs (created if missing)"),
+            "directory of the database and the blobs (created if missing); with --database, "
+            "of the temporary files and the local cache"),
+    STR_OPT("database", "IDMATD_DATABASE", database, "",
+            "a PostgreSQL database (postgres://... or postgresql://..., libpq's URI) instead of "
+            "the SQLite file in --data-dir; a password in it is never logged"),
     LONG_OPT("threads", "IDMATD_THREADS", threads, "0", 0, 1024,
              "HTTP worker threads; 0 = one per CPU core"),
     {"log-format", "IDMATD_LOG_FORMAT", OPT_LOG_FORMAT, offsetof(struct srv_config, log_format), 0,

@@ -44,24 +44,37 @@ describe(const struct db_gc_stats *s, char *buf, size_t len)
              (unsigned long long)s->tmp_files, (unsigned long long)s->tmp_bytes);
 }
 
+void
+srv_store_resolve(struct srv_store *st, struct db_options *o)
+{
+    if (st->data_dir == NULL || st->data_dir[0] == '\0')
+        st->data_dir = getenv("IDMATD_DATA_DIR");
+    if (st->data_dir == NULL || st->data_dir[0] == '\0')
+        st->data_dir = "./var";
+    if (st->database == NULL || st->database[0] == '\0')
+        st->database = getenv("IDMATD_DATABASE");
+    o->database = st->database;
+}
+
 int
-srv_open_existing(const char *cmd, const char *data_dir, struct db **out)
+srv_open_existing(const char *cmd, const struct srv_store *where, struct db **out)
 {
     *out = NULL;
-    if (data_dir == NULL || data_dir[0] == '\0')
-        data_dir = getenv("IDMATD_DATA_DIR");
-    if (data_dir == NULL || data_dir[0] == '\0')
-        data_dir = "./var";
+    struct srv_store st = *where;
+    struct db_options o = {0};
+    srv_store_resolve(&st, &o);
+    /* the SQLite file is the store; with another database, the data directory must be there */
     char path[4200];
     struct stat sb;
-    snprintf(path, sizeof path, "%s/idmat.db", data_dir);
+    bool sqlite = st.database == NULL || st.database[0] == '\0';
+    snprintf(path, sizeof path, sqlite ? "%s/idmat.db" : "%s", st.data_dir);
     if (stat(path, &sb) != 0) {
-        fprintf(stderr, "%s: no database in %s (%s): is --data-dir right?\n", cmd, data_dir,
-                strerror(errno));
+        fprintf(stderr, "%s: no %s in %s (%s): is --data-dir right?\n", cmd,
+                sqlite ? "database" : "data directory", st.data_dir, strerror(errno));
         return 2;
     }
     char err[512];
-    enum db_result r = db_open(data_dir, NULL, out, err, sizeof err);
+    enum db_result r = db_open(st.data_dir, &o, out, err, sizeof err);
     if (r != DB_OK) {
         fprintf(stderr, "%s: %s\n", cmd, err);
         return r == DB_CORRUPT ? 1 : 2;
@@ -75,22 +88,22 @@ static void
 gc_usage(FILE *out)
 {
     fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS] [--tombstone-days DAYS]\n\n"
+            "usage: idmatd gc [--data-dir DIR] [--database URL] [--grace SECONDS]\n"
+            "                 [--tombstone-days DAYS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
             "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
             "uploads and of settings other than those the server last started with, unused that\n"
             "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
             "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
-            "lists (tombstones) older than --tombstone-days (default %d). --data-dir defaults\n"
-            "to $IDMATD_DATA_DIR, then ./var.\n",
+            "lists (tombstones) older than --tombstone-days (default %d).\n" SRV_STORE_USAGE,
             DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 
 int
 srv_cmd_gc(int argc, char **argv)
 {
-    const char *data_dir = NULL;
+    struct srv_store store = {0};
     long grace = DEFAULT_GRACE, tombstone_days = DEFAULT_TOMBSTONE_DAYS;
     char grace_what[120];
     snprintf(grace_what, sizeof grace_what,
@@ -98,7 +111,7 @@ srv_cmd_gc(int argc, char **argv)
              "younger blob)",
              MIN_GRACE);
     const struct srv_arg args[] = {
-        SRV_ARG_STR("data-dir", &data_dir),
+        SRV_STORE_ARGS(&store),
         SRV_ARG_NUM("grace", &grace, MIN_GRACE, LONG_MAX, grace_what),
         SRV_ARG_NUM("tombstone-days", &tombstone_days, 0, 36500, "a number of days, 0 to 36500"),
     };
@@ -108,7 +121,7 @@ srv_cmd_gc(int argc, char **argv)
     if (exit_status >= 0)
         return exit_status;
     struct db *db = NULL;
-    int status = srv_open_existing("idmatd gc", data_dir, &db);
+    int status = srv_open_existing("idmatd gc", &store, &db);
     if (status != 0)
         return status;
     struct db_gc_stats st;

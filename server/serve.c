@@ -196,6 +196,7 @@ srv_cmd_serve(int argc, char **argv)
         .max_readers = (size_t)(cfg.threads * 2 + cfg.max_writes),
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
         .search_facts = api_search_facts,
+        .database = cfg.database,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);

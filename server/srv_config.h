@@ -20,6 +20,7 @@ struct srv_config {
     long port;
     char port_file[4096];
     char data_dir[4096];
+    char database[4096]; /* "": SQLite in data_dir; else a PostgreSQL URL (db_options) */
     long threads;
     enum srv_log_format log_format;
     char access_log[4096];   /* "stderr", "off" or a file */

@@ -25,10 +25,31 @@ int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_by
  * frees everything; sets *gc to NULL. NULL-safe. */
 void srv_gc_stop(struct srv_gc **gc);
 
-/* For `idmatd gc` and `idmatd check`: opens the database of data_dir (NULL or "": then
- * $IDMATD_DATA_DIR, then ./var), which must exist already (these commands never create one). On
- * failure prints why, prefixed by cmd, and returns the exit status: 2 when there is no usable data
- * directory, 1 when the database is damaged. */
-int srv_open_existing(const char *cmd, const char *data_dir, struct db **out);
+/* Where a command that opens the store finds it: its flags --data-dir and --database, each NULL
+ * or "" when not given. Commands add the flags to their srv_args table with SRV_STORE_ARGS. */
+struct srv_store {
+    const char *data_dir; /* then $IDMATD_DATA_DIR, then ./var */
+    const char *database; /* then $IDMATD_DATABASE; none: SQLite in the data directory */
+};
+#define SRV_STORE_ARGS(st)                                                                         \
+    SRV_ARG_STR("data-dir", &(st)->data_dir), SRV_ARG_STR("database", &(st)->database)
+
+/* The usage lines of those flags, for the commands' --help. */
+#define SRV_STORE_USAGE                                                                            \
+    "--data-dir defaults to $IDMATD_DATA_DIR, then ./var. --database URL (default\n"               \
+    "$IDMATD_DATABASE) names a PostgreSQL database (postgres://...) instead of the SQLite file\n"  \
+    "of the data directory; the data directory is needed either way.\n"
+
+/* Fills the blanks of st from the environment and the defaults (above); st's strings stay the
+ * caller's or the environment's. Writes the store's fields of *o (database). */
+struct db_options;
+void srv_store_resolve(struct srv_store *st, struct db_options *o);
+
+/* For the commands that work on an existing store (gc, check, import, export, backup): opens
+ * the store of st (resolved as above), which must exist already (these commands never create
+ * one: with SQLite, <data-dir>/idmat.db must be there; with PostgreSQL, the data directory). On
+ * failure prints why, prefixed by cmd, and returns the exit status: 2 when there is no usable
+ * store, 1 when the database is damaged. */
+int srv_open_existing(const char *cmd, const struct srv_store *st, struct db **out);
 
 #endif

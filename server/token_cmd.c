@@ -5,6 +5,7 @@
  */
 #include "srv_args.h"
 #include "srv_commands.h"
+#include "srv_gc.h"
 
 #include "db.h"
 #include "db_tokens.h"
@@ -21,10 +22,11 @@ usage(FILE *out)
     fputs("usage: idmatd token create --data-dir DIR --scope read|write|admin|metrics\n"
           "                           [--project NAME] [--name LABEL] [--expires DAYS]\n"
           "       idmatd token list   --data-dir DIR\n"
-          "       idmatd token revoke --data-dir DIR ID\n\n"
-          "--data-dir defaults to $IDMATD_DATA_DIR, then ./var. A token without --project is\n"
-          "good for every project. The secret is printed once and only its hash is kept.\n"
-          "A metrics token reads GET /metrics and nothing else (for a Prometheus scraper).\n",
+          "       idmatd token revoke --data-dir DIR ID\n"
+          "(each also with --database URL)\n\n"
+          "A token without --project is good for every project. The secret is printed once\n"
+          "and only its hash is kept. A metrics token reads GET /metrics and nothing else (for\n"
+          "a Prometheus scraper).\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -51,11 +53,11 @@ srv_cmd_token(int argc, char **argv)
         return argc < 1 ? 2 : 0;
     }
     const char *action = argv[0];
-    const char *data_dir = getenv("IDMATD_DATA_DIR");
+    struct srv_store store = {0};
     const char *scope_name = NULL, *project = NULL, *label = "", *id_text = NULL;
     long days = 0;
     const struct srv_arg args[] = {
-        SRV_ARG_STR("data-dir", &data_dir),
+        SRV_STORE_ARGS(&store),
         SRV_ARG_STR("scope", &scope_name),
         SRV_ARG_STR("project", &project),
         SRV_ARG_STR("name", &label),
@@ -66,8 +68,8 @@ srv_cmd_token(int argc, char **argv)
                                     usage);
     if (exit_status >= 0)
         return exit_status;
-    if (data_dir == NULL || data_dir[0] == '\0')
-        data_dir = "./var";
+    struct db_options o = {0};
+    srv_store_resolve(&store, &o);
     /* what POST /v1/tokens takes for a name, so that the token list stays valid JSON */
     if (!idm_json_utf8_valid(label, strlen(label)) || strlen(label) > 128) {
         fprintf(stderr, "idmatd token: --name must be valid UTF-8 of at most 128 bytes\n");
@@ -99,7 +101,7 @@ srv_cmd_token(int argc, char **argv)
 
     struct db *db = NULL;
     char err[512];
-    if (db_open(data_dir, NULL, &db, err, sizeof err) != DB_OK) {
+    if (db_open(store.data_dir, &o, &db, err, sizeof err) != DB_OK) {
         fprintf(stderr, "idmatd token: %s\n", err);
         return 2;
     }

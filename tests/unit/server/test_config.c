@@ -40,6 +40,7 @@ test_defaults(void **state)
     assert_string_equal(cfg.listen, "127.0.0.1");
     assert_int_equal(cfg.port, 8080);
     assert_string_equal(cfg.data_dir, "./var");
+    assert_string_equal(cfg.database, ""); /* SQLite in the data directory */
     assert_true(cfg.threads >= 1); /* 0 means one per core */
     assert_int_equal(cfg.log_format, SRV_LOG_TEXT);
     assert_int_equal(cfg.max_connections, 1024);
@@ -61,6 +62,13 @@ test_precedence(void **state)
     assert_int_equal(cfg.port, 9100);
     assert_int_equal(parse(&cfg, env, err, 1, "--port=9200"), SRV_CONFIG_OK);
     assert_int_equal(cfg.port, 9200);
+    /* the store's database: the variable, beaten by the flag */
+    const char *pg[] = {"IDMATD_DATABASE", "postgresql:///env?host=/run", NULL};
+    assert_int_equal(parse(&cfg, pg, err, 0), SRV_CONFIG_OK);
+    assert_string_equal(cfg.database, "postgresql:///env?host=/run");
+    assert_int_equal(parse(&cfg, pg, err, 2, "--database", "postgres://db.example/idmat"),
+                     SRV_CONFIG_OK);
+    assert_string_equal(cfg.database, "postgres://db.example/idmat");
     /* an empty variable counts as unset */
     const char *empty[] = {"IDMATD_PORT", "", NULL};
     assert_int_equal(parse(&cfg, empty, err, 0), SRV_CONFIG_OK);
