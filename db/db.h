@@ -59,8 +59,6 @@ struct db_options {
      * PostgreSQL always db_embedded_pg_migrations). */
     const struct db_migration *migrations;
     size_t n_migrations;
-    const char *database; /* NULL or "": SQLite in the data dir; "postgres://..." or
-                             "postgresql://...": PostgreSQL */
 };
 
 /* Opens (creating if needed) <data_dir>/idmat.db and applies pending migrations, each in a
