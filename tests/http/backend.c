@@ -34,7 +34,9 @@ struct store {
 #define STORES_MAX 128
 static struct store stores[STORES_MAX];
 
-static enum { MODE_UNKNOWN, MODE_LOCAL, MODE_PGS3 } mode;
+/* MODE_PG (IDMAT_TEST_BACKEND=pg, for a run by hand): the database on the cluster, the blobs
+ * in the data directory as usual. */
+static enum { MODE_UNKNOWN, MODE_LOCAL, MODE_PG, MODE_PGS3 } mode;
 /* The cluster's maintenance database (the scripts' `idmatd`) and the bucket, from the env files. */
 static char pg_base[1024], blobs_base[1024];
 static unsigned made; /* stores made by this process, for their names */
@@ -72,24 +74,27 @@ init_mode(void)
         mode = MODE_LOCAL;
         return;
     }
-    if (strcmp(b, "pgs3") != 0)
-        fail_msg("IDMAT_TEST_BACKEND=%s: want pgs3, local or nothing", b);
+    bool s3 = strcmp(b, "pgs3") == 0;
+    if (!s3 && strcmp(b, "pg") != 0)
+        fail_msg("IDMAT_TEST_BACKEND=%s: want pgs3, pg, local or nothing", b);
 #ifndef IDMAT_TEST_HAVE_PQ
     fail_msg("IDMAT_TEST_BACKEND=pgs3: the harness was built without libpq");
 #endif
     /* the S3 credentials stay in the environment, which every daemon inherits */
     load_env_file("IDMAT_PG_ENV", "pg_server");
     take_env("IDMATD_DATABASE", pg_base, sizeof pg_base, "IDMAT_PG_ENV");
-    load_env_file("IDMAT_S3_ENV", "s3_server");
-    take_env("IDMATD_BLOBS", blobs_base, sizeof blobs_base, "IDMAT_S3_ENV");
-    mode = MODE_PGS3;
+    if (s3) {
+        load_env_file("IDMAT_S3_ENV", "s3_server");
+        take_env("IDMATD_BLOBS", blobs_base, sizeof blobs_base, "IDMAT_S3_ENV");
+    }
+    mode = s3 ? MODE_PGS3 : MODE_PG;
 }
 
 bool
 th_backend_pgs3(void)
 {
     init_mode();
-    return mode == MODE_PGS3;
+    return mode != MODE_LOCAL;
 }
 
 /* Whether a cmocka test of a th_run_group() group is running (harness.c says so). */
@@ -193,8 +198,9 @@ make_store(const char *dir)
              (long long)time(NULL), made++);
     if (!url_with_dbname(pg_base, s->dbname, s->database, sizeof s->database))
         fail_msg("the test cluster's URL %s has no database name to replace", pg_base);
-    int n = snprintf(s->blobs, sizeof s->blobs, "%s%cprefix=%s/", blobs_base,
-                     strchr(blobs_base, '?') != NULL ? '&' : '?', s->dbname);
+    int n = mode != MODE_PGS3 ? 0
+                              : snprintf(s->blobs, sizeof s->blobs, "%s%cprefix=%s/", blobs_base,
+                                         strchr(blobs_base, '?') != NULL ? '&' : '?', s->dbname);
     if (n < 0 || (size_t)n >= sizeof s->blobs)
         fail_msg("the test bucket's URL is too long");
     char sql[128];
@@ -250,7 +256,7 @@ thb_store_flags(const char *const *args, const char **database, const char **blo
     if (s == NULL)
         return false;
     *database = s->database;
-    *blobs = s->blobs;
+    *blobs = s->blobs[0] != '\0' ? s->blobs : NULL;
     return true;
 }
 
@@ -272,7 +278,7 @@ thb_forget(const char *data_dir)
 void
 thb_cleanup(void)
 {
-    for (size_t i = 0; mode == MODE_PGS3 && i < STORES_MAX; i++)
+    for (size_t i = 0; mode != MODE_LOCAL && mode != MODE_UNKNOWN && i < STORES_MAX; i++)
         if (stores[i].dir[0] != '\0')
             drop_store(&stores[i]);
 }

@@ -299,8 +299,10 @@ spawn(const char *wrap, const char *const *args, const char *const *env, int out
     if (thb_store_flags(args, &database, &blobs)) {
         argv[n++] = "--database";
         argv[n++] = database;
-        argv[n++] = "--blobs";
-        argv[n++] = blobs;
+        if (blobs != NULL) {
+            argv[n++] = "--blobs";
+            argv[n++] = blobs;
+        }
     }
     argv[n] = NULL;
     pid_t pid = fork();

@@ -37,7 +37,8 @@
  * credentials are in the environment every idmatd inherits; the data directory stays, for the
  * temporary files and the local cache. The database is dropped when th_server_cleanup()
  * removes a data directory the harness made, and every other one at exit. A test or program
- * that cannot apply there calls th_require_local_store(why).
+ * that cannot apply there calls th_require_local_store(why). $IDMAT_TEST_BACKEND=pg (for a
+ * run by hand, with $IDMAT_PG_ENV) does the same with the database only: no --blobs.
  */
 #ifndef TESTS_HARNESS_H
 #define TESTS_HARNESS_H
@@ -95,7 +96,7 @@ int th_run_split(const char *const *args, char **out, char **err);
  * test runs goes through here or the functions above. */
 pid_t th_spawn(const char *const *args, const char *const *env, int out_fd, int err_fd);
 
-/* True in backend mode (above): the daemons run on PostgreSQL + S3. */
+/* True in backend mode (above): the daemons run on PostgreSQL (+ S3). */
 bool th_backend_pgs3(void);
 
 /* For what needs the local store (SQLite in the data directory, blob files on its disk): in
