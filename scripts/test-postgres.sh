@@ -91,9 +91,11 @@ start)
       >"$PGD/initdb.log" 2>&1 || { cat "$PGD/initdb.log" >&2; exit 1; }
   fi
   # No TCP, the socket beside data/, fsync off (a test cluster: speed over durability), small
-  # memory.
+  # memory. Connections: a daemon keeps up to --threads * 2 + --max-writes of them (36 in the
+  # tests), and the HTTP suite on PostgreSQL runs two programs at once, some with two daemons.
   opts="-c listen_addresses= -c unix_socket_directories=$PGD -c fsync=off"
   opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
+  opts="$opts -c max_connections=300"
   if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
     echo "test-postgres: the server did not start; its log:" >&2
     cat "$LOG" >&2 || true
