@@ -179,8 +179,10 @@ find_store(const char *dir)
     return NULL;
 }
 
+/* A new store for dir: an empty database, or a copy of the database of from (NULL: none)
+ * sharing its key prefix. */
 static struct store *
-make_store(const char *dir)
+make_store(const char *dir, const struct store *from)
 {
     struct store *s = NULL;
     for (size_t i = 0; s == NULL && i < STORES_MAX; i++)
@@ -199,12 +201,14 @@ make_store(const char *dir)
     if (!url_with_dbname(pg_base, s->dbname, s->database, sizeof s->database))
         fail_msg("the test cluster's URL %s has no database name to replace", pg_base);
     int n = mode != MODE_PGS3 ? 0
+            : from != NULL    ? snprintf(s->blobs, sizeof s->blobs, "%s", from->blobs)
                               : snprintf(s->blobs, sizeof s->blobs, "%s%cprefix=%s/", blobs_base,
-                                         strchr(blobs_base, '?') != NULL ? '&' : '?', s->dbname);
+                                      strchr(blobs_base, '?') != NULL ? '&' : '?', s->dbname);
     if (n < 0 || (size_t)n >= sizeof s->blobs)
         fail_msg("the test bucket's URL is too long");
-    char sql[128];
-    snprintf(sql, sizeof sql, "CREATE DATABASE %s", s->dbname);
+    char sql[200];
+    snprintf(sql, sizeof sql, "CREATE DATABASE %s%s%s", s->dbname, from ? " TEMPLATE " : "",
+             from ? from->dbname : "");
     const char *why = cluster_exec(sql);
     if (why != NULL)
         fail_msg("%s: %s", sql, why);
@@ -252,7 +256,7 @@ thb_store_flags(const char *const *args, const char **database, const char **blo
         return false; /* no store named, or the test names its own */
     struct store *s = find_store(dir);
     if (s == NULL && strcmp(args[0], "serve") == 0)
-        s = make_store(dir);
+        s = make_store(dir, NULL);
     if (s == NULL)
         return false;
     *database = s->database;
@@ -329,4 +333,21 @@ th_store_exec(const char *data_dir, const char *sqlite_sql, const char *pg_sql)
         fail_msg("%s: %s", sqlite_sql, msg);
     sqlite3_close(db);
     return rows;
+}
+
+void
+th_store_copy(const char *from, const char *to)
+{
+    char cmd[700];
+    snprintf(cmd, sizeof cmd, "cp -a '%s/.' '%s/'", from, to);
+    if (system(cmd) != 0)
+        fail_msg("%s failed", cmd);
+    if (!th_backend_pgs3())
+        return;
+    struct store *src = find_store(from);
+    if (src == NULL)
+        fail_msg("no daemon ran on %s: it has no store to copy", from);
+    if (find_store(to) != NULL)
+        fail_msg("%s has a store already", to);
+    make_store(to, src);
 }

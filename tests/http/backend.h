@@ -10,10 +10,10 @@
 #include <stdbool.h>
 
 /* For the idmatd command line args (after the binary's name): the --database and --blobs (NULL
- * in the mode pg: local blobs) to add, when args name a data directory (--data-dir) with a store, made here for `serve` on a
- * directory without one (a daemon's), and args name no store of their own. False (and both
- * NULL) otherwise, and always outside backend mode. The strings stay valid until the store is
- * forgotten. Fails the test when a store cannot be made. */
+ * in the mode pg: local blobs) to add, when args name a data directory (--data-dir) with a store,
+ * made here for `serve` on a directory without one (a daemon's), and args name no store of their
+ * own. False (and both NULL) otherwise, and always outside backend mode. The strings stay valid
+ * until the store is forgotten. Fails the test when a store cannot be made. */
 bool thb_store_flags(const char *const *args, const char **database, const char **blobs);
 
 /* The harness removed data_dir: its store (if any) is dropped. */

@@ -111,6 +111,12 @@ void th_require_local_store(const char *why);
  * returned (of a SELECT, or of one statement with RETURNING); fails the test on an error. */
 int th_store_exec(const char *data_dir, const char *sqlite_sql, const char *pg_sql);
 
+/* Copies the data directory from, whose daemon is stopped, into to (an empty directory): its
+ * files, and in backend mode its store: a copy of its database (CREATE DATABASE ... TEMPLATE)
+ * sharing its key prefix, since objects are named by their content and never changed (and the
+ * harness deletes none). Fails the test when it cannot. */
+void th_store_copy(const char *from, const char *to);
+
 /* The --database of the store of data_dir in backend mode (for a test that reads the database
  * itself); NULL when it has none or outside backend mode. */
 const char *th_store_database(const char *data_dir);

@@ -159,6 +159,52 @@ test_daemons_and_commands_share_a_store(void **state)
     th_server_cleanup(&b);
 }
 
+/* th_store_copy(): the copy has the files and, in backend mode, a database of its own with the
+ * original's rows, on the same key prefix. */
+static void
+test_store_copy(void **state)
+{
+    (void)state;
+    take_log();
+    struct th_server a, b;
+    th_server_start(&a, NULL, NULL);
+    char file[400];
+    snprintf(file, sizeof file, "%s/kept", a.data_dir);
+    FILE *f = fopen(file, "w");
+    assert_non_null(f);
+    fclose(f);
+    if (th_backend_pgs3())
+        th_store_exec(a.data_dir, "", "CREATE TABLE kept (n int); INSERT INTO kept VALUES (7)");
+    assert_int_equal(th_server_stop(&a), 0);
+    char to[] = "/tmp/idmatd-copy-XXXXXX";
+    assert_non_null(mkdtemp(to));
+    th_store_copy(a.data_dir, to);
+    snprintf(file, sizeof file, "%s/kept", to);
+    assert_int_equal(access(file, F_OK), 0);
+    th_server_start(&b, to, NULL);
+    char *log = take_log();
+    char db_a[1024], db_b[1024], bl_a[1024], bl_b[1024];
+    logged(log, "serve", a.data_dir, "database", db_a, sizeof db_a);
+    logged(log, "serve", to, "database", db_b, sizeof db_b);
+    logged(log, "serve", a.data_dir, "blobs", bl_a, sizeof bl_a);
+    logged(log, "serve", to, "blobs", bl_b, sizeof bl_b);
+    free(log);
+    if (th_backend_pgs3()) {
+        assert_string_not_equal(db_a, db_b);
+        assert_string_equal(bl_a, bl_b);
+        assert_int_equal(th_store_exec(to, "", "SELECT n FROM kept WHERE n = 7"), 1);
+        /* the copy is apart: a change to it is not the original's */
+        th_store_exec(to, "", "DELETE FROM kept");
+        assert_int_equal(th_store_exec(a.data_dir, "", "SELECT n FROM kept"), 1);
+    } else {
+        assert_string_equal(db_b, "-");
+    }
+    assert_int_equal(th_server_stop(&b), 0);
+    b.own_dir = true; /* removed, its database dropped */
+    th_server_cleanup(&b);
+    th_server_cleanup(&a);
+}
+
 /* Runs this program again as `ARGS...` (a program of its own, with its own exit), its stdout
  * and stderr into out; returns its exit status, -1 when it did not exit. */
 static int
@@ -266,6 +312,7 @@ main(int argc, char **argv)
     setenv("IDMAT_FAKE_LOG", fake_log, 1);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_daemons_and_commands_share_a_store),
+        cmocka_unit_test(test_store_copy),
         cmocka_unit_test(test_exit_drops_the_databases),
         cmocka_unit_test(test_skipped_on_pgs3),
         cmocka_unit_test(test_program_skip),

@@ -504,9 +504,7 @@ test_cli_same_bytes(void **state)
     th_server_start(&s, a, NULL);
     two_textures(&s, "cli", "T1.tex/diffuse_high.png", 2048, 1024);
     assert_int_equal(th_server_stop(&s), 0);
-    char cmd[400];
-    snprintf(cmd, sizeof cmd, "cp -a '%s/.' '%s/'", a, b);
-    assert_int_equal(system(cmd), 0);
+    th_store_copy(a, b);
 
     char out[300];
     snprintf(out, sizeof out, "%s/out.zip", a);
@@ -537,6 +535,7 @@ test_cli_same_bytes(void **state)
     gen_buf_free(&cli);
     assert_int_equal(th_server_stop(&s), 0);
     th_server_cleanup(&s);
+    char cmd[400];
     snprintf(cmd, sizeof cmd, "rm -rf '%s' '%s'", a, b);
     assert_int_equal(system(cmd), 0);
 }
