@@ -30,7 +30,8 @@ tests/tools/node_modules/.package-lock.json: tests/tools/package.json tests/tool
 
 # The whole suite includes the labels s3 and pg: the tests on a real Ceph RGW and PostgreSQL 15
 # that scripts/test-s3.sh and scripts/test-postgres.sh start (and install when missing) as ctest
-# fixtures; ~15 s more once installed.
+# fixtures; ~15 s more once installed. And pgs3: the HTTP suite a second time on those two
+# (`ctest -LE pgs3` leaves that copy out).
 test: build tools
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
 
