@@ -96,6 +96,7 @@ static struct tracked {
     pid_t pid; /* 0: a free slot */
     int expect_status;
     char log_path[300];
+    char data_dir[256];
 } tracked[TRACKED_MAX];
 
 /* Daemon failures judged since the last th_run_group_tests() folded them into its result;
@@ -274,6 +275,7 @@ track(const struct th_server *s)
     t->pid = s->pid;
     t->expect_status = 0;
     snprintf(t->log_path, sizeof t->log_path, "%s", s->log_path);
+    snprintf(t->data_dir, sizeof t->data_dir, "%s", s->data_dir);
 }
 
 /* Starts `[wrap...] idmatd ARGS... [store flags]` (wrap: words split at white space, or NULL;
@@ -527,7 +529,14 @@ th_server_cleanup(struct th_server *s)
     if (s->own_dir) {
         nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
         unlink(s->log_path);
-        thb_forget(s->data_dir);
+        /* a daemon still running on it (a restart under another struct) keeps its database
+         * until the exit */
+        bool in_use = false;
+        for (size_t i = 0; i < TRACKED_MAX; i++)
+            in_use =
+                in_use || (tracked[i].pid > 0 && strcmp(tracked[i].data_dir, s->data_dir) == 0);
+        if (!in_use)
+            thb_forget(s->data_dir);
     }
 }
 
