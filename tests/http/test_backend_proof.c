@@ -150,13 +150,16 @@ test_daemons_and_commands_share_a_store(void **state)
         assert_null(getenv("IDMATD_BLOBS"));
     }
     free(log);
-    /* the harness made these directories: removing one drops its database */
-    assert_int_equal(th_server_stop(&again), 0);
+    /* removing a data directory a daemon still runs on keeps its database (until the exit) */
     th_server_cleanup(&a);
     if (th_backend_pgs3())
-        assert_false(database_exists(db_a));
-    assert_null(th_store_database(a.data_dir));
+        assert_true(database_exists(db_a));
+    assert_int_equal(th_server_stop(&again), 0);
+    /* the harness made b's: removing it drops its database */
     th_server_cleanup(&b);
+    if (th_backend_pgs3())
+        assert_false(database_exists(db_b));
+    assert_null(th_store_database(b.data_dir));
 }
 
 /* th_store_copy(): the copy has the files and, in backend mode, a database of its own with the
