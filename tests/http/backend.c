@@ -5,6 +5,7 @@
 
 #include "s3/env_file.h"
 
+#include <errno.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stdbool.h>
@@ -12,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -350,4 +352,29 @@ th_store_copy(const char *from, const char *to)
     if (find_store(to) != NULL)
         fail_msg("%s has a store already", to);
     make_store(to, src);
+}
+
+bool
+th_store_dump(const char *data_dir, const char *path)
+{
+    if (!th_backend_pgs3())
+        return false;
+    struct store *s = find_store(data_dir);
+    if (s == NULL)
+        fail_msg("no daemon ran on %s: it has no store to dump", data_dir);
+    char dbname[1100], file[600];
+    snprintf(dbname, sizeof dbname, "--dbname=%s", s->database);
+    snprintf(file, sizeof file, "--file=%s", path);
+    const char *argv[] = {"pg_dump", "--no-owner", dbname, file, NULL};
+    pid_t pid = fork();
+    if (pid < 0)
+        fail_msg("fork: %s", strerror(errno));
+    if (pid == 0) {
+        execvp(argv[0], (char *const *)argv);
+        _exit(127);
+    }
+    int status = 0;
+    if (waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+        fail_msg("pg_dump of the store of %s failed (status %d)", data_dir, status);
+    return true;
 }

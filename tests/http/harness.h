@@ -117,6 +117,11 @@ int th_store_exec(const char *data_dir, const char *sqlite_sql, const char *pg_s
  * harness deletes none). Fails the test when it cannot. */
 void th_store_copy(const char *from, const char *to);
 
+/* In backend mode writes the whole database of the store of data_dir to path as SQL (pg_dump),
+ * for a test that looks at everything the store keeps at rest; returns true. Outside it does
+ * nothing and returns false: <data_dir>/idmat.db is the database. */
+bool th_store_dump(const char *data_dir, const char *path);
+
 /* The --database of the store of data_dir in backend mode (for a test that reads the database
  * itself); NULL when it has none or outside backend mode. */
 const char *th_store_database(const char *data_dir);

@@ -677,12 +677,18 @@ static void
 test_no_secret_at_rest(void **state)
 {
     assert_true(n_secrets >= 10);
-    /* stopped: the WAL is checkpointed into idmat.db */
+    /* stopped: the WAL is checkpointed into idmat.db; on PostgreSQL, the database is dumped
+     * into the data directory to be scanned with it */
     assert_int_equal(th_server_stop(&server), 0);
+    char dump[400];
+    snprintf(dump, sizeof dump, "%s/database.sql", data_dir);
+    bool dumped = th_store_dump(data_dir, dump);
     scan_label = "api-made";
     label_seen = false;
     assert_int_equal(nftw(data_dir, scan_file, 16, FTW_PHYS), 0);
     assert_true(label_seen);
+    if (dumped)
+        unlink(dump);
     struct stat sb;
     file_stat(server.log_path, &sb);
     scan_label = "REDACTED";

@@ -163,7 +163,7 @@ test_daemons_and_commands_share_a_store(void **state)
 }
 
 /* th_store_copy(): the copy has the files and, in backend mode, a database of its own with the
- * original's rows, on the same key prefix. */
+ * original's rows, on the same key prefix; th_store_dump() writes that database as SQL. */
 static void
 test_store_copy(void **state)
 {
@@ -192,7 +192,20 @@ test_store_copy(void **state)
     logged(log, "serve", a.data_dir, "blobs", bl_a, sizeof bl_a);
     logged(log, "serve", to, "blobs", bl_b, sizeof bl_b);
     free(log);
+    char dump[400];
+    snprintf(dump, sizeof dump, "%s/dump.sql", to);
+    assert_int_equal(th_store_dump(to, dump), th_backend_pgs3());
     if (th_backend_pgs3()) {
+        /* the dump is the database's SQL: the table and its row are in it */
+        f = fopen(dump, "r");
+        assert_non_null(f);
+        char text[8192];
+        size_t got = fread(text, 1, sizeof text - 1, f);
+        text[got] = '\0';
+        fclose(f);
+        unlink(dump);
+        assert_non_null(strstr(text, "CREATE TABLE public.kept"));
+        assert_non_null(strstr(text, "\n7\n"));
         assert_string_not_equal(db_a, db_b);
         assert_string_equal(bl_a, bl_b);
         assert_int_equal(th_store_exec(to, "", "SELECT n FROM kept WHERE n = 7"), 1);
