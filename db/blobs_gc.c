@@ -446,7 +446,9 @@ check_rows(struct check *c)
          count_into},
     };
     enum db_result r = DB_OK;
-    for (size_t i = 0; r == DB_OK && i < sizeof queries / sizeof queries[0]; i++)
+    /* PostgreSQL checks its pages and keys itself: SQLite's two PRAGMAs have no counterpart */
+    bool pg = dbc_dialect(c->conn) == DBQ_PG;
+    for (size_t i = pg ? 2 : 0; r == DB_OK && i < sizeof queries / sizeof queries[0]; i++)
         r = each_row(c, queries[i].sql, queries[i].fn);
     return r;
 }

@@ -85,13 +85,14 @@ db_changes_prune(struct db *db, int64_t before, uint64_t *pruned)
     if (w == NULL)
         return r;
     struct dbq *st = NULL;
-    r = db_result_of(db_prepare(w,
-                                "UPDATE projects SET changes_floor = max(changes_floor, "
-                                "(SELECT max(revision) FROM changes c WHERE c.project_id = "
-                                "projects.id AND c.op = 'deleted' AND c.at <= ?1)) "
-                                "WHERE id IN (SELECT project_id FROM changes WHERE op = "
-                                "'deleted' AND at <= ?1)",
-                                &st));
+#define FLOOR_OF(most)                                                                             \
+    "UPDATE projects SET changes_floor = " most "(changes_floor, "                                 \
+    "(SELECT max(revision) FROM changes c WHERE c.project_id = "                                   \
+    "projects.id AND c.op = 'deleted' AND c.at <= ?1)) "                                           \
+    "WHERE id IN (SELECT project_id FROM changes WHERE op = "                                      \
+    "'deleted' AND at <= ?1)"
+    r = db_result_of(db_prepare(w, DB_SQL(w, FLOOR_OF("max"), FLOOR_OF("greatest")), &st));
+#undef FLOOR_OF
     if (r == DB_OK) {
         dbq_bind_int64(st, 1, before);
         r = db_result_of(dbq_step(st));

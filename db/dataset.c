@@ -30,10 +30,14 @@ static enum db_result
 texture_id(struct dbc *w, int64_t project_id, const char *name, int64_t *id)
 {
     struct dbq *st = NULL;
-    enum db_result r = db_result_of(db_prepare(w,
-                                               "SELECT id FROM entities WHERE project_id = ?1 AND "
-                                               "name = ?2 COLLATE NOCASE AND kind = 'texture'",
-                                               &st));
+    enum db_result r =
+        db_result_of(db_prepare(w,
+                                DB_SQL(w,
+                                       "SELECT id FROM entities WHERE project_id = ?1 AND "
+                                       "name = ?2 COLLATE NOCASE AND kind = 'texture'",
+                                       "SELECT id FROM entities WHERE project_id = ?1 AND "
+                                       "lower(name) = lower(?2) AND kind = 'texture'"),
+                                &st));
     if (r != DB_OK)
         return r;
     dbq_bind_int64(st, 1, project_id);
@@ -272,9 +276,16 @@ db_dataset_images(struct db *db, int64_t project_id, db_dataset_image_fn *fn, vo
     if (r == DB_OK)
         r = db_result_of(db_prepare(
             c,
-            "SELECT e.name, i.map, i.res, i.file_name, i.format, i.sha256, i.bytes, i.width, "
-            "i.height, i.channels, i.info FROM images i JOIN entities e ON e.id = i.entity_id "
-            "WHERE e.project_id = ?1 ORDER BY e.name COLLATE NOCASE, i.map, i.res",
+            DB_SQL(
+                c,
+                "SELECT e.name, i.map, i.res, i.file_name, i.format, i.sha256, i.bytes, "
+                "i.width, i.height, i.channels, i.info FROM images i JOIN entities e ON e.id = "
+                "i.entity_id WHERE e.project_id = ?1 ORDER BY e.name COLLATE NOCASE, i.map, i.res",
+                "SELECT e.name, i.map, i.res, i.file_name, i.format, i.sha256, i.bytes, "
+                "i.width, i.height, i.channels, i.info FROM images i JOIN entities e ON e.id = "
+                "i.entity_id WHERE e.project_id = ?1 ORDER BY lower(e.name) COLLATE \"C\", i.map "
+                "COLLATE "
+                "\"C\", i.res COLLATE \"C\""),
             &st));
     int rc = SQLITE_DONE;
     if (r == DB_OK) {

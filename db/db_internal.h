@@ -31,6 +31,13 @@ enum db_result db_result_of(int sqlite_rc);
  * for none, the error otherwise. */
 enum db_result db_row_result(int sqlite_rc);
 
+/* The SQL for conn's engine where the dialects differ: SQLite's text, or PostgreSQL's. Names
+ * are ASCII (R-NAME-1): SQLite's `x = y COLLATE NOCASE` is `lower(x) = lower(y)` there (the
+ * unique indexes are on lower(name)), and its NOCASE order is `lower(x) COLLATE "C"`, byte
+ * order of the folded names whatever the database's locale, so that pages and cursors are the
+ * same on both engines. */
+#define DB_SQL(conn, sqlite_sql, pg_sql) (dbc_dialect(conn) == DBQ_PG ? (pg_sql) : (sqlite_sql))
+
 /* Steps an INSERT, UPDATE or DELETE ... RETURNING of one integer to its end: the value into
  * *value and true into *returned when a row came back (both may be NULL). Returns SQLITE_DONE or
  * the statement's failure, which SQLite may report only at the step after the row. */

@@ -281,7 +281,7 @@ db_images_of_map(struct db *db, int64_t entity_id, const char *map, db_image_fn 
 {
     return each_image(db,
                       "SELECT " IMAGE_COLUMNS " FROM images WHERE entity_id = ?1 AND map = ?2 "
-                      "ORDER BY max(width, height), " RES_ORDER,
+                      "ORDER BY CASE WHEN width > height THEN width ELSE height END, " RES_ORDER,
                       entity_id, map, fn, arg);
 }
 
@@ -300,7 +300,8 @@ db_images_referenced(struct db *db, int64_t from_id, db_ref_image_fn *fn, void *
         "i.height, i.channels, i.info, i.created_at, r.role, t.name, t.revision FROM refs r "
         "JOIN entities t ON t.id = r.to_id AND t.kind = 'texture' "
         "LEFT JOIN images i ON i.entity_id = t.id WHERE r.from_id = ?1 "
-        "ORDER BY r.role, i.map, max(i.width, i.height), " RES_ORDER,
+        "ORDER BY r.role, i.map, CASE WHEN i.width > i.height THEN i.width ELSE i.height "
+        "END, " RES_ORDER,
         &st));
     if (r == DB_OK)
         dbq_bind_int64(st, 1, from_id);

@@ -36,6 +36,7 @@ struct pg_stmt {
     char *text;   /* with $1, $2 ... */
     bool control; /* BEGIN, COMMIT, SAVEPOINT ...: run by PQexec, never prepared */
     int nparams;
+    uint64_t used; /* bit i-1: $i appears in the text (for i <= 64) */
     char name[24];
     unsigned generation; /* of the session it was prepared on; 0: not prepared */
     Oid *prepared_types;
@@ -134,9 +135,11 @@ code_of(const PGresult *res)
     return SQLITE_ERROR;
 }
 
-/* Records the failure of res on c and returns its code. */
+/* Records the failure of res (running sql) on c and returns its code. A statement PostgreSQL
+ * refused as wrong (SQLITE_ERROR: a bug of ours, never the client's) goes to stderr, the log,
+ * with its text: the HTTP answer only says that the database failed. */
 static int
-fail(struct dbc *c, const PGresult *res)
+fail(struct dbc *c, const PGresult *res, const char *sql)
 {
     struct pg_conn *p = c->pg;
     const char *msg = res ? PQresultErrorMessage(res) : "";
@@ -145,7 +148,10 @@ fail(struct dbc *c, const PGresult *res)
     size_t n = strcspn(msg, "\n");
     snprintf(p->errmsg, sizeof p->errmsg, "%.*s", (int)n, msg);
     p->errcode = code_of(res);
-    return p->errcode;
+    if (p->errcode == SQLITE_ERROR)
+        fprintf(stderr, "postgres: %s, in: %.300s\n", p->errmsg, sql);
+}
+return p->errcode;
 }
 
 /* A connection that broke outside a transaction is made again (the server restarted, a
@@ -195,7 +201,7 @@ run_simple(struct dbc *c, const char *sql)
     if (st == PGRES_COMMAND_OK || st == PGRES_TUPLES_OK)
         p->changes = atoi(PQcmdTuples(res));
     else
-        rc = fail(c, res);
+        rc = fail(c, res, sql);
     PQclear(res);
     return rc;
 }
@@ -236,10 +242,11 @@ pg_autocommit(struct dbc *c)
 }
 
 /* SQLite's ?1, ?2 (and bare ?) as $1, $2, outside quotes and comments; the highest number
- * into *nparams. */
+ * into *nparams, those that appear into *used. */
 static char *
-translate(const char *sql, int *nparams)
+translate(const char *sql, int *nparams, uint64_t *used)
 {
+    *used = 0;
     size_t len = strlen(sql);
     char *out = malloc(len * 2 + 16);
     if (out == NULL)
@@ -273,6 +280,8 @@ translate(const char *sql, int *nparams)
             next = n + 1;
             if (n > most)
                 most = n;
+            if (n >= 1 && n <= 64)
+                *used |= UINT64_C(1) << (n - 1);
             o += (size_t)sprintf(out + o, "$%d", n);
             i = j;
         } else {
@@ -309,7 +318,7 @@ pg_prepare(struct dbq *q)
     s->row = -1;
     const char *control = control_text(q->sql);
     s->control = control != NULL;
-    s->text = control ? strdup(control) : translate(q->sql, &s->nparams);
+    s->text = control ? strdup(control) : translate(q->sql, &s->nparams, &s->used);
     if (s->text == NULL)
         return SQLITE_NOMEM;
     if (s->nparams > 0) {
@@ -460,8 +469,13 @@ prepare_on_server(struct dbq *q)
     struct pg_stmt *s = q->pg;
     struct pg_conn *p = q->conn->pg;
     snprintf(s->name, sizeof s->name, "s%u", ++p->names);
-    for (int i = 0; i < s->nparams; i++)
+    for (int i = 0; i < s->nparams; i++) {
         s->prepared_types[i] = s->types[i];
+        /* SQLite lets a statement skip a number (?3 when the filter is off): PostgreSQL
+         * wants a type for it even so */
+        if (s->types[i] == 0 && i < 64 && !(s->used & (UINT64_C(1) << i)))
+            s->prepared_types[i] = OID_TEXT;
+    }
     for (int attempt = 0; attempt < 2; attempt++) {
         PGresult *res = PQprepare(p->conn, s->name, s->text, s->nparams, s->prepared_types);
         if (PQresultStatus(res) == PGRES_COMMAND_OK) {
@@ -480,7 +494,7 @@ prepare_on_server(struct dbq *q)
                     retry = true;
                 }
         if (!retry) {
-            int rc = fail(q->conn, res);
+            int rc = fail(q->conn, res, s->text);
             PQclear(res);
             return rc;
         }
@@ -509,7 +523,7 @@ execute(struct dbq *q)
     }
     ExecStatusType st = PQresultStatus(s->res);
     if (st != PGRES_TUPLES_OK && st != PGRES_COMMAND_OK) {
-        int rc = fail(q->conn, s->res);
+        int rc = fail(q->conn, s->res, s->text);
         PQclear(s->res);
         s->res = NULL;
         return rc;

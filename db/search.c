@@ -94,7 +94,8 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
     };
     char sql[800];
     snprintf(sql, sizeof sql,
-             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, p.visibility = 'public', "
+             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, "
+             "CASE WHEN p.visibility = 'public' THEN 1 ELSE 0 END, "
              "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "
              "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "
              "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND %s",
@@ -121,10 +122,16 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
     struct words_stmts ws = {0};
     enum db_result r = db_result_of(db_prepare(w, sql, &st));
     if (r == DB_OK)
-        r = db_result_of(fts_prepare(w, "DELETE FROM material_words WHERE rowid = ?1", &ws.del));
+        r = db_result_of(fts_prepare(w,
+                                     DB_SQL(w, "DELETE FROM material_words WHERE rowid = ?1",
+                                            "DELETE FROM material_words WHERE entity_id = ?1"),
+                                     &ws.del));
     if (r == DB_OK)
         r = db_result_of(fts_prepare(
-            w, "INSERT INTO material_words (rowid, words, project) VALUES (?1, ?2, ?3)", &ws.ins));
+            w,
+            DB_SQL(w, "INSERT INTO material_words (rowid, words, project) VALUES (?1, ?2, ?3)",
+                   "INSERT INTO material_words (entity_id, words, project) VALUES (?1, ?2, ?3)"),
+            &ws.ins));
     if (r != DB_OK) {
         db_finish(st);
         dbq_finalize(ws.del);
@@ -164,9 +171,13 @@ db_search_forget(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id
     enum db_result r = db_result_of(fts_prepare(
         w,
         scope == DB_REINDEX_PROJECT
-            ? "DELETE FROM material_words WHERE rowid IN (SELECT entity_id FROM material_facts "
-              "WHERE project_id = ?1)"
-            : "DELETE FROM material_words WHERE rowid = ?1",
+            ? DB_SQL(w,
+                     "DELETE FROM material_words WHERE rowid IN (SELECT entity_id FROM "
+                     "material_facts WHERE project_id = ?1)",
+                     "DELETE FROM material_words WHERE entity_id IN (SELECT entity_id FROM "
+                     "material_facts WHERE project_id = ?1)")
+            : DB_SQL(w, "DELETE FROM material_words WHERE rowid = ?1",
+                     "DELETE FROM material_words WHERE entity_id = ?1"),
         &st));
     if (r == DB_OK) {
         dbq_bind_int64(st, 1, id);
@@ -184,8 +195,8 @@ db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id)
     struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(
         w,
-        "UPDATE material_facts SET public = (SELECT visibility = 'public' FROM projects WHERE "
-        "id = ?1) WHERE project_id = ?1",
+        "UPDATE material_facts SET public = (SELECT CASE WHEN visibility = 'public' THEN 1 ELSE 0 "
+        "END FROM projects WHERE id = ?1) WHERE project_id = ?1",
         &st));
     if (r == DB_OK) {
         dbq_bind_int64(st, 1, project_id);
@@ -196,9 +207,13 @@ db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id)
     if (r == DB_OK)
         r = db_result_of(fts_prepare(
             w,
-            "UPDATE material_words SET project = (SELECT name || ' ' || title FROM projects "
-            "WHERE id = ?1) WHERE rowid IN (SELECT entity_id FROM material_facts WHERE "
-            "project_id = ?1)",
+            DB_SQL(w,
+                   "UPDATE material_words SET project = (SELECT name || ' ' || title FROM "
+                   "projects WHERE id = ?1) WHERE rowid IN (SELECT entity_id FROM material_facts "
+                   "WHERE project_id = ?1)",
+                   "UPDATE material_words SET project = (SELECT name || ' ' || title FROM "
+                   "projects WHERE id = ?1) WHERE entity_id IN (SELECT entity_id FROM "
+                   "material_facts WHERE project_id = ?1)"),
             &st));
     if (r == DB_OK) {
         dbq_bind_int64(st, 1, project_id);
@@ -206,6 +221,35 @@ db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id)
     }
     dbq_finalize(st);
     return r;
+}
+
+/* The FTS5 expression the API builds ("oak" "nat"*: quoted words, a prefix starred) as a
+ * PostgreSQL tsquery of the same meaning ('oak' & 'nat':*), for to_tsquery() with the words'
+ * configuration (which folds case and diacritics as FTS5's tokenizer does). False for anything
+ * else, or when out is too small. */
+static bool
+fts_to_tsquery(const char *match, char *out, size_t n)
+{
+    size_t o = 0;
+    for (const char *p = match; *p != '\0';) {
+        if (*p == ' ') {
+            p++;
+            continue;
+        }
+        if (*p != '"')
+            return false;
+        const char *end = strchr(p + 1, '"');
+        if (end == NULL || end == p + 1 || memchr(p + 1, '\'', (size_t)(end - p - 1)) != NULL)
+            return false;
+        bool prefix = end[1] == '*';
+        int len = snprintf(out + o, n - o, "%s'%.*s'%s", o > 0 ? " & " : "", (int)(end - p - 1),
+                           p + 1, prefix ? ":*" : "");
+        if (len < 0 || (size_t)len >= n - o)
+            return false;
+        o += (size_t)len;
+        p = end + 1 + prefix;
+    }
+    return o > 0;
 }
 
 #define HIT_COLUMNS                                                                                \
@@ -229,15 +273,30 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
      * where one fits. Every value is bound; the text only says which filters apply. */
     char sql[2048];
     size_t n = 0;
+    enum db_result r;
+    struct dbc *c = db_reader_acquire(db, &r);
+    if (c == NULL)
+        return r;
+    bool pg = dbc_dialect(c) == DBQ_PG;
+    char tsquery[4096]; /* two and a half times the expression at most */
+    if (pg && q->match != NULL && !fts_to_tsquery(q->match, tsquery, sizeof tsquery)) {
+        db_reader_release(db, c);
+        return DB_REFUSED;
+    }
 #define ADD(...) n += (size_t)snprintf(sql + n, n < sizeof sql ? sizeof sql - n : 0, __VA_ARGS__)
-    if (q->match != NULL)
+    if (q->match != NULL && pg) /* the words' GIN index finds the ids, sorted after */
+        ADD("SELECT " HIT_COLUMNS " FROM material_words w JOIN material_facts f "
+            "ON f.entity_id = w.entity_id JOIN entities e ON e.id = f.entity_id JOIN projects p "
+            "ON p.id = f.project_id WHERE w.tsv @@ to_tsquery('idmat_words', ?1) "
+            "AND w.entity_id > ?2");
+    else if (q->match != NULL)
         ADD("SELECT " HIT_COLUMNS " FROM material_words w CROSS JOIN material_facts f "
             "ON f.entity_id = w.rowid JOIN entities e ON e.id = f.entity_id JOIN projects p ON "
             "p.id = f.project_id WHERE material_words MATCH ?1 AND w.rowid > ?2");
     else
         ADD("SELECT " HIT_COLUMNS " FROM material_facts f JOIN entities e ON e.id = f.entity_id "
             "JOIN projects p ON p.id = f.project_id WHERE f.entity_id > ?2");
-    ADD(" AND (f.public OR ?3 OR f.project_id = ?4)");
+    ADD(" AND (f.public <> 0 OR ?3 <> 0 OR f.project_id = ?4)");
     if (q->project_id != 0)
         ADD(" AND f.project_id = ?5");
     if (q->cls != NULL)
@@ -256,19 +315,19 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
         if (!isnan(q->max[k]))
             ADD(" AND f.%s <= ?%d", num_columns[k], 21 + 2 * k);
     }
-    ADD(" ORDER BY %s LIMIT ?11", q->match != NULL ? "w.rowid" : "f.entity_id");
+    ADD(" ORDER BY %s LIMIT ?11", q->match == NULL ? "f.entity_id"
+                                  : pg             ? "w.entity_id"
+                                                   : "w.rowid");
 #undef ADD
-    if (n >= sizeof sql)
+    if (n >= sizeof sql) {
+        db_reader_release(db, c);
         return DB_ERROR;
-    enum db_result r;
-    struct dbc *c = db_reader_acquire(db, &r);
-    if (c == NULL)
-        return r;
+    }
     struct dbq *st = NULL;
     r = db_result_of(q->match != NULL ? fts_prepare(c, sql, &st) : db_prepare(c, sql, &st));
     if (r == DB_OK) {
         if (q->match != NULL)
-            dbq_bind_text(st, 1, q->match, -1, SQLITE_STATIC);
+            dbq_bind_text(st, 1, pg ? tsquery : q->match, -1, SQLITE_STATIC);
         dbq_bind_int64(st, 2, q->after);
         dbq_bind_int(st, 3, q->all_private);
         dbq_bind_int64(st, 4, q->also_private);

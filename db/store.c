@@ -92,8 +92,11 @@ project_bytes(struct dbc *w, int64_t project_id, int64_t *bytes)
 {
     struct dbq *st = NULL;
     enum db_result r = prepare(w,
-                               "SELECT doc_bytes + coalesce(length(CAST(extensions AS BLOB)), 0) "
-                               "FROM projects WHERE id = ?1",
+                               DB_SQL(w,
+                                      "SELECT doc_bytes + coalesce(length(CAST(extensions AS "
+                                      "BLOB)), 0) FROM projects WHERE id = ?1",
+                                      "SELECT doc_bytes + coalesce(octet_length(extensions), 0) "
+                                      "FROM projects WHERE id = ?1"),
                                &st);
     if (r != DB_OK)
         return r;
@@ -149,7 +152,10 @@ project_read(struct dbc *conn, const char *name, struct db_project *out, bool wi
 {
     struct dbq *st = NULL;
     enum db_result r =
-        prepare(conn, "SELECT " PROJECT_COLUMNS " FROM projects WHERE name = ?1", &st);
+        prepare(conn,
+                DB_SQL(conn, "SELECT " PROJECT_COLUMNS " FROM projects WHERE name = ?1",
+                       "SELECT " PROJECT_COLUMNS " FROM projects WHERE lower(name) = lower(?1)"),
+                &st);
     if (r != DB_OK)
         return r;
     dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
@@ -315,8 +321,12 @@ db_project_list(struct db *db, const char *after, size_t limit, bool all_private
         return r;
     struct dbq *st = NULL;
     r = prepare(c,
-                "SELECT " PROJECT_COLUMNS " FROM projects WHERE (?1 IS NULL OR name > ?1) "
-                "AND (visibility = 'public' OR ?3 OR id = ?4) ORDER BY name LIMIT ?2",
+                DB_SQL(c,
+                       "SELECT " PROJECT_COLUMNS " FROM projects WHERE (?1 IS NULL OR name > ?1) "
+                       "AND (visibility = 'public' OR ?3 OR id = ?4) ORDER BY name LIMIT ?2",
+                       "SELECT " PROJECT_COLUMNS " FROM projects WHERE (?1::text IS NULL OR "
+                       "lower(name) > lower(?1) COLLATE \"C\") AND (visibility = 'public' OR "
+                       "?3 <> 0 OR id = ?4) ORDER BY lower(name) COLLATE \"C\" LIMIT ?2"),
                 &st);
     if (r == DB_OK) {
         if (after != NULL)
@@ -373,10 +383,14 @@ static enum db_result
 entity_read(struct dbc *conn, int64_t project_id, const char *name, struct db_entity *out)
 {
     struct dbq *st = NULL;
-    enum db_result r = prepare(conn,
-                               "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
-                               "AND name = ?2 COLLATE NOCASE",
-                               &st);
+    enum db_result r =
+        prepare(conn,
+                DB_SQL(conn,
+                       "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                       "AND name = ?2 COLLATE NOCASE",
+                       "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                       "AND lower(name) = lower(?2)"),
+                &st);
     if (r != DB_OK)
         return r;
     dbq_bind_int64(st, 1, project_id);
@@ -408,8 +422,11 @@ insert_refs(struct dbc *w, int64_t project_id, int64_t from_id, const struct db_
 {
     struct dbq *find = NULL, *ins = NULL;
     enum db_result r = prepare(w,
-                               "SELECT id, kind FROM entities WHERE project_id = ?1 AND "
-                               "name = ?2 COLLATE NOCASE",
+                               DB_SQL(w,
+                                      "SELECT id, kind FROM entities WHERE project_id = ?1 AND "
+                                      "name = ?2 COLLATE NOCASE",
+                                      "SELECT id, kind FROM entities WHERE project_id = ?1 AND "
+                                      "lower(name) = lower(?2)"),
                                &find);
     if (r == DB_OK)
         r = prepare(
@@ -453,15 +470,23 @@ run_check(struct dbc *w, int64_t id, const struct db_put_check *check)
 {
 #define E_COLUMNS "e.id, e.kind, e.name, e.doc, e.warnings, e.revision, e.created_at, e.updated_at"
     struct dbq *st = NULL;
-    enum db_result r =
-        prepare(w,
-                check->incoming ? "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
-                                  "r.from_id WHERE r.to_id = ?1 AND r.role = ?2 "
-                                  "ORDER BY e.name COLLATE NOCASE"
-                                : "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
-                                  "r.to_id WHERE r.from_id = ?1 AND r.role = ?2 "
-                                  "ORDER BY e.name COLLATE NOCASE",
-                &st);
+    enum db_result r = prepare(
+        w,
+        check->incoming ? DB_SQL(w,
+                                 "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                 "r.from_id WHERE r.to_id = ?1 AND r.role = ?2 "
+                                 "ORDER BY e.name COLLATE NOCASE",
+                                 "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                 "r.from_id WHERE r.to_id = ?1 AND r.role = ?2 "
+                                 "ORDER BY lower(e.name) COLLATE \"C\"")
+                        : DB_SQL(w,
+                                 "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                 "r.to_id WHERE r.from_id = ?1 AND r.role = ?2 "
+                                 "ORDER BY e.name COLLATE NOCASE",
+                                 "SELECT " E_COLUMNS " FROM refs r JOIN entities e ON e.id = "
+                                 "r.to_id WHERE r.from_id = ?1 AND r.role = ?2 "
+                                 "ORDER BY lower(e.name) COLLATE \"C\""),
+        &st);
 #undef E_COLUMNS
     if (r != DB_OK)
         return r;
@@ -579,11 +604,16 @@ static enum db_result
 referrers(struct dbc *w, int64_t id, struct db_conflict *conflict)
 {
     struct dbq *st = NULL;
-    enum db_result r = prepare(w,
-                               "SELECT e.name, e.kind, r.role, count(*) OVER () FROM refs r "
-                               "JOIN entities e ON e.id = r.from_id WHERE r.to_id = ?1 "
-                               "ORDER BY e.name COLLATE NOCASE, r.role LIMIT 16",
-                               &st);
+    enum db_result r =
+        prepare(w,
+                DB_SQL(w,
+                       "SELECT e.name, e.kind, r.role, count(*) OVER () FROM refs r "
+                       "JOIN entities e ON e.id = r.from_id WHERE r.to_id = ?1 "
+                       "ORDER BY e.name COLLATE NOCASE, r.role LIMIT 16",
+                       "SELECT e.name, e.kind, r.role, count(*) OVER () FROM refs r "
+                       "JOIN entities e ON e.id = r.from_id WHERE r.to_id = ?1 "
+                       "ORDER BY lower(e.name) COLLATE \"C\", r.role COLLATE \"C\" LIMIT 16"),
+                &st);
     if (r != DB_OK)
         return r;
     dbq_bind_int64(st, 1, id);
@@ -667,14 +697,25 @@ db_entity_list(struct db *db, int64_t project_id, enum db_kind kind, const char 
     /* two statements, as in db_entity_page: `name > ?3` must be a seek in entities_by_kind,
      * which `?3 IS NULL OR name > ?3` is not (every page would scan from the first name) */
     r = prepare(c,
-                after != NULL ? "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
-                                "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
-                                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
-                                "ORDER BY name COLLATE NOCASE LIMIT ?5"
-                              : "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
-                                "AND kind = ?2 "
-                                "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
-                                "ORDER BY name COLLATE NOCASE LIMIT ?5",
+                after != NULL
+                    ? DB_SQL(c,
+                             "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                             "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
+                             "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
+                             "ORDER BY name COLLATE NOCASE LIMIT ?5",
+                             "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                             "AND kind = ?2 AND lower(name) > lower(?3) COLLATE \"C\" "
+                             "AND (?4::text IS NULL OR strpos(lower(name), lower(?4)) > 0) "
+                             "ORDER BY lower(name) COLLATE \"C\" LIMIT ?5")
+                    : DB_SQL(c,
+                             "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                             "AND kind = ?2 "
+                             "AND (?4 IS NULL OR instr(lower(name), lower(?4)) > 0) "
+                             "ORDER BY name COLLATE NOCASE LIMIT ?5",
+                             "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                             "AND kind = ?2 "
+                             "AND (?4::text IS NULL OR strpos(lower(name), lower(?4)) > 0) "
+                             "ORDER BY lower(name) COLLATE \"C\" LIMIT ?5"),
                 &st);
     if (r == DB_OK) {
         dbq_bind_int64(st, 1, project_id);
@@ -758,11 +799,19 @@ db_entity_page(struct db *db, int64_t project_id, enum db_kind kind, const char 
      * from the first name (which made reading a project page by page quadratic) */
     if (r == DB_OK && limit > 0)
         r = prepare(c,
-                    after != NULL ? "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
-                                    "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
-                                    "ORDER BY name COLLATE NOCASE LIMIT ?4"
-                                  : "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
-                                    "AND kind = ?2 ORDER BY name COLLATE NOCASE LIMIT ?4",
+                    after != NULL
+                        ? DB_SQL(c,
+                                 "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                 "AND kind = ?2 AND name > ?3 COLLATE NOCASE "
+                                 "ORDER BY name COLLATE NOCASE LIMIT ?4",
+                                 "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                 "AND kind = ?2 AND lower(name) > lower(?3) COLLATE \"C\" "
+                                 "ORDER BY lower(name) COLLATE \"C\" LIMIT ?4")
+                        : DB_SQL(c,
+                                 "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                 "AND kind = ?2 ORDER BY name COLLATE NOCASE LIMIT ?4",
+                                 "SELECT " ENTITY_COLUMNS " FROM entities WHERE project_id = ?1 "
+                                 "AND kind = ?2 ORDER BY lower(name) COLLATE \"C\" LIMIT ?4"),
                     &st);
     if (r == DB_OK && limit > 0) {
         dbq_bind_int64(st, 1, project_id);
@@ -922,7 +971,10 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
     *new_revision = rev;
     if (r == DB_OK) {
         struct dbq *st = NULL;
-        r = prepare(w, "SELECT extensions IS ?2 FROM projects WHERE id = ?1", &st);
+        r = prepare(w,
+                    DB_SQL(w, "SELECT extensions IS ?2 FROM projects WHERE id = ?1",
+                           "SELECT extensions IS NOT DISTINCT FROM ?2 FROM projects WHERE id = ?1"),
+                    &st);
         if (r == DB_OK) {
             dbq_bind_int64(st, 1, project_id);
             if (extensions != NULL)

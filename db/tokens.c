@@ -119,7 +119,8 @@ db_token_create(struct db *db, enum db_scope scope, const char *project, const c
         db_prepare(w,
                    "INSERT INTO tokens (hash, label, scope, project_id, created_at, expires_at) "
                    "SELECT ?1, ?2, ?3, p.id, ?5, nullif(?6, 0) FROM (SELECT 1) AS one "
-                   "LEFT JOIN projects p ON p.name = ?4 WHERE ?4 IS NULL OR p.id IS NOT NULL "
+                   "LEFT JOIN projects p ON lower(p.name) = lower(?4) "
+                   "WHERE ?4 IS NULL OR p.id IS NOT NULL "
                    "RETURNING id",
                    &st));
     if (r == DB_OK) {
