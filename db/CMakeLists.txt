@@ -4,7 +4,7 @@ idmat_embed(${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.c MODE migrations
   INPUTS ${IDMAT_MIGRATIONS})
 
 add_library(idmat_db STATIC)
-target_sources(idmat_db PRIVATE backup.c db.c store.c tokens.c sha256.c blobs.c blobs_gc.c images.c derivatives.c changes.c search.c dataset.c
+target_sources(idmat_db PRIVATE backup.c db.c store.c tokens.c sha256.c blobs.c blobs_gc.c images.c derivatives.c changes.c search.c dataset.c lease.c
   ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.c)
 target_include_directories(idmat_db PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(idmat_db PUBLIC idmat_flags Threads::Threads PkgConfig::NETTLE
