@@ -2,11 +2,20 @@
 #include "derive_pool.h"
 
 #include "db_blobs.h"
+#include "db_lease.h"
 
+#include <errno.h>
 #include <pthread.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
+
+/* A worker waiting for another node's derivative looks for it after WAIT_FIRST_MS, then twice
+ * as long each time, at most WAIT_MAX_MS apart. */
+#define WAIT_FIRST_MS 20
+#define WAIT_MAX_MS 500
 
 /* Someone waiting for a job: called once when it is done. */
 struct waiter {
@@ -32,6 +41,9 @@ struct api_derive_pool {
     struct img_limits limits;
     pthread_mutex_t lock;
     pthread_cond_t work;
+    pthread_cond_t stopped; /* broadcast when stopping: wakes the workers waiting for a node */
+    struct db_lease_keeper *leases;     /* NULL: this process makes every derivative it needs */
+    long wait_ms;                       /* longest a job waits for another node's derivative */
     struct api_derive_job *head, *tail; /* the queue */
     struct api_derive_job *active;      /* every job not done yet, for joining */
     unsigned queued, capacity;
@@ -61,6 +73,7 @@ pool_destroy(struct api_derive_pool *pool)
 {
     pthread_mutex_destroy(&pool->lock);
     pthread_cond_destroy(&pool->work);
+    pthread_cond_destroy(&pool->stopped);
     free(pool->threads);
     free(pool);
 }
@@ -198,6 +211,95 @@ compute(struct api_derive_pool *pool, const struct api_derive_spec *s, struct db
     return r;
 }
 
+/* Waits up to ms on the pool's stop condition; false once the pool is stopping. */
+static bool
+nap(struct api_derive_pool *pool, long ms)
+{
+    struct timespec until;
+    clock_gettime(CLOCK_MONOTONIC, &until);
+    until.tv_sec += ms / 1000;
+    until.tv_nsec += (ms % 1000) * 1000000;
+    if (until.tv_nsec >= 1000000000) {
+        until.tv_sec++;
+        until.tv_nsec -= 1000000000;
+    }
+    pthread_mutex_lock(&pool->lock);
+    int rc = 0;
+    while (!pool->stopping && rc != ETIMEDOUT)
+        rc = pthread_cond_timedwait(&pool->stopped, &pool->lock, &until);
+    bool go_on = !pool->stopping;
+    pthread_mutex_unlock(&pool->lock);
+    return go_on;
+}
+
+static long
+elapsed_ms(const struct timespec *t0)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (long)(t.tv_sec - t0->tv_sec) * 1000 + (t.tv_nsec - t0->tv_nsec) / 1000000;
+}
+
+/*
+ * The derivative of job, made once cluster-wide: found stored (a hit), or made here under the
+ * lease "derive:KEY", or made by the node holding that lease while this worker waited (off
+ * every HTTP thread: the request is parked) looking for its row, WAIT_FIRST_MS doubling up to
+ * WAIT_MAX_MS apart, and trying for the lease each time, which it gets once the holder released
+ * it without a row (its computation failed) or died (the lease expired). Waits at most
+ * pool->wait_ms in all: then IMG_NOMEM (503, try again). A lease that cannot be asked for (the
+ * database fails otherwise than busy) does not stop the work: made without it, at worst twice.
+ */
+static enum img_result
+make_once(struct api_derive_pool *pool, const struct api_derive_spec *spec,
+          struct db_derivative *out, bool *stored)
+{
+    *stored = false;
+    char name[sizeof "derive:" + DB_CACHE_KEY_MAX];
+    snprintf(name, sizeof name, "derive:%s", spec->key);
+    struct timespec t0;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    long backoff = WAIT_FIRST_MS;
+    bool waited = false;
+    for (;;) {
+        /* A request that missed the cache just before the job for its key finished made this
+         * job anew, or another node made it: the derivative is there now, not made twice. */
+        if (db_derivative_get(pool->db, spec->key, out) == DB_OK) {
+            atomic_fetch_add(waited ? &pool->stats.waited : &pool->stats.hits, 1);
+            return IMG_OK;
+        }
+        bool held = pool->leases == NULL;
+        enum db_result r = held ? DB_OK : db_lease_take(pool->leases, name, &held);
+        bool owned = held && pool->leases != NULL;
+        if (r != DB_OK && r != DB_BUSY)
+            held = true;
+        if (held) {
+            /* the holder before us may have stored it and released between the two looks */
+            enum img_result made = IMG_OK;
+            if (owned && db_derivative_get(pool->db, spec->key, out) == DB_OK) {
+                atomic_fetch_add(waited ? &pool->stats.waited : &pool->stats.hits, 1);
+            } else {
+                made = compute(pool, spec, out);
+                *stored = made == IMG_OK;
+                atomic_fetch_add(made == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
+            }
+            if (owned)
+                db_lease_drop(pool->leases, name); /* after the row committed */
+            return made;
+        }
+        long left = pool->wait_ms - elapsed_ms(&t0);
+        if (left <= 0) {
+            atomic_fetch_add(&pool->stats.wait_timeouts, 1);
+            return IMG_NOMEM;
+        }
+        if (!waited)
+            atomic_fetch_add(&pool->stats.lease_waits, 1);
+        waited = true;
+        if (!nap(pool, backoff < left ? backoff : left))
+            return IMG_NOMEM;
+        backoff = backoff * 2 < WAIT_MAX_MS ? backoff * 2 : WAIT_MAX_MS;
+    }
+}
+
 static void *
 worker(void *arg)
 {
@@ -217,18 +319,9 @@ worker(void *arg)
         atomic_fetch_add(&pool->stats.running, 1);
         pthread_mutex_unlock(&pool->lock);
 
-        /* A request that missed the cache just before the job for its key finished made this
-         * job anew: the derivative is there now, and is not made twice. */
         struct db_derivative out;
-        enum img_result r = IMG_OK;
         bool stored = false;
-        if (db_derivative_get(pool->db, job->spec.key, &out) == DB_OK) {
-            atomic_fetch_add(&pool->stats.hits, 1);
-        } else {
-            r = compute(pool, &job->spec, &out);
-            stored = r == IMG_OK;
-            atomic_fetch_add(r == IMG_OK ? &pool->stats.computed : &pool->stats.failed, 1);
-        }
+        enum img_result r = make_once(pool, &job->spec, &out, &stored);
         char keep[DB_CACHE_KEY_MAX];
         memcpy(keep, job->spec.key, sizeof keep);
 
@@ -254,7 +347,7 @@ worker(void *arg)
 
 struct api_derive_pool *
 api_derive_pool_new(struct db *db, unsigned workers, unsigned queue, uint64_t cache_bytes,
-                    const struct img_limits *limits)
+                    const struct img_limits *limits, struct db_lease_keeper *leases, long wait_ms)
 {
     struct api_derive_pool *pool = calloc(1, sizeof *pool);
     if (pool == NULL)
@@ -263,8 +356,15 @@ api_derive_pool_new(struct db *db, unsigned workers, unsigned queue, uint64_t ca
     pool->limits = limits ? *limits : (struct img_limits){0};
     pool->capacity = queue;
     pool->cache_bytes = cache_bytes;
+    pool->leases = leases;
+    pool->wait_ms = wait_ms > 0 ? wait_ms : 1;
     pthread_mutex_init(&pool->lock, NULL);
     pthread_cond_init(&pool->work, NULL);
+    pthread_condattr_t attr;
+    pthread_condattr_init(&attr);
+    pthread_condattr_setclock(&attr, CLOCK_MONOTONIC);
+    pthread_cond_init(&pool->stopped, &attr);
+    pthread_condattr_destroy(&attr);
     pool->threads = calloc(workers ? workers : 1, sizeof *pool->threads);
     if (pool->threads == NULL) {
         api_derive_pool_free(&pool);
@@ -301,6 +401,7 @@ api_derive_pool_free(struct api_derive_pool **poolp)
     }
     pool->tail = NULL;
     pthread_cond_broadcast(&pool->work);
+    pthread_cond_broadcast(&pool->stopped);
     pthread_mutex_unlock(&pool->lock);
     for (unsigned i = 0; i < pool->n_threads; i++)
         pthread_join(pool->threads[i], NULL);
@@ -319,6 +420,12 @@ struct api_derive_stats *
 api_derive_pool_stats(struct api_derive_pool *pool)
 {
     return &pool->stats;
+}
+
+struct db_lease_keeper *
+api_derive_pool_leases(struct api_derive_pool *pool)
+{
+    return pool->leases;
 }
 
 struct api_derive_job *

@@ -3,6 +3,7 @@
 #include "api_dataset.h"
 
 #include "db_backup.h"
+#include "db_lease.h"
 #include "derive_pool.h"
 #include "handlers.h"
 #include "work_pool.h"
@@ -247,6 +248,25 @@ derive_source(struct out *o, const struct api_ctx *ctx)
            "Derivative jobs waiting for a worker (the queue depth).", atomic_load(&s->queued));
     single(o, "idmatd_derive_running", "gauge", "Derivative jobs being computed.",
            atomic_load(&s->running));
+    single(o, "idmatd_derive_lease_waits_total", "counter",
+           "Derivative jobs that found another node making the same derivative and waited.",
+           atomic_load(&s->lease_waits));
+    single(o, "idmatd_derive_waited_total", "counter",
+           "Derivative jobs answered by the derivative another node made while they waited.",
+           atomic_load(&s->waited));
+    single(o, "idmatd_derive_wait_timeouts_total", "counter",
+           "Derivative jobs that gave up waiting for another node (answered 503).",
+           atomic_load(&s->wait_timeouts));
+    struct db_lease_keeper *k = api_derive_pool_leases(ctx->derive);
+    if (k != NULL) {
+        struct db_lease_stats ls;
+        db_lease_keeper_stats(k, &ls);
+        single(o, "idmatd_leases_held", "gauge",
+               "Leases this node holds now (derivatives being made, a gc pass).", ls.held);
+        single(o, "idmatd_leases_lost_total", "counter",
+               "Renewals that found their lease taken over by another node (renewed too late).",
+               ls.lost);
+    }
 }
 
 /* The counters and gauges of a work pool, named prefix_total, prefix_rejected_total,

@@ -435,6 +435,11 @@ paths:
         | `idmatd_derive_evicted_total`, `idmatd_derive_evicted_bytes_total` | counter | derivatives (and their bytes) evicted from the cache, least recently used first |
         | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now (the queue depth) |
         | `idmatd_derive_running` | gauge | derivative jobs being computed now (at most `--derive-workers`) |
+        | `idmatd_derive_lease_waits_total` | counter | derivative jobs that found another node of the same store making their derivative (its lease `derive:KEY` held) and waited for it |
+        | `idmatd_derive_waited_total` | counter | of those, the jobs answered by the derivative the other node made; a job whose holder died (its lease expired without a row) makes it itself and counts in `idmatd_derive_computed_total` |
+        | `idmatd_derive_wait_timeouts_total` | counter | jobs that gave up waiting for another node (after `--lease-ttl` plus `--connection-timeout`; answered 503 with Retry-After) |
+        | `idmatd_leases_held` | gauge | leases this node holds now (derivatives being made, a gc pass) |
+        | `idmatd_leases_lost_total` | counter | renewals that found their lease taken over by another node (renewed too late: that work may be done twice, never wrongly) |
         | `idmatd_derive_cache_entries`, `idmatd_derive_cache_bytes` | gauge | derivatives cached and the bytes of their blobs |
         | `idmatd_upload_decodes_total` | counter | uploads handed to an upload worker (decode, checks, store) |
         | `idmatd_upload_decodes_rejected_total` | counter | uploads answered 503: the queue (`--upload-queue`) full, or no worker within `--decode-wait` |

@@ -143,6 +143,10 @@ static const struct option_def options[] = {
              "seconds between garbage collection passes over the blob store; 0 = off"),
     LONG_OPT("gc-grace", "IDMATD_GC_GRACE", gc_grace, "86400", 60, 31536000,
              "seconds an unreferenced blob or a stale temporary file is kept before gc"),
+    LONG_OPT("lease-ttl", "IDMATD_LEASE_TTL", lease_ttl, "30", 1, 3600,
+             "seconds a node's lease on shared work (a derivative being made, a gc pass) lasts "
+             "unless renewed; a node that dies holding one delays that work on the others this "
+             "long at most"),
     LONG_OPT("tombstone-days", "IDMATD_TOMBSTONE_DAYS", tombstone_days, "90", 0, 36500,
              "days a deletion stays listed in GET .../changes; a mirror that last synced before "
              "a pruned deletion gets 410 and reloads the index (pruned by the gc pass)"),

@@ -301,7 +301,7 @@ srv_cmd_export(int argc, char **argv)
     if (f.res != 0 || f.format != 0)
         ctx.derive =
             api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
-                                (uint64_t)cfg.derive_cache_bytes, &limits);
+                                (uint64_t)cfg.derive_cache_bytes, &limits, NULL, 0);
     bool to_stdout = strcmp(a.file, "-") == 0;
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", a.file);

@@ -11,6 +11,7 @@
 #include "db_blobs.h"
 #include "db_changes.h"
 #include "db_derivatives.h"
+#include "db_lease.h"
 #include "srv_log.h"
 
 #include <errno.h>
@@ -143,12 +144,40 @@ struct srv_gc {
     struct db *db;
     long interval_s, grace_s, tombstone_days;
     uint64_t cache_bytes;
+    struct db_lease_keeper *leases; /* the "gc" lease: one node's pass at a time; may be NULL */
     pthread_t thread;
     pthread_mutex_t lock;
     pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
     bool stop;           /* under lock */
     atomic_bool cancel;  /* read by db_gc between files */
 };
+
+static void run_pass(struct srv_gc *g);
+
+/* A pass under the lease "gc", so that of several nodes on one store one collects at a time;
+ * the others skip their turn while it is held. A node that dies mid-pass leaves nothing to
+ * finish: each step of db_gc() is sound by itself (rows deleted in their own transactions
+ * before their files, files judged again under the store lock), so the next pass, on any node,
+ * goes on where it stopped. */
+static void
+run_leased_pass(struct srv_gc *g)
+{
+    bool held = g->leases == NULL;
+    enum db_result r = held ? DB_OK : db_lease_take(g->leases, "gc", &held);
+    if (r != DB_OK) {
+        srv_log(SRV_LOG_WARN, "gc: cannot take the gc lease (%s): pass skipped", db_result_name(r));
+        return;
+    }
+    if (!held) {
+        char who[DB_LEASE_NODE_MAX] = "another node";
+        (void)db_lease_holder(g->db, "gc", who, sizeof who, NULL);
+        srv_log(SRV_LOG_DEBUG, "gc: %s holds the gc lease: pass skipped", who);
+        return;
+    }
+    run_pass(g);
+    if (g->leases != NULL)
+        db_lease_drop(g->leases, "gc");
+}
 
 static void
 run_pass(struct srv_gc *g)
@@ -203,7 +232,7 @@ gc_main(void *arg)
             (now.tv_sec == next.tv_sec && now.tv_nsec < next.tv_nsec))
             continue; /* stopping, or woken early */
         pthread_mutex_unlock(&g->lock);
-        run_pass(g);
+        run_leased_pass(g);
         pthread_mutex_lock(&g->lock);
         clock_gettime(CLOCK_MONOTONIC, &next);
         next.tv_sec += g->interval_s;
@@ -214,7 +243,7 @@ gc_main(void *arg)
 
 int
 srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-             long tombstone_days, struct srv_gc **out)
+             long tombstone_days, struct db_lease_keeper *leases, struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -227,6 +256,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     g->grace_s = grace_s;
     g->cache_bytes = cache_bytes;
     g->tombstone_days = tombstone_days;
+    g->leases = leases;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);

@@ -8,6 +8,7 @@
 #include "api_search.h"
 
 #include "db.h"
+#include "db_lease.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
 #include "api_dataset.h"
@@ -220,13 +221,24 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    /* the leases this node holds on work shared with the other nodes of the store */
+    struct db_lease_keeper *leases = db_lease_keeper_new(db, cfg.lease_ttl * 1000);
+    if (leases == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the lease keeper\n");
+        db_close(&db);
+        return 2;
+    }
     struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
                                 .max_edge = (uint32_t)cfg.max_image_edge};
+    /* a job waits for another node's derivative long enough to see a dead holder's lease
+     * expire, plus what a client waits for an answer */
     struct api_derive_pool *pool =
         api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
-                            (uint64_t)cfg.derive_cache_bytes, &limits);
+                            (uint64_t)cfg.derive_cache_bytes, &limits, leases,
+                            (cfg.lease_ttl + cfg.connection_timeout) * 1000);
     if (pool == NULL) {
         fprintf(stderr, "idmatd serve: cannot start %ld derivative workers\n", cfg.derive_workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -256,6 +268,7 @@ srv_cmd_serve(int argc, char **argv)
         fprintf(stderr, "idmatd serve: cannot start %ld upload and %ld JSON parse workers\n",
                 cfg.max_decodes, cfg.max_parses);
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -268,6 +281,7 @@ srv_cmd_serve(int argc, char **argv)
     if (workers.dataset == NULL || workers.imports == NULL || workers.exports == NULL) {
         fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -308,6 +322,7 @@ srv_cmd_serve(int argc, char **argv)
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -317,17 +332,20 @@ srv_cmd_serve(int argc, char **argv)
             "max %ld connections (%ld per IP), timeout %lds",
             IDMAT_VERSION, cfg.listen, port, cfg.data_dir, db_schema_version(db), cfg.threads,
             cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
+    srv_log(SRV_LOG_INFO, "node %s: holds its leases for %ld s, renewed every %ld s",
+            db_lease_node(), cfg.lease_ttl, cfg.lease_ttl > 2 ? cfg.lease_ttl / 3 : 1);
     if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
         srv_http_stop_with(&http, 0, stop_workers, &workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
 
     struct srv_gc *gc = NULL;
     if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes,
-                     cfg.tombstone_days, &gc) != 0)
+                     cfg.tombstone_days, leases, &gc) != 0)
         srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
                 strerror(errno));
 
@@ -338,6 +356,7 @@ srv_cmd_serve(int argc, char **argv)
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
     srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &workers);
+    db_lease_keeper_free(&leases);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");
     return 0;

@@ -63,6 +63,7 @@ struct srv_config {
     bool warm;           /* compute the standard derivatives right after every upload */
     long gc_grace;       /* seconds what gc removes must have been there */
     long tombstone_days; /* days deletions stay in GET .../changes (pruned by the gc pass) */
+    long lease_ttl;      /* seconds a lease lasts unrenewed (db_lease.h; renewed every third) */
 };
 
 enum srv_config_result {

@@ -15,11 +15,13 @@ struct srv_gc;
 /* Starts the thread: a pass every interval_s seconds (the first one interval_s after the start),
  * collecting what is older than grace_s, evicting least recently used derivatives beyond
  * cache_bytes (0: no limit; the derivative workers evict too, after each one they store) and
- * pruning the change log's tombstones older than tombstone_days (db_changes_prune). *out
- * is NULL when interval_s is 0 (off). 0 on success, -1 (errno) when the thread cannot be
- * started. */
+ * pruning the change log's tombstones older than tombstone_days (db_changes_prune). Each pass
+ * runs under the lease "gc" of leases (NULL: none), so that of several nodes on one store one
+ * collects at a time; the others skip their turn. *out is NULL when interval_s is 0 (off). 0 on
+ * success, -1 (errno) when the thread cannot be started. */
+struct db_lease_keeper;
 int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-                 long tombstone_days, struct srv_gc **out);
+                 long tombstone_days, struct db_lease_keeper *leases, struct srv_gc **out);
 
 /* Wakes the thread, cancels a pass in progress (it stops between two files), waits for it and
  * frees everything; sets *gc to NULL. NULL-safe. */
