@@ -259,8 +259,8 @@ target_link_libraries(idmatd_faults PRIVATE idmat_server PkgConfig::SQLITE)
 target_link_options(idmatd_faults PRIVATE
   -Wl,--wrap=write,--wrap=fsync,--wrap=syncfs,--wrap=rename)
 foreach(t faults_io faults)
-  idmat_http_test(test_http_${t} SOURCES test_${t}.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c
-    LABELS fault)
+  idmat_http_test(test_http_${t} SOURCES test_${t}.c kill_writes.c
+    ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS fault)
   target_include_directories(test_http_${t} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
   target_link_libraries(test_http_${t} PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
     PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP Threads::Threads)
@@ -286,3 +286,15 @@ target_include_directories(test_http_badinput PRIVATE ${PROJECT_SOURCE_DIR}/test
 target_link_libraries(test_http_badinput PRIVATE idmat_api idmat_imaging PkgConfig::PNG
   PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP)
 target_compile_options(test_http_badinput PRIVATE -Wno-missing-field-initializers)
+
+# Two nodes on one store (labels http, cluster): two idmatd serve on one data directory, and one
+# node run as idmatd_faults (its blob writes held still on command) to die holding a lease.
+idmat_http_test(test_http_cluster SOURCES test_cluster.c kill_writes.c
+  ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c LABELS cluster)
+target_include_directories(test_http_cluster PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+target_link_libraries(test_http_cluster PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
+  PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS PkgConfig::LIBARCHIVE_HTTP Threads::Threads)
+target_compile_options(test_http_cluster PRIVATE -Wno-missing-field-initializers)
+add_dependencies(test_http_cluster idmatd_faults)
+set_tests_properties(test_http_cluster PROPERTIES ENVIRONMENT
+  "IDMATD_BIN=$<TARGET_FILE:idmatd>;IDMATD_FAULTS_BIN=$<TARGET_FILE:idmatd_faults>;IDMAT_SOURCE_DIR=${PROJECT_SOURCE_DIR};IDMAT_CONTRACT_LOG=${IDMAT_CONTRACT_LOG}")

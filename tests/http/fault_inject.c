@@ -16,7 +16,9 @@
  *   WHERE  sqlite-write, sqlite-sync, sqlite-truncate, sqlite (all three), blob-write,
  *          blob-fsync (fsync and syncfs), blob-rename, blob (all three)
  *   WHAT   eio, enospc, short (sqlite: half the page is written, then SQLITE_FULL; blob: a
- *          write writes half of what it was given, at least one byte, and succeeds)
+ *          write writes half of what it was given, at least one byte, and succeeds), stall
+ *          (blob-write only: the write waits until the command changes, then writes; a test
+ *          holds a derivative's computation still, say, to kill the node making it)
  * Every injected fault is counted, and the first few after each change of the command are
  * logged on stderr ("fault-inject: sqlite-write eio"), so a test can tell that it fired.
  */
@@ -30,6 +32,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 enum fi_where {
@@ -41,7 +44,7 @@ enum fi_where {
     FI_BLOB_FSYNC = 16,
     FI_BLOB_RENAME = 32
 };
-enum fi_what { FI_EIO, FI_ENOSPC, FI_SHORT };
+enum fi_what { FI_EIO, FI_ENOSPC, FI_SHORT, FI_STALL };
 
 struct fi_command {
     unsigned where; /* a set of enum fi_where */
@@ -84,6 +87,8 @@ parse(const char *line)
         c.what = FI_ENOSPC;
     else if (strcmp(what, "short") == 0)
         c.what = FI_SHORT;
+    else if (strcmp(what, "stall") == 0)
+        c.what = FI_STALL;
     else if (strcmp(what, "eio") != 0)
         c.where = FI_NONE;
     return c;
@@ -120,7 +125,7 @@ armed(unsigned where, struct fi_command *out)
             for (size_t i = 0; i < sizeof wheres / sizeof wheres[0]; i++)
                 if (wheres[i].where == where)
                     name = wheres[i].name;
-            static const char *const whats[] = {"eio", "enospc", "short"};
+            static const char *const whats[] = {"eio", "enospc", "short", "stall"};
             fprintf(stderr, "fault-inject: %s %s\n", name, whats[out->what]);
         }
     }
@@ -314,6 +319,12 @@ __wrap_write(int fd, const void *buf, size_t len)
 {
     struct fi_command c;
     if (fd > 2 && fd_in_blobs(fd) && armed(FI_BLOB_WRITE, &c)) {
+        while (c.what == FI_STALL) {
+            struct timespec nap = {0, 20 * 1000000};
+            nanosleep(&nap, NULL);
+            if (!armed(FI_BLOB_WRITE, &c))
+                return __real_write(fd, buf, len); /* the stall is over */
+        }
         if (c.what != FI_SHORT)
             return fail_errno(&c);
         if (len > 1)

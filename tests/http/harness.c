@@ -263,8 +263,10 @@ track(const struct th_server *s)
     snprintf(t->log_path, sizeof t->log_path, "%s", s->log_path);
 }
 
-void
-th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
+/* th_server_start, its port file and log named <data-dir><tag>.port and .log, so that several
+ * daemons may share one data directory. */
+static void
+start_tagged(struct th_server *s, const char *data_dir, const char *tag, const char *const *extra)
 {
     memset(s, 0, sizeof *s);
     if (data_dir == NULL) {
@@ -277,9 +279,9 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
         snprintf(s->data_dir, sizeof s->data_dir, "%s", data_dir);
     }
     char port_file[300];
-    snprintf(port_file, sizeof port_file, "%s.port", s->data_dir);
+    snprintf(port_file, sizeof port_file, "%s%s.port", s->data_dir, tag);
     unlink(port_file);
-    snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
+    snprintf(s->log_path, sizeof s->log_path, "%s%s.log", s->data_dir, tag);
 
     /* the wrapper's words first, then idmatd's */
     char *words = strdup(wrapper() ? wrapper() : "");
@@ -337,6 +339,25 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
     }
     th_dump_log(s);
     fail_msg("idmatd did not write its port file within %d s", 10 * slowdown());
+}
+
+void
+th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
+{
+    start_tagged(s, data_dir, "", extra);
+}
+
+void
+th_server_start_peer(struct th_server *s, const struct th_server *a, int n,
+                     const char *const *extra)
+{
+    char tag[16];
+    snprintf(tag, sizeof tag, ".node%d", n);
+    start_tagged(s, a->data_dir, tag, extra);
+    s->peer = true;
+    /* the store's admin token, whoever wrote the file */
+    if (s->token[0] == '\0')
+        snprintf(s->token, sizeof s->token, "%s", a->token);
 }
 
 void
@@ -490,6 +511,8 @@ th_server_cleanup(struct th_server *s)
         th_server_stop(s);
     if (s->own_dir) {
         nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+        unlink(s->log_path);
+    } else if (s->peer) {
         unlink(s->log_path);
     }
 }

@@ -40,6 +40,7 @@ struct th_server {
     char data_dir[256]; /* removed by th_server_cleanup() when the harness made it */
     char log_path[300]; /* the server's stderr */
     bool own_dir;
+    bool peer;       /* started by th_server_start_peer(): its log is removed, not the data dir */
     char token[128]; /* the admin token the server wrote to <data-dir>/admin.token, if any:
                         th_request() sends it */
 };
@@ -47,6 +48,14 @@ struct th_server {
 /* Starts idmatd. data_dir NULL makes a fresh temporary one. extra is a NULL-terminated list of
  * further arguments (may be NULL). Fails the test (cmocka) when the server does not come up. */
 void th_server_start(struct th_server *s, const char *data_dir, const char *const *extra);
+
+/* Starts another node of a's store, as th_server_start() does: a second `idmatd serve` that
+ * serves the same data (n, from 1, tells its port file and log apart). With SQLite and local
+ * blobs (the default) it runs on a's data directory; a mode that keeps the store outside the
+ * data directory (--database, --blobs) gives it a data directory of its own and a's store. It
+ * uses a's admin token. th_server_cleanup() of it leaves the store to a's. */
+void th_server_start_peer(struct th_server *s, const struct th_server *a, int n,
+                          const char *const *extra);
 
 /* True when the daemons run under $IDMAT_DAEMON_WRAPPER: their peak RSS is then the wrapper's
  * (valgrind's shadow memory), no measure of idmatd's. */
