@@ -7,7 +7,7 @@
  * (IDMAT_MIGRATIONS) of the same name, apply in order, each in a transaction, to a fresh
  * database, and keep the rules a user would notice: names unique across the four kinds per
  * project whatever their case, references that cannot dangle, token scopes, the change feed,
- * the documents' byte count and the full-text search.
+ * the documents' byte count, the full-text search and the leases of 0008.
  */
 #include <dirent.h>
 #include <setjmp.h>
@@ -439,6 +439,48 @@ test_missing_database_is_an_error(void **state)
     PQfinish(c);
 }
 
+/* 0008: the statement db/lease.c acquires and renews a lease with, as PostgreSQL runs it: a new
+ * lease is ours, another holder's unexpired one is not, its holder renews it (keeping when it
+ * took it), an expired one is taken over; one row comes back exactly when the lease is ours. */
+static int
+acquire(PGconn *c, const char *holder, const char *expires, const char *now)
+{
+    const char *params[4] = {"gc", holder, expires, now};
+    PGresult *r = PQexecParams(
+        c,
+        "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES ($1, $2, $3, $4) "
+        "ON CONFLICT (name) DO UPDATE SET holder = excluded.holder, "
+        "expires_at = excluded.expires_at, acquired_at = CASE WHEN leases.holder = "
+        "excluded.holder THEN leases.acquired_at ELSE excluded.acquired_at END "
+        "WHERE leases.holder = excluded.holder OR leases.expires_at <= excluded.acquired_at "
+        "RETURNING holder",
+        4, NULL, params, NULL, NULL, 0);
+    if (PQresultStatus(r) != PGRES_TUPLES_OK) {
+        fail_msg("acquire: %s", PQerrorMessage(c));
+    }
+    int n = PQntuples(r);
+    PQclear(r);
+    return n;
+}
+
+static void
+test_leases(void **state)
+{
+    PGconn *c = *state;
+    assert_int_equal(acquire(c, "node-a", "2000", "1000"), 1);
+    assert_int_equal(acquire(c, "node-b", "2010", "1010"), 0);
+    assert_int_equal(acquire(c, "node-a", "2900", "1900"), 1); /* renewed */
+    assert_string_equal(one_value(c, "SELECT acquired_at || ' ' || expires_at FROM leases"),
+                        "1000 2900");
+    assert_int_equal(acquire(c, "node-b", "3500", "2500"), 0);
+    assert_int_equal(acquire(c, "node-b", "3900", "2900"), 1); /* expired: taken over */
+    assert_string_equal(one_value(c, "SELECT holder || ' ' || acquired_at FROM leases"),
+                        "node-b 2900");
+    exec_ok(c, "DELETE FROM leases WHERE name = 'gc' AND holder = 'node-a'", PGRES_COMMAND_OK);
+    assert_string_equal(one_value(c, "SELECT count(*) FROM leases"), "1");
+    refused(c, "INSERT INTO leases (name, holder, expires_at) VALUES ('x', 'n', 1)", "23502");
+}
+
 int
 main(void)
 {
@@ -460,6 +502,7 @@ main(void)
         cmocka_unit_test_setup_teardown(test_change_feed_and_bytes, migrated_setup,
                                         migrated_teardown),
         cmocka_unit_test_setup_teardown(test_full_text_search, migrated_setup, migrated_teardown),
+        cmocka_unit_test_setup_teardown(test_leases, migrated_setup, migrated_teardown),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
