@@ -7,10 +7,27 @@
 
 #include <pthread.h>
 #include <stdatomic.h>
+#include <time.h>
 
 #include "dataset_util.h"
 #include "fixtures.h"
 #include "kill_writes.h"
+
+unsigned
+kw_seed(void)
+{
+    const char *env = getenv("IDMAT_KILL_SEED");
+    if (env != NULL && env[0] != '\0')
+        return (unsigned)strtoul(env, NULL, 10);
+    return (unsigned)time(NULL) ^ (unsigned)getpid();
+}
+
+void
+kw_pause_ms(unsigned ms)
+{
+    struct timespec ts = {(time_t)(ms / 1000), (long)(ms % 1000) * 1000000L};
+    nanosleep(&ts, NULL);
+}
 
 void
 kw_check_clean(const char *dir, const char *when)

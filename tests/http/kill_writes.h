@@ -66,6 +66,12 @@ void kw_cleanup(struct kill_writes *w);
 /* Data set variant v: material V<v> on texture Oak, whose diffuse_low.jpg is img. */
 void kw_variant(struct gen_buf *out, int v, const struct gen_buf *img);
 
+/* The seed of a run: $IDMAT_KILL_SEED, or one from the time and pid (print it, for a replay). */
+unsigned kw_seed(void);
+
+/* Sleeps ms milliseconds. */
+void kw_pause_ms(unsigned ms);
+
 /* Runs `idmatd check --data-dir dir` and fails the test, saying when, unless it is clean. */
 void kw_check_clean(const char *dir, const char *when);
 

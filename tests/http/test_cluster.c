@@ -30,13 +30,6 @@
 
 #define COMPUTED "idmatd_derive_computed_total"
 
-static void
-pause_ms(unsigned ms)
-{
-    struct timespec ts = {(time_t)(ms / 1000), (long)(ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
 static double
 now_ms(void)
 {
@@ -90,6 +83,25 @@ same_on_both(const struct th_server *a, const struct th_server *b, const char *p
     th_response_free(&rb);
 }
 
+/* Starts node A on a new store and node B on it, and creates project on A. */
+static void
+start_pair(struct th_server *a, struct th_server *b, const char *project)
+{
+    th_server_start(a, NULL, NULL);
+    th_server_start_peer(b, a, 1, NULL);
+    tf_project(a, project);
+}
+
+/* Stops B, then A, each cleanly, and removes the store. */
+static void
+stop_pair(struct th_server *a, struct th_server *b)
+{
+    assert_int_equal(th_server_stop(b), 0);
+    th_server_cleanup(b);
+    assert_int_equal(th_server_stop(a), 0);
+    th_server_cleanup(a);
+}
+
 /* ---- write on A, read on B ------------------------------------------------------------------- */
 
 static void
@@ -97,10 +109,7 @@ test_write_on_a_read_on_b(void **state)
 {
     (void)state;
     struct th_server a, b;
-    th_server_start(&a, NULL, NULL);
-    th_server_start_peer(&b, &a, 1, NULL);
-
-    tf_project(&a, "shared");
+    start_pair(&a, &b, "shared");
     tf_call(&a, "PUT", "/v1/projects/shared/textures/Oak", "{}", NULL, 201, NULL);
     tf_call(&a, "PUT", "/v1/projects/shared/materials/Floor", "{\"Shininess\":4}", NULL, 201, NULL);
     struct gen_buf jpg;
@@ -139,10 +148,7 @@ test_write_on_a_read_on_b(void **state)
     same_on_both(&a, &b, "/v1/projects/shared/changes?since=0");
 
     gen_buf_free(&jpg);
-    assert_int_equal(th_server_stop(&b), 0);
-    th_server_cleanup(&b);
-    assert_int_equal(th_server_stop(&a), 0);
-    th_server_cleanup(&a);
+    stop_pair(&a, &b);
 }
 
 /* ---- a derivative computed once over both nodes ---------------------------------------------- */
@@ -172,9 +178,7 @@ test_derivative_computed_once(void **state)
 {
     (void)state;
     struct th_server a, b;
-    th_server_start(&a, NULL, NULL);
-    th_server_start_peer(&b, &a, 1, NULL);
-    tf_project(&a, "once");
+    start_pair(&a, &b, "once");
     tf_call(&a, "PUT", "/v1/projects/once/textures/Stone", "{}", NULL, 201, NULL);
     struct gen_buf jpg;
     du_jpeg(&jpg, 1024, 512, 0);
@@ -217,10 +221,7 @@ test_derivative_computed_once(void **state)
     for (int i = 0; i < FETCHES; i++)
         th_response_free(&f[i].r);
     gen_buf_free(&jpg);
-    assert_int_equal(th_server_stop(&b), 0);
-    th_server_cleanup(&b);
-    assert_int_equal(th_server_stop(&a), 0);
-    th_server_cleanup(&a);
+    stop_pair(&a, &b);
 }
 
 /* ---- SIGKILL of one node --------------------------------------------------------------------- */
@@ -231,10 +232,7 @@ static void
 test_sigkill_one_node_read_on_the_other(void **state)
 {
     (void)state;
-    unsigned seed = (unsigned)time(NULL) ^ (unsigned)getpid();
-    const char *env = getenv("IDMAT_KILL_SEED");
-    if (env != NULL && env[0] != '\0')
-        seed = (unsigned)strtoul(env, NULL, 10);
+    unsigned seed = kw_seed();
     print_message("SIGKILL of node A: %d rounds, seed %u (replay: IDMAT_KILL_SEED=%u)\n",
                   KILL_ROUNDS, seed, seed);
     struct th_server a, b;
@@ -248,7 +246,7 @@ test_sigkill_one_node_read_on_the_other(void **state)
     for (int round = 0; round < KILL_ROUNDS; round++) {
         unsigned r = seed + (unsigned)round * 7919u;
         kw_start(&w, round, r);
-        pause_ms(40 + (unsigned)(rand_r(&r) % 260));
+        kw_pause_ms(40 + (unsigned)(rand_r(&r) % 260));
         assert_int_equal(th_server_kill(&a), 137);
         kw_stop(&w);
         kw_verify(&w, &b); /* B never stopped serving */
@@ -322,7 +320,7 @@ test_dead_holder_lease_taken_over(void **state)
     assert_int_equal(pthread_create(&t, NULL, fetch_main, &fa), 0);
     double t0 = now_ms();
     while (metric(&a, "idmatd_leases_held") < 1 && now_ms() - t0 < 20000)
-        pause_ms(20);
+        kw_pause_ms(20);
     assert_int_equal(metric(&a, "idmatd_leases_held"), 1);
     assert_true(th_log_wait(&a, "fault-inject: blob-write stall", NULL, 20000));
     assert_int_equal(th_server_kill(&a), 137);

@@ -31,13 +31,6 @@
 #include "kill_writes.h"
 
 static void
-pause_ms(unsigned ms)
-{
-    struct timespec ts = {(time_t)(ms / 1000), (long)(ms % 1000) * 1000000L};
-    nanosleep(&ts, NULL);
-}
-
-static void
 rm_rf(const char *dir)
 {
     char cmd[300];
@@ -51,12 +44,9 @@ static void
 test_sigkill_rounds(void **state)
 {
     (void)state;
-    unsigned seed = (unsigned)time(NULL) ^ (unsigned)getpid();
-    const char *env = getenv("IDMAT_KILL_SEED");
-    if (env != NULL && env[0] != '\0')
-        seed = (unsigned)strtoul(env, NULL, 10);
+    unsigned seed = kw_seed();
     int n_rounds = 24;
-    env = getenv("IDMAT_KILL_ROUNDS");
+    const char *env = getenv("IDMAT_KILL_ROUNDS");
     if (env != NULL && atoi(env) > 0)
         n_rounds = atoi(env);
     print_message("SIGKILL rounds: %d, seed %u (replay: IDMAT_KILL_SEED=%u)\n", n_rounds, seed,
@@ -74,7 +64,7 @@ test_sigkill_rounds(void **state)
         unsigned r = seed + (unsigned)round * 7919u;
         kw_start(&w, round, r);
         unsigned delay = 20 + (unsigned)(rand_r(&r) % 280);
-        pause_ms(delay);
+        kw_pause_ms(delay);
         assert_int_equal(th_server_kill(&s), 137);
         kw_stop(&w);
 

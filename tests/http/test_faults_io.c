@@ -18,6 +18,7 @@
 
 #include "dataset_util.h"
 #include "fixtures.h"
+#include "kill_writes.h"
 
 static struct th_server server;
 static char fault_file[64];
@@ -352,17 +353,6 @@ test_async_import_faults(void **state)
     }
 }
 
-static void
-check_clean(const char *when)
-{
-    const char *const args[] = {"check", "--data-dir", server.data_dir, NULL};
-    char *out = NULL;
-    int rc = th_run(args, &out);
-    if (rc != 0)
-        fail_msg("idmatd check %s: exit %d\n%s", when, rc, out ? out : "");
-    free(out);
-}
-
 /* After all of the above, the store is sound: `idmatd check` (while the server runs; SQLite's
  * WAL lets it read) finds no fault. Then a SIGKILL, and a restart: what the writes that
  * followed each fault stored is what comes back, not what a failed write had sent (its WAL
@@ -371,11 +361,11 @@ static void
 test_check_is_clean(void **state)
 {
     (void)state;
-    check_clean("after the faults");
+    kw_check_clean(server.data_dir, "after the faults");
     char *f = du_snapshot(&server, "f"), *ix = du_snapshot(&server, "ix");
     char *ds = du_snapshot(&server, "ds");
     assert_int_equal(th_server_kill(&server), 137);
-    check_clean("after the kill");
+    kw_check_clean(server.data_dir, "after the kill");
     char dir[sizeof server.data_dir];
     snprintf(dir, sizeof dir, "%s", server.data_dir);
     th_server_start(&server, dir, NULL);
