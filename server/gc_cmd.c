@@ -150,6 +150,7 @@ struct srv_gc {
     pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
     bool stop;           /* under lock */
     atomic_bool cancel;  /* read by db_gc between files */
+    atomic_ullong passes, skipped; /* srv_gc_passes() */
 };
 
 static void run_pass(struct srv_gc *g);
@@ -172,9 +173,11 @@ run_leased_pass(struct srv_gc *g)
         char who[DB_LEASE_NODE_MAX] = "another node";
         (void)db_lease_holder(g->db, "gc", who, sizeof who, NULL);
         srv_log(SRV_LOG_DEBUG, "gc: %s holds the gc lease: pass skipped", who);
+        atomic_fetch_add(&g->skipped, 1);
         return;
     }
     run_pass(g);
+    atomic_fetch_add(&g->passes, 1);
     if (g->leases != NULL)
         db_lease_drop(g->leases, "gc");
 }
@@ -275,6 +278,13 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     srv_log(SRV_LOG_INFO, "gc: a pass every %ld s, grace period %ld s", interval_s, grace_s);
     *out = g;
     return 0;
+}
+
+void
+srv_gc_passes(struct srv_gc *g, uint64_t *passes, uint64_t *skipped)
+{
+    *passes = atomic_load(&g->passes);
+    *skipped = atomic_load(&g->skipped);
 }
 
 void

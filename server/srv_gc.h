@@ -23,6 +23,9 @@ struct db_lease_keeper;
 int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
                  long tombstone_days, struct db_lease_keeper *leases, struct srv_gc **out);
 
+/* Passes run since the start, and passes skipped because another node held the gc lease. */
+void srv_gc_passes(struct srv_gc *gc, uint64_t *passes, uint64_t *skipped);
+
 /* Wakes the thread, cancels a pass in progress (it stops between two files), waits for it and
  * frees everything; sets *gc to NULL. NULL-safe. */
 void srv_gc_stop(struct srv_gc **gc);
