@@ -58,12 +58,12 @@ db_lease_acquire_at(struct db *db, const char *name, const char *holder, int64_t
     if (holder == NULL)
         holder = db_lease_node();
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
     /* One statement on both engines: a new lease, an expired one taken over, or our own
      * renewed; a row comes back exactly when the lease is ours. */
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(
         w,
         "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES (?1, ?2, ?3, ?4) "
@@ -75,12 +75,12 @@ db_lease_acquire_at(struct db *db, const char *name, const char *holder, int64_t
         &st));
     bool got = false;
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 2, holder, -1, SQLITE_STATIC);
-        sqlite3_bind_int64(st, 3, now_ms + ttl_ms);
-        sqlite3_bind_int64(st, 4, now_ms);
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 2, holder, -1, SQLITE_STATIC);
+        dbq_bind_int64(st, 3, now_ms + ttl_ms);
+        dbq_bind_int64(st, 4, now_ms);
         int rc;
-        while ((rc = sqlite3_step(st)) == SQLITE_ROW)
+        while ((rc = dbq_step(st)) == SQLITE_ROW)
             got = true;
         r = db_result_of(rc);
     }
@@ -100,15 +100,15 @@ enum db_result
 db_lease_release(struct db *db, const char *name, const char *holder)
 {
     enum db_result r;
-    sqlite3 *w = db_write_begin(db, &r);
+    struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(w, "DELETE FROM leases WHERE name = ?1 AND holder = ?2", &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        sqlite3_bind_text(st, 2, holder != NULL ? holder : db_lease_node(), -1, SQLITE_STATIC);
-        r = db_result_of(sqlite3_step(st));
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        dbq_bind_text(st, 2, holder != NULL ? holder : db_lease_node(), -1, SQLITE_STATIC);
+        r = db_result_of(dbq_step(st));
     }
     db_finish(st);
     return db_write_end(db, w, r);
@@ -118,18 +118,18 @@ enum db_result
 db_lease_holder(struct db *db, const char *name, char *holder, size_t len, int64_t *expires_ms)
 {
     enum db_result r;
-    sqlite3 *c = db_reader_acquire(db, &r);
+    struct dbc *c = db_reader_acquire(db, &r);
     if (c == NULL)
         return r;
-    sqlite3_stmt *st = NULL;
+    struct dbq *st = NULL;
     r = db_result_of(db_prepare(c, "SELECT holder, expires_at FROM leases WHERE name = ?1", &st));
     if (r == DB_OK) {
-        sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-        r = db_row_result(sqlite3_step(st));
+        dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
+        r = db_row_result(dbq_step(st));
         if (r == DB_OK) {
-            snprintf(holder, len, "%s", (const char *)sqlite3_column_text(st, 0));
+            snprintf(holder, len, "%s", (const char *)dbq_column_text(st, 0));
             if (expires_ms != NULL)
-                *expires_ms = sqlite3_column_int64(st, 1);
+                *expires_ms = dbq_column_int64(st, 1);
         }
     }
     db_finish(st);
