@@ -34,6 +34,16 @@ if(PQ_FOUND)
   add_test(NAME test_pg COMMAND test_pg)
   set_tests_properties(test_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations;IDMAT_PG_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations/postgres")
+
+  # the leases of db/lease.c on PostgreSQL: tests/unit/db/test_lease.c with IDMAT_PG_ENV set
+  add_executable(test_lease_pg ${PROJECT_SOURCE_DIR}/tests/unit/db/test_lease.c)
+  target_include_directories(test_lease_pg PRIVATE ${PROJECT_SOURCE_DIR}/db
+    ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(test_lease_pg PRIVATE idmat_flags idmat_db PkgConfig::CMOCKA
+    Threads::Threads)
+  add_test(NAME test_lease_pg COMMAND test_lease_pg)
+  set_tests_properties(test_lease_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
 else()
   message(STATUS "libpq not found: the pg tests are left out (scripts/install-deps.sh adds it)")
 endif()

@@ -1,6 +1,8 @@
 /* Leases (db_lease.h): one holder at a time, renewal by the holder only, an expired lease taken
  * over, release by the holder only, and the keeper renewing what it holds past its time to live.
- * Two handles on one data directory are two nodes, as two `idmatd serve` on one store are. */
+ * Two handles on one store are two nodes, as two `idmatd serve` on one store are: one data
+ * directory (SQLite), or, run as test_lease_pg (label pg) with $IDMAT_PG_ENV naming the
+ * throwaway PostgreSQL's environment, one PostgreSQL database. */
 #include <stdarg.h>
 #include <stddef.h>
 #include <setjmp.h>
@@ -12,9 +14,11 @@
 
 #include "db_lease.h"
 #include "db_test.h"
+#include "env_file.h"
 
 static char dir[64];
 static struct db *a, *b; /* two nodes on one database */
+static struct db_options options;
 
 static int
 setup(void **state)
@@ -22,9 +26,19 @@ setup(void **state)
     if (dt_make_dir(dir, sizeof dir, "idmat-lease") != 0)
         return -1;
     char err[256];
-    if (db_open(dir, NULL, &a, err, sizeof err) != DB_OK)
+    if (db_open(dir, &options, &a, err, sizeof err) != DB_OK ||
+        db_open(dir, &options, &b, err, sizeof err) != DB_OK) {
+        fprintf(stderr, "db_open: %s\n", err);
         return -1;
-    return db_open(dir, NULL, &b, err, sizeof err) == DB_OK ? 0 : -1;
+    }
+    /* a database that outlives the test (PostgreSQL's): no lease of an earlier test left */
+    static const char *const names[] = {"gc", "derive:k", "derive:slow"};
+    const char *const holders[] = {"node-a", "node-b", db_lease_node()};
+    for (size_t i = 0; i < 3; i++)
+        for (size_t j = 0; j < 3; j++)
+            if (db_lease_release(a, names[i], holders[j]) != DB_OK)
+                return -1;
+    return 0;
 }
 
 static int
@@ -128,6 +142,14 @@ test_keeper_renews_until_dropped(void **state)
 int
 main(void)
 {
+    const char *env = getenv("IDMAT_PG_ENV");
+    if (env != NULL) {
+        if (env_file_load(env) < 1 || getenv("IDMATD_DATABASE") == NULL) {
+            fprintf(stderr, "test_lease: no PostgreSQL environment at %s\n", env);
+            return 1;
+        }
+        options.database = getenv("IDMATD_DATABASE");
+    }
 #define T(name) cmocka_unit_test_setup_teardown(name, setup, teardown)
     const struct CMUnitTest tests[] = {
         T(test_one_holder_until_expiry),
