@@ -241,13 +241,14 @@ elapsed_ms(const struct timespec *t0)
 }
 
 /*
- * The derivative of job, made once cluster-wide: found stored (a hit), or made here under the
- * lease "derive:KEY", or made by the node holding that lease while this worker waited (off
- * every HTTP thread: the request is parked) looking for its row, WAIT_FIRST_MS doubling up to
- * WAIT_MAX_MS apart, and trying for the lease each time, which it gets once the holder released
- * it without a row (its computation failed) or died (the lease expired). Waits at most
- * pool->wait_ms in all: then IMG_NOMEM (503, try again). A lease that cannot be asked for (the
- * database fails otherwise than busy) does not stop the work: made without it, at worst twice.
+ * The derivative of spec into *out, made once cluster-wide (*stored: made and stored here):
+ * found stored (a hit), or made here under the lease "derive:KEY", or made by the node holding
+ * that lease while this worker waited (off every HTTP thread: the request is parked) looking
+ * for its row, WAIT_FIRST_MS doubling up to WAIT_MAX_MS apart, and trying for the lease each
+ * time, which it gets once the holder released it without a row (its computation failed) or
+ * died (the lease expired). Waits at most pool->wait_ms in all: then IMG_NOMEM (503, try
+ * again). A lease that cannot be asked for (the database fails otherwise than busy) does not
+ * stop the work: made without it, at worst twice.
  */
 static enum img_result
 make_once(struct api_derive_pool *pool, const struct api_derive_spec *spec,
