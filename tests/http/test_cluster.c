@@ -4,7 +4,8 @@
  * local blobs; in the PostgreSQL + S3 mode, a data directory of its own and A's database and
  * bucket).
  *   - what is written on A reads the same on B: the document, its ETag, the project's revision,
- *     the change feed, an image's bytes and ETag;
+ *     the change feed, an image's bytes and ETag; a token made on B works on A, and once
+ *     revoked on A is refused on B;
  *   - 8 concurrent requests for one missing derivative, spread over both nodes, compute it once
  *     (the sum of both nodes' idmatd_derive_computed_total), and every one gets its bytes;
  *   - SIGKILL of A while uploads, material writes, index replacements and data-set imports run
@@ -146,6 +147,28 @@ test_write_on_a_read_on_b(void **state)
                      7);
     cJSON_Delete(doc);
     same_on_both(&a, &b, "/v1/projects/shared/changes?since=0");
+
+    /* a token made on B works on A, and revoked on A it is refused on B */
+    struct th_response tok;
+    tf_call(&b, "POST", "/v1/tokens", "{\"scope\":\"read\",\"project\":\"shared\"}", NULL, 201,
+            &tok);
+    cJSON *t = th_json(&tok);
+    char secret[128], revoke[64];
+    snprintf(secret, sizeof secret, "%s", tf_str(t, "token"));
+    snprintf(revoke, sizeof revoke, "/v1/tokens/%d", (int)cJSON_GetNumberValue(tf_member(t, "id")));
+    cJSON_Delete(t);
+    th_response_free(&tok);
+    assert_int_equal(
+        th_request_as(&a, secret, "GET", "/v1/projects/shared/materials/Wall", NULL, NULL, 0, &r),
+        0);
+    assert_int_equal(r.status, 200);
+    th_response_free(&r);
+    tf_call(&a, "DELETE", revoke, NULL, NULL, 204, NULL);
+    assert_int_equal(
+        th_request_as(&b, secret, "GET", "/v1/projects/shared/materials/Wall", NULL, NULL, 0, &r),
+        0);
+    assert_int_equal(r.status, 401);
+    th_response_free(&r);
 
     gen_buf_free(&jpg);
     stop_pair(&a, &b);
