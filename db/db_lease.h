@@ -10,8 +10,9 @@
  * stored twice keeps its first row, two gc passes each delete only what is unreferenced), so a
  * lease lost to a stalled renewal costs work done twice, never a wrong answer or lost data.
  *
- * Expiry is by the callers' wall clocks (Unix milliseconds): the nodes' clocks must agree to
- * well within a lease's time to live (NTP does). The SQL is the same on both engines.
+ * Expiry is by the database's clock (Unix milliseconds): PostgreSQL's, so that the nodes' own
+ * clocks need not agree; with SQLite the database is on this machine, and its wall clock is
+ * the database's. The SQL is the same on both engines but for that clock.
  *
  * The keeper (db_lease_keeper) renews the leases a process holds from a thread of its own, so
  * that a computation longer than the time to live keeps its lease. Thread-safe.
@@ -34,7 +35,9 @@ const char *db_lease_node(void);
 /* Acquires lease name for ttl_ms, or renews it: *held is true when holder (NULL: this process's
  * node id) holds it now, because there was no such lease, or it had expired, or holder held it
  * already (then only its expiry moves). *held false: another holder has it, unexpired. now_ms is
- * the current Unix time in milliseconds; db_lease_acquire() takes the wall clock's. */
+ * the current Unix time in milliseconds, or DB_LEASE_DB_CLOCK for the database's clock (what
+ * db_lease_acquire() takes); an explicit time is for tests. */
+#define DB_LEASE_DB_CLOCK INT64_MIN
 enum db_result db_lease_acquire_at(struct db *db, const char *name, const char *holder,
                                    int64_t ttl_ms, int64_t now_ms, bool *held);
 enum db_result db_lease_acquire(struct db *db, const char *name, const char *holder, int64_t ttl_ms,
@@ -43,12 +46,13 @@ enum db_result db_lease_acquire(struct db *db, const char *name, const char *hol
 /* Releases lease name if holder (NULL: this node) holds it; does nothing otherwise. */
 enum db_result db_lease_release(struct db *db, const char *name, const char *holder);
 
-/* Who holds lease name (into holder, len bytes) and until when (Unix ms, *expires_ms, may be
- * NULL); DB_NOT_FOUND when nobody does or did (an expired lease is still reported). */
+/* Who holds lease name (into holder, len bytes) and until when (Unix ms by the database's clock,
+ * *expires_ms, may be NULL); DB_NOT_FOUND when nobody does or did (an expired lease is still
+ * reported). */
 enum db_result db_lease_holder(struct db *db, const char *name, char *holder, size_t len,
                                int64_t *expires_ms);
 
-/* The current Unix time in milliseconds, the clock leases expire by. */
+/* The current Unix time in milliseconds by this machine's wall clock (SQLite's lease clock). */
 int64_t db_lease_now_ms(void);
 
 /* ---- the keeper ------------------------------------------------------------------------------ */

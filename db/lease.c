@@ -50,6 +50,20 @@ db_lease_now_ms(void)
     return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
 }
 
+/* Inserts lease ?1 for holder ?2 with time to live ?3 at the time NOW, or takes it over when
+ * it expired by then, or renews it for its holder (keeping acquired_at). */
+#define ACQUIRE_SQL_AT(NOW)                                                                        \
+    "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES (?1, ?2, " NOW              \
+    " + ?3, " NOW ") ON CONFLICT (name) DO UPDATE SET holder = excluded.holder, "                  \
+    "expires_at = excluded.expires_at, acquired_at = CASE WHEN leases.holder = "                   \
+    "excluded.holder THEN leases.acquired_at ELSE excluded.acquired_at END "                       \
+    "WHERE leases.holder = excluded.holder OR leases.expires_at <= excluded.acquired_at "          \
+    "RETURNING holder"
+#define ACQUIRE_SQL ACQUIRE_SQL_AT("?4")
+/* PostgreSQL's clock, in Unix milliseconds, one value for the whole statement */
+#define ACQUIRE_PG_CLOCK_SQL                                                                       \
+    ACQUIRE_SQL_AT("CAST(EXTRACT(EPOCH FROM statement_timestamp()) * 1000 AS bigint)")
+
 enum db_result
 db_lease_acquire_at(struct db *db, const char *name, const char *holder, int64_t ttl_ms,
                     int64_t now_ms, bool *held)
@@ -61,24 +75,21 @@ db_lease_acquire_at(struct db *db, const char *name, const char *holder, int64_t
     struct dbc *w = db_write_begin(db, &r);
     if (w == NULL)
         return r;
-    /* One statement on both engines: a new lease, an expired one taken over, or our own
-     * renewed; a row comes back exactly when the lease is ours. */
+    /* One statement: a new lease, an expired one taken over, or our own renewed; a row comes
+     * back exactly when the lease is ours. Its clock is the database's on PostgreSQL (the
+     * nodes' own clocks may disagree), the bound now_ms otherwise. */
+    bool db_clock = now_ms == DB_LEASE_DB_CLOCK && dbc_dialect(w) == DBQ_PG;
+    if (now_ms == DB_LEASE_DB_CLOCK)
+        now_ms = db_lease_now_ms();
     struct dbq *st = NULL;
-    r = db_result_of(db_prepare(
-        w,
-        "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES (?1, ?2, ?3, ?4) "
-        "ON CONFLICT (name) DO UPDATE SET holder = excluded.holder, "
-        "expires_at = excluded.expires_at, acquired_at = CASE WHEN leases.holder = "
-        "excluded.holder THEN leases.acquired_at ELSE excluded.acquired_at END "
-        "WHERE leases.holder = excluded.holder OR leases.expires_at <= excluded.acquired_at "
-        "RETURNING holder",
-        &st));
+    r = db_result_of(db_prepare(w, db_clock ? ACQUIRE_PG_CLOCK_SQL : ACQUIRE_SQL, &st));
     bool got = false;
     if (r == DB_OK) {
         dbq_bind_text(st, 1, name, -1, SQLITE_STATIC);
         dbq_bind_text(st, 2, holder, -1, SQLITE_STATIC);
-        dbq_bind_int64(st, 3, now_ms + ttl_ms);
-        dbq_bind_int64(st, 4, now_ms);
+        dbq_bind_int64(st, 3, ttl_ms);
+        if (!db_clock)
+            dbq_bind_int64(st, 4, now_ms);
         int rc;
         while ((rc = dbq_step(st)) == SQLITE_ROW)
             got = true;
@@ -93,7 +104,7 @@ db_lease_acquire_at(struct db *db, const char *name, const char *holder, int64_t
 enum db_result
 db_lease_acquire(struct db *db, const char *name, const char *holder, int64_t ttl_ms, bool *held)
 {
-    return db_lease_acquire_at(db, name, holder, ttl_ms, db_lease_now_ms(), held);
+    return db_lease_acquire_at(db, name, holder, ttl_ms, DB_LEASE_DB_CLOCK, held);
 }
 
 enum db_result

@@ -439,22 +439,25 @@ test_missing_database_is_an_error(void **state)
     PQfinish(c);
 }
 
-/* 0008: the statement db/lease.c acquires and renews a lease with, as PostgreSQL runs it: a new
- * lease is ours, another holder's unexpired one is not, its holder renews it (keeping when it
- * took it), an expired one is taken over; one row comes back exactly when the lease is ours. */
+/* 0008: the statement db/lease.c acquires and renews a lease with on PostgreSQL, by the
+ * database's clock: a new lease is ours, another holder's unexpired one is not, its holder
+ * renews it (keeping when it took it), an expired one is taken over (a renewal with a negative
+ * time to live expires it at once); one row comes back exactly when the lease is ours. */
 static int
-acquire(PGconn *c, const char *holder, const char *expires, const char *now)
+acquire(PGconn *c, const char *holder, const char *ttl_ms)
 {
-    const char *params[4] = {"gc", holder, expires, now};
+    const char *params[3] = {"gc", holder, ttl_ms};
     PGresult *r = PQexecParams(
         c,
-        "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES ($1, $2, $3, $4) "
+        "INSERT INTO leases (name, holder, expires_at, acquired_at) VALUES ($1, $2, "
+        "CAST(EXTRACT(EPOCH FROM statement_timestamp()) * 1000 AS bigint) + $3::bigint, "
+        "CAST(EXTRACT(EPOCH FROM statement_timestamp()) * 1000 AS bigint)) "
         "ON CONFLICT (name) DO UPDATE SET holder = excluded.holder, "
         "expires_at = excluded.expires_at, acquired_at = CASE WHEN leases.holder = "
         "excluded.holder THEN leases.acquired_at ELSE excluded.acquired_at END "
         "WHERE leases.holder = excluded.holder OR leases.expires_at <= excluded.acquired_at "
         "RETURNING holder",
-        4, NULL, params, NULL, NULL, 0);
+        3, NULL, params, NULL, NULL, 0);
     if (PQresultStatus(r) != PGRES_TUPLES_OK) {
         fail_msg("acquire: %s", PQerrorMessage(c));
     }
@@ -467,15 +470,17 @@ static void
 test_leases(void **state)
 {
     PGconn *c = *state;
-    assert_int_equal(acquire(c, "node-a", "2000", "1000"), 1);
-    assert_int_equal(acquire(c, "node-b", "2010", "1010"), 0);
-    assert_int_equal(acquire(c, "node-a", "2900", "1900"), 1); /* renewed */
-    assert_string_equal(one_value(c, "SELECT acquired_at || ' ' || expires_at FROM leases"),
-                        "1000 2900");
-    assert_int_equal(acquire(c, "node-b", "3500", "2500"), 0);
-    assert_int_equal(acquire(c, "node-b", "3900", "2900"), 1); /* expired: taken over */
-    assert_string_equal(one_value(c, "SELECT holder || ' ' || acquired_at FROM leases"),
-                        "node-b 2900");
+    assert_int_equal(acquire(c, "node-a", "60000"), 1);
+    char first[64];
+    snprintf(first, sizeof(first), "%s", one_value(c, "SELECT acquired_at FROM leases"));
+    assert_int_equal(acquire(c, "node-b", "60000"), 0);
+    assert_int_equal(acquire(c, "node-a", "60000"), 1); /* renewed */
+    assert_string_equal(one_value(c, "SELECT acquired_at FROM leases"), first);
+    assert_string_equal(one_value(c, "SELECT expires_at - acquired_at >= 60000 FROM leases"), "t");
+    assert_int_equal(acquire(c, "node-a", "-1000"), 1); /* expired now */
+    assert_int_equal(acquire(c, "node-b", "60000"), 1); /* taken over */
+    assert_string_equal(one_value(c, "SELECT holder FROM leases"), "node-b");
+    assert_int_equal(acquire(c, "node-a", "60000"), 0);
     exec_ok(c, "DELETE FROM leases WHERE name = 'gc' AND holder = 'node-a'", PGRES_COMMAND_OK);
     assert_string_equal(one_value(c, "SELECT count(*) FROM leases"), "1");
     refused(c, "INSERT INTO leases (name, holder, expires_at) VALUES ('x', 'n', 1)", "23502");
