@@ -30,6 +30,8 @@ pkg_check_modules(PNG REQUIRED IMPORTED_TARGET libpng>=1.6)
 pkg_check_modules(JPEG REQUIRED IMPORTED_TARGET libjpeg)
 pkg_check_modules(WEBP REQUIRED IMPORTED_TARGET libwebp libwebpdemux libwebpmux)
 pkg_check_modules(LCMS REQUIRED IMPORTED_TARGET lcms2)
+# the S3 blob store's client (db/s3.c: CURLOPT_AWS_SIGV4)
+pkg_check_modules(S3_CURL REQUIRED IMPORTED_TARGET libcurl>=7.75)
 
 # Common compile settings for every target of ours, as an interface library.
 add_library(idmat_flags INTERFACE)

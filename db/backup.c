@@ -389,6 +389,12 @@ db_backup(struct db *db, const char *dest_dir, db_backup_progress_fn *progress, 
     struct db_backup_stats ignored;
     struct db_backup_stats *st = stats ? stats : &ignored;
     memset(st, 0, sizeof *st);
+    if (db_blobstore(db)->s3 != NULL) {
+        snprintf(err, errlen,
+                 "the blobs are in S3: back up the bucket (versioning or replication) and the "
+                 "database by their own means; idmatd backup copies a local data directory");
+        return DB_ERROR;
+    }
     struct backup b = {.db = db,
                        .dest = dest_dir,
                        .progress = progress,

@@ -33,9 +33,8 @@ set_io(char *err, size_t errlen, const char *what, const char *path)
     return DB_IO;
 }
 
-/* mkdir that accepts an existing directory; *created (may be NULL) says whether it made it. */
-static int
-make_dir(const char *path, bool *created)
+int
+db_make_dir(const char *path, bool *created)
 {
     if (created != NULL)
         *created = false;
@@ -57,7 +56,8 @@ make_dir(const char *path, bool *created)
 }
 
 enum db_result
-db_blobstore_open(struct db_blobstore *bs, const char *data_dir, char *err, size_t errlen)
+db_blobstore_open(struct db_blobstore *bs, const char *data_dir, const char *blobs_url,
+                  uint64_t cache_bytes, char *err, size_t errlen)
 {
     memset(bs, 0, sizeof *bs);
     bs->lock_fd = -1;
@@ -78,15 +78,17 @@ db_blobstore_open(struct db_blobstore *bs, const char *data_dir, char *err, size
     bs->ready = true;
 
     char path[DB_BLOB_PATH_MAX];
-    if (make_dir(bs->root, NULL) != 0)
+    if (db_make_dir(bs->root, NULL) != 0)
         return set_io(err, errlen, "cannot create the blob directory", bs->root);
     snprintf(path, sizeof path, "%s/tmp", bs->root);
-    if (make_dir(path, NULL) != 0)
+    if (db_make_dir(path, NULL) != 0)
         return set_io(err, errlen, "cannot create the blob directory", path);
     snprintf(path, sizeof path, "%s/.lock", bs->root);
     bs->lock_fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0640);
     if (bs->lock_fd < 0)
         return set_io(err, errlen, "cannot open the blob lock file", path);
+    if (blobs_url != NULL && blobs_url[0] != '\0')
+        return db_s3store_open(&bs->s3, bs->root, blobs_url, cache_bytes, err, errlen);
     return DB_OK;
 }
 
@@ -97,6 +99,7 @@ db_blobstore_close(struct db_blobstore *bs)
         return;
     if (bs->lock_fd >= 0)
         close(bs->lock_fd);
+    db_s3store_free(&bs->s3);
     pthread_mutex_destroy(&bs->lock);
     free(bs->root);
     memset(bs, 0, sizeof *bs);
@@ -118,6 +121,25 @@ db_blobstore_unlock(struct db_blobstore *bs)
 {
     flock(bs->lock_fd, LOCK_UN);
     pthread_mutex_unlock(&bs->lock);
+}
+
+void
+db_blobstore_lock_shared(struct db_blobstore *bs, int *fd)
+{
+    char path[DB_BLOB_PATH_MAX];
+    snprintf(path, sizeof path, "%s/.lock", bs->root);
+    *fd = open(path, O_RDWR | O_CLOEXEC | O_NOFOLLOW);
+    /* flock conflicts between open files, also of one process: a shared lock on a file of its
+     * own waits for db_blobstore_lock()'s exclusive one on lock_fd, and the reverse. */
+    while (*fd >= 0 && flock(*fd, LOCK_SH) != 0 && errno == EINTR)
+        ;
+}
+
+void
+db_blobstore_unlock_shared(int fd)
+{
+    if (fd >= 0)
+        close(fd); /* releases the lock */
 }
 
 int64_t
@@ -160,7 +182,7 @@ blob_path(const struct db_blobstore *bs, const char *hex, char buf[DB_BLOB_PATH_
 enum db_result
 db_blob_path(struct db *db, const char *hex, char *buf, size_t len)
 {
-    if (!db_blob_name_ok(hex))
+    if (!db_blob_name_ok(hex) || db_blobstore(db)->s3 != NULL)
         return DB_ERROR;
     char path[DB_BLOB_PATH_MAX];
     blob_path(db_blobstore(db), hex, path);
@@ -176,8 +198,11 @@ db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *bytes)
     *fd = -1;
     if (!db_blob_name_ok(hex))
         return DB_ERROR;
+    const struct db_blobstore *bs = db_blobstore(db);
+    if (bs->s3 != NULL)
+        return db_s3store_open_blob(bs->s3, hex, fd, bytes);
     char path[DB_BLOB_PATH_MAX];
-    blob_path(db_blobstore(db), hex, path);
+    blob_path(bs, hex, path);
     int f = open(path, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
     if (f < 0)
         return errno == ENOENT ? DB_NOT_FOUND : DB_IO;
@@ -305,12 +330,12 @@ make_blob_dirs(const struct db_blobstore *bs, const char *hex)
     char path[DB_BLOB_PATH_MAX];
     bool created;
     snprintf(path, sizeof path, "%s/%.2s", bs->root, hex);
-    if (make_dir(path, &created) != 0 || (created && db_fsync_dir(bs->root) != 0))
+    if (db_make_dir(path, &created) != 0 || (created && db_fsync_dir(bs->root) != 0))
         return -1;
     char parent[DB_BLOB_PATH_MAX];
     memcpy(parent, path, strlen(path) + 1);
     snprintf(path, sizeof path, "%s/%.2s/%.2s", bs->root, hex, hex + 2);
-    if (make_dir(path, &created) != 0 || (created && db_fsync_dir(parent) != 0))
+    if (db_make_dir(path, &created) != 0 || (created && db_fsync_dir(parent) != 0))
         return -1;
     return 0;
 }
@@ -334,6 +359,8 @@ enum db_result
 db_blob_sync(struct db *db)
 {
     struct db_blobstore *bs = db_blobstore(db);
+    if (bs->s3 != NULL)
+        return DB_OK; /* every commit stored its object before it returned */
     int fd = open(bs->root, O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (fd < 0)
         return DB_IO;
@@ -370,6 +397,15 @@ blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *e
         goto fail;
     }
     db_blob_tmp_digest(tmp, hex);
+    if (bs->s3 != NULL) {
+        /* The object is stored when the PUT returns: durable, whatever `sync` says. */
+        r = db_s3store_commit(bs, tmp, hex, existed);
+        if (r == DB_OK) {
+            memcpy(out->sha256, hex, sizeof hex);
+            out->bytes = tmp->bytes;
+        }
+        goto fail;
+    }
     /* The modification time is the commit time: db_gc() keeps a file without a row while it is
      * younger than the grace period, and the row follows the commit within seconds. */
     if (futimens(tmp->fd, NULL) != 0 || (sync && fsync(tmp->fd) != 0) ||
@@ -406,6 +442,80 @@ blob_commit(struct db *db, struct db_blob_tmp *tmp, struct db_blob *out, bool *e
 fail:
     db_blob_tmp_discard(tmp);
     return r == DB_IO ? io_result(tmp->error) : r;
+}
+
+enum db_result
+db_blob_remove_if_old(struct db *db, const char *hex, int64_t cutoff_ns, bool *removed,
+                      uint64_t *bytes)
+{
+    bool gone = false;
+    uint64_t size = 0;
+    enum db_result r = DB_OK;
+    struct db_blobstore *bs = db_blobstore(db);
+    if (!db_blob_name_ok(hex))
+        return DB_ERROR;
+    db_blobstore_lock(bs);
+    if (bs->s3 != NULL) {
+        int64_t mtime_ns = 0;
+        r = db_s3store_stat(bs->s3, hex, &size, &mtime_ns);
+        if (r == DB_NOT_FOUND) {
+            r = DB_OK;
+        } else if (r == DB_OK && mtime_ns <= cutoff_ns) {
+            r = db_s3store_delete(bs->s3, hex);
+            gone = r == DB_OK;
+        }
+    } else {
+        char path[DB_BLOB_PATH_MAX];
+        blob_path(bs, hex, path);
+        struct stat sb;
+        if (lstat(path, &sb) != 0) {
+            if (errno != ENOENT)
+                r = DB_IO;
+        } else if (S_ISREG(sb.st_mode) && db_mtime_ns(&sb) <= cutoff_ns) {
+            size = (uint64_t)sb.st_size;
+            gone = unlink(path) == 0;
+            if (!gone)
+                r = DB_IO;
+        }
+    }
+    db_blobstore_unlock(bs);
+    if (removed != NULL)
+        *removed = gone;
+    if (bytes != NULL)
+        *bytes = gone ? size : 0;
+    return r;
+}
+
+bool
+db_blob_committed(struct db *db, const struct db_blob *blob)
+{
+    struct db_blobstore *bs = db_blobstore(db);
+    if (!db_blob_name_ok(blob->sha256))
+        return false;
+    if (bs->s3 == NULL) {
+        char path[DB_BLOB_PATH_MAX];
+        struct stat sb;
+        blob_path(bs, blob->sha256, path);
+        return stat(path, &sb) == 0 && (uint64_t)sb.st_size == blob->bytes;
+    }
+    /* The cached copy when there is one (the commit left it there), else the object itself. */
+    uint64_t size = 0;
+    char path[DB_BLOB_PATH_MAX];
+    snprintf(path, sizeof path, "%s/cache/%.2s/%.2s/%s", bs->root, blob->sha256, blob->sha256 + 2,
+             blob->sha256);
+    struct stat sb;
+    if (stat(path, &sb) == 0)
+        return (uint64_t)sb.st_size == blob->bytes;
+    return db_s3store_stat(bs->s3, blob->sha256, &size, NULL) == DB_OK && size == blob->bytes;
+}
+
+void
+db_blob_stats(struct db *db, struct db_blob_stats *out)
+{
+    memset(out, 0, sizeof *out);
+    struct db_blobstore *bs = db_blobstore(db);
+    if (bs->s3 != NULL)
+        db_s3store_stats(bs->s3, out);
 }
 
 enum db_result

@@ -36,12 +36,8 @@ has_row(sqlite3_stmt *st, const char *hex, bool *yes)
 
 /* ---- walking the blob tree ------------------------------------------------------------------- */
 
-/* Receives a regular file <root>/ab/cd/<hex> whose name matches its directories. */
-typedef enum db_result blob_file_fn(void *arg, const char *path, const char *hex,
-                                    const struct stat *sb);
-
 struct walk {
-    blob_file_fn *fn;
+    db_blob_each_fn *fn;
     void *arg;
     const atomic_bool *cancel; /* may be NULL */
     uint64_t unreadable;       /* subdirectories that could not be listed */
@@ -93,7 +89,7 @@ walk_level(char path[DB_BLOB_PATH_MAX], int depth, char prefix[4], struct walk *
                 if (errno != ENOENT)
                     w->unreadable++;
             } else if (S_ISREG(sb.st_mode)) {
-                r = w->fn(w->arg, path, name, &sb);
+                r = w->fn(w->arg, name, (uint64_t)sb.st_size, db_mtime_ns(&sb));
             }
         }
         path[len] = '\0';
@@ -102,16 +98,27 @@ walk_level(char path[DB_BLOB_PATH_MAX], int depth, char prefix[4], struct walk *
     return r;
 }
 
-static enum db_result
-walk_blobs(const struct db_blobstore *bs, blob_file_fn *fn, void *arg, const atomic_bool *cancel,
-           uint64_t *unreadable)
+enum db_result
+db_blob_walk(const char *root, db_blob_each_fn *fn, void *arg, const atomic_bool *cancel,
+             uint64_t *unreadable)
 {
     char path[DB_BLOB_PATH_MAX], prefix[4];
-    snprintf(path, sizeof path, "%s", bs->root);
+    snprintf(path, sizeof path, "%s", root);
     struct walk w = {.fn = fn, .arg = arg, .cancel = cancel};
     enum db_result r = walk_level(path, 0, prefix, &w);
-    *unreadable += w.unreadable;
+    if (unreadable != NULL)
+        *unreadable += w.unreadable;
     return r;
+}
+
+/* Every blob of the store: the files of the tree, or the objects of the bucket. */
+static enum db_result
+each_blob(const struct db_blobstore *bs, db_blob_each_fn *fn, void *arg, const atomic_bool *cancel,
+          uint64_t *unreadable)
+{
+    if (bs->s3 != NULL)
+        return db_s3store_each(bs->s3, fn, arg, cancel);
+    return db_blob_walk(bs->root, fn, arg, cancel, unreadable);
 }
 
 /* Calls fn for every regular file in blobs/tmp. DB_IO when the directory cannot be read. */
@@ -138,38 +145,37 @@ each_tmp_file(const struct db_blobstore *bs, tmp_file_fn *fn, void *arg)
 /* ---- garbage collection ---------------------------------------------------------------------- */
 
 struct gc {
+    struct db *db;
     struct db_blobstore *bs;
-    int64_t cutoff_ns; /* a file modified at or before this is old enough to go */
+    int64_t cutoff_ns; /* a blob written at or before this is old enough to go */
     sqlite3_stmt *has_row;
     const atomic_bool *cancel;
     struct db_gc_stats *st;
 };
 
-/* Removes the blob file at path if it is (still) old: judged and removed under the store lock,
- * so that a db_blob_commit() placing the same name is either before (the file is young and
- * stays) or after (it places a new file). */
+/* Removes blob hex if it is (still) old (db_blob_remove_if_old). */
 void (*db_gc_before_remove)(void *arg, const char *path);
 void *db_gc_before_remove_arg;
 
 static void
-remove_if_old(struct gc *g, const char *path)
+remove_if_old(struct gc *g, const char *hex)
 {
-    if (db_gc_before_remove != NULL)
+    if (db_gc_before_remove != NULL) {
+        char path[DB_BLOB_PATH_MAX];
+        if (g->bs->s3 != NULL)
+            db_s3store_key(g->bs->s3, hex, path, sizeof path);
+        else
+            db_blob_path(g->db, hex, path, sizeof path);
         db_gc_before_remove(db_gc_before_remove_arg, path);
-    db_blobstore_lock(g->bs);
-    struct stat sb;
-    if (lstat(path, &sb) != 0) {
-        if (errno != ENOENT)
-            g->st->failures++;
-    } else if (S_ISREG(sb.st_mode) && db_mtime_ns(&sb) <= g->cutoff_ns) {
-        if (unlink(path) == 0) {
-            g->st->blobs++;
-            g->st->blob_bytes += (uint64_t)sb.st_size;
-        } else {
-            g->st->failures++;
-        }
     }
-    db_blobstore_unlock(g->bs);
+    bool removed = false;
+    uint64_t bytes = 0;
+    if (db_blob_remove_if_old(g->db, hex, g->cutoff_ns, &removed, &bytes) != DB_OK)
+        g->st->failures++;
+    if (removed) {
+        g->st->blobs++;
+        g->st->blob_bytes += bytes;
+    }
 }
 
 /* Deletes unreferenced blob rows created at or before cutoff_s, a batch per transaction, and
@@ -212,26 +218,24 @@ gc_rows(struct db *db, struct gc *g, int64_t cutoff_s)
         if (r != DB_OK)
             break;
         g->st->rows += n;
-        for (size_t i = 0; i < n; i++) {
-            char path[DB_BLOB_PATH_MAX];
-            if (db_blob_path(db, batch[i].sha256, path, sizeof path) == DB_OK)
-                remove_if_old(g, path);
-        }
+        for (size_t i = 0; i < n; i++)
+            if (db_blob_name_ok(batch[i].sha256))
+                remove_if_old(g, batch[i].sha256);
     }
     free(batch);
     return r;
 }
 
 static enum db_result
-gc_file(void *arg, const char *path, const char *hex, const struct stat *sb)
+gc_file(void *arg, const char *hex, uint64_t bytes, int64_t mtime_ns)
 {
     struct gc *g = arg;
-    if (db_mtime_ns(sb) > g->cutoff_ns)
+    if (mtime_ns > g->cutoff_ns)
         return DB_OK;
     bool referenced = false;
     enum db_result r = has_row(g->has_row, hex, &referenced);
     if (r == DB_OK && !referenced)
-        remove_if_old(g, path);
+        remove_if_old(g, hex);
     return r;
 }
 
@@ -289,6 +293,7 @@ db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db
     if (grace_seconds < 0)
         grace_seconds = 0;
     struct gc g = {
+        .db = db,
         .bs = db_blobstore(db),
         .cutoff_ns = ((int64_t)now.tv_sec - grace_seconds) * 1000000000 + now.tv_nsec,
         .cancel = cancel,
@@ -304,10 +309,12 @@ db_gc(struct db *db, int64_t grace_seconds, const atomic_bool *cancel, struct db
     if (c != NULL) {
         r = db_result_of(sqlite3_prepare_v2(c, HAS_ROW_SQL, -1, &g.has_row, NULL));
         if (r == DB_OK)
-            r = walk_blobs(g.bs, gc_file, &g, cancel, &stats.failures);
+            r = each_blob(g.bs, gc_file, &g, cancel, &stats.failures);
         sqlite3_finalize(g.has_row);
         db_reader_release(db, c);
     }
+    if (g.bs->s3 != NULL)
+        db_s3store_trim(g.bs->s3);
     /* Temporary files need no database: collected even when the passes above failed. */
     if (!cancelled(cancel) && each_tmp_file(g.bs, gc_tmp_file, &g) != DB_OK)
         stats.failures++;
@@ -452,6 +459,19 @@ check_rows(struct check *c)
     return r;
 }
 
+/* Reports blob hex damaged unless hash (of its read bytes) is its name. */
+static void
+hash_verdict(struct check *c, const char *hex, struct db_sha256 *hash, uint64_t read)
+{
+    unsigned char digest[32];
+    char actual[DB_SHA256_HEX_LEN + 1];
+    db_sha256_final(hash, digest);
+    db_sha256_hex(digest, actual);
+    c->st->blob_bytes += read;
+    if (strcmp(actual, hex) != 0)
+        fault(c, "blob %s is damaged: its content has SHA-256 %s", hex, actual);
+}
+
 /* A blob row's file is missing: a fault unless a concurrent db_gc() took row and file since the
  * row was read. */
 static enum db_result
@@ -464,15 +484,50 @@ check_missing(struct check *c, const char *hex, const char *path)
     return r;
 }
 
+/* The object of a blob row in S3: there (HEAD), of its size, and its bytes of its hash (read
+ * as a stream, not through the cache). */
+static enum db_result
+check_object(struct check *c, const char *hex, uint64_t bytes)
+{
+    struct db_s3store *s = db_blobstore(c->db)->s3;
+    char key[DB_BLOB_PATH_MAX];
+    db_s3store_key(s, hex, key, sizeof key);
+    uint64_t size = 0;
+    enum db_result r = db_s3store_stat(s, hex, &size, NULL);
+    if (r == DB_NOT_FOUND) {
+        bool still = true;
+        r = has_row(c->has_row, hex, &still);
+        if (r == DB_OK && still)
+            fault(c, "blob %s is missing: there is no object %s", hex, key);
+        return r;
+    }
+    struct db_sha256 hash;
+    uint64_t read = 0;
+    if (r != DB_OK) {
+        fault(c, "blob %s: the object %s cannot be examined (HEAD failed)", hex, key);
+    } else if (size != bytes) {
+        fault(c, "blob %s is %llu bytes long, the database says %llu", hex,
+              (unsigned long long)size, (unsigned long long)bytes);
+    } else if (db_s3store_hash(s, hex, &hash, &read) != DB_OK) {
+        fault(c, "blob %s: the object %s cannot be read", hex, key);
+    } else {
+        hash_verdict(c, hex, &hash, read);
+    }
+    return DB_OK;
+}
+
 static enum db_result
 check_blob(struct check *c, const char *hex, uint64_t bytes)
 {
-    char path[DB_BLOB_PATH_MAX];
-    if (db_blob_path(c->db, hex, path, sizeof path) != DB_OK) {
+    if (!db_blob_name_ok(hex)) {
         fault(c, "blob row \"%s\" is not a SHA-256 in hex", hex);
         return DB_OK;
     }
     c->st->blobs++;
+    if (db_blobstore(c->db)->s3 != NULL)
+        return check_object(c, hex, bytes);
+    char path[DB_BLOB_PATH_MAX];
+    db_blob_path(c->db, hex, path, sizeof path);
     int fd = -1;
     uint64_t size = 0;
     enum db_result r = db_blob_open(c->db, hex, &fd, &size);
@@ -491,13 +546,7 @@ check_blob(struct check *c, const char *hex, uint64_t bytes)
     } else if (db_hash_fd(fd, &hash, &read, &error) != DB_OK) {
         fault(c, "blob %s cannot be read: %s", hex, strerror(error));
     } else {
-        unsigned char digest[32];
-        char actual[DB_SHA256_HEX_LEN + 1];
-        db_sha256_final(&hash, digest);
-        db_sha256_hex(digest, actual);
-        c->st->blob_bytes += read;
-        if (strcmp(actual, hex) != 0)
-            fault(c, "blob %s is damaged: its content has SHA-256 %s", hex, actual);
+        hash_verdict(c, hex, &hash, read);
     }
     close(fd);
     return DB_OK;
@@ -536,14 +585,14 @@ check_blobs(struct check *c)
 }
 
 static enum db_result
-count_orphan(void *arg, const char *path, const char *hex, const struct stat *sb)
+count_orphan(void *arg, const char *hex, uint64_t bytes, int64_t mtime_ns)
 {
     struct check *c = arg;
     bool referenced = true;
     enum db_result r = has_row(c->has_row, hex, &referenced);
     if (r == DB_OK && !referenced) {
         c->st->orphans++;
-        c->st->orphan_bytes += (uint64_t)sb->st_size;
+        c->st->orphan_bytes += bytes;
     }
     return r;
 }
@@ -570,8 +619,10 @@ db_check(struct db *db, db_report_fn *report, void *arg, struct db_check_stats *
     uint64_t unreadable = 0;
     const struct db_blobstore *bs = db_blobstore(db);
     if (r == DB_OK) {
-        enum db_result wr = walk_blobs(bs, count_orphan, &c, NULL, &unreadable);
-        if (wr == DB_IO)
+        enum db_result wr = each_blob(bs, count_orphan, &c, NULL, &unreadable);
+        if (wr == DB_IO && bs->s3 != NULL)
+            fault(&c, "the objects of the S3 store cannot be listed");
+        else if (wr == DB_IO)
             fault(&c, "the blob directory %s cannot be read: %s", bs->root, strerror(errno));
         else
             r = wr;

@@ -393,7 +393,8 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     }
     snprintf(db->path, plen, "%s/%s", data_dir, DB_FILE);
 
-    enum db_result r = db_blobstore_open(&db->blobs, data_dir, err, errlen);
+    enum db_result r =
+        db_blobstore_open(&db->blobs, data_dir, opt.blobs, opt.blob_cache_bytes, err, errlen);
     if (r == DB_OK)
         r = open_conn(db->path, db->busy_timeout_ms, true, &db->writer, err, errlen);
     if (r == DB_OK)

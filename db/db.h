@@ -54,6 +54,12 @@ struct db_options {
     /* The migrations to apply, in version order; NULL = db_embedded_migrations. */
     const struct db_migration *migrations;
     size_t n_migrations;
+    /* Where the blobs are: NULL or "" = files under <data-dir>/blobs; "s3://BUCKET[/PREFIX]
+     * ?endpoint=URL&region=R[&prefix=PREFIX]" = objects in that bucket, every key under PREFIX
+     * (credentials from IDMATD_S3_ACCESS_KEY and IDMATD_S3_SECRET_KEY; see db_blobs.h). */
+    const char *blobs;
+    /* With S3: bytes the local cache of objects (<data-dir>/blobs/cache) may take; 0 = 1 GiB. */
+    uint64_t blob_cache_bytes;
 };
 
 /* Opens (creating if needed) <data_dir>/idmat.db and applies pending migrations, each in a

@@ -109,6 +109,18 @@ enum db_result db_blob_path(struct db *db, const char *hex, char *buf, size_t le
  * DB_IO otherwise. */
 enum db_result db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *bytes);
 
+/* What the store did since db_open(), for /metrics. With local files only `s3` (false). */
+struct db_blob_stats {
+    bool s3;               /* the blobs are in S3 */
+    uint64_t s3_requests;  /* calls to S3 (a PUT, GET, HEAD, DELETE, listing: one each) */
+    uint64_t s3_errors;    /* ... that failed (a missing object is an answer, not a failure) */
+    uint64_t cache_hits;   /* db_blob_open() served from the local cache (or a fetch it awaited) */
+    uint64_t cache_misses; /* ... that fetched the object from S3 */
+    uint64_t cache_bytes;  /* what the cache's files take */
+    uint64_t cache_max;    /* its bound (db_options.blob_cache_bytes) */
+};
+void db_blob_stats(struct db *db, struct db_blob_stats *out);
+
 /* ---- garbage collection ---------------------------------------------------------------------- */
 
 struct db_gc_stats {

@@ -83,15 +83,19 @@ int64_t db_max_project_bytes(const struct db *db);
 
 /* The blob store's part of struct db (blobs.c). */
 struct db_blobstore {
-    char *root;           /* <data-dir>/blobs */
-    int lock_fd;          /* <data-dir>/blobs/.lock, flock()ed while a blob file is placed or
-                             removed, so that `idmatd gc` and a server exclude each other */
-    pthread_mutex_t lock; /* the same between the threads of this process */
-    bool ready;           /* opened: db_blobstore_close() has something to do */
+    char *root;            /* <data-dir>/blobs */
+    int lock_fd;           /* <data-dir>/blobs/.lock, flock()ed while a blob file is placed or
+                              removed, so that `idmatd gc` and a server exclude each other */
+    pthread_mutex_t lock;  /* the same between the threads of this process */
+    bool ready;            /* opened: db_blobstore_close() has something to do */
+    struct db_s3store *s3; /* NULL: the blobs are the files under root; else objects in S3 */
 };
 
-/* Creates <data_dir>/blobs and blobs/tmp (mode 0750) as needed and opens the lock file. */
-enum db_result db_blobstore_open(struct db_blobstore *bs, const char *data_dir, char *err,
+/* Creates <data_dir>/blobs and blobs/tmp (mode 0750) as needed and opens the lock file; with
+ * blobs_url (an s3:// URL; NULL or "": local files) also opens the S3 store, checking that it
+ * accepts our credentials. */
+enum db_result db_blobstore_open(struct db_blobstore *bs, const char *data_dir,
+                                 const char *blobs_url, uint64_t cache_bytes, char *err,
                                  size_t errlen);
 void db_blobstore_close(struct db_blobstore *bs);
 struct db_blobstore *db_blobstore(struct db *db);
@@ -99,6 +103,72 @@ struct db_blobstore *db_blobstore(struct db *db);
 /* The store lock: held around placing (rename) and removing (judge, then unlink) a blob file. */
 void db_blobstore_lock(struct db_blobstore *bs);
 void db_blobstore_unlock(struct db_blobstore *bs);
+
+/* mkdir (mode 0750) that accepts an existing directory; *created (may be NULL) says whether it
+ * made it. 0 or -1 (errno). */
+int db_make_dir(const char *path, bool *created);
+
+/* The store lock taken shared, by a writer of blobs that may run beside others (an S3 PUT): the
+ * removers' db_blobstore_lock() excludes it, in this process and in others. *fd is the lock's
+ * own descriptor, given back to db_blobstore_unlock_shared(); -1 when the lock file could not be
+ * opened (the writer goes on unlocked, as without flock). */
+void db_blobstore_lock_shared(struct db_blobstore *bs, int *fd);
+void db_blobstore_unlock_shared(int fd);
+
+/* Removes blob hex when it was last written at or before cutoff_ns (a file's mtime, an object's
+ * Last-Modified), judged and removed under the store lock, so that a db_blob_commit() of the
+ * same bytes is either before (the blob is young and stays) or after (it is written anew).
+ * *removed and *bytes (may be NULL) say what went. DB_OK whether or not it went, DB_IO when it
+ * could not be examined or removed. */
+enum db_result db_blob_remove_if_old(struct db *db, const char *hex, int64_t cutoff_ns,
+                                     bool *removed, uint64_t *bytes);
+
+/* True when blob has been committed: its file (or object) is there with blob->bytes bytes. */
+bool db_blob_committed(struct db *db, const struct db_blob *blob);
+
+/* ---- the S3 store (blobs_s3.c) ---- */
+
+/* Opens the store that url names (s3://...), its cache under <bs->root>/cache, and makes one
+ * signed request: a refused credential, a missing bucket or an endpoint that does not answer
+ * fails here with a sentence for the operator in err (never a secret). */
+enum db_result db_s3store_open(struct db_s3store **out, const char *root, const char *url,
+                               uint64_t cache_bytes, char *err, size_t errlen);
+void db_s3store_free(struct db_s3store **s);
+/* Stores tmp's bytes (validated by the caller: hex is their SHA-256) as the object of hex with a
+ * PUT that returns once the object is stored, then keeps the file in the cache. tmp is left for
+ * the caller to discard (its path is "" when the cache took it). *existed: the cache had it. */
+enum db_result db_s3store_commit(struct db_blobstore *bs, struct db_blob_tmp *tmp, const char *hex,
+                                 bool *existed);
+/* db_blob_open() on the store: from the cache, else fetched (once for all who want it). */
+enum db_result db_s3store_open_blob(struct db_s3store *s, const char *hex, int *fd,
+                                    uint64_t *bytes);
+/* The object's size and Last-Modified (ns) by HEAD; DB_NOT_FOUND when it is not there. */
+enum db_result db_s3store_stat(struct db_s3store *s, const char *hex, uint64_t *bytes,
+                               int64_t *mtime_ns);
+/* Deletes the object and its cached copy (the caller holds the store lock). */
+enum db_result db_s3store_delete(struct db_s3store *s, const char *hex);
+/* The SHA-256 and length of the object's bytes, streamed from S3 (not through the cache). */
+enum db_result db_s3store_hash(struct db_s3store *s, const char *hex, struct db_sha256 *hash,
+                               uint64_t *bytes);
+/* Receives each blob object of a listing: its name, size and Last-Modified. */
+typedef enum db_result db_blob_each_fn(void *arg, const char *hex, uint64_t bytes,
+                                       int64_t mtime_ns);
+/* Lists the store's objects (ListObjectsV2 under its prefix); keys that are not blob names are
+ * left alone. Stops at the first result of fn other than DB_OK, or once cancel is true. */
+enum db_result db_s3store_each(struct db_s3store *s, db_blob_each_fn *fn, void *arg,
+                               const atomic_bool *cancel);
+/* Walks the tree root/ab/cd/<hex> (the local store, the S3 store's cache): fn gets every
+ * regular file whose name matches its directories, with its size and mtime; other entries are
+ * left alone. Stops at fn's first result other than DB_OK or once cancel (may be NULL) is true.
+ * DB_IO when root cannot be read; *unreadable (may be NULL) counts subdirectories and files
+ * that could not be examined. */
+enum db_result db_blob_walk(const char *root, db_blob_each_fn *fn, void *arg,
+                            const atomic_bool *cancel, uint64_t *unreadable);
+void db_s3store_stats(struct db_s3store *s, struct db_blob_stats *out);
+/* Trims the cache to its bound, least recently used first. */
+void db_s3store_trim(struct db_s3store *s);
+/* The key of blob hex ("PREFIX/ab/cd/<hex>"), for messages. */
+void db_s3store_key(const struct db_s3store *s, const char *hex, char *buf, size_t len);
 
 /* The modification time of sb in nanoseconds since the epoch. */
 struct stat;

@@ -105,6 +105,12 @@ enum db_s3_result db_s3_get(struct db_s3 *s3, const char *key, uint64_t offset, 
 enum db_s3_result db_s3_head(struct db_s3 *s3, const char *key, uint64_t *size,
                              char etag[DB_S3_ETAG_MAX], struct db_s3_error *err);
 
+/* db_s3_head and the object's Last-Modified (UTC seconds; 0 when the answer had none) into
+ * *last_modified (may be NULL). */
+enum db_s3_result db_s3_stat(struct db_s3 *s3, const char *key, uint64_t *size,
+                             char etag[DB_S3_ETAG_MAX], time_t *last_modified,
+                             struct db_s3_error *err);
+
 /* Deletes key. S3 answers success for a key that does not exist, and so does this. */
 enum db_s3_result db_s3_delete(struct db_s3 *s3, const char *key, struct db_s3_error *err);
 

@@ -210,21 +210,12 @@ delete_victims(sqlite3 *w, struct victim *v, size_t n)
     return r;
 }
 
-/* Unlinks a blob file whose row is gone, unless it is young (see db_derivative_evict). */
+/* Removes a blob whose row is gone, unless it is young (see db_derivative_evict). */
 static bool
 unlink_blob(struct db *db, const char *hex, int64_t young_ns)
 {
-    char path[DB_BLOB_PATH_MAX];
-    if (db_blob_path(db, hex, path, sizeof path) != DB_OK)
-        return false;
-    struct db_blobstore *bs = db_blobstore(db);
     bool gone = false;
-    db_blobstore_lock(bs);
-    struct stat sb;
-    if (lstat(path, &sb) == 0 && S_ISREG(sb.st_mode) && db_mtime_ns(&sb) <= young_ns)
-        gone = unlink(path) == 0;
-    db_blobstore_unlock(bs);
-    return gone;
+    return db_blob_remove_if_old(db, hex, young_ns, &gone, NULL) == DB_OK && gone;
 }
 
 enum db_result

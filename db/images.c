@@ -177,10 +177,7 @@ db_image_put(struct db *db, int64_t entity_id, const struct db_image_spec *spec,
     if (!spec_ok(spec) || !db_blob_name_ok(blob->sha256))
         return DB_ERROR;
     /* the file first, then its row: a blob that was never committed is a misuse */
-    char path[DB_BLOB_PATH_MAX];
-    struct stat sb;
-    if (db_blob_path(db, blob->sha256, path, sizeof path) != DB_OK || stat(path, &sb) != 0 ||
-        (uint64_t)sb.st_size != blob->bytes)
+    if (!db_blob_committed(db, blob))
         return DB_ERROR;
     enum db_result r;
     sqlite3 *w = db_write_begin(db, &r);

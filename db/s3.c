@@ -73,6 +73,8 @@ struct req {
     bool want_xml;
     char etag[DB_S3_ETAG_MAX];
     uint64_t content_length; /* of the answer, from its header */
+    bool want_time;          /* ask libcurl for Last-Modified (HEAD) */
+    time_t last_modified;    /* ... from the answer's header; 0 when it had none */
     long status;
     CURL *curl;
 };
@@ -736,6 +738,9 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
     } else if (strcmp(q->method, "DELETE") == 0) {
         curl_easy_setopt(h, CURLOPT_CUSTOMREQUEST, "DELETE");
     }
+    if (q->want_time) {
+        curl_easy_setopt(h, CURLOPT_FILETIME, 1L);
+    }
     if (!has_body && q->sink == NULL) {
         curl_easy_setopt(h, CURLOPT_TIMEOUT_MS, s3->opt.request_timeout_ms);
     }
@@ -754,6 +759,10 @@ run(struct req *q, const char *key, const char *query, const char *payload_sha25
         errbuf[0] = '\0';
         CURLcode rc = curl_easy_perform(h);
         curl_easy_getinfo(h, CURLINFO_RESPONSE_CODE, &q->status);
+        curl_off_t filetime = -1;
+        if (q->want_time && curl_easy_getinfo(h, CURLINFO_FILETIME_T, &filetime) == CURLE_OK) {
+            q->last_modified = filetime > 0 ? (time_t)filetime : 0;
+        }
         if (rc != CURLE_OK && !(rc == CURLE_WRITE_ERROR && q->status >= 300 && !q->sink_stopped &&
                                 !q->answer.overflow)) {
             r = curl_result(q, rc, errbuf, err);
@@ -1004,9 +1013,17 @@ enum db_s3_result
 db_s3_head(struct db_s3 *s3, const char *key, uint64_t *size, char etag[DB_S3_ETAG_MAX],
            struct db_s3_error *err)
 {
+    return db_s3_stat(s3, key, size, etag, NULL, err);
+}
+
+enum db_s3_result
+db_s3_stat(struct db_s3 *s3, const char *key, uint64_t *size, char etag[DB_S3_ETAG_MAX],
+           time_t *last_modified, struct db_s3_error *err)
+{
     err_clear(err);
     struct req q;
     req_init(&q, s3, "HEAD", key);
+    q.want_time = last_modified != NULL;
     enum db_s3_result r = run(&q, key, NULL, EMPTY_SHA256, NULL, NULL, err);
     buf_free(&q.answer);
     if (r != DB_S3_OK) {
@@ -1017,6 +1034,9 @@ db_s3_head(struct db_s3 *s3, const char *key, uint64_t *size, char etag[DB_S3_ET
     }
     if (etag != NULL) {
         snprintf(etag, DB_S3_ETAG_MAX, "%s", q.etag);
+    }
+    if (last_modified != NULL) {
+        *last_modified = q.last_modified;
     }
     return r;
 }

@@ -15,13 +15,13 @@ set -eu
 
 BUILD_PKGS="build-essential cmake pkg-config
 libmicrohttpd-dev libsqlite3-dev libcjson-dev libpng-dev zlib1g-dev libjpeg62-turbo-dev
-libwebp-dev liblcms2-dev libarchive-dev nettle-dev"
-TEST_PKGS="libcurl4-openssl-dev libcmocka-dev openssl unzip libpq-dev chromium"
+libwebp-dev liblcms2-dev libarchive-dev nettle-dev libcurl4-openssl-dev"
+TEST_PKGS="libcmocka-dev openssl unzip libpq-dev chromium"
 FUZZ_PKGS="clang libclang-rt-14-dev"
 PG_PKGS="postgresql libpq-dev"
 S3_PKGS="radosgw ceph-mon ceph-osd curl"
 RUNTIME_PKGS="libmicrohttpd12 libsqlite3-0 libcjson1 libpng16-16 zlib1g libjpeg62-turbo libwebp7
-libwebpdemux2 libwebpmux3 liblcms2-2 libarchive13 libnettle8"
+libwebpdemux2 libwebpmux3 liblcms2-2 libarchive13 libnettle8 libcurl4"
 
 case "${1:-}" in
   --runtime) want="$RUNTIME_PKGS" ;;

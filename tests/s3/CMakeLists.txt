@@ -18,6 +18,17 @@ if(TARGET idmat_s3)
   add_test(NAME test_s3 COMMAND test_s3)
   set_tests_properties(test_s3 PROPERTIES LABELS s3 FIXTURES_REQUIRED s3_server TIMEOUT 300
     ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
+
+  # The S3 blob store behind the db_blob_* API (db/blobs_s3.c), white-box where it looks into
+  # the bucket behind the store's back.
+  add_executable(test_s3_store test_s3_store.c)
+  target_include_directories(test_s3_store PRIVATE ${PROJECT_SOURCE_DIR}/tests
+    ${PROJECT_SOURCE_DIR}/db)
+  target_link_libraries(test_s3_store PRIVATE idmat_flags idmat_db PkgConfig::SQLITE
+    PkgConfig::CMOCKA Threads::Threads)
+  add_test(NAME test_s3_store COMMAND test_s3_store)
+  set_tests_properties(test_s3_store PROPERTIES LABELS s3 FIXTURES_REQUIRED s3_server TIMEOUT 300
+    ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
 endif()
 
 pkg_check_modules(PQ IMPORTED_TARGET libpq)
