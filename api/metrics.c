@@ -3,6 +3,7 @@
 #include "api_dataset.h"
 
 #include "db_backup.h"
+#include "db_blobs.h"
 #include "derive_pool.h"
 #include "handlers.h"
 #include "work_pool.h"
@@ -376,10 +377,33 @@ store_source(struct out *o, const struct api_ctx *ctx)
            z.derivative_bytes);
 }
 
+/* The S3 blob store's requests and its local cache of objects; nothing with local files. */
+static void
+blob_source(struct out *o, const struct api_ctx *ctx)
+{
+    struct db_blob_stats b;
+    if (ctx->db == NULL)
+        return;
+    db_blob_stats(ctx->db, &b);
+    if (!b.s3)
+        return;
+    single(o, "idmatd_s3_requests_total", "counter",
+           "Requests of the blob store to S3 (PUT, GET, HEAD, DELETE, list).", b.s3_requests);
+    single(o, "idmatd_s3_errors_total", "counter",
+           "Requests to S3 that failed (no answer, refused, 5xx; not a missing object).",
+           b.s3_errors);
+    single(o, "idmatd_blob_cache_hits_total", "counter",
+           "Blob reads served from the local cache of S3 objects.", b.cache_hits);
+    single(o, "idmatd_blob_cache_misses_total", "counter",
+           "Blob reads that fetched the object from S3 into the cache.", b.cache_misses);
+    single(o, "idmatd_blob_cache_bytes", "gauge", "Bytes of the local cache of S3 objects.",
+           b.cache_bytes);
+}
+
 /* The registry: every source of families, in the order they are written. */
 static void (*const sources[])(struct out *o, const struct api_ctx *ctx) = {
     requests_source, server_source,  derive_source, pools_source,
-    commit_source,   imports_source, store_source,
+    commit_source,   imports_source, store_source,  blob_source,
 };
 
 char *

@@ -446,6 +446,9 @@ paths:
         | `idmatd_imports_entries_total`, `idmatd_imports_bytes_total` | counter | archive entries and archive bytes of the committed imports |
         | `idmatd_db_bytes`, `idmatd_db_wal_bytes` | gauge | the database file and its write-ahead log (this and the blob and derivative-cache sizes are read at most every 10 s: a scan of the blob rows) |
         | `idmatd_blobs`, `idmatd_blob_bytes` | gauge | blobs in the blob store (images and derivatives) and their bytes |
+        | `idmatd_s3_requests_total`, `idmatd_s3_errors_total` | counter | with `--blobs s3://…` only: requests of the blob store to S3 (PUT, GET, HEAD, DELETE, list) and those that failed (no answer, refused, 5xx; a missing object is not a failure) |
+        | `idmatd_blob_cache_hits_total`, `idmatd_blob_cache_misses_total` | counter | with `--blobs s3://…` only: blob reads served from the local cache of objects, and those that fetched the object from S3 |
+        | `idmatd_blob_cache_bytes` | gauge | with `--blobs s3://…` only: bytes of the local cache of objects (bounded by `--blob-cache`) |
         | `idmatd_writes_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for the other writing requests, PUT, PATCH, POST and DELETE (`--max-writes`, `--write-queue`) |
         | `idmatd_db_commits_total` | counter | database transactions committed, one fsync each; the writes that waited while one committed go into the next (group commit) |
         | `idmatd_db_committed_writes_total` | counter | writes committed in them: over `idmatd_db_commits_total`, the writes per fsync |

@@ -20,15 +20,16 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd backup [--data-dir DIR] DEST\n\n"
+    fputs("usage: idmatd backup [--data-dir DIR] [--blobs URL] DEST\n\n"
           "Copies the database of DIR (SQLite's online backup: one consistent moment, while a\n"
           "server goes on writing) and every blob it references into DEST, a new or empty\n"
           "directory: hard links when DEST is on the same file system, else copies made\n"
           "durable; every blob is read back and its SHA-256 checked. idmat.db is put in place\n"
           "last, so a DEST without it is an unfinished backup. Restore by serving DEST:\n"
           "idmatd serve --data-dir DEST. The admin.token file is not copied (tokens work as\n"
-          "before: the database keeps their hashes). --data-dir defaults to $IDMATD_DATA_DIR,\n"
-          "then ./var.\n",
+          "before: the database keeps their hashes). A store whose blobs are in S3 is not\n"
+          "backed up this way: back up the bucket (versioning, replication) "
+          "instead.\n\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -63,11 +64,13 @@ show(void *arg, enum db_backup_phase phase, uint64_t done, uint64_t total)
 int
 srv_cmd_backup(int argc, char **argv)
 {
-    const char *data_dir = NULL, *dest = NULL;
-    const struct srv_arg args[] = {SRV_ARG_STR("data-dir", &data_dir)};
+    const char *dest = NULL;
+    struct srv_store_args store = {0};
+    const struct srv_arg args[] = {SRV_STORE_ARGS(&store)};
     size_t n_pos = 0;
-    int exit_status =
-        srv_args_exit(srv_args_parse("backup", argc, argv, args, 1, &dest, 1, &n_pos), usage);
+    int exit_status = srv_args_exit(
+        srv_args_parse("backup", argc, argv, args, sizeof args / sizeof args[0], &dest, 1, &n_pos),
+        usage);
     if (exit_status >= 0)
         return exit_status;
     if (n_pos != 1 || dest[0] == '\0') {
@@ -76,7 +79,7 @@ srv_cmd_backup(int argc, char **argv)
         return 2;
     }
     struct db *db = NULL;
-    int status = srv_open_existing("idmatd backup", data_dir, &db);
+    int status = srv_open_existing("idmatd backup", &store, &db);
     if (status != 0)
         return status;
     struct progress p = {.on = isatty(STDERR_FILENO) != 0};

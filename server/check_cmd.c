@@ -17,11 +17,12 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd check [--data-dir DIR]\n\n"
+    fputs("usage: idmatd check [--data-dir DIR] [--blobs URL] [--blob-cache SIZE]\n\n"
           "Verifies the database (integrity, foreign keys) and every blob (present, right size,\n"
           "right SHA-256: every file is read). Prints one line per fault and a summary; exits 0\n"
           "when everything is sound, 1 on any fault. Files without a database row are not\n"
-          "faults: idmatd gc removes them. --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+          "faults: idmatd gc removes them. With --blobs s3://... every object is checked with\n"
+          "HEAD and read from the bucket (not from the cache).\n\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -35,14 +36,15 @@ print_fault(void *arg, const char *fault)
 int
 srv_cmd_check(int argc, char **argv)
 {
-    const char *data_dir = NULL;
-    const struct srv_arg args[] = {SRV_ARG_STR("data-dir", &data_dir)};
-    int exit_status =
-        srv_args_exit(srv_args_parse("check", argc, argv, args, 1, NULL, 0, NULL), usage);
+    struct srv_store_args store = {0};
+    const struct srv_arg args[] = {SRV_STORE_ARGS(&store)};
+    int exit_status = srv_args_exit(
+        srv_args_parse("check", argc, argv, args, sizeof args / sizeof args[0], NULL, 0, NULL),
+        usage);
     if (exit_status >= 0)
         return exit_status;
     struct db *db = NULL;
-    int status = srv_open_existing("idmatd check", data_dir, &db);
+    int status = srv_open_existing("idmatd check", &store, &db);
     if (status != 0)
         return status;
     struct db_check_stats st;

@@ -8,7 +8,7 @@
 #include <string.h>
 #include <unistd.h>
 
-enum opt_type { OPT_LONG, OPT_STRING, OPT_LIST, OPT_LOG_FORMAT, OPT_ICC, OPT_BOOL };
+enum opt_type { OPT_LONG, OPT_STRING, OPT_LIST, OPT_LOG_FORMAT, OPT_ICC, OPT_BOOL, OPT_SIZE };
 
 struct option_def {
     const char *flag; /* without the leading "--" */
@@ -38,7 +38,16 @@ static const struct option_def options[] = {
     STR_OPT("port-file", "IDMATD_PORT_FILE", port_file, "",
             "write the bound port to this file once listening"),
     STR_OPT("data-dir", "IDMATD_DATA_DIR", data_dir, "./var",
-            "directory of the database and the blobs (created if missing)"),
+            "directory of the database and the blobs (created if missing); with --blobs s3://... "
+            "it holds the uploads being received and the cache of objects"),
+    STR_OPT("blobs", "IDMATD_BLOBS", blobs, "",
+            "where the blobs are: none = files under the data directory; "
+            "s3://BUCKET?endpoint=URL&region=R[&prefix=P] = objects in an S3 bucket (keys from "
+            "IDMATD_S3_ACCESS_KEY and IDMATD_S3_SECRET_KEY, never a flag)"),
+    {"blob-cache", "IDMATD_BLOB_CACHE", OPT_SIZE, offsetof(struct srv_config, blob_cache), 0, "1G",
+     1 << 20, LONG_MAX,
+     "with --blobs s3://...: bytes the local cache of objects may take (K, M, G, T suffixes), "
+     "least recently used evicted beyond"},
     LONG_OPT("threads", "IDMATD_THREADS", threads, "0", 0, 1024,
              "HTTP worker threads; 0 = one per CPU core"),
     {"log-format", "IDMATD_LOG_FORMAT", OPT_LOG_FORMAT, offsetof(struct srv_config, log_format), 0,
@@ -184,6 +193,20 @@ apply(struct srv_config *cfg, const struct option_def *opt, const char *value, c
         memcpy(field, &v, sizeof v);
         return true;
     }
+    case OPT_SIZE: {
+        long v;
+        if (!srv_parse_size(value, &v)) {
+            set_err(err, errlen, "%s: \"%s\" is not a size (bytes, or a number with K, M, G or T)",
+                    source, value);
+            return false;
+        }
+        if (v < opt->min) {
+            set_err(err, errlen, "%s: %ld is less than %ld", source, v, opt->min);
+            return false;
+        }
+        memcpy(field, &v, sizeof v);
+        return true;
+    }
     case OPT_STRING:
         if (strlen(value) >= opt->size) {
             set_err(err, errlen, "%s: value is longer than %zu bytes", source, opt->size - 1);
@@ -241,6 +264,30 @@ apply(struct srv_config *cfg, const struct option_def *opt, const char *value, c
     }
     }
     return false;
+}
+
+bool
+srv_parse_size(const char *s, long *out)
+{
+    char *end = NULL;
+    errno = 0;
+    if (s == NULL || !(*s >= '0' && *s <= '9'))
+        return false;
+    unsigned long long v = strtoull(s, &end, 10);
+    if (errno != 0)
+        return false;
+    int shift = 0;
+    if (*end != '\0') {
+        const char *units = "KMGT";
+        const char *u = strchr(units, *end == 'k' ? 'K' : *end);
+        if (u == NULL || end[1] != '\0')
+            return false;
+        shift = 10 * (int)(u - units + 1);
+    }
+    if (v > (unsigned long long)LONG_MAX >> shift)
+        return false;
+    *out = (long)(v << shift);
+    return true;
 }
 
 static const struct option_def *

@@ -6,6 +6,7 @@
  * problem is printed as JSON on stdout), 2 on bad usage.
  */
 #include "srv_commands.h"
+#include "srv_args.h"
 #include "srv_config.h"
 #include "srv_gc.h"
 
@@ -29,7 +30,8 @@
 #include <unistd.h>
 
 struct args {
-    const char *data_dir, *project, *mode, *res, *format, *file;
+    struct srv_store_args store;
+    const char *project, *mode, *res, *format, *file;
 };
 
 static int
@@ -38,12 +40,14 @@ parse(const char *cmd, int argc, char **argv, struct args *a, void (*usage)(FILE
     memset(a, 0, sizeof *a);
     for (int i = 0; i < argc; i++) {
         const char *s = argv[i];
-        const char **slot = strcmp(s, "--data-dir") == 0  ? &a->data_dir
-                            : strcmp(s, "--project") == 0 ? &a->project
-                            : strcmp(s, "--mode") == 0    ? &a->mode
-                            : strcmp(s, "--res") == 0     ? &a->res
-                            : strcmp(s, "--format") == 0  ? &a->format
-                                                          : NULL;
+        const char **slot = strcmp(s, "--data-dir") == 0     ? &a->store.data_dir
+                            : strcmp(s, "--blobs") == 0      ? &a->store.blobs
+                            : strcmp(s, "--blob-cache") == 0 ? &a->store.blob_cache
+                            : strcmp(s, "--project") == 0    ? &a->project
+                            : strcmp(s, "--mode") == 0       ? &a->mode
+                            : strcmp(s, "--res") == 0        ? &a->res
+                            : strcmp(s, "--format") == 0     ? &a->format
+                                                             : NULL;
         if (strcmp(s, "--help") == 0 || strcmp(s, "-h") == 0) {
             usage(stdout);
             return 0;
@@ -146,13 +150,14 @@ print_json(cJSON *doc)
 static void
 import_usage(FILE *out)
 {
-    fputs("usage: idmatd import [--data-dir DIR] --project P [--mode replace|merge] FILE\n\n"
+    fputs("usage: idmatd import [--data-dir DIR] [--blobs URL] [--blob-cache SIZE] --project P\n"
+          "                     [--mode replace|merge] FILE\n\n"
           "Imports the data-set archive FILE (zip, tar or tar.gz: one index JSON and\n"
           "<Name>.tex/<map>_<res>.<ext> files, or an OpenConfiguration JSON with its maps)\n"
           "into project P, all or nothing, as PUT /v1/projects/P/dataset does; P is created\n"
           "when it does not exist. Prints the report (or the problem) as JSON. --mode replace\n"
           "(default) makes the project exactly the data set; merge keeps what the archive\n"
-          "does not name. --data-dir defaults to $IDMATD_DATA_DIR, then ./var.\n",
+          "does not name.\n\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -174,7 +179,7 @@ srv_cmd_import(int argc, char **argv)
         return 2;
     }
     struct db *db = NULL;
-    status = srv_open_existing("idmatd import", a.data_dir, &db);
+    status = srv_open_existing("idmatd import", &a.store, &db);
     if (status != 0) {
         close(fd);
         return status;
@@ -231,15 +236,14 @@ srv_cmd_import(int argc, char **argv)
 static void
 export_usage(FILE *out)
 {
-    fputs("usage: idmatd export [--data-dir DIR] --project P [--res low,std,high]\n"
-          "                     [--format jpg|png|webp] FILE\n\n"
+    fputs("usage: idmatd export [--data-dir DIR] [--blobs URL] [--blob-cache SIZE] --project P\n"
+          "                     [--res low,std,high] [--format jpg|png|webp] FILE\n\n"
           "Writes project P as a data-set zip (index.json and <Texture>.tex/ folders of the\n"
           "stored images) to FILE (- for stdout), as GET /v1/projects/P/dataset does: the same\n"
           "bytes. --res and --format choose the images: every chosen resolution of every map\n"
           "(in the chosen format), made as the server makes derivatives where it was not\n"
           "uploaded so (and kept in the derivative cache), with the encoder settings of\n"
-          "IDMATD_* as `idmatd serve` reads them. --data-dir defaults to $IDMATD_DATA_DIR,\n"
-          "then ./var.\n",
+          "IDMATD_* as `idmatd serve` reads them.\n\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -277,7 +281,7 @@ srv_cmd_export(int argc, char **argv)
         return 2;
     }
     struct db *db = NULL;
-    status = srv_open_existing("idmatd export", a.data_dir, &db);
+    status = srv_open_existing("idmatd export", &a.store, &db);
     if (status != 0)
         return status;
     struct db_project p;

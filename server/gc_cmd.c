@@ -45,13 +45,26 @@ describe(const struct db_gc_stats *s, char *buf, size_t len)
 }
 
 int
-srv_open_existing(const char *cmd, const char *data_dir, struct db **out)
+srv_open_existing(const char *cmd, const struct srv_store_args *a, struct db **out)
 {
     *out = NULL;
+    const char *data_dir = a->data_dir, *blobs = a->blobs, *cache = a->blob_cache;
     if (data_dir == NULL || data_dir[0] == '\0')
         data_dir = getenv("IDMATD_DATA_DIR");
     if (data_dir == NULL || data_dir[0] == '\0')
         data_dir = "./var";
+    if (blobs == NULL || blobs[0] == '\0')
+        blobs = getenv("IDMATD_BLOBS");
+    if (cache == NULL || cache[0] == '\0')
+        cache = getenv("IDMATD_BLOB_CACHE");
+    long cache_bytes = 0;
+    if (cache != NULL && cache[0] != '\0' && !srv_parse_size(cache, &cache_bytes)) {
+        fprintf(stderr,
+                "%s: --blob-cache takes a size (bytes, or a number with K, M, G or T), "
+                "not \"%s\"\n",
+                cmd, cache);
+        return 2;
+    }
     char path[4200];
     struct stat sb;
     snprintf(path, sizeof path, "%s/idmat.db", data_dir);
@@ -60,8 +73,9 @@ srv_open_existing(const char *cmd, const char *data_dir, struct db **out)
                 strerror(errno));
         return 2;
     }
-    char err[512];
-    enum db_result r = db_open(data_dir, NULL, out, err, sizeof err);
+    char err[1024];
+    struct db_options o = {.blobs = blobs, .blob_cache_bytes = (uint64_t)cache_bytes};
+    enum db_result r = db_open(data_dir, &o, out, err, sizeof err);
     if (r != DB_OK) {
         fprintf(stderr, "%s: %s\n", cmd, err);
         return r == DB_CORRUPT ? 1 : 2;
@@ -74,23 +88,26 @@ srv_open_existing(const char *cmd, const char *data_dir, struct db **out)
 static void
 gc_usage(FILE *out)
 {
-    fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--grace SECONDS] [--tombstone-days DAYS]\n\n"
-            "Removes blobs that no image or derivative references, blob files without a\n"
-            "database row and temporary files left by interrupted uploads, when older than\n"
-            "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
-            "uploads and of settings other than those the server last started with, unused that\n"
-            "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
-            "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
-            "lists (tombstones) older than --tombstone-days (default %d). --data-dir defaults\n"
-            "to $IDMATD_DATA_DIR, then ./var.\n",
-            DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
+    fprintf(
+        out,
+        "usage: idmatd gc [--data-dir DIR] [--blobs URL] [--blob-cache SIZE] [--grace SECONDS]\n"
+        "                 [--tombstone-days DAYS]\n\n"
+        "Removes blobs that no image or derivative references, blob files without a\n"
+        "database row and temporary files left by interrupted uploads, when older than\n"
+        "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
+        "uploads and of settings other than those the server last started with, unused that\n"
+        "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
+        "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
+        "lists (tombstones) older than --tombstone-days (default %d). With --blobs s3://...\n"
+        "it lists the bucket and deletes the objects without a row, and trims the "
+        "cache.\n\n" SRV_STORE_USAGE,
+        DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 
 int
 srv_cmd_gc(int argc, char **argv)
 {
-    const char *data_dir = NULL;
+    struct srv_store_args store = {0};
     long grace = DEFAULT_GRACE, tombstone_days = DEFAULT_TOMBSTONE_DAYS;
     char grace_what[120];
     snprintf(grace_what, sizeof grace_what,
@@ -98,7 +115,7 @@ srv_cmd_gc(int argc, char **argv)
              "younger blob)",
              MIN_GRACE);
     const struct srv_arg args[] = {
-        SRV_ARG_STR("data-dir", &data_dir),
+        SRV_STORE_ARGS(&store),
         SRV_ARG_NUM("grace", &grace, MIN_GRACE, LONG_MAX, grace_what),
         SRV_ARG_NUM("tombstone-days", &tombstone_days, 0, 36500, "a number of days, 0 to 36500"),
     };
@@ -108,7 +125,7 @@ srv_cmd_gc(int argc, char **argv)
     if (exit_status >= 0)
         return exit_status;
     struct db *db = NULL;
-    int status = srv_open_existing("idmatd gc", data_dir, &db);
+    int status = srv_open_existing("idmatd gc", &store, &db);
     if (status != 0)
         return status;
     struct db_gc_stats st;

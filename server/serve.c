@@ -196,6 +196,8 @@ srv_cmd_serve(int argc, char **argv)
         .max_readers = (size_t)(cfg.threads * 2 + cfg.max_writes),
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
         .search_facts = api_search_facts,
+        .blobs = cfg.blobs,
+        .blob_cache_bytes = (uint64_t)cfg.blob_cache,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);
@@ -313,10 +315,11 @@ srv_cmd_serve(int argc, char **argv)
     }
     unsigned port = srv_http_port(http);
     srv_log(SRV_LOG_INFO,
-            "idmatd %s listening on %s port %u, data in %s, schema version %d, %ld threads, "
-            "max %ld connections (%ld per IP), timeout %lds",
-            IDMAT_VERSION, cfg.listen, port, cfg.data_dir, db_schema_version(db), cfg.threads,
-            cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
+            "idmatd %s listening on %s port %u, data in %s, blobs in %s, schema version %d, "
+            "%ld threads, max %ld connections (%ld per IP), timeout %lds",
+            IDMAT_VERSION, cfg.listen, port, cfg.data_dir,
+            cfg.blobs[0] != '\0' ? cfg.blobs : "the data directory", db_schema_version(db),
+            cfg.threads, cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
     if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));

@@ -42,6 +42,23 @@ struct srv_arg {
         .flag = (f), .type = SRV_ARG_SWITCH, .out = (p)                                            \
     }
 
+/* What every command that opens the store takes: --data-dir, --blobs and --blob-cache (as
+ * serve spells them; unset ones come from IDMATD_DATA_DIR, IDMATD_BLOBS, IDMATD_BLOB_CACHE). */
+struct srv_store_args {
+    const char *data_dir, *blobs, *blob_cache;
+};
+#define SRV_STORE_ARGS(a)                                                                          \
+    SRV_ARG_STR("data-dir", &(a)->data_dir), SRV_ARG_STR("blobs", &(a)->blobs),                    \
+        SRV_ARG_STR("blob-cache", &(a)->blob_cache)
+/* The usage lines of those flags, for a command's help. */
+#define SRV_STORE_USAGE                                                                            \
+    "  --data-dir DIR     the data directory (default $IDMATD_DATA_DIR, then ./var)\n"             \
+    "  --blobs URL        where the blobs are: s3://BUCKET?endpoint=URL&region=R[&prefix=P]\n"     \
+    "                     (default $IDMATD_BLOBS; none: files under DIR/blobs); S3 keys from\n"    \
+    "                     IDMATD_S3_ACCESS_KEY and IDMATD_S3_SECRET_KEY\n"                         \
+    "  --blob-cache SIZE  bytes of DIR's cache of S3 objects (K, M, G, T; default\n"               \
+    "                     $IDMATD_BLOB_CACHE, then 1G)\n"
+
 enum srv_args_result {
     SRV_ARGS_OK = 0,
     SRV_ARGS_HELP,  /* --help or -h: print the usage to stdout, exit 0 */

@@ -20,6 +20,8 @@ struct srv_config {
     long port;
     char port_file[4096];
     char data_dir[4096];
+    char blobs[2048]; /* "" = files under data_dir/blobs; "s3://..." = an S3 bucket */
+    long blob_cache;  /* bytes of the local cache of S3 objects */
     long threads;
     enum srv_log_format log_format;
     char access_log[4096];   /* "stderr", "off" or a file */
@@ -78,6 +80,10 @@ typedef const char *srv_getenv_fn(const char *name);
  * one sentence naming the flag or variable into err. */
 enum srv_config_result srv_config_parse(struct srv_config *cfg, int argc, char **argv,
                                         srv_getenv_fn *getenv_fn, char *err, size_t errlen);
+
+/* Parses a size in bytes: digits with an optional binary suffix K, M, G or T (KiB ...), as
+ * --blob-cache takes it. False when s is not one, or is beyond LONG_MAX. */
+bool srv_parse_size(const char *s, long *out);
 
 /* Writes the usage of `idmatd serve`, one line per setting, to out. */
 void srv_config_help(FILE *out);

@@ -25,10 +25,13 @@ int srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_by
  * frees everything; sets *gc to NULL. NULL-safe. */
 void srv_gc_stop(struct srv_gc **gc);
 
-/* For `idmatd gc` and `idmatd check`: opens the database of data_dir (NULL or "": then
- * $IDMATD_DATA_DIR, then ./var), which must exist already (these commands never create one). On
- * failure prints why, prefixed by cmd, and returns the exit status: 2 when there is no usable data
- * directory, 1 when the database is damaged. */
-int srv_open_existing(const char *cmd, const char *data_dir, struct db **out);
+/* For the commands that open an existing store (gc, check, backup, import, export): opens the
+ * database of a->data_dir (NULL or "": then $IDMATD_DATA_DIR, then ./var), which must exist
+ * already (these commands never create one), with the blob store of a->blobs and a->blob_cache
+ * (NULL: $IDMATD_BLOBS, $IDMATD_BLOB_CACHE). On failure prints why, prefixed by cmd, and returns
+ * the exit status: 2 when there is no usable data directory or store, 1 when the database is
+ * damaged. */
+struct srv_store_args;
+int srv_open_existing(const char *cmd, const struct srv_store_args *a, struct db **out);
 
 #endif
