@@ -29,6 +29,17 @@ if(TARGET idmat_s3)
   add_test(NAME test_s3_store COMMAND test_s3_store)
   set_tests_properties(test_s3_store PROPERTIES LABELS s3 FIXTURES_REQUIRED s3_server TIMEOUT 300
     ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env")
+
+  # The real daemon with --blobs s3://... (tests/http/harness.h).
+  add_executable(test_http_s3 test_http_s3.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+  target_include_directories(test_http_s3 PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+  target_link_libraries(test_http_s3 PRIVATE idmat_test_harness idmat_imaging PkgConfig::PNG
+    PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+  target_compile_options(test_http_s3 PRIVATE -Wno-missing-field-initializers)
+  add_dependencies(test_http_s3 idmatd)
+  add_test(NAME test_http_s3 COMMAND test_http_s3)
+  set_tests_properties(test_http_s3 PROPERTIES LABELS s3 FIXTURES_REQUIRED s3_server
+    TIMEOUT 300 ENVIRONMENT "IDMAT_S3_ENV=${IDMAT_S3_DIR}/env;IDMATD_BIN=$<TARGET_FILE:idmatd>")
 endif()
 
 pkg_check_modules(PQ IMPORTED_TARGET libpq)
