@@ -98,6 +98,9 @@ struct api_ctx {
     /* Where uploads (API_BODY_STREAM routes) are decoded, checked and stored, off the HTTP
      * threads: --max-decodes at once, a bounded queue, a bounded wait; NULL: inline. */
     struct api_work_pool *upload_pool;
+    /* With the blobs in S3: where a GET whose blob is not in the local cache runs, since its
+     * fetch waits on the network (api_blob_defer); NULL: inline (local files). */
+    struct api_work_pool *fetch_pool;
     const char *version; /* idmatd's version string */
     /* The key that makes ETags opaque (db_secret "etag"): a tag reveals neither a project's
      * id nor its revision, so ids of private or deleted projects cannot be counted. */
@@ -160,7 +163,9 @@ struct api_request {
      * NULL); what is left is discarded after the handler. */
     struct api_upload *upload;
     const struct api_transport *transport;
-    void *conn; /* the transport's handle */
+    void *conn;     /* the transport's handle */
+    bool on_worker; /* the handler runs on a work pool's worker (work_pool.h): it may wait, and
+                       may not park (res->deferred) */
 };
 
 struct api_header {

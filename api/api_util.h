@@ -106,6 +106,13 @@ enum api_precondition {
 enum api_precondition api_if_match(const struct api_request *req, int64_t project_id,
                                    int64_t *revision);
 
+/* With the blobs in S3 and blob hex not in the local cache: hands the request to the fetch pool
+ * (api_ctx.fetch_pool), which runs its handler again on a worker, where db_blob_open() may wait
+ * for the object, and returns true: the handler returns at once (res is deferred, or 503 when
+ * the pool's queue is full). False when the handler goes on here: the blob is at hand, the
+ * store is local, or the handler runs on a worker already. */
+bool api_blob_defer(struct api_request *req, struct api_response *res, const char *hex);
+
 /* True when If-None-Match lists etag (or *): the caller answers 304. */
 bool api_not_modified(const struct api_request *req, const char *etag);
 

@@ -325,6 +325,8 @@ serve_spec(struct api_request *req, struct api_response *res, const struct db_pr
     struct api_derive_stats *stats = api_derive_pool_stats(req->ctx->derive);
     struct db_derivative hit;
     enum db_result r = db_derivative_get(req->ctx->db, spec->key, &hit);
+    if (r == DB_OK && api_blob_defer(req, res, hit.sha256))
+        return; /* its object comes from S3 first: on a worker */
     if (r == DB_OK) {
         r = answer_derivative(req, res, &hit, f, etag, p->is_private, versioned);
         if (r != DB_NOT_FOUND) { /* else evicted since the row was read: made anew */
@@ -334,6 +336,11 @@ serve_spec(struct api_request *req, struct api_response *res, const struct db_pr
         }
     } else if (r != DB_NOT_FOUND) {
         api_db_failure(res, r);
+        return;
+    }
+    if (req->on_worker) { /* evicted since the look on the HTTP thread: no parking here */
+        api_problem(res, 503, NULL, "the derivative was evicted meanwhile; try again");
+        api_retry_after(res, API_RETRY_BUSY_S);
         return;
     }
     /* a miss: computed once, off this thread */

@@ -504,6 +504,8 @@ api_image_get(struct api_request *req, struct api_response *res)
         api_header_add(res, "Cache-Control", cache);
         goto out;
     }
+    if (api_blob_defer(req, res, im.sha256))
+        goto out; /* its object comes from S3 first: on a worker */
     int fd = -1;
     uint64_t size = 0;
     r = db_blob_open(req->ctx->db, im.sha256, &fd, &size);

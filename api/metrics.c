@@ -286,6 +286,8 @@ pools_source(struct out *o, const struct api_ctx *ctx)
                 "Writing requests");
     pool_source(o, ctx->exports ? api_export_pool_stats(ctx->exports) : NULL,
                 "idmatd_dataset_exports", "Data-set exports (GET .../dataset)");
+    pool_source(o, ctx->fetch_pool ? api_work_pool_stats(ctx->fetch_pool) : NULL,
+                "idmatd_blob_fetches", "GETs whose blob was not in the local cache of S3 objects");
 }
 
 /* The database's group commit (db_write_stats). */

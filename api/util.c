@@ -1,9 +1,11 @@
 /* Shared helpers of the resource handlers; see api_util.h. */
 #include "api_util.h"
 
+#include "db_blobs.h"
 #include "db_sha256.h"
 #include "idm_json.h"
 #include "idm_name.h"
+#include "work_pool.h"
 
 #include <inttypes.h>
 #include <stdarg.h>
@@ -587,6 +589,15 @@ same_tag(const char *tag, size_t len, void *argp)
         len -= 2;
     }
     return strlen(a->etag) == len && strncmp(a->etag, tag, len) == 0;
+}
+
+bool
+api_blob_defer(struct api_request *req, struct api_response *res, const char *hex)
+{
+    if (req->on_worker || req->ctx->fetch_pool == NULL || db_blob_at_hand(req->ctx->db, hex))
+        return false;
+    api_work_pool_defer(req->ctx->fetch_pool, req, res);
+    return true;
 }
 
 bool

@@ -196,6 +196,7 @@ worker(void *arg)
         struct api_request *req = job->req;
         req->upload = job->upload; /* the handler's now */
         job->upload = NULL;
+        req->on_worker = true;
         pthread_mutex_unlock(&pool->lock);
 
         req->route->handler(req, &job->res);

@@ -509,6 +509,19 @@ db_blob_committed(struct db *db, const struct db_blob *blob)
     return db_s3store_stat(bs->s3, blob->sha256, &size, NULL) == DB_OK && size == blob->bytes;
 }
 
+bool
+db_blob_at_hand(struct db *db, const char *hex)
+{
+    struct db_blobstore *bs = db_blobstore(db);
+    if (bs->s3 == NULL)
+        return true;
+    if (!db_blob_name_ok(hex))
+        return true; /* db_blob_open() refuses it at once */
+    char path[DB_BLOB_PATH_MAX];
+    snprintf(path, sizeof path, "%s/cache/%.2s/%.2s/%s", bs->root, hex, hex + 2, hex);
+    return access(path, F_OK) == 0;
+}
+
 void
 db_blob_stats(struct db *db, struct db_blob_stats *out)
 {

@@ -461,6 +461,16 @@ to_tmp(void *ctx, const void *data, size_t len)
     return db_blob_tmp_write(ctx, data, len) == DB_OK ? 0 : 1;
 }
 
+/* A descriptor of its own (its own file offset) for the file behind fd. */
+static int
+reopen(int fd)
+{
+    char path[64];
+    snprintf(path, sizeof path, "/proc/self/fd/%d", fd);
+    int f = open(path, O_RDONLY | O_CLOEXEC);
+    return f >= 0 ? f : fcntl(fd, F_DUPFD_CLOEXEC, 0);
+}
+
 /* Fetches the object hex into a temporary file, checks it, and places it in the cache (or
  * unlinks it when it is too large): *fd is a read-only descriptor of it. */
 static enum db_result
@@ -490,7 +500,7 @@ fetch(struct db_s3store *s, const char *hex, int *fd, uint64_t *bytes)
             r = DB_CORRUPT; /* the object is not what its name says: never cached */
     }
     if (r == DB_OK) {
-        *fd = open(tmp.path, O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+        *fd = reopen(tmp.fd); /* not by name: gc may remove a slow fetch's temporary file */
         if (*fd < 0)
             r = DB_IO;
     }
@@ -501,16 +511,6 @@ fetch(struct db_s3store *s, const char *hex, int *fd, uint64_t *bytes)
     }
     db_blob_tmp_discard(&tmp); /* closes; unlinks what the cache did not take */
     return r;
-}
-
-/* A descriptor of its own (its own file offset) for the file behind fd. */
-static int
-reopen(int fd)
-{
-    char path[64];
-    snprintf(path, sizeof path, "/proc/self/fd/%d", fd);
-    int f = open(path, O_RDONLY | O_CLOEXEC);
-    return f >= 0 ? f : fcntl(fd, F_DUPFD_CLOEXEC, 0);
 }
 
 /* Takes this thread's descriptor from a landed flight and leaves it; frees it when last. */

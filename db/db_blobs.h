@@ -104,9 +104,16 @@ bool db_blob_name_ok(const char *hex);
  * small. */
 enum db_result db_blob_path(struct db *db, const char *hex, char *buf, size_t len);
 
+/* True when db_blob_open(hex) would not wait on the network: the blobs are local files, or blob
+ * hex is in the S3 store's local cache now (it may be evicted before it is opened). */
+bool db_blob_at_hand(struct db *db, const char *hex);
+
 /* Opens blob hex for reading (O_RDONLY | O_CLOEXEC) into *fd (the caller closes it) and its size
  * into *bytes (may be NULL). DB_NOT_FOUND when there is no such file, DB_ERROR for a bad name,
- * DB_IO otherwise. */
+ * DB_IO otherwise. With S3, from the local cache, or else fetched whole from the bucket first
+ * (once, however many threads ask; into the cache unless larger than a quarter of it, then into
+ * an unlinked temporary file): DB_CORRUPT when the object's bytes are not its name's, DB_IO
+ * when S3 fails. */
 enum db_result db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *bytes);
 
 /* What the store did since db_open(), for /metrics. With local files only `s3` (false). */

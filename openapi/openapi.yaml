@@ -449,6 +449,7 @@ paths:
         | `idmatd_s3_requests_total`, `idmatd_s3_errors_total` | counter | with `--blobs s3://…` only: requests of the blob store to S3 (PUT, GET, HEAD, DELETE, list) and those that failed (no answer, refused, 5xx; a missing object is not a failure) |
         | `idmatd_blob_cache_hits_total`, `idmatd_blob_cache_misses_total` | counter | with `--blobs s3://…` only: blob reads served from the local cache of objects, and those that fetched the object from S3 |
         | `idmatd_blob_cache_bytes` | gauge | with `--blobs s3://…` only: bytes of the local cache of objects (bounded by `--blob-cache`) |
+        | `idmatd_blob_fetches_total`, `…_rejected_total`, `…_queued`, `…_running` | | with `--blobs s3://…` only: GETs whose blob was not in the local cache, handed to a fetch worker (16) so that no HTTP thread waits for S3 |
         | `idmatd_writes_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for the other writing requests, PUT, PATCH, POST and DELETE (`--max-writes`, `--write-queue`) |
         | `idmatd_db_commits_total` | counter | database transactions committed, one fsync each; the writes that waited while one committed go into the next (group commit) |
         | `idmatd_db_committed_writes_total` | counter | writes committed in them: over `idmatd_db_commits_total`, the writes per fsync |

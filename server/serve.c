@@ -132,6 +132,7 @@ struct workers {
     struct api_work_pool *uploads;
     struct api_work_pool *writes;    /* the other writing requests */
     struct api_work_pool *dataset;   /* PUT .../dataset */
+    struct api_work_pool *fetch;     /* GETs whose blob comes from S3 first (--blobs s3://) */
     struct api_imports *imports;     /* ?async=1 */
     struct api_export_pool *exports; /* GET .../dataset */
     struct api_derive_pool *derive;
@@ -146,6 +147,7 @@ stop_workers(void *arg)
     struct workers *w = arg;
     api_export_pool_free(&w->exports); /* before the derivative pool its producers wait on */
     api_imports_free(&w->imports);
+    api_work_pool_free(&w->fetch);
     api_work_pool_free(&w->dataset);
     api_work_pool_free(&w->uploads);
     api_work_pool_free(&w->json);
@@ -267,6 +269,16 @@ srv_cmd_serve(int argc, char **argv)
     workers.dataset = api_work_pool_new(&dataset_opts);
     workers.imports = api_imports_new(1, 8);
     workers.exports = api_export_pool_new((unsigned)cfg.max_exports);
+    /* with the blobs in S3, a GET whose object is not in the local cache waits for its fetch
+     * here, not on an HTTP thread: waiting on the network, so more workers than cores */
+    const struct api_work_pool_opts fetch_opts = {
+        .workers = 16, .queue = 1024, .wait_ms = -1, .what = "fetching blobs from S3"};
+    if (cfg.blobs[0] != '\0' && (workers.fetch = api_work_pool_new(&fetch_opts)) == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the S3 fetch workers\n");
+        stop_workers(&workers);
+        db_close(&db);
+        return 2;
+    }
     if (workers.dataset == NULL || workers.imports == NULL || workers.exports == NULL) {
         fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
         stop_workers(&workers);
@@ -285,6 +297,7 @@ srv_cmd_serve(int argc, char **argv)
         .max_json_nodes = (size_t)cfg.max_json_nodes,
         .max_entity_bytes = (size_t)cfg.max_entity_bytes,
         .upload_pool = workers.uploads,
+        .fetch_pool = workers.fetch,
         .derive = pool,
         .jpeg_quality = (int)cfg.jpeg_quality,
         .webp_quality = (int)cfg.webp_quality,

@@ -108,6 +108,8 @@ test_upload_restart_without_cache(void **state)
     th_response_free(&r);
     assert_int_equal(th_metric(&again, "idmatd_derive_computed_total"), 0); /* from S3 */
     assert_int_equal(th_metric(&again, "idmatd_blob_cache_misses_total"), 2);
+    /* each miss waited for S3 on a fetch worker, not on an HTTP thread */
+    assert_int_equal(th_metric(&again, "idmatd_blob_fetches_total"), 2);
     assert_true(th_metric(&again, "idmatd_blob_cache_hits_total") >= 1);
     assert_int_equal(th_server_stop(&again), 0);
 
