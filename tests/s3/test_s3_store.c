@@ -35,6 +35,7 @@ struct store {
     char dir[64];
     char url[1400];
     char prefix[96];
+    uint64_t cache_bytes; /* 0: the default */
     struct db *db;
 };
 
@@ -44,7 +45,7 @@ store_open(struct store *s, const char *name)
     assert_int_equal(dt_make_dir(s->dir, sizeof s->dir, "idmat-s3store"), 0);
     snprintf(s->prefix, sizeof s->prefix, "%s/%s", g_run, name);
     snprintf(s->url, sizeof s->url, "%s&prefix=%s", g_base, s->prefix);
-    struct db_options o = {.blobs = s->url};
+    struct db_options o = {.blobs = s->url, .blob_cache_bytes = s->cache_bytes};
     char err[512];
     enum db_result r = db_open(s->dir, &o, &s->db, err, sizeof err);
     if (r != DB_OK)
@@ -55,7 +56,7 @@ static void
 store_reopen(struct store *s)
 {
     db_close(&s->db);
-    struct db_options o = {.blobs = s->url};
+    struct db_options o = {.blobs = s->url, .blob_cache_bytes = s->cache_bytes};
     char err[512];
     if (db_open(s->dir, &o, &s->db, err, sizeof err) != DB_OK)
         fail_msg("db_open: %s", err);
@@ -164,7 +165,7 @@ put_image(struct db *db, const char *texture, const struct db_blob *blob)
 static void
 test_commit_then_open_without_cache(void **state)
 {
-    struct store s;
+    struct store s = {0};
     store_open(&s, "commit");
     struct db_blob b;
     commit(&s, 300000, 1, &b);
@@ -247,7 +248,7 @@ open_one(void *arg)
 static void
 test_single_flight(void **state)
 {
-    struct store s;
+    struct store s = {0};
     store_open(&s, "flight");
     struct db_blob b;
     commit(&s, 4u << 20, 2, &b);
@@ -283,7 +284,7 @@ test_single_flight(void **state)
 static void
 test_gc(void **state)
 {
-    struct store s;
+    struct store s = {0};
     store_open(&s, "gc");
     struct db_blob kept, orphan, young;
     commit(&s, 1000, 3, &kept);
@@ -327,7 +328,7 @@ collect_fault(void *arg, const char *fault)
 static void
 test_check(void **state)
 {
-    struct store s;
+    struct store s = {0};
     store_open(&s, "check");
     struct db_blob a, b, c;
     commit(&s, 5000, 6, &a);
@@ -369,6 +370,76 @@ test_check(void **state)
     assert_non_null(strstr(faults, want));
     assert_int_equal(db_blob_open(s.db, b.sha256, &fd, NULL), DB_CORRUPT);
     assert_int_equal(db_blob_open(s.db, b.sha256, &fd, NULL), DB_CORRUPT);
+    store_close(&s);
+}
+
+static bool
+cached(const struct store *s, const char *hex)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/blobs/cache/%.2s/%.2s/%.64s", s->dir, hex, hex + 2, hex);
+    return access(path, F_OK) == 0;
+}
+
+/* The cached copy was last used `age` seconds ago. */
+static void
+age_cached(const struct store *s, const char *hex, int age)
+{
+    char path[512];
+    snprintf(path, sizeof path, "%s/blobs/cache/%.2s/%.2s/%.64s", s->dir, hex, hex + 2, hex);
+    struct timespec t[2];
+    clock_gettime(CLOCK_REALTIME, &t[0]);
+    t[0].tv_sec -= age;
+    t[1] = t[0];
+    assert_int_equal(utimensat(AT_FDCWD, path, t, 0), 0);
+}
+
+/* The cache keeps to its bound, least recently used out first; a blob larger than a quarter of
+ * it is served without being kept. */
+static void
+test_cache_bound(void **state)
+{
+    struct store s = {.cache_bytes = 1000000};
+    store_open(&s, "bound");
+    struct db_blob b[6];
+    for (int i = 0; i < 4; i++) {
+        commit(&s, 200000, 20 + (unsigned)i, &b[i]);
+        assert_true(cached(&s, b[i].sha256));
+        age_cached(&s, b[i].sha256, 3600 * (4 - i)); /* b[0] the oldest */
+    }
+    int fd = -1;
+    assert_int_equal(db_blob_open(s.db, b[0].sha256, &fd, NULL), DB_OK); /* used: now */
+    close(fd);
+    commit(&s, 200000, 24, &b[4]); /* 1 000 000 bytes: at the bound */
+    commit(&s, 200000, 25, &b[5]); /* beyond: down to 90 %, the least recently used first */
+    assert_true(cached(&s, b[0].sha256));
+    assert_false(cached(&s, b[1].sha256));
+    assert_false(cached(&s, b[2].sha256));
+    for (int i = 3; i < 6; i++)
+        assert_true(cached(&s, b[i].sha256));
+    struct db_blob_stats st;
+    db_blob_stats(s.db, &st);
+    assert_int_equal(st.cache_bytes, 800000);
+    assert_int_equal(db_blob_open(s.db, b[1].sha256, &fd, NULL), DB_OK); /* fetched again */
+    close(fd);
+
+    struct db_blob big;
+    commit(&s, 400000, 26, &big);
+    assert_false(cached(&s, big.sha256));
+    uint64_t bytes = 0;
+    char hex[DB_SHA256_HEX_LEN + 1];
+    for (int i = 0; i < 2; i++) {
+        db_blob_stats(s.db, &st);
+        uint64_t misses = st.cache_misses;
+        assert_int_equal(db_blob_open(s.db, big.sha256, &fd, &bytes), DB_OK);
+        assert_int_equal(bytes, 400000);
+        fd_hex(fd, hex, &bytes);
+        assert_string_equal(hex, big.sha256);
+        close(fd);
+        assert_false(cached(&s, big.sha256));
+        db_blob_stats(s.db, &st);
+        assert_int_equal(st.cache_misses, misses + 1);
+    }
     store_close(&s);
 }
 
@@ -432,6 +503,7 @@ main(void)
         cmocka_unit_test(test_single_flight),
         cmocka_unit_test(test_gc),
         cmocka_unit_test(test_check),
+        cmocka_unit_test(test_cache_bound),
         cmocka_unit_test(test_refusals),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
