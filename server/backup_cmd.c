@@ -20,16 +20,16 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd backup [--data-dir DIR] [--blobs URL] DEST\n\n"
+    fputs("usage: idmatd backup [--data-dir DIR] [--database URL] [--blobs URL] DEST\n\n"
           "Copies the database of DIR (SQLite's online backup: one consistent moment, while a\n"
           "server goes on writing) and every blob it references into DEST, a new or empty\n"
           "directory: hard links when DEST is on the same file system, else copies made\n"
           "durable; every blob is read back and its SHA-256 checked. idmat.db is put in place\n"
           "last, so a DEST without it is an unfinished backup. Restore by serving DEST:\n"
           "idmatd serve --data-dir DEST. The admin.token file is not copied (tokens work as\n"
-          "before: the database keeps their hashes). A store whose blobs are in S3 is not\n"
-          "backed up this way: back up the bucket (versioning, replication) "
-          "instead.\n\n" SRV_STORE_USAGE,
+          "before: the database keeps their hashes). For the SQLite store with local blobs\n"
+          "only: back a PostgreSQL database up with pg_dump and an S3 bucket with the store's\n"
+          "versioning or replication (README).\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -65,7 +65,7 @@ int
 srv_cmd_backup(int argc, char **argv)
 {
     const char *dest = NULL;
-    struct srv_store_args store = {0};
+    struct srv_store store = {0};
     const struct srv_arg args[] = {SRV_STORE_ARGS(&store)};
     size_t n_pos = 0;
     int exit_status = srv_args_exit(
@@ -76,6 +76,18 @@ srv_cmd_backup(int argc, char **argv)
     if (n_pos != 1 || dest[0] == '\0') {
         fprintf(stderr, "idmatd backup: DEST, the directory to back up into, is needed\n\n");
         usage(stderr);
+        return 2;
+    }
+    struct db_options o = {0};
+    char why[1024];
+    if (!srv_store_resolve(&store, &o, why, sizeof why)) {
+        fprintf(stderr, "idmatd backup: %s\n", why);
+        return 2;
+    }
+    if ((o.database != NULL && o.database[0] != '\0') || (o.blobs != NULL && o.blobs[0] != '\0')) {
+        fprintf(stderr, "idmatd backup: copies an SQLite store only; back a PostgreSQL "
+                        "database up with pg_dump and its blobs with the object store's "
+                        "versioning or replication (see the README)\n");
         return 2;
     }
     struct db *db = NULL;

@@ -38,8 +38,11 @@ static const struct option_def options[] = {
     STR_OPT("port-file", "IDMATD_PORT_FILE", port_file, "",
             "write the bound port to this file once listening"),
     STR_OPT("data-dir", "IDMATD_DATA_DIR", data_dir, "./var",
-            "directory of the database and the blobs (created if missing); with --blobs s3://... "
-            "it holds the uploads being received and the cache of objects"),
+            "directory of the database and the blobs (created if missing); with --database, "
+            "of the temporary files and the local cache"),
+    STR_OPT("database", "IDMATD_DATABASE", database, "",
+            "a PostgreSQL database (postgres://... or postgresql://..., libpq's URI) instead of "
+            "the SQLite file in --data-dir; a password in it is never logged"),
     STR_OPT("blobs", "IDMATD_BLOBS", blobs, "",
             "where the blobs are: none = files under the data directory; "
             "s3://BUCKET?endpoint=URL&region=R[&prefix=P] = objects in an S3 bucket (keys from "

@@ -198,6 +198,7 @@ srv_cmd_serve(int argc, char **argv)
         .max_readers = (size_t)(cfg.threads * 2 + cfg.max_writes),
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
         .search_facts = api_search_facts,
+        .database = cfg.database,
         .blobs = cfg.blobs,
         .blob_cache_bytes = (uint64_t)cfg.blob_cache,
     };

@@ -20,8 +20,9 @@ struct srv_config {
     long port;
     char port_file[4096];
     char data_dir[4096];
-    char blobs[2048]; /* "" = files under data_dir/blobs; "s3://..." = an S3 bucket */
-    long blob_cache;  /* bytes of the local cache of S3 objects */
+    char database[4096]; /* "": SQLite in data_dir; else a PostgreSQL URL (db_options) */
+    char blobs[2048];    /* "" = files under data_dir/blobs; "s3://..." = an S3 bucket */
+    long blob_cache;     /* bytes of the local cache of S3 objects */
     long threads;
     enum srv_log_format log_format;
     char access_log[4096];   /* "stderr", "off" or a file */
