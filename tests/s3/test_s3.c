@@ -670,17 +670,16 @@ test_retry_after_503(void **state)
             expect_ok(r, &err);
             assert_int_equal(h.bytes, 5);
             assert_memory_equal(h.head, "hello", 5); /* the 503's body did not reach the sink */
-            assert_int_equal(sc.served, 2);
         } else {
             assert_int_equal(r, DB_S3_UNAVAILABLE);
             assert_int_equal(err.http_status, 503);
             assert_string_equal(err.code, "SlowDown");
-            assert_int_equal(sc.served, 1);
         }
         db_s3_free(&s3);
         shutdown(sc.listener, SHUT_RDWR);
         close(sc.listener);
-        pthread_join(t, NULL);
+        pthread_join(t, NULL); /* served counts what the server wrote: read it once it is done */
+        assert_int_equal(sc.served, retries > 0 ? 2 : 1);
     }
 }
 
