@@ -20,16 +20,16 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd backup [--data-dir DIR] [--database URL] DEST\n\n"
+    fputs("usage: idmatd backup [--data-dir DIR] [--database URL] [--blobs URL] DEST\n\n"
           "Copies the database of DIR (SQLite's online backup: one consistent moment, while a\n"
           "server goes on writing) and every blob it references into DEST, a new or empty\n"
           "directory: hard links when DEST is on the same file system, else copies made\n"
           "durable; every blob is read back and its SHA-256 checked. idmat.db is put in place\n"
           "last, so a DEST without it is an unfinished backup. Restore by serving DEST:\n"
           "idmatd serve --data-dir DEST. The admin.token file is not copied (tokens work as\n"
-          "before: the database keeps their hashes). For the SQLite store only: back a\n"
-          "PostgreSQL database up with pg_dump and its S3 bucket with the store's versioning\n"
-          "or replication (README).\n" SRV_STORE_USAGE,
+          "before: the database keeps their hashes). For the SQLite store with local blobs\n"
+          "only: back a PostgreSQL database up with pg_dump and an S3 bucket with the store's\n"
+          "versioning or replication (README).\n" SRV_STORE_USAGE,
           out);
 }
 
@@ -79,8 +79,12 @@ srv_cmd_backup(int argc, char **argv)
         return 2;
     }
     struct db_options o = {0};
-    srv_store_resolve(&store, &o);
-    if (o.database != NULL && o.database[0] != '\0') {
+    char why[1024];
+    if (!srv_store_resolve(&store, &o, why, sizeof why)) {
+        fprintf(stderr, "idmatd backup: %s\n", why);
+        return 2;
+    }
+    if ((o.database != NULL && o.database[0] != '\0') || (o.blobs != NULL && o.blobs[0] != '\0')) {
         fprintf(stderr, "idmatd backup: copies an SQLite store only; back a PostgreSQL "
                         "database up with pg_dump and its blobs with the object store's "
                         "versioning or replication (see the README)\n");

@@ -17,11 +17,13 @@
 static void
 usage(FILE *out)
 {
-    fputs("usage: idmatd check [--data-dir DIR] [--database URL]\n\n"
+    fputs("usage: idmatd check [--data-dir DIR] [--database URL] [--blobs URL] [--blob-cache "
+          "SIZE]\n\n"
           "Verifies the database (integrity, foreign keys) and every blob (present, right size,\n"
           "right SHA-256: every file is read). Prints one line per fault and a summary; exits 0\n"
           "when everything is sound, 1 on any fault. Files without a database row are not\n"
-          "faults: idmatd gc removes them.\n" SRV_STORE_USAGE,
+          "faults: idmatd gc removes them. With --blobs s3://... every object is checked with\n"
+          "HEAD and read from the bucket (not from the cache).\n" SRV_STORE_USAGE,
           out);
 }
 

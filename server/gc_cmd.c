@@ -45,8 +45,8 @@ describe(const struct db_gc_stats *s, char *buf, size_t len)
              (unsigned long long)s->tmp_files, (unsigned long long)s->tmp_bytes);
 }
 
-void
-srv_store_resolve(struct srv_store *st, struct db_options *o)
+bool
+srv_store_resolve(struct srv_store *st, struct db_options *o, char *err, size_t errlen)
 {
     if (st->data_dir == NULL || st->data_dir[0] == '\0')
         st->data_dir = getenv("IDMATD_DATA_DIR");
@@ -55,6 +55,21 @@ srv_store_resolve(struct srv_store *st, struct db_options *o)
     if (st->database == NULL || st->database[0] == '\0')
         st->database = getenv("IDMATD_DATABASE");
     o->database = st->database;
+    if (st->blobs == NULL || st->blobs[0] == '\0')
+        st->blobs = getenv("IDMATD_BLOBS");
+    o->blobs = st->blobs;
+    if (st->blob_cache == NULL || st->blob_cache[0] == '\0')
+        st->blob_cache = getenv("IDMATD_BLOB_CACHE");
+    long cache = 0;
+    if (st->blob_cache != NULL && st->blob_cache[0] != '\0' &&
+        !srv_parse_size(st->blob_cache, &cache)) {
+        snprintf(err, errlen,
+                 "--blob-cache takes a size (bytes, or a number with K, M, G or T), not \"%s\"",
+                 st->blob_cache);
+        return false;
+    }
+    o->blob_cache_bytes = (uint64_t)cache;
+    return true;
 }
 
 int
@@ -63,7 +78,11 @@ srv_open_existing(const char *cmd, const struct srv_store *where, struct db **ou
     *out = NULL;
     struct srv_store st = *where;
     struct db_options o = {0};
-    srv_store_resolve(&st, &o);
+    char err[1024];
+    if (!srv_store_resolve(&st, &o, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", cmd, err);
+        return 2;
+    }
     /* the SQLite file is the store; with another database, the data directory must be there */
     char path[4200];
     struct stat sb;
@@ -74,7 +93,6 @@ srv_open_existing(const char *cmd, const struct srv_store *where, struct db **ou
                 sqlite ? "database" : "data directory", st.data_dir, strerror(errno));
         return 2;
     }
-    char err[512];
     enum db_result r = db_open(st.data_dir, &o, out, err, sizeof err);
     if (r != DB_OK) {
         fprintf(stderr, "%s: %s\n", cmd, err);
@@ -89,15 +107,17 @@ static void
 gc_usage(FILE *out)
 {
     fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--database URL] [--grace SECONDS]\n"
-            "                 [--tombstone-days DAYS]\n\n"
+            "usage: idmatd gc [--data-dir DIR] [--database URL] [--blobs URL] [--blob-cache SIZE]\n"
+            "                 [--grace SECONDS] [--tombstone-days DAYS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
             "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
             "uploads and of settings other than those the server last started with, unused that\n"
             "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
             "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
-            "lists (tombstones) older than --tombstone-days (default %d).\n" SRV_STORE_USAGE,
+            "lists (tombstones) older than --tombstone-days (default %d). With --blobs s3://...\n"
+            "it lists the bucket, deletes the objects without a row and trims the "
+            "cache.\n" SRV_STORE_USAGE,
             DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 

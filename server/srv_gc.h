@@ -7,6 +7,8 @@
 #ifndef SRV_GC_H
 #define SRV_GC_H
 
+#include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 
 struct db;
@@ -33,22 +35,30 @@ void srv_gc_stop(struct srv_gc **gc);
 /* Where a command that opens the store finds it: its flags --data-dir and --database, each NULL
  * or "" when not given. Commands add the flags to their srv_args table with SRV_STORE_ARGS. */
 struct srv_store {
-    const char *data_dir; /* then $IDMATD_DATA_DIR, then ./var */
-    const char *database; /* then $IDMATD_DATABASE; none: SQLite in the data directory */
+    const char *data_dir;   /* then $IDMATD_DATA_DIR, then ./var */
+    const char *database;   /* then $IDMATD_DATABASE; none: SQLite in the data directory */
+    const char *blobs;      /* then $IDMATD_BLOBS; none: files under the data directory */
+    const char *blob_cache; /* then $IDMATD_BLOB_CACHE; none: 1 GiB (the S3 objects' cache) */
 };
 #define SRV_STORE_ARGS(st)                                                                         \
-    SRV_ARG_STR("data-dir", &(st)->data_dir), SRV_ARG_STR("database", &(st)->database)
+    SRV_ARG_STR("data-dir", &(st)->data_dir), SRV_ARG_STR("database", &(st)->database),            \
+        SRV_ARG_STR("blobs", &(st)->blobs), SRV_ARG_STR("blob-cache", &(st)->blob_cache)
 
 /* The usage lines of those flags, for the commands' --help. */
 #define SRV_STORE_USAGE                                                                            \
     "--data-dir defaults to $IDMATD_DATA_DIR, then ./var. --database URL (default\n"               \
     "$IDMATD_DATABASE) names a PostgreSQL database (postgres://...) instead of the SQLite file\n"  \
-    "of the data directory; the data directory is needed either way.\n"
+    "of the data directory; the data directory is needed either way. --blobs URL (default\n"       \
+    "$IDMATD_BLOBS) keeps the blobs in an S3 bucket, s3://BUCKET?endpoint=URL&region=R\n"          \
+    "[&prefix=P], with the keys of IDMATD_S3_ACCESS_KEY and IDMATD_S3_SECRET_KEY;\n"               \
+    "--blob-cache SIZE (default $IDMATD_BLOB_CACHE, then 1G; K, M, G, T) bounds the data\n"        \
+    "directory's cache of its objects.\n"
 
 /* Fills the blanks of st from the environment and the defaults (above); st's strings stay the
- * caller's or the environment's. Writes the store's fields of *o (database). */
+ * caller's or the environment's. Writes the store's fields of *o (database, blobs,
+ * blob_cache_bytes). False, with a sentence in err, when --blob-cache is not a size. */
 struct db_options;
-void srv_store_resolve(struct srv_store *st, struct db_options *o);
+bool srv_store_resolve(struct srv_store *st, struct db_options *o, char *err, size_t errlen);
 
 /* For the commands that work on an existing store (gc, check, import, export, backup): opens
  * the store of st (resolved as above), which must exist already (these commands never create

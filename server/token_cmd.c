@@ -69,7 +69,12 @@ srv_cmd_token(int argc, char **argv)
     if (exit_status >= 0)
         return exit_status;
     struct db_options o = {0};
-    srv_store_resolve(&store, &o);
+    char why[1024];
+    if (!srv_store_resolve(&store, &o, why, sizeof why)) {
+        fprintf(stderr, "idmatd token: %s\n", why);
+        return 2;
+    }
+    o.blobs = NULL; /* tokens are rows only: no need to reach the blob store */
     /* what POST /v1/tokens takes for a name, so that the token list stays valid JSON */
     if (!idm_json_utf8_valid(label, strlen(label)) || strlen(label) > 128) {
         fprintf(stderr, "idmatd token: --name must be valid UTF-8 of at most 128 bytes\n");
