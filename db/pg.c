@@ -150,8 +150,7 @@ fail(struct dbc *c, const PGresult *res, const char *sql)
     p->errcode = code_of(res);
     if (p->errcode == SQLITE_ERROR)
         fprintf(stderr, "postgres: %s, in: %.300s\n", p->errmsg, sql);
-}
-return p->errcode;
+    return p->errcode;
 }
 
 /* A connection that broke outside a transaction is made again (the server restarted, a
