@@ -3,6 +3,8 @@
 #include "api_dataset.h"
 
 #include "db_backup.h"
+#include "db_lease.h"
+#include "db_blobs.h"
 #include "derive_pool.h"
 #include "handlers.h"
 #include "work_pool.h"
@@ -247,6 +249,25 @@ derive_source(struct out *o, const struct api_ctx *ctx)
            "Derivative jobs waiting for a worker (the queue depth).", atomic_load(&s->queued));
     single(o, "idmatd_derive_running", "gauge", "Derivative jobs being computed.",
            atomic_load(&s->running));
+    single(o, "idmatd_derive_lease_waits_total", "counter",
+           "Derivative jobs that found another node making the same derivative and waited.",
+           atomic_load(&s->lease_waits));
+    single(o, "idmatd_derive_waited_total", "counter",
+           "Derivative jobs answered by the derivative another node made while they waited.",
+           atomic_load(&s->waited));
+    single(o, "idmatd_derive_wait_timeouts_total", "counter",
+           "Derivative jobs that gave up waiting for another node (answered 503).",
+           atomic_load(&s->wait_timeouts));
+    struct db_lease_keeper *k = api_derive_pool_leases(ctx->derive);
+    if (k != NULL) {
+        struct db_lease_stats ls;
+        db_lease_keeper_stats(k, &ls);
+        single(o, "idmatd_leases_held", "gauge",
+               "Leases this node holds now (derivatives being made, a gc pass).", ls.held);
+        single(o, "idmatd_leases_lost_total", "counter",
+               "Renewals that found their lease taken over by another node (renewed too late).",
+               ls.lost);
+    }
 }
 
 /* The counters and gauges of a work pool, named prefix_total, prefix_rejected_total,
@@ -285,6 +306,8 @@ pools_source(struct out *o, const struct api_ctx *ctx)
                 "Writing requests");
     pool_source(o, ctx->exports ? api_export_pool_stats(ctx->exports) : NULL,
                 "idmatd_dataset_exports", "Data-set exports (GET .../dataset)");
+    pool_source(o, ctx->fetch_pool ? api_work_pool_stats(ctx->fetch_pool) : NULL,
+                "idmatd_blob_fetches", "GETs whose blob was not in the local cache of S3 objects");
 }
 
 /* The database's group commit (db_write_stats). */
@@ -376,10 +399,33 @@ store_source(struct out *o, const struct api_ctx *ctx)
            z.derivative_bytes);
 }
 
+/* The S3 blob store's requests and its local cache of objects; nothing with local files. */
+static void
+blob_source(struct out *o, const struct api_ctx *ctx)
+{
+    struct db_blob_stats b;
+    if (ctx->db == NULL)
+        return;
+    db_blob_stats(ctx->db, &b);
+    if (!b.s3)
+        return;
+    single(o, "idmatd_s3_requests_total", "counter",
+           "Requests of the blob store to S3 (PUT, GET, HEAD, DELETE, list).", b.s3_requests);
+    single(o, "idmatd_s3_errors_total", "counter",
+           "Requests to S3 that failed (no answer, refused, 5xx; not a missing object).",
+           b.s3_errors);
+    single(o, "idmatd_blob_cache_hits_total", "counter",
+           "Blob reads served from the local cache of S3 objects.", b.cache_hits);
+    single(o, "idmatd_blob_cache_misses_total", "counter",
+           "Blob reads that fetched the object from S3 into the cache.", b.cache_misses);
+    single(o, "idmatd_blob_cache_bytes", "gauge", "Bytes of the local cache of S3 objects.",
+           b.cache_bytes);
+}
+
 /* The registry: every source of families, in the order they are written. */
 static void (*const sources[])(struct out *o, const struct api_ctx *ctx) = {
     requests_source, server_source,  derive_source, pools_source,
-    commit_source,   imports_source, store_source,
+    commit_source,   imports_source, store_source,  blob_source,
 };
 
 char *

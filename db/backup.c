@@ -391,7 +391,7 @@ db_backup(struct db *db, const char *dest_dir, db_backup_progress_fn *progress, 
     struct db_backup_stats ignored;
     struct db_backup_stats *st = stats ? stats : &ignored;
     memset(st, 0, sizeof *st);
-    if (db_is_pg(db)) {
+    if (db_is_pg(db) || db_blobstore(db)->s3 != NULL) {
         snprintf(err, errlen,
                  "idmatd backup copies an SQLite installation; back up PostgreSQL with pg_dump "
                  "and the S3 bucket with its versioning or replication (see README)");

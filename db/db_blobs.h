@@ -104,10 +104,29 @@ bool db_blob_name_ok(const char *hex);
  * small. */
 enum db_result db_blob_path(struct db *db, const char *hex, char *buf, size_t len);
 
+/* True when db_blob_open(hex) would not wait on the network: the blobs are local files, or blob
+ * hex is in the S3 store's local cache now (it may be evicted before it is opened). */
+bool db_blob_at_hand(struct db *db, const char *hex);
+
 /* Opens blob hex for reading (O_RDONLY | O_CLOEXEC) into *fd (the caller closes it) and its size
  * into *bytes (may be NULL). DB_NOT_FOUND when there is no such file, DB_ERROR for a bad name,
- * DB_IO otherwise. */
+ * DB_IO otherwise. With S3, from the local cache, or else fetched whole from the bucket first
+ * (once, however many threads ask; into the cache unless larger than a quarter of it, then into
+ * an unlinked temporary file): DB_CORRUPT when the object's bytes are not its name's, DB_IO
+ * when S3 fails. */
 enum db_result db_blob_open(struct db *db, const char *hex, int *fd, uint64_t *bytes);
+
+/* What the store did since db_open(), for /metrics. With local files only `s3` (false). */
+struct db_blob_stats {
+    bool s3;               /* the blobs are in S3 */
+    uint64_t s3_requests;  /* calls to S3 (a PUT, GET, HEAD, DELETE, listing: one each) */
+    uint64_t s3_errors;    /* ... that failed (a missing object is an answer, not a failure) */
+    uint64_t cache_hits;   /* db_blob_open() served from the local cache (or a fetch it awaited) */
+    uint64_t cache_misses; /* ... that fetched the object from S3 */
+    uint64_t cache_bytes;  /* what the cache's files take */
+    uint64_t cache_max;    /* its bound (db_options.blob_cache_bytes) */
+};
+void db_blob_stats(struct db *db, struct db_blob_stats *out);
 
 /* ---- garbage collection ---------------------------------------------------------------------- */
 

@@ -23,7 +23,7 @@ x-idmatd-node: &node
     IDMATD_BLOBS: s3://idmatd?endpoint=http://minio:9000&region=us-east-1
     IDMATD_S3_ACCESS_KEY: ${IDMATD_S3_ACCESS_KEY:-}
     IDMATD_S3_SECRET_KEY: ${IDMATD_S3_SECRET_KEY:-}
-    IDMATD_BLOB_CACHE: "1073741824" # bytes of S3 objects each node keeps in /data
+    IDMATD_BLOB_CACHE: 1G # the S3 objects each node keeps in /data
     # every connection comes from the load balancer: the per-client limit is its job
     IDMATD_MAX_CONNECTIONS_PER_IP: "1024"
   stop_grace_period: 40s # more than --shutdown-timeout (30 s): requests in flight finish

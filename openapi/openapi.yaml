@@ -435,6 +435,11 @@ paths:
         | `idmatd_derive_evicted_total`, `idmatd_derive_evicted_bytes_total` | counter | derivatives (and their bytes) evicted from the cache, least recently used first |
         | `idmatd_derive_queued` | gauge | derivative jobs waiting for a worker now (the queue depth) |
         | `idmatd_derive_running` | gauge | derivative jobs being computed now (at most `--derive-workers`) |
+        | `idmatd_derive_lease_waits_total` | counter | derivative jobs that found another node of the same store making their derivative (its lease `derive:KEY` held) and waited for it |
+        | `idmatd_derive_waited_total` | counter | of those, the jobs answered by the derivative the other node made; a job whose holder died (its lease expired without a row) makes it itself and counts in `idmatd_derive_computed_total` |
+        | `idmatd_derive_wait_timeouts_total` | counter | jobs that gave up waiting for another node (after `--lease-ttl` plus `--connection-timeout`; answered 503 with Retry-After) |
+        | `idmatd_leases_held` | gauge | leases this node holds now (derivatives being made, a gc pass) |
+        | `idmatd_leases_lost_total` | counter | renewals that found their lease taken over by another node (renewed too late: that work may be done twice, never wrongly) |
         | `idmatd_derive_cache_entries`, `idmatd_derive_cache_bytes` | gauge | derivatives cached and the bytes of their blobs |
         | `idmatd_upload_decodes_total` | counter | uploads handed to an upload worker (decode, checks, store) |
         | `idmatd_upload_decodes_rejected_total` | counter | uploads answered 503: the queue (`--upload-queue`) full, or no worker within `--decode-wait` |
@@ -446,6 +451,10 @@ paths:
         | `idmatd_imports_entries_total`, `idmatd_imports_bytes_total` | counter | archive entries and archive bytes of the committed imports |
         | `idmatd_db_bytes`, `idmatd_db_wal_bytes` | gauge | the database file and its write-ahead log (this and the blob and derivative-cache sizes are read at most every 10 s: a scan of the blob rows) |
         | `idmatd_blobs`, `idmatd_blob_bytes` | gauge | blobs in the blob store (images and derivatives) and their bytes |
+        | `idmatd_s3_requests_total`, `idmatd_s3_errors_total` | counter | with `--blobs s3://…` only: requests of the blob store to S3 (PUT, GET, HEAD, DELETE, list) and those that failed (no answer, refused, 5xx; a missing object is not a failure) |
+        | `idmatd_blob_cache_hits_total`, `idmatd_blob_cache_misses_total` | counter | with `--blobs s3://…` only: blob reads served from the local cache of objects, and those that fetched the object from S3 |
+        | `idmatd_blob_cache_bytes` | gauge | with `--blobs s3://…` only: bytes of the local cache of objects (bounded by `--blob-cache`) |
+        | `idmatd_blob_fetches_total`, `…_rejected_total`, `…_queued`, `…_running` | | with `--blobs s3://…` only: GETs whose blob was not in the local cache, handed to a fetch worker (16) so that no HTTP thread waits for S3 |
         | `idmatd_writes_total`, `…_rejected_total`, `…_queued`, `…_running` | | the same for the other writing requests, PUT, PATCH, POST and DELETE (`--max-writes`, `--write-queue`) |
         | `idmatd_db_commits_total` | counter | database transactions committed, one fsync each; the writes that waited while one committed go into the next (group commit) |
         | `idmatd_db_committed_writes_total` | counter | writes committed in them: over `idmatd_db_commits_total`, the writes per fsync |

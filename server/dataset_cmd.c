@@ -39,13 +39,15 @@ parse(const char *cmd, int argc, char **argv, struct args *a, void (*usage)(FILE
     memset(a, 0, sizeof *a);
     for (int i = 0; i < argc; i++) {
         const char *s = argv[i];
-        const char **slot = strcmp(s, "--data-dir") == 0   ? &a->store.data_dir
-                            : strcmp(s, "--database") == 0 ? &a->store.database
-                            : strcmp(s, "--project") == 0  ? &a->project
-                            : strcmp(s, "--mode") == 0     ? &a->mode
-                            : strcmp(s, "--res") == 0      ? &a->res
-                            : strcmp(s, "--format") == 0   ? &a->format
-                                                           : NULL;
+        const char **slot = strcmp(s, "--data-dir") == 0     ? &a->store.data_dir
+                            : strcmp(s, "--database") == 0   ? &a->store.database
+                            : strcmp(s, "--blobs") == 0      ? &a->store.blobs
+                            : strcmp(s, "--blob-cache") == 0 ? &a->store.blob_cache
+                            : strcmp(s, "--project") == 0    ? &a->project
+                            : strcmp(s, "--mode") == 0       ? &a->mode
+                            : strcmp(s, "--res") == 0        ? &a->res
+                            : strcmp(s, "--format") == 0     ? &a->format
+                                                             : NULL;
         if (strcmp(s, "--help") == 0 || strcmp(s, "-h") == 0) {
             usage(stdout);
             return 0;
@@ -148,8 +150,8 @@ print_json(cJSON *doc)
 static void
 import_usage(FILE *out)
 {
-    fputs("usage: idmatd import [--data-dir DIR] [--database URL] --project P\n"
-          "                     [--mode replace|merge] FILE\n\n"
+    fputs("usage: idmatd import [--data-dir DIR] [--database URL] [--blobs URL]\n"
+          "                     [--blob-cache SIZE] --project P [--mode replace|merge] FILE\n\n"
           "Imports the data-set archive FILE (zip, tar or tar.gz: one index JSON and\n"
           "<Name>.tex/<map>_<res>.<ext> files, or an OpenConfiguration JSON with its maps)\n"
           "into project P, all or nothing, as PUT /v1/projects/P/dataset does; P is created\n"
@@ -234,8 +236,9 @@ srv_cmd_import(int argc, char **argv)
 static void
 export_usage(FILE *out)
 {
-    fputs("usage: idmatd export [--data-dir DIR] [--database URL] --project P\n"
-          "                     [--res low,std,high] [--format jpg|png|webp] FILE\n\n"
+    fputs("usage: idmatd export [--data-dir DIR] [--database URL] [--blobs URL]\n"
+          "                     [--blob-cache SIZE] --project P [--res low,std,high]\n"
+          "                     [--format jpg|png|webp] FILE\n\n"
           "Writes project P as a data-set zip (index.json and <Texture>.tex/ folders of the\n"
           "stored images) to FILE (- for stdout), as GET /v1/projects/P/dataset does: the same\n"
           "bytes. --res and --format choose the images: every chosen resolution of every map\n"
@@ -303,7 +306,7 @@ srv_cmd_export(int argc, char **argv)
     if (f.res != 0 || f.format != 0)
         ctx.derive =
             api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
-                                (uint64_t)cfg.derive_cache_bytes, &limits);
+                                (uint64_t)cfg.derive_cache_bytes, &limits, NULL, 0);
     bool to_stdout = strcmp(a.file, "-") == 0;
     char tmp[4200];
     snprintf(tmp, sizeof tmp, "%s.partial", a.file);

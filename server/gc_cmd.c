@@ -11,6 +11,7 @@
 #include "db_blobs.h"
 #include "db_changes.h"
 #include "db_derivatives.h"
+#include "db_lease.h"
 #include "srv_log.h"
 
 #include <errno.h>
@@ -44,8 +45,8 @@ describe(const struct db_gc_stats *s, char *buf, size_t len)
              (unsigned long long)s->tmp_files, (unsigned long long)s->tmp_bytes);
 }
 
-void
-srv_store_resolve(struct srv_store *st, struct db_options *o)
+bool
+srv_store_resolve(struct srv_store *st, struct db_options *o, char *err, size_t errlen)
 {
     if (st->data_dir == NULL || st->data_dir[0] == '\0')
         st->data_dir = getenv("IDMATD_DATA_DIR");
@@ -54,6 +55,21 @@ srv_store_resolve(struct srv_store *st, struct db_options *o)
     if (st->database == NULL || st->database[0] == '\0')
         st->database = getenv("IDMATD_DATABASE");
     o->database = st->database;
+    if (st->blobs == NULL || st->blobs[0] == '\0')
+        st->blobs = getenv("IDMATD_BLOBS");
+    o->blobs = st->blobs;
+    if (st->blob_cache == NULL || st->blob_cache[0] == '\0')
+        st->blob_cache = getenv("IDMATD_BLOB_CACHE");
+    long cache = 0;
+    if (st->blob_cache != NULL && st->blob_cache[0] != '\0' &&
+        !srv_parse_size(st->blob_cache, &cache)) {
+        snprintf(err, errlen,
+                 "--blob-cache takes a size (bytes, or a number with K, M, G or T), not \"%s\"",
+                 st->blob_cache);
+        return false;
+    }
+    o->blob_cache_bytes = (uint64_t)cache;
+    return true;
 }
 
 int
@@ -62,7 +78,11 @@ srv_open_existing(const char *cmd, const struct srv_store *where, struct db **ou
     *out = NULL;
     struct srv_store st = *where;
     struct db_options o = {0};
-    srv_store_resolve(&st, &o);
+    char err[1024];
+    if (!srv_store_resolve(&st, &o, err, sizeof err)) {
+        fprintf(stderr, "%s: %s\n", cmd, err);
+        return 2;
+    }
     /* the SQLite file is the store; with another database, the data directory must be there */
     char path[4200];
     struct stat sb;
@@ -73,7 +93,6 @@ srv_open_existing(const char *cmd, const struct srv_store *where, struct db **ou
                 sqlite ? "database" : "data directory", st.data_dir, strerror(errno));
         return 2;
     }
-    char err[512];
     enum db_result r = db_open(st.data_dir, &o, out, err, sizeof err);
     if (r != DB_OK) {
         fprintf(stderr, "%s: %s\n", cmd, err);
@@ -88,15 +107,17 @@ static void
 gc_usage(FILE *out)
 {
     fprintf(out,
-            "usage: idmatd gc [--data-dir DIR] [--database URL] [--grace SECONDS]\n"
-            "                 [--tombstone-days DAYS]\n\n"
+            "usage: idmatd gc [--data-dir DIR] [--database URL] [--blobs URL] [--blob-cache SIZE]\n"
+            "                 [--grace SECONDS] [--tombstone-days DAYS]\n\n"
             "Removes blobs that no image or derivative references, blob files without a\n"
             "database row and temporary files left by interrupted uploads, when older than\n"
             "the grace period (default %d seconds, at least %d), and the derivatives of replaced\n"
             "uploads and of settings other than those the server last started with, unused that\n"
             "long. Safe while a server runs: an upload's blob is in place seconds before its row\n"
             "commits, far less than the grace. It also prunes the deletions GET .../changes\n"
-            "lists (tombstones) older than --tombstone-days (default %d).\n" SRV_STORE_USAGE,
+            "lists (tombstones) older than --tombstone-days (default %d). With --blobs s3://...\n"
+            "it lists the bucket, deletes the objects without a row and trims the "
+            "cache.\n" SRV_STORE_USAGE,
             DEFAULT_GRACE, MIN_GRACE, DEFAULT_TOMBSTONE_DAYS);
 }
 
@@ -156,12 +177,43 @@ struct srv_gc {
     struct db *db;
     long interval_s, grace_s, tombstone_days;
     uint64_t cache_bytes;
+    struct db_lease_keeper *leases; /* the "gc" lease: one node's pass at a time; may be NULL */
     pthread_t thread;
     pthread_mutex_t lock;
     pthread_cond_t wake; /* on CLOCK_MONOTONIC: a clock step does not skip or repeat a pass */
     bool stop;           /* under lock */
     atomic_bool cancel;  /* read by db_gc between files */
+    atomic_ullong passes, skipped; /* srv_gc_passes() */
 };
+
+static void run_pass(struct srv_gc *g);
+
+/* A pass under the lease "gc", so that of several nodes on one store one collects at a time;
+ * the others skip their turn while it is held. A node that dies mid-pass leaves nothing to
+ * finish: each step of db_gc() is sound by itself (rows deleted in their own transactions
+ * before their files, files judged again under the store lock), so the next pass, on any node,
+ * goes on where it stopped. */
+static void
+run_leased_pass(struct srv_gc *g)
+{
+    bool held = g->leases == NULL;
+    enum db_result r = held ? DB_OK : db_lease_take(g->leases, "gc", &held);
+    if (r != DB_OK) {
+        srv_log(SRV_LOG_WARN, "gc: cannot take the gc lease (%s): pass skipped", db_result_name(r));
+        return;
+    }
+    if (!held) {
+        char who[DB_LEASE_NODE_MAX] = "another node";
+        (void)db_lease_holder(g->db, "gc", who, sizeof who, NULL);
+        srv_log(SRV_LOG_DEBUG, "gc: %s holds the gc lease: pass skipped", who);
+        atomic_fetch_add(&g->skipped, 1);
+        return;
+    }
+    run_pass(g);
+    atomic_fetch_add(&g->passes, 1);
+    if (g->leases != NULL)
+        db_lease_drop(g->leases, "gc");
+}
 
 static void
 run_pass(struct srv_gc *g)
@@ -216,7 +268,7 @@ gc_main(void *arg)
             (now.tv_sec == next.tv_sec && now.tv_nsec < next.tv_nsec))
             continue; /* stopping, or woken early */
         pthread_mutex_unlock(&g->lock);
-        run_pass(g);
+        run_leased_pass(g);
         pthread_mutex_lock(&g->lock);
         clock_gettime(CLOCK_MONOTONIC, &next);
         next.tv_sec += g->interval_s;
@@ -227,7 +279,7 @@ gc_main(void *arg)
 
 int
 srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
-             long tombstone_days, struct srv_gc **out)
+             long tombstone_days, struct db_lease_keeper *leases, struct srv_gc **out)
 {
     *out = NULL;
     if (interval_s <= 0)
@@ -240,6 +292,7 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     g->grace_s = grace_s;
     g->cache_bytes = cache_bytes;
     g->tombstone_days = tombstone_days;
+    g->leases = leases;
     atomic_init(&g->cancel, false);
     pthread_condattr_t attr;
     pthread_condattr_init(&attr);
@@ -258,6 +311,13 @@ srv_gc_start(struct db *db, long interval_s, long grace_s, uint64_t cache_bytes,
     srv_log(SRV_LOG_INFO, "gc: a pass every %ld s, grace period %ld s", interval_s, grace_s);
     *out = g;
     return 0;
+}
+
+void
+srv_gc_passes(struct srv_gc *g, uint64_t *passes, uint64_t *skipped)
+{
+    *passes = atomic_load(&g->passes);
+    *skipped = atomic_load(&g->skipped);
 }
 
 void

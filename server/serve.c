@@ -8,6 +8,7 @@
 #include "api_search.h"
 
 #include "db.h"
+#include "db_lease.h"
 #include "db_tokens.h"
 #include "derive_pool.h"
 #include "api_dataset.h"
@@ -132,6 +133,7 @@ struct workers {
     struct api_work_pool *uploads;
     struct api_work_pool *writes;    /* the other writing requests */
     struct api_work_pool *dataset;   /* PUT .../dataset */
+    struct api_work_pool *fetch;     /* GETs whose blob comes from S3 first (--blobs s3://) */
     struct api_imports *imports;     /* ?async=1 */
     struct api_export_pool *exports; /* GET .../dataset */
     struct api_derive_pool *derive;
@@ -146,6 +148,7 @@ stop_workers(void *arg)
     struct workers *w = arg;
     api_export_pool_free(&w->exports); /* before the derivative pool its producers wait on */
     api_imports_free(&w->imports);
+    api_work_pool_free(&w->fetch);
     api_work_pool_free(&w->dataset);
     api_work_pool_free(&w->uploads);
     api_work_pool_free(&w->json);
@@ -197,6 +200,8 @@ srv_cmd_serve(int argc, char **argv)
         .max_project_bytes = (int64_t)cfg.max_project_bytes,
         .search_facts = api_search_facts,
         .database = cfg.database,
+        .blobs = cfg.blobs,
+        .blob_cache_bytes = (uint64_t)cfg.blob_cache,
     };
     struct db *db = NULL;
     enum db_result dr = db_open(cfg.data_dir, &dbo, &db, err, sizeof err);
@@ -221,13 +226,24 @@ srv_cmd_serve(int argc, char **argv)
         return 2;
     }
 
+    /* the leases this node holds on work shared with the other nodes of the store */
+    struct db_lease_keeper *leases = db_lease_keeper_new(db, cfg.lease_ttl * 1000);
+    if (leases == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the lease keeper\n");
+        db_close(&db);
+        return 2;
+    }
     struct img_limits limits = {.max_pixels = (uint64_t)cfg.max_image_pixels,
                                 .max_edge = (uint32_t)cfg.max_image_edge};
+    /* a job waits for another node's derivative long enough to see a dead holder's lease
+     * expire, plus what a client waits for an answer */
     struct api_derive_pool *pool =
         api_derive_pool_new(db, (unsigned)cfg.derive_workers, (unsigned)cfg.derive_queue,
-                            (uint64_t)cfg.derive_cache_bytes, &limits);
+                            (uint64_t)cfg.derive_cache_bytes, &limits, leases,
+                            (cfg.lease_ttl + cfg.connection_timeout) * 1000);
     if (pool == NULL) {
         fprintf(stderr, "idmatd serve: cannot start %ld derivative workers\n", cfg.derive_workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -257,6 +273,7 @@ srv_cmd_serve(int argc, char **argv)
         fprintf(stderr, "idmatd serve: cannot start %ld upload and %ld JSON parse workers\n",
                 cfg.max_decodes, cfg.max_parses);
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -266,9 +283,20 @@ srv_cmd_serve(int argc, char **argv)
     workers.dataset = api_work_pool_new(&dataset_opts);
     workers.imports = api_imports_new(1, 8);
     workers.exports = api_export_pool_new((unsigned)cfg.max_exports);
+    /* with the blobs in S3, a GET whose object is not in the local cache waits for its fetch
+     * here, not on an HTTP thread: waiting on the network, so more workers than cores */
+    const struct api_work_pool_opts fetch_opts = {
+        .workers = 16, .queue = 1024, .wait_ms = -1, .what = "fetching blobs from S3"};
+    if (cfg.blobs[0] != '\0' && (workers.fetch = api_work_pool_new(&fetch_opts)) == NULL) {
+        fprintf(stderr, "idmatd serve: cannot start the S3 fetch workers\n");
+        stop_workers(&workers);
+        db_close(&db);
+        return 2;
+    }
     if (workers.dataset == NULL || workers.imports == NULL || workers.exports == NULL) {
         fprintf(stderr, "idmatd serve: cannot start the data-set import workers\n");
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
@@ -284,6 +312,7 @@ srv_cmd_serve(int argc, char **argv)
         .max_json_nodes = (size_t)cfg.max_json_nodes,
         .max_entity_bytes = (size_t)cfg.max_entity_bytes,
         .upload_pool = workers.uploads,
+        .fetch_pool = workers.fetch,
         .derive = pool,
         .jpeg_quality = (int)cfg.jpeg_quality,
         .webp_quality = (int)cfg.webp_quality,
@@ -309,26 +338,31 @@ srv_cmd_serve(int argc, char **argv)
     if (srv_http_start(&cfg, &ctx, &http, err, sizeof err) != 0) {
         fprintf(stderr, "idmatd serve: %s\n", err);
         stop_workers(&workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
     unsigned port = srv_http_port(http);
     srv_log(SRV_LOG_INFO,
-            "idmatd %s listening on %s port %u, data in %s, schema version %d, %ld threads, "
-            "max %ld connections (%ld per IP), timeout %lds",
-            IDMAT_VERSION, cfg.listen, port, cfg.data_dir, db_schema_version(db), cfg.threads,
-            cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
+            "idmatd %s listening on %s port %u, data in %s, blobs in %s, schema version %d, "
+            "%ld threads, max %ld connections (%ld per IP), timeout %lds",
+            IDMAT_VERSION, cfg.listen, port, cfg.data_dir,
+            cfg.blobs[0] != '\0' ? cfg.blobs : "the data directory", db_schema_version(db),
+            cfg.threads, cfg.max_connections, cfg.max_connections_per_ip, cfg.connection_timeout);
+    srv_log(SRV_LOG_INFO, "node %s: holds its leases for %ld s, renewed every %ld s",
+            db_lease_node(), cfg.lease_ttl, cfg.lease_ttl > 2 ? cfg.lease_ttl / 3 : 1);
     if (cfg.port_file[0] != '\0' && write_port_file(cfg.port_file, port) != 0) {
         fprintf(stderr, "idmatd serve: cannot write --port-file %s: %s\n", cfg.port_file,
                 strerror(errno));
         srv_http_stop_with(&http, 0, stop_workers, &workers);
+        db_lease_keeper_free(&leases);
         db_close(&db);
         return 2;
     }
 
     struct srv_gc *gc = NULL;
     if (srv_gc_start(db, cfg.gc_interval, cfg.gc_grace, (uint64_t)cfg.derive_cache_bytes,
-                     cfg.tombstone_days, &gc) != 0)
+                     cfg.tombstone_days, leases, &gc) != 0)
         srv_log(SRV_LOG_WARN, "cannot start the periodic gc (%s): run idmatd gc from cron instead",
                 strerror(errno));
 
@@ -339,6 +373,7 @@ srv_cmd_serve(int argc, char **argv)
     srv_log(SRV_LOG_INFO, "%s received, shutting down", sig == SIGINT ? "SIGINT" : "SIGTERM");
     srv_gc_stop(&gc);
     srv_http_stop_with(&http, cfg.shutdown_timeout, stop_workers, &workers);
+    db_lease_keeper_free(&leases);
     db_close(&db);
     srv_log(SRV_LOG_INFO, "stopped cleanly");
     return 0;

@@ -330,8 +330,10 @@ th_spawn(const char *const *args, const char *const *env, int out_fd, int err_fd
     return spawn(NULL, args, env, out_fd, err_fd);
 }
 
-void
-th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
+/* th_server_start, its port file and log named <data-dir><tag>.port and .log, so that several
+ * daemons may share one data directory. */
+static void
+start_tagged(struct th_server *s, const char *data_dir, const char *tag, const char *const *extra)
 {
     memset(s, 0, sizeof *s);
     if (data_dir == NULL) {
@@ -344,9 +346,9 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
         snprintf(s->data_dir, sizeof s->data_dir, "%s", data_dir);
     }
     char port_file[300];
-    snprintf(port_file, sizeof port_file, "%s.port", s->data_dir);
+    snprintf(port_file, sizeof port_file, "%s%s.port", s->data_dir, tag);
     unlink(port_file);
-    snprintf(s->log_path, sizeof s->log_path, "%s.log", s->data_dir);
+    snprintf(s->log_path, sizeof s->log_path, "%s%s.log", s->data_dir, tag);
 
     const char *args[80];
     size_t n = 0;
@@ -388,6 +390,25 @@ th_server_start(struct th_server *s, const char *data_dir, const char *const *ex
     }
     th_dump_log(s);
     fail_msg("idmatd did not write its port file within %d s", 10 * slowdown());
+}
+
+void
+th_server_start(struct th_server *s, const char *data_dir, const char *const *extra)
+{
+    start_tagged(s, data_dir, "", extra);
+}
+
+void
+th_server_start_peer(struct th_server *s, const struct th_server *a, int n,
+                     const char *const *extra)
+{
+    char tag[16];
+    snprintf(tag, sizeof tag, ".node%d", n);
+    start_tagged(s, a->data_dir, tag, extra);
+    s->peer = true;
+    /* the store's admin token, whoever wrote the file */
+    if (s->token[0] == '\0')
+        snprintf(s->token, sizeof s->token, "%s", a->token);
 }
 
 void
@@ -537,6 +558,8 @@ th_server_cleanup(struct th_server *s)
                 in_use || (tracked[i].pid > 0 && strcmp(tracked[i].data_dir, s->data_dir) == 0);
         if (!in_use)
             thb_forget(s->data_dir);
+    } else if (s->peer) {
+        unlink(s->log_path);
     }
 }
 
