@@ -31,6 +31,7 @@ struct store {
     char dbname[64];     /* also the S3 key prefix (with a '/') */
     char database[1024]; /* --database */
     char blobs[1024];    /* --blobs */
+    bool shared;         /* another directory's store (thb_share): not dropped with this one */
 };
 
 #define STORES_MAX 128
@@ -222,6 +223,10 @@ make_store(const char *dir, const struct store *from)
 static void
 drop_store(struct store *s)
 {
+    if (s->shared) {
+        memset(s, 0, sizeof *s);
+        return;
+    }
     char sql[128];
     snprintf(sql, sizeof sql, "DROP DATABASE IF EXISTS %s WITH (FORCE)", s->dbname);
     const char *why = cluster_exec(sql);
@@ -377,4 +382,33 @@ th_store_dump(const char *data_dir, const char *path)
     if (waitpid(pid, &status, 0) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
         fail_msg("pg_dump of the store of %s failed (status %d)", data_dir, status);
     return true;
+}
+
+void
+thb_share(const char *dir, const char *with)
+{
+    struct store *from = find_store(with);
+    if (from == NULL)
+        fail_msg("no daemon ran on %s: it has no store to share", with);
+    if (find_store(dir) != NULL)
+        fail_msg("%s has a store already", dir);
+    struct store *s = NULL;
+    for (size_t i = 0; s == NULL && i < STORES_MAX; i++)
+        if (stores[i].dir[0] == '\0')
+            s = &stores[i];
+    if (s == NULL || strlen(dir) >= sizeof s->dir)
+        fail_msg("cannot give %s a store", dir);
+    *s = *from;
+    snprintf(s->dir, sizeof s->dir, "%s", dir);
+    s->shared = true;
+}
+
+bool
+thb_same_store(const char *a, const char *b)
+{
+    if (strcmp(a, b) == 0)
+        return true;
+    const struct store *sa = th_backend_pgs3() ? find_store(a) : NULL;
+    const struct store *sb = sa != NULL ? find_store(b) : NULL;
+    return sb != NULL && strcmp(sa->dbname, sb->dbname) == 0;
 }

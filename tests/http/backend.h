@@ -16,7 +16,14 @@
  * until the store is forgotten. Fails the test when a store cannot be made. */
 bool thb_store_flags(const char *const *args, const char **database, const char **blobs);
 
-/* The harness removed data_dir: its store (if any) is dropped. */
+/* Gives the data directory dir the store of with (which must have one): a second node's. It
+ * is not dropped with dir, only with with. Fails the test when it cannot. */
+void thb_share(const char *dir, const char *with);
+
+/* Whether the data directories a and b have one store (the same directory, or shared). */
+bool thb_same_store(const char *a, const char *b);
+
+/* The harness removed data_dir: its store (if any) is dropped, unless it is shared. */
 void thb_forget(const char *data_dir);
 
 /* At exit, once every daemon has stopped: drops every store left. */

@@ -404,7 +404,19 @@ th_server_start_peer(struct th_server *s, const struct th_server *a, int n,
 {
     char tag[16];
     snprintf(tag, sizeof tag, ".node%d", n);
-    start_tagged(s, a->data_dir, tag, extra);
+    if (th_backend_pgs3()) {
+        /* the store is outside the data directory: a node has a directory of its own */
+        char dir[256];
+        const char *tmp = getenv("TMPDIR");
+        snprintf(dir, sizeof dir, "%s/idmatd-node-XXXXXX", tmp ? tmp : "/tmp");
+        if (mkdtemp(dir) == NULL)
+            fail_msg("mkdtemp: %s", strerror(errno));
+        thb_share(dir, a->data_dir);
+        start_tagged(s, dir, tag, extra);
+        s->own_dir = true; /* its directory is removed; the store stays a's */
+    } else {
+        start_tagged(s, a->data_dir, tag, extra);
+    }
     s->peer = true;
     /* the store's admin token, whoever wrote the file */
     if (s->token[0] == '\0')
@@ -550,12 +562,12 @@ th_server_cleanup(struct th_server *s)
     if (s->own_dir) {
         nftw(s->data_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
         unlink(s->log_path);
-        /* a daemon still running on it (a restart under another struct) keeps its database
-         * until the exit */
+        /* a daemon still running on its store (a restart under another struct, another node)
+         * keeps the database until the exit */
         bool in_use = false;
         for (size_t i = 0; i < TRACKED_MAX; i++)
             in_use =
-                in_use || (tracked[i].pid > 0 && strcmp(tracked[i].data_dir, s->data_dir) == 0);
+                in_use || (tracked[i].pid > 0 && thb_same_store(tracked[i].data_dir, s->data_dir));
         if (!in_use)
             thb_forget(s->data_dir);
     } else if (s->peer) {

@@ -54,7 +54,8 @@ struct th_server {
     char data_dir[256]; /* removed by th_server_cleanup() when the harness made it */
     char log_path[300]; /* the server's stderr */
     bool own_dir;
-    bool peer;       /* started by th_server_start_peer(): its log is removed, not the data dir */
+    bool peer;       /* started by th_server_start_peer(): its log is removed, not the data dir (in
+                        backend mode, its own data dir is; the store stays a's) */
     char token[128]; /* the admin token the server wrote to <data-dir>/admin.token, if any:
                         th_request() sends it */
 };

@@ -7,7 +7,8 @@
  * key prefix of its own; a restart and the commands on that directory get the same ones; a
  * command naming its own store, or a directory no daemon ran on, gets none; the S3 keys reach
  * the daemons but IDMATD_DATABASE is not left in the tests' environment; the databases are
- * dropped when the harness removes their directory and at exit; th_require_local_store()
+ * dropped when the harness removes their directory and at exit; a second node of a store
+ * (th_server_start_peer) shares it from a directory of its own; th_require_local_store()
  * skips a test, or the whole program with exit status 77.
  */
 #define _GNU_SOURCE
@@ -221,6 +222,42 @@ test_store_copy(void **state)
     th_server_cleanup(&a);
 }
 
+/* th_server_start_peer(): a second node of a's store. In backend mode it has a data directory
+ * of its own and a's database and prefix, and its removal leaves them to a; else it runs on a's
+ * data directory. */
+static void
+test_peer(void **state)
+{
+    (void)state;
+    take_log();
+    struct th_server a, b;
+    th_server_start(&a, NULL, NULL);
+    th_server_start_peer(&b, &a, 1, NULL);
+    char *log = take_log();
+    char db_a[1024], db_b[1024], bl_a[1024], bl_b[1024];
+    logged(log, "serve", a.data_dir, "database", db_a, sizeof db_a);
+    logged(log, "serve", a.data_dir, "blobs", bl_a, sizeof bl_a);
+    logged(log, "serve", b.data_dir, "database", db_b, sizeof db_b);
+    logged(log, "serve", b.data_dir, "blobs", bl_b, sizeof bl_b);
+    free(log);
+    assert_string_equal(db_a, db_b);
+    assert_string_equal(bl_a, bl_b);
+    if (th_backend_pgs3()) {
+        assert_string_not_equal(a.data_dir, b.data_dir);
+        /* a removed while b runs: the store stays for b */
+        th_server_cleanup(&a);
+        assert_true(database_exists(db_b));
+        th_server_cleanup(&b);
+        assert_int_not_equal(access(b.data_dir, F_OK), 0);
+    } else {
+        assert_string_equal(a.data_dir, b.data_dir);
+        assert_string_equal(db_a, "-");
+        th_server_cleanup(&b);
+        assert_int_equal(access(a.data_dir, F_OK), 0); /* a's, not b's to remove */
+        th_server_cleanup(&a);
+    }
+}
+
 /* Runs this program again as `ARGS...` (a program of its own, with its own exit), its stdout
  * and stderr into out; returns its exit status, -1 when it did not exit. */
 static int
@@ -329,6 +366,7 @@ main(int argc, char **argv)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_daemons_and_commands_share_a_store),
         cmocka_unit_test(test_store_copy),
+        cmocka_unit_test(test_peer),
         cmocka_unit_test(test_exit_drops_the_databases),
         cmocka_unit_test(test_skipped_on_pgs3),
         cmocka_unit_test(test_program_skip),
