@@ -49,6 +49,13 @@ take_log(void)
     return text;
 }
 
+/* Forgets what the fake logged so far. */
+static void
+clear_log(void)
+{
+    unlink(fake_log);
+}
+
 /* The value of "key=" in the line of log that starts with command and names data-dir dir
  * (the last such line), copied into buf; fails the test when there is none. */
 static const char *
@@ -95,7 +102,7 @@ static void
 test_daemons_and_commands_share_a_store(void **state)
 {
     (void)state;
-    take_log();
+    clear_log();
     struct th_server a, b;
     th_server_start(&a, NULL, NULL);
     th_server_start(&b, NULL, NULL);
@@ -169,7 +176,7 @@ static void
 test_store_copy(void **state)
 {
     (void)state;
-    take_log();
+    clear_log();
     struct th_server a, b;
     th_server_start(&a, NULL, NULL);
     char file[400];
@@ -229,7 +236,7 @@ static void
 test_peer(void **state)
 {
     (void)state;
-    take_log();
+    clear_log();
     struct th_server a, b;
     th_server_start(&a, NULL, NULL);
     th_server_start_peer(&b, &a, 1, NULL);
@@ -318,7 +325,7 @@ test_exit_drops_the_databases(void **state)
     snprintf(path, sizeof path, "%s.log", dir);
     unlink(path);
     rmdir(dir);
-    take_log();
+    clear_log();
 }
 
 static bool reached_after_skip;
