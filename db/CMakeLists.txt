@@ -12,7 +12,7 @@ if(NOT PQ_FOUND)
 endif()
 
 add_library(idmat_db STATIC)
-target_sources(idmat_db PRIVATE backup.c db.c store.c tokens.c sha256.c blobs.c blobs_gc.c images.c derivatives.c changes.c search.c dataset.c dbq.c pg.c lease.c
+target_sources(idmat_db PRIVATE backup.c db.c store.c tokens.c sha256.c blobs.c blobs_gc.c images.c derivatives.c changes.c search.c dataset.c dbq.c pg.c lease.c migrate.c
   ${CMAKE_CURRENT_BINARY_DIR}/migrations_embedded.c ${CMAKE_CURRENT_BINARY_DIR}/pg_migrations_embedded.c)
 # The S3 blob store (blobs_s3.c) on the S3 client (s3.c, db_s3.h).
 target_sources(idmat_db PRIVATE s3.c blobs_s3.c)

@@ -9,6 +9,8 @@ target_sources(idmat_server PRIVATE gc_cmd.c check_cmd.c)
 target_sources(idmat_server PRIVATE dataset_cmd.c)
 # `idmatd backup`: an online copy of a data directory (db/db_backup.h).
 target_sources(idmat_server PRIVATE backup_cmd.c)
+# `idmatd migrate`: an SQLite installation into PostgreSQL and S3 (db/db_migrate.h).
+target_sources(idmat_server PRIVATE migrate_cmd.c)
 target_include_directories(idmat_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(idmat_server PRIVATE IDMAT_VERSION="${PROJECT_VERSION}")
 target_link_libraries(idmat_server PUBLIC idmat_flags idmat_api PkgConfig::MHD Threads::Threads)

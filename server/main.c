@@ -25,6 +25,8 @@ static const struct command commands[] = {
     {"export", srv_cmd_export, "write a project as a data-set zip (idmatd export --help)"},
     {"backup", srv_cmd_backup,
      "copy the data directory consistently, online (idmatd backup --help)"},
+    {"migrate", srv_cmd_migrate,
+     "copy an SQLite installation into PostgreSQL and S3 (idmatd migrate --help)"},
 };
 
 static void

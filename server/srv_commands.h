@@ -15,5 +15,6 @@ int srv_cmd_derive(int argc, char **argv);
 int srv_cmd_import(int argc, char **argv);
 int srv_cmd_export(int argc, char **argv);
 int srv_cmd_backup(int argc, char **argv);
+int srv_cmd_migrate(int argc, char **argv);
 
 #endif
