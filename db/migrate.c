@@ -456,6 +456,12 @@ copy_rows(struct migration *m, struct dbc *w)
         m->st->tables[m->st->n_tables++].rows = copied;
         m->st->rows += copied;
     }
+    /* the deferred references are checked now (a dangling one fails the migration), so that
+     * no trigger event is pending when the tables are altered again */
+    if (r == DB_OK)
+        r = run(m, w, "SET CONSTRAINTS ALL IMMEDIATE", "checking the references");
+    if (r == DB_OK)
+        r = run(m, w, "SET CONSTRAINTS ALL DEFERRED", "checking the references");
     for (size_t i = 0; i < N_TABLES && r == DB_OK; i++) {
         snprintf(sql, sizeof sql, "ALTER TABLE %s ENABLE TRIGGER USER", tables[i].name);
         r = run(m, w, sql, "turning the target's triggers on");

@@ -69,3 +69,19 @@ if(PQ_FOUND)
 else()
   message(STATUS "libpq not found: the pg tests are left out (scripts/install-deps.sh adds it)")
 endif()
+
+# `idmatd migrate`: an installation built by the SQLite daemon moved into PostgreSQL and S3, then
+# served from there (both engines; the harness for the daemons, db_migrate itself for the runs
+# killed on purpose).
+if(PQ_FOUND AND TARGET idmat_s3)
+  add_executable(test_migrate test_migrate.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+  target_include_directories(test_migrate PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+  target_link_libraries(test_migrate PRIVATE idmat_test_harness idmat_db idmat_imaging
+    PkgConfig::PQ PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+  target_compile_options(test_migrate PRIVATE -Wno-missing-field-initializers)
+  add_dependencies(test_migrate idmatd)
+  add_test(NAME test_migrate COMMAND test_migrate)
+  set_tests_properties(test_migrate PROPERTIES LABELS "pg;s3"
+    FIXTURES_REQUIRED "pg_server;s3_server" TIMEOUT 300
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_S3_ENV=${IDMAT_S3_DIR}/env;IDMATD_BIN=$<TARGET_FILE:idmatd>")
+endif()
