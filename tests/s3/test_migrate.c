@@ -136,19 +136,25 @@ fresh_database(const char *name, char *url, size_t n)
     snprintf(url, n, "postgresql:///%s%s", name, q);
 }
 
-/* The number of rows of table in the database at url (-1: no such table). */
+/* The integer that sql answers in the database at url (-1: an error). */
 static long
-count_rows(const char *url, const char *table)
+query_long(const char *url, const char *sql)
 {
     PGconn *c = PQconnectdb(url);
     assert_int_equal(PQstatus(c), CONNECTION_OK);
-    char sql[100];
-    snprintf(sql, sizeof sql, "SELECT count(*) FROM %s", table);
     PGresult *r = PQexec(c, sql);
     long n = PQresultStatus(r) == PGRES_TUPLES_OK ? atol(PQgetvalue(r, 0, 0)) : -1;
     PQclear(r);
     PQfinish(c);
     return n;
+}
+
+static long
+count_rows(const char *url, const char *table)
+{
+    char sql[100];
+    snprintf(sql, sizeof sql, "SELECT count(*) FROM %s", table);
+    return query_long(url, sql);
 }
 
 /* The source installation, built through the SQLite daemon, and the answers it gives. */
@@ -288,6 +294,8 @@ test_migrate_then_serve(void **state)
         strstr(out, "projects 2,") == NULL)
         fail_msg("idmatd migrate: %d: %s", rc, out);
     free(out);
+    /* past the id of the deleted project "gone" (3), which SQLite never hands out again */
+    assert_int_equal(query_long(url, "SELECT last_value FROM projects_id_seq"), 3);
     check_clean(g_source, NULL, NULL);
     char scratch[] = "/tmp/idmat-migrate-check-XXXXXX";
     assert_non_null(mkdtemp(scratch));
