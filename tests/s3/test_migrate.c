@@ -7,7 +7,8 @@
  * computing it, accepts the old tokens and takes new writes; idmatd check is clean on both
  * stores; a second migration into the same database refuses; a migration killed while storing
  * blobs and again inside its row transaction leaves the database empty, and a run after that
- * finishes it, storing nothing twice.
+ * finishes it, storing nothing twice; a source with a damaged blob or a table this idmatd does
+ * not know is refused, the database left empty.
  */
 #include <stdarg.h>
 #include <stddef.h>
@@ -22,6 +23,7 @@
 #include <unistd.h>
 #include <cmocka.h>
 #include <libpq-fe.h>
+#include <sqlite3.h>
 
 #include "db.h"
 #include "db_migrate.h"
@@ -377,6 +379,64 @@ test_killed_then_resumed(void **state)
     verify_target(url, blobs);
 }
 
+/* A copy of the source (cp -a) into a new directory, whose path goes to dir (size n). */
+static void
+copy_source(char *dir, size_t n)
+{
+    snprintf(dir, n, "/tmp/idmat-migrate-copy-XXXXXX");
+    assert_non_null(mkdtemp(dir));
+    char cmd[700];
+    snprintf(cmd, sizeof cmd, "cp -a '%s'/. '%s'/", g_source, dir);
+    assert_int_equal(system(cmd), 0);
+}
+
+/* A source the migration cannot copy faithfully is refused, naming why, and the database stays
+ * empty: a blob file that is not its name's bytes, a table this idmatd does not know. */
+static void
+test_refuses_a_damaged_source(void **state)
+{
+    char url[1300], blobs[1500], dir[256];
+    fresh_database("idmat_migrate_c", url, sizeof url);
+    snprintf(blobs, sizeof blobs, "%s&prefix=migrate-c-%ld-%d", g_blobs, (long)time(NULL),
+             (int)getpid());
+    char saved[256];
+    snprintf(saved, sizeof saved, "%s", g_source);
+
+    copy_source(dir, sizeof dir);
+    char cmd[700];
+    /* one byte of the PNG changed (the largest blob file: an upload, not a derivative) */
+    snprintf(cmd, sizeof cmd,
+             "f=$(find '%s/blobs' -path '*/cache' -prune -o -type f -size +1k -print | head -1); "
+             "printf 'X' | dd of=\"$f\" bs=1 seek=100 conv=notrunc status=none",
+             dir);
+    assert_int_equal(system(cmd), 0);
+    snprintf(g_source, sizeof g_source, "%s", dir);
+    char *out = NULL;
+    int rc = migrate(url, blobs, &out);
+    if (rc != 1 || strstr(out, "another hash than its name") == NULL)
+        fail_msg("idmatd migrate of a damaged blob: %d: %s", rc, out);
+    free(out);
+    assert_int_equal(count_rows(url, "projects"), 0);
+    nftw(dir, remove_entry, 8, FTW_DEPTH | FTW_PHYS);
+    snprintf(g_source, sizeof g_source, "%s", saved);
+
+    copy_source(dir, sizeof dir);
+    snprintf(cmd, sizeof cmd, "%s/idmat.db", dir);
+    sqlite3 *lite = NULL;
+    assert_int_equal(sqlite3_open(cmd, &lite), SQLITE_OK);
+    assert_int_equal(sqlite3_exec(lite, "CREATE TABLE extra (x INTEGER)", NULL, NULL, NULL),
+                     SQLITE_OK);
+    sqlite3_close(lite);
+    snprintf(g_source, sizeof g_source, "%s", dir);
+    rc = migrate(url, blobs, &out);
+    if (rc != 1 || strstr(out, "does not know how to copy: extra") == NULL)
+        fail_msg("idmatd migrate of an unknown table: %d: %s", rc, out);
+    free(out);
+    assert_int_equal(count_rows(url, "projects"), 0);
+    nftw(dir, remove_entry, 8, FTW_DEPTH | FTW_PHYS);
+    snprintf(g_source, sizeof g_source, "%s", saved);
+}
+
 int
 main(void)
 {
@@ -397,6 +457,7 @@ main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_migrate_then_serve),
         cmocka_unit_test(test_killed_then_resumed),
+        cmocka_unit_test(test_refuses_a_damaged_source),
     };
     return th_run_group_tests(tests, group_setup, group_teardown);
 }
