@@ -35,7 +35,7 @@ usage(FILE *out)
           "yet): idmatd migrate refuses one that holds data. Interrupted, it leaves the database\n"
           "empty: run it again, it skips the objects already stored. Stop the writes to DIR\n"
           "first: the copy is of the moment it began. --data-dir is this run's scratch directory\n"
-          "(made when missing), not DIR. DIR is only read: keep it as the "
+          "(made when missing), not DIR. DIR is left as it is: keep it as the "
           "fallback.\n" SRV_STORE_USAGE,
           out);
 }
