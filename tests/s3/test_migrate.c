@@ -332,14 +332,15 @@ kill_when(void *arg, enum db_migrate_phase phase, const char *table, uint64_t do
 static void
 migrate_killed(const char *url, const char *blobs, struct kill_at k)
 {
+    char scratch[] = "/tmp/idmat-migrate-kill-XXXXXX"; /* the child's data directory */
+    assert_non_null(mkdtemp(scratch));
     pid_t pid = fork();
     assert_true(pid >= 0);
     if (pid == 0) {
-        char scratch[] = "/tmp/idmat-migrate-kill-XXXXXX";
         struct db *source = NULL, *target = NULL;
         char err[1024];
         struct db_options so = {0}, to = {.database = url, .blobs = blobs};
-        if (mkdtemp(scratch) == NULL || db_open(g_source, &so, &source, err, sizeof err) != DB_OK ||
+        if (db_open(g_source, &so, &source, err, sizeof err) != DB_OK ||
             db_open(scratch, &to, &target, err, sizeof err) != DB_OK)
             _exit(3);
         db_migrate(source, target, kill_when, &k, NULL, err, sizeof err);
@@ -347,6 +348,7 @@ migrate_killed(const char *url, const char *blobs, struct kill_at k)
     }
     int status = 0;
     assert_int_equal(waitpid(pid, &status, 0), pid);
+    nftw(scratch, remove_entry, 8, FTW_DEPTH | FTW_PHYS);
     if (!WIFSIGNALED(status) || WTERMSIG(status) != SIGKILL)
         fail_msg("the migration was not killed: status %d", status);
 }
