@@ -91,13 +91,24 @@ static enum db_result
 project_bytes(struct dbc *w, int64_t project_id, int64_t *bytes)
 {
     struct dbq *st = NULL;
-    enum db_result r = prepare(w,
-                               DB_SQL(w,
-                                      "SELECT doc_bytes + coalesce(length(CAST(extensions AS "
-                                      "BLOB)), 0) FROM projects WHERE id = ?1",
-                                      "SELECT doc_bytes + coalesce(octet_length(extensions), 0) "
-                                      "FROM projects WHERE id = ?1"),
-                               &st);
+    /* PostgreSQL: the deltas since the last read folded in first (migrations/postgres/0004) */
+    enum db_result r = DB_OK;
+    if (dbc_dialect(w) == DBQ_PG)
+        r = exec_ids(w,
+                     "UPDATE projects SET doc_bytes = doc_bytes + (SELECT coalesce(sum(delta), 0) "
+                     "FROM project_bytes_delta WHERE project_id = ?1) WHERE id = ?1 AND EXISTS "
+                     "(SELECT 1 FROM project_bytes_delta WHERE project_id = ?1)",
+                     project_id, 0);
+    if (r == DB_OK && dbc_dialect(w) == DBQ_PG)
+        r = exec_ids(w, "DELETE FROM project_bytes_delta WHERE project_id = ?1", project_id, 0);
+    if (r == DB_OK)
+        r = prepare(w,
+                    DB_SQL(w,
+                           "SELECT doc_bytes + coalesce(length(CAST(extensions AS "
+                           "BLOB)), 0) FROM projects WHERE id = ?1",
+                           "SELECT doc_bytes + coalesce(octet_length(extensions), 0) "
+                           "FROM projects WHERE id = ?1"),
+                    &st);
     if (r != DB_OK)
         return r;
     dbq_bind_int64(st, 1, project_id);
@@ -305,6 +316,8 @@ db_project_delete(struct db *db, const char *name, int64_t if_revision)
             r = exec_ids(w, "DELETE FROM projects WHERE id = ?1", cur.id, 0);
         if (r == DB_OK) /* the change log has no foreign key: its triggers skip a project going */
             r = exec_ids(w, "DELETE FROM changes WHERE project_id = ?1", cur.id, 0);
+        if (r == DB_OK && dbc_dialect(w) == DBQ_PG) /* nor the bytes' deltas (0004) */
+            r = exec_ids(w, "DELETE FROM project_bytes_delta WHERE project_id = ?1", cur.id, 0);
         db_project_cleanup(&cur);
     }
     return db_write_end(db, w, r);

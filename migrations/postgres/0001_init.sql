@@ -22,6 +22,7 @@ CREATE TABLE projects (
     updated_at  bigint  NOT NULL
 );
 CREATE UNIQUE INDEX projects_name ON projects (lower(name));
+CREATE INDEX projects_by_name ON projects ((lower(name) COLLATE "C"));
 
 -- All four kinds in one table: the unique index is R-NAME-2 across kinds.
 CREATE TABLE entities (
@@ -37,7 +38,9 @@ CREATE TABLE entities (
     UNIQUE (project_id, id)
 );
 CREATE UNIQUE INDEX entities_name ON entities (project_id, lower(name));
-CREATE INDEX entities_by_kind ON entities (project_id, kind, lower(name));
+-- Pages of a kind in idmatd's name order, SQLite's NOCASE: lower(name) in byte order, whatever
+-- the database's locale (db/db_internal.h, DB_SQL).
+CREATE INDEX entities_by_kind ON entities (project_id, kind, (lower(name) COLLATE "C"));
 
 -- A reference from one entity to another of the same project (R-ENT-2): the composite keys
 -- make a reference into another project impossible. The check on the target is deferred to

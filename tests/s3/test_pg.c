@@ -329,7 +329,10 @@ test_change_feed_and_bytes(void **state)
     PGconn *c = *state;
     two_projects(c);
     /* {"Name":"Oak"} and {"Name":"Bark"}: 14 + 15 bytes. */
-    assert_string_equal(one_value(c, "SELECT doc_bytes FROM projects WHERE id = 1"), "29");
+    assert_string_equal(one_value(c, "SELECT doc_bytes + (SELECT coalesce(sum(delta), 0) FROM "
+                                     "project_bytes_delta WHERE project_id = 1) FROM projects "
+                                     "WHERE id = 1"),
+                        "29");
     assert_string_equal(one_value(c, "SELECT string_agg(name || ':' || op, ',' ORDER BY name) "
                                      "FROM changes WHERE project_id = 1"),
                         "Bark:created,Oak:created");
@@ -358,7 +361,10 @@ test_change_feed_and_bytes(void **state)
     assert_string_equal(one_value(c, "SELECT at FROM changes WHERE name = 'Oak'"), "0");
     exec_ok(c, "UPDATE projects SET revision = 3 WHERE id = 1", PGRES_COMMAND_OK);
     exec_ok(c, "DELETE FROM entities WHERE id = 11", PGRES_COMMAND_OK);
-    assert_string_equal(one_value(c, "SELECT doc_bytes FROM projects WHERE id = 1"), "2");
+    assert_string_equal(one_value(c, "SELECT doc_bytes + (SELECT coalesce(sum(delta), 0) FROM "
+                                     "project_bytes_delta WHERE project_id = 1) FROM projects "
+                                     "WHERE id = 1"),
+                        "2");
     assert_string_equal(
         one_value(c, "SELECT string_agg(name || '/' || file || ':' || op || '@' || revision, ',' "
                      "ORDER BY name, file) FROM changes WHERE project_id = 1"),
