@@ -365,7 +365,8 @@ db_s3store_trim(struct db_s3store *s)
         return; /* another thread trims already */
     struct census c = {0};
     if (db_blob_walk(s->cache, census_add, &c, NULL, NULL) == DB_OK) {
-        qsort(c.v, c.n, sizeof *c.v, by_use);
+        if (c.n > 1) /* an empty cache has no array: qsort(NULL, 0) is undefined */
+            qsort(c.v, c.n, sizeof *c.v, by_use);
         uint64_t goal = s->cache_max / 10 * 9;
         for (size_t i = 0; i < c.n && c.bytes > goal; i++) {
             char path[DB_BLOB_PATH_MAX];
