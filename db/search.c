@@ -4,6 +4,7 @@
 
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 static const char *const num_columns[DB_TAX_NUM] = {"rou", "bri", "con", "fre", "ref"};
@@ -79,6 +80,140 @@ facts_write(struct dbc *w, const struct words_stmts *ws, int64_t id, int64_t pro
     return r;
 }
 
+/* PostgreSQL's reindex: a page of materials at a time (its statements fetch their whole result,
+ * and a project's documents may be large), each page's facts and words written by one
+ * statement each. A statement per material, as on SQLite, cost a round trip each: three per
+ * material of a project replaced by its index. */
+#define PG_PAGE 128
+#define FACTS_COLUMNS 14
+
+struct pg_page {
+    size_t n;
+    int64_t id[PG_PAGE], project_id[PG_PAGE];
+    bool public[PG_PAGE];
+    char *project_words[PG_PAGE];
+    struct db_search_facts f[PG_PAGE];
+};
+
+static enum db_result
+pg_page_write(struct dbc *w, struct pg_page *pg)
+{
+    char *sql = malloc(1024 + pg->n * 128);
+    if (sql == NULL)
+        return DB_NOMEM;
+    size_t o = (size_t)sprintf(sql, "INSERT INTO material_facts (entity_id, project_id, public, "
+                                    "class, mat, coa, rou, bri, con, fre, ref, profile, maps, "
+                                    "thumbnail) VALUES ");
+    for (size_t i = 0; i < pg->n; i++) {
+        o += (size_t)sprintf(sql + o, "%s(", i ? "," : "");
+        for (int k = 1; k <= FACTS_COLUMNS; k++)
+            o += (size_t)sprintf(sql + o, "?%zu%s", i * FACTS_COLUMNS + (size_t)k,
+                                 k < FACTS_COLUMNS ? "," : ")");
+    }
+    sprintf(sql + o, " ON CONFLICT (entity_id) DO UPDATE SET project_id = excluded.project_id, "
+                     "public = excluded.public, class = excluded.class, mat = excluded.mat, coa = "
+                     "excluded.coa, rou = excluded.rou, bri = excluded.bri, con = excluded.con, "
+                     "fre = excluded.fre, ref = excluded.ref, profile = excluded.profile, maps = "
+                     "excluded.maps, thumbnail = excluded.thumbnail");
+    struct dbq *st = NULL;
+    enum db_result r = db_result_of(db_prepare(w, sql, &st));
+    for (size_t i = 0; r == DB_OK && i < pg->n; i++) {
+        const struct db_search_facts *f = &pg->f[i];
+        int b = (int)(i * FACTS_COLUMNS);
+        dbq_bind_int64(st, b + 1, pg->id[i]);
+        dbq_bind_int64(st, b + 2, pg->project_id[i]);
+        dbq_bind_int(st, b + 3, pg->public[i]);
+        bind_text_or_null(st, b + 4, f->cls);
+        bind_text_or_null(st, b + 5, f->mat);
+        bind_text_or_null(st, b + 6, f->coa);
+        for (int k = 0; k < DB_TAX_NUM; k++)
+            if (!isnan(f->num[k]))
+                dbq_bind_double(st, b + 7 + k, f->num[k]);
+        bind_text_or_null(st, b + 12, f->profile[0] ? f->profile : "phong");
+        dbq_bind_int64(st, b + 13, (int64_t)f->maps);
+        bind_text_or_null(st, b + 14, f->thumbnail);
+    }
+    if (r == DB_OK)
+        r = db_result_of(dbq_step(st));
+    db_finish(st);
+    st = NULL;
+    o = (size_t)sprintf(sql, "INSERT INTO material_words (entity_id, words, project) VALUES ");
+    for (size_t i = 0; i < pg->n; i++)
+        o += (size_t)sprintf(sql + o, "%s(?%zu,?%zu,?%zu)", i ? "," : "", 3 * i + 1, 3 * i + 2,
+                             3 * i + 3);
+    sprintf(sql + o, " ON CONFLICT (entity_id) DO UPDATE SET words = excluded.words, project = "
+                     "excluded.project");
+    if (r == DB_OK)
+        r = db_result_of(db_prepare(w, sql, &st));
+    for (size_t i = 0; r == DB_OK && i < pg->n; i++) {
+        dbq_bind_int64(st, (int)(3 * i + 1), pg->id[i]);
+        dbq_bind_text(st, (int)(3 * i + 2), pg->f[i].words, -1, SQLITE_STATIC);
+        dbq_bind_text(st, (int)(3 * i + 3), pg->project_words[i], -1, SQLITE_STATIC);
+    }
+    if (r == DB_OK)
+        r = db_result_of(dbq_step(st));
+    db_finish(st);
+    free(sql);
+    return r;
+}
+
+static enum db_result
+pg_reindex(struct dbc *w, db_search_facts_fn *fn, const char *where, int64_t id)
+{
+    char sql[900];
+    snprintf(sql, sizeof sql,
+             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, "
+             "CASE WHEN p.visibility = 'public' THEN 1 ELSE 0 END, "
+             "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "
+             "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "
+             "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND %s "
+             "AND m.id > ?2 ORDER BY m.id LIMIT %d",
+             where, PG_PAGE);
+    struct pg_page *pg = calloc(1, sizeof *pg);
+    if (pg == NULL)
+        return DB_NOMEM;
+    enum db_result r = DB_OK;
+    int64_t after = 0;
+    do {
+        struct dbq *st = NULL;
+        r = db_result_of(db_prepare(w, sql, &st));
+        int rc = SQLITE_DONE;
+        if (r == DB_OK) {
+            dbq_bind_int64(st, 1, id);
+            dbq_bind_int64(st, 2, after);
+        }
+        while (r == DB_OK && (rc = dbq_step(st)) == SQLITE_ROW) {
+            size_t i = pg->n;
+            struct db_search_facts *f = &pg->f[i];
+            memset(f, 0, sizeof *f);
+            for (int k = 0; k < DB_TAX_NUM; k++)
+                f->num[k] = NAN;
+            pg->id[i] = after = dbq_column_int64(st, 0);
+            pg->project_id[i] = dbq_column_int64(st, 4);
+            pg->public[i] = dbq_column_int(st, 5) != 0;
+            pg->project_words[i] = strdup((const char *)dbq_column_text(st, 6));
+            pg->n++;
+            if (pg->project_words[i] == NULL ||
+                !fn((const char *)dbq_column_text(st, 1), (const char *)dbq_column_text(st, 2),
+                    (const char *)dbq_column_text(st, 3), f))
+                r = DB_NOMEM;
+        }
+        if (r == DB_OK && rc != SQLITE_DONE)
+            r = db_result_of(rc);
+        db_finish(st);
+        size_t got = pg->n;
+        if (r == DB_OK && got > 0)
+            r = pg_page_write(w, pg);
+        for (size_t i = 0; i < got; i++)
+            free(pg->project_words[i]);
+        pg->n = 0;
+        if (got < PG_PAGE)
+            break;
+    } while (r == DB_OK);
+    free(pg);
+    return r;
+}
+
 enum db_result
 db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id)
 {
@@ -118,6 +253,8 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
         db_finish(st);
         return r;
     }
+    if (dbc_dialect(w) == DBQ_PG)
+        return pg_reindex(w, fn, where[scope], id);
     struct dbq *st = NULL;
     struct words_stmts ws = {0};
     enum db_result r = db_result_of(db_prepare(w, sql, &st));

@@ -18,6 +18,10 @@ CREATE TABLE material_facts (
 CREATE INDEX material_facts_by_project ON material_facts (project_id, entity_id);
 CREATE INDEX material_facts_by_class ON material_facts (class, entity_id);
 CREATE INDEX material_facts_by_mat ON material_facts (mat, entity_id);
+-- A project's materials in id order, a page at a time (db/search.c, pg_reindex): without it a
+-- page after an id may scan the project from its first material, and reindexing it is
+-- quadratic.
+CREATE INDEX entities_by_kind_id ON entities (project_id, kind, id);
 
 -- FTS5's tokenizer "unicode61 remove_diacritics 2 separators '_-'" as a text search
 -- configuration: the default parser, words lower-cased and stripped of their diacritics
