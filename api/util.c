@@ -678,15 +678,17 @@ void
 api_db_failure(struct api_response *res, enum db_result r)
 {
     if (r == DB_BUSY || r == DB_NOMEM || r == DB_IO) {
-        /* DB_IO, a failing disk: the transaction rolled back and the next write is tried
-         * afresh, so waiting may be enough. Not "nothing was changed": a COMMIT whose WAL sync
-         * failed leaves whole frames behind the WAL index, which the next write overwrites but
-         * which a crash before it brings back (SQLite's recovery finds a valid commit) */
+        /* DB_IO, a failing disk or a PostgreSQL server gone: the transaction rolled back and the
+         * next write is tried afresh, so waiting may be enough. Not "nothing was changed": a COMMIT
+         * whose WAL sync failed leaves whole frames behind the WAL index, which the next write
+         * overwrites but which a crash before it brings back (SQLite's recovery finds a valid
+         * commit) */
         api_problem(res, 503, NULL,
                     r == DB_BUSY    ? "the database is busy; try again shortly"
                     : r == DB_NOMEM ? "the server is out of memory; try again shortly"
-                                    : "the server could not write to its storage; the write was "
-                                      "not applied, try again later");
+                                    : "the server could not reach its storage (a failing disk, or "
+                                      "a database server that does not answer); a write was not "
+                                      "applied; try again later");
         api_retry_after(res, r == DB_IO ? API_RETRY_IO_S : API_RETRY_BUSY_S);
         return;
     }

@@ -30,6 +30,8 @@ struct pg_conn {
     int changes;
     unsigned names;      /* prepared statements named so far on this session */
     unsigned generation; /* grows with every reconnect: what was prepared before is gone */
+    bool tx_open;        /* a transaction of ours is open (as the server last said) */
+    bool lost;           /* the connection went while one was: see before_send() */
 };
 
 struct pg_stmt {
@@ -153,18 +155,88 @@ fail(struct dbc *c, const PGresult *res, const char *sql)
     return p->errcode;
 }
 
-/* A connection that broke outside a transaction is made again (the server restarted, a
- * network blip): what was prepared on it is gone, so the generation moves on. */
+/* A connection that broke is made again (the server restarted, a network blip): what was
+ * prepared on it is gone, so the generation moves on. */
 static void
 revive(struct pg_conn *p)
 {
-    if (PQstatus(p->conn) == CONNECTION_OK)
-        return;
     PQreset(p->conn);
     if (PQstatus(p->conn) == CONNECTION_OK) {
         PQsetNoticeProcessor(p->conn, quiet_notices, NULL);
         p->generation++;
     }
+}
+
+/* before_send()'s answer for a ROLLBACK of a lost transaction: done, nothing to send. */
+#define ENDED_HERE (-1)
+
+/* What a statement is, for the connection's bookkeeping. */
+enum stmt_kind { PLAIN, OPENS, COMMITS, ROLLS_BACK };
+
+static enum stmt_kind
+kind_of(const char *sql)
+{
+    while (isspace((unsigned char)*sql))
+        sql++;
+    if (strncasecmp(sql, "BEGIN", 5) == 0)
+        return OPENS;
+    if (strncasecmp(sql, "COMMIT", 6) == 0 || strncasecmp(sql, "END", 3) == 0)
+        return COMMITS;
+    if (strncasecmp(sql, "ROLLBACK", 8) == 0 && strncasecmp(sql, "ROLLBACK TO", 11) != 0)
+        return ROLLS_BACK;
+    return PLAIN;
+}
+
+/*
+ * Before a statement of kind k is sent: SQLITE_OK to send it, or its result without sending.
+ * A connection that broke while a transaction of ours was open (lost) lost the transaction,
+ * as SQLite rolls one back after an I/O error: until it is ended, nothing runs (a statement
+ * on a new session would run outside it, committed on its own), its COMMIT fails and its
+ * ROLLBACK succeeds. Outside a transaction a broken connection is made again at once. A COMMIT
+ * with no transaction open fails, as in SQLite (PostgreSQL would only warn): a group whose
+ * transaction went can never look committed.
+ */
+static int
+before_send(struct dbc *c, enum stmt_kind k)
+{
+    struct pg_conn *p = c->pg;
+    if (p->lost) {
+        if (k == PLAIN || k == COMMITS) {
+            snprintf(p->errmsg, sizeof p->errmsg,
+                     "the connection to PostgreSQL was lost: the transaction is gone");
+            p->errcode = SQLITE_IOERR;
+            if (k == COMMITS)
+                p->lost = false;
+            return SQLITE_IOERR;
+        }
+        p->lost = false;
+        if (k == ROLLS_BACK)
+            return ENDED_HERE; /* nothing to roll back on the server */
+    }
+    if (PQstatus(p->conn) != CONNECTION_OK)
+        revive(p);
+    if (k == COMMITS && PQtransactionStatus(p->conn) == PQTRANS_IDLE) {
+        snprintf(p->errmsg, sizeof p->errmsg, "cannot commit: no transaction is active");
+        p->errcode = SQLITE_ERROR;
+        return SQLITE_ERROR;
+    }
+    return SQLITE_OK;
+}
+
+/* After a statement: whether a transaction is open now, and whether the connection went with
+ * one. True when it broke with none open: the statement may be sent once more. */
+static bool
+after_send(struct pg_conn *p)
+{
+    if (PQstatus(p->conn) == CONNECTION_OK) {
+        PGTransactionStatusType t = PQtransactionStatus(p->conn);
+        p->tx_open = t == PQTRANS_INTRANS || t == PQTRANS_INERROR || t == PQTRANS_ACTIVE;
+        return false;
+    }
+    bool had = p->tx_open;
+    p->tx_open = false;
+    p->lost = had;
+    return !had;
 }
 
 /* SQLite's transaction statements in PostgreSQL's words; NULL when sql is none of them. */
@@ -192,17 +264,26 @@ static int
 run_simple(struct dbc *c, const char *sql)
 {
     struct pg_conn *p = c->pg;
-    if (PQtransactionStatus(p->conn) == PQTRANS_IDLE || PQstatus(p->conn) != CONNECTION_OK)
-        revive(p);
-    PGresult *res = PQexec(p->conn, sql);
-    ExecStatusType st = PQresultStatus(res);
-    int rc = SQLITE_OK;
-    if (st == PGRES_COMMAND_OK || st == PGRES_TUPLES_OK)
-        p->changes = atoi(PQcmdTuples(res));
-    else
-        rc = fail(c, res, sql);
-    PQclear(res);
-    return rc;
+    enum stmt_kind k = kind_of(sql);
+    int rc = before_send(c, k);
+    if (rc != SQLITE_OK)
+        return rc == ENDED_HERE ? SQLITE_OK : rc;
+    bool retried = false;
+    for (;;) {
+        PGresult *res = PQexec(p->conn, sql);
+        ExecStatusType st = PQresultStatus(res);
+        bool again = after_send(p) && !retried && k != COMMITS;
+        rc = SQLITE_OK;
+        if (st == PGRES_COMMAND_OK || st == PGRES_TUPLES_OK)
+            p->changes = atoi(PQcmdTuples(res));
+        else if (!again)
+            rc = fail(c, res, sql);
+        PQclear(res);
+        if (!again || st == PGRES_COMMAND_OK || st == PGRES_TUPLES_OK)
+            return rc;
+        revive(p); /* it broke with nothing of ours open: once more on a new session */
+        retried = true;
+    }
 }
 
 int
@@ -236,8 +317,7 @@ pg_changes(struct dbc *c)
 int
 pg_autocommit(struct dbc *c)
 {
-    PGTransactionStatusType t = PQtransactionStatus(c->pg->conn);
-    return t == PQTRANS_IDLE || t == PQTRANS_UNKNOWN;
+    return !c->pg->tx_open;
 }
 
 /* SQLite's ?1, ?2 (and bare ?) as $1, $2, outside quotes and comments; the highest number
@@ -507,25 +587,45 @@ execute(struct dbq *q)
 {
     struct pg_stmt *s = q->pg;
     struct pg_conn *p = q->conn->pg;
-    if (PQtransactionStatus(p->conn) == PQTRANS_IDLE || PQstatus(p->conn) != CONNECTION_OK)
-        revive(p);
-    if (s->control) {
-        s->res = PQexec(p->conn, s->text);
-    } else {
+    if (s->control) { /* BEGIN, COMMIT ...: the connection's bookkeeping is run_simple's */
+        int rc = run_simple(q->conn, s->text);
+        if (rc != SQLITE_OK)
+            return rc;
+        s->res = PQmakeEmptyPGresult(p->conn, PGRES_COMMAND_OK);
+        s->rows = 0;
+        return s->res != NULL ? SQLITE_OK : SQLITE_NOMEM;
+    }
+    int rc = before_send(q->conn, PLAIN);
+    if (rc != SQLITE_OK)
+        return rc;
+    ExecStatusType st;
+    for (int attempt = 0;; attempt++) {
+        /* a connection found broken with nothing of ours open: once more on a new session */
         if (needs_prepare(s, p)) {
-            int rc = prepare_on_server(q);
+            rc = prepare_on_server(q);
+            bool again = after_send(p) && attempt == 0;
+            if (rc != SQLITE_OK && again) {
+                revive(p);
+                continue;
+            }
             if (rc != SQLITE_OK)
                 return rc;
         }
         s->res = PQexecPrepared(p->conn, s->name, s->nparams, (const char *const *)s->values,
                                 s->lengths, s->formats, 0);
-    }
-    ExecStatusType st = PQresultStatus(s->res);
-    if (st != PGRES_TUPLES_OK && st != PGRES_COMMAND_OK) {
-        int rc = fail(q->conn, s->res, s->text);
+        st = PQresultStatus(s->res);
+        bool again = after_send(p) && attempt == 0;
+        if (st == PGRES_TUPLES_OK || st == PGRES_COMMAND_OK)
+            break;
+        if (!again) {
+            rc = fail(q->conn, s->res, s->text);
+            PQclear(s->res);
+            s->res = NULL;
+            return rc;
+        }
         PQclear(s->res);
         s->res = NULL;
-        return rc;
+        revive(p);
     }
     p->changes = atoi(PQcmdTuples(s->res));
     s->rows = st == PGRES_TUPLES_OK ? PQntuples(s->res) : 0;

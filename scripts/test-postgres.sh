@@ -7,6 +7,9 @@
 #                                        idmatd; prints the URL
 #   scripts/test-postgres.sh env DIR     prints `export IDMATD_DATABASE=...` for a running cluster
 #   scripts/test-postgres.sh stop DIR    stops it; does nothing when it is not running
+#   scripts/test-postgres.sh pause DIR   stops the server of a started cluster, keeping its data
+#   scripts/test-postgres.sh resume DIR  starts it again with the same databases (a restart of
+#                                        the server under a running idmatd, for tests)
 #
 # Installs `postgresql libpq-dev` when missing. The server may not run as root: as root, the
 # cluster belongs to the `postgres` account that Debian's package creates. DIR is created when
@@ -17,7 +20,7 @@
 set -eu
 
 usage() {
-  echo "usage: $0 start|stop|env DIR" >&2
+  echo "usage: $0 start|stop|env|pause|resume DIR" >&2
   exit 2
 }
 [ $# -eq 2 ] || usage
@@ -65,7 +68,29 @@ print_env() {
   cat "$DIR/env"
 }
 
+# No TCP, the socket beside data/, fsync off (a test cluster: speed over durability), small
+# memory.
+server_start() {
+  opts="-c listen_addresses= -c unix_socket_directories=$PGD -c fsync=off"
+  opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
+  if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
+    echo "test-postgres: the server did not start; its log:" >&2
+    cat "$LOG" >&2 || true
+    exit 1
+  fi
+}
+
 case "$cmd" in
+pause)
+  BIN=$(pg_bin) || exit 1
+  running || { echo "test-postgres: no cluster running in $DIR" >&2; exit 1; }
+  as_owner "$BIN/pg_ctl" -D "$DATA" -m fast -w -t 30 stop >/dev/null
+  ;;
+resume)
+  BIN=$(pg_bin) || exit 1
+  [ -f "$DATA/PG_VERSION" ] || { echo "test-postgres: no cluster in $DIR" >&2; exit 1; }
+  running || server_start
+  ;;
 start)
   "$(dirname "$0")/install-deps.sh" --pg >&2
   BIN=$(pg_bin) || { echo "test-postgres: no pg_ctl under /usr/lib/postgresql" >&2; exit 1; }
@@ -90,15 +115,7 @@ start)
     as_owner "$BIN/initdb" -D "$DATA" -U "$DBUSER" --auth=trust -E UTF8 --locale=C.UTF-8 \
       >"$PGD/initdb.log" 2>&1 || { cat "$PGD/initdb.log" >&2; exit 1; }
   fi
-  # No TCP, the socket beside data/, fsync off (a test cluster: speed over durability), small
-  # memory.
-  opts="-c listen_addresses= -c unix_socket_directories=$PGD -c fsync=off"
-  opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
-  if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
-    echo "test-postgres: the server did not start; its log:" >&2
-    cat "$LOG" >&2 || true
-    exit 1
-  fi
+  server_start
   # Every start that started the server hands out an empty database (the cluster itself is
   # kept between starts: initdb is most of the start-up time).
   as_owner env PGOPTIONS="-c client_min_messages=warning" "$BIN/dropdb" -h "$PGD" -U "$DBUSER" \

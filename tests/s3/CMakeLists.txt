@@ -57,6 +57,11 @@ if(PQ_FOUND)
   set_tests_properties(test_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations;IDMAT_PG_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations/postgres")
 
+  # a daemon on PostgreSQL outlives its server's restart (a cluster of the test's own)
+  add_test(NAME test_pg_restart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_pg_restart.sh
+    $<TARGET_FILE:idmatd> ${PROJECT_SOURCE_DIR}/scripts ${CMAKE_CURRENT_BINARY_DIR}/pg-restart)
+  set_tests_properties(test_pg_restart PROPERTIES LABELS pg TIMEOUT 180)
+
   # the leases of db/lease.c on PostgreSQL: tests/unit/db/test_lease.c with IDMAT_PG_ENV set
   add_executable(test_lease_pg ${PROJECT_SOURCE_DIR}/tests/unit/db/test_lease.c)
   target_include_directories(test_lease_pg PRIVATE ${PROJECT_SOURCE_DIR}/db
