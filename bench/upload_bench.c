@@ -52,7 +52,8 @@ struct options {
     int connections[MAX_RUNS]; /* one upload run per entry */
     int n_runs;
     int quality;
-    int threads; /* --threads for our own idmatd; 0 = its default */
+    int threads;      /* --threads for our own idmatd; 0 = its default */
+    pid_t server_pid; /* with --url: the server's pid, for its CPU time and peak RSS */
 };
 
 /* One JPEG master in memory. */
@@ -402,7 +403,7 @@ report(const char *what, int images, uint64_t bytes, double seconds)
 /* Uploads and decodes one size; prints its lines. */
 static void
 bench_size(const struct options *o, const char *base, const char *project, const char *label,
-           int edge, int n, uint32_t first_seed, const char *file, const struct bench_server *s)
+           int edge, int n, uint32_t first_seed, const char *file, pid_t pid)
 {
     struct master *m = calloc((size_t)n, sizeof *m);
     if (m == NULL)
@@ -433,16 +434,16 @@ bench_size(const struct options *o, const char *base, const char *project, const
                                .prefix = prefix,
                                .file = file};
         struct thread_cpu before, after;
-        if (s->pid > 0)
-            thread_cpu_read(s->pid, &before);
+        if (pid > 0)
+            thread_cpu_read(pid, &before);
         int used = 0;
         upload_s[r] = upload_all(&u, &used);
         snprintf(what, sizeof what, "upload %s (%d connection%s)", label, o->connections[r],
                  o->connections[r] == 1 ? "" : "s");
         report(what, n, bytes, upload_s[r]);
         printf("    %d connection%s used\n", used, used == 1 ? "" : "s");
-        if (s->pid > 0) {
-            thread_cpu_read(s->pid, &after);
+        if (pid > 0) {
+            thread_cpu_read(pid, &after);
             thread_cpu_report(&before, &after);
         }
     }
@@ -456,9 +457,8 @@ bench_size(const struct options *o, const char *base, const char *project, const
         printf("ratio upload/decode %s, %d connection%s: %.2f (%.1f ms vs %.1f ms per image)\n",
                label, o->connections[r], o->connections[r] == 1 ? "" : "s", upload_s[r] / decode_s,
                upload_s[r] * 1e3 / n, decode_s * 1e3 / n);
-    if (s->pid > 0)
-        printf("server peak RSS (VmHWM) after the %s runs: %.1f MiB\n", label,
-               peak_rss_mib(s->pid));
+    if (pid > 0)
+        printf("server peak RSS (VmHWM) after the %s runs: %.1f MiB\n", label, peak_rss_mib(pid));
     fflush(stdout);
     for (int i = 0; i < n; i++)
         free(m[i].data);
@@ -471,9 +471,10 @@ usage(FILE *f)
     fprintf(f,
             "usage: upload_bench [--url URL [--token TOKEN]] [--idmatd PATH] [--threads N]\n"
             "                    [--images-1k N] [--images-4k N] [--connections LIST]\n"
-            "                    [--quality Q]\n"
+            "                    [--quality Q] [--server-pid PID]\n"
             "LIST is comma-separated (default 1,2): one upload run for each.\n"
-            "Without --url it starts PATH (default %s) on a temporary data directory.\n",
+            "Without --url it starts PATH (default %s) on a temporary data directory;\n"
+            "with --url, --server-pid names that server's process for its CPU time and peak RSS.\n",
             IDMATD_DEFAULT_BIN);
 }
 
@@ -513,6 +514,7 @@ main(int argc, char **argv)
         {"images-4k", required_argument, NULL, '4'},
         {"connections", required_argument, NULL, 'c'},
         {"quality", required_argument, NULL, 'q'},
+        {"server-pid", required_argument, NULL, 'p'},
         {"help", no_argument, NULL, 'h'},
         {NULL, 0, NULL, 0},
     };
@@ -546,6 +548,9 @@ main(int argc, char **argv)
         case 'q':
             o.quality = atoi(optarg);
             break;
+        case 'p':
+            o.server_pid = (pid_t)atol(optarg);
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -555,7 +560,8 @@ main(int argc, char **argv)
         }
     }
     if (o.images_1k < 0 || o.images_1k > 10000 || o.images_4k < 0 || o.images_4k > 1000 ||
-        o.images_1k + o.images_4k == 0 || o.quality < 1 || o.quality > 100 || o.threads < 0) {
+        o.images_1k + o.images_4k == 0 || o.quality < 1 || o.quality > 100 || o.threads < 0 ||
+        o.server_pid < 0) {
         usage(stderr);
         return 2;
     }
@@ -568,8 +574,9 @@ main(int argc, char **argv)
         printf("%s%d", r ? "," : " ", o.connections[r]);
     printf("; %s%s; %ld cores online\n", o.url ? "server " : "idmatd ", o.url ? o.url : o.idmatd,
            sysconf(_SC_NPROCESSORS_ONLN));
-    if (s.pid > 0)
-        printf("server peak RSS (VmHWM) at start: %.1f MiB\n", peak_rss_mib(s.pid));
+    pid_t pid = s.pid > 0 ? s.pid : o.server_pid;
+    if (pid > 0)
+        printf("server peak RSS (VmHWM) at start: %.1f MiB\n", peak_rss_mib(pid));
 
     char url[400], project[64], body[128];
     snprintf(project, sizeof project, "bench-upload-%ld-%d", (long)time(NULL), (int)getpid());
@@ -580,9 +587,9 @@ main(int argc, char **argv)
 
     /* seeds: 1K from 1, 4K from 100001, so no two masters share their pixels */
     if (o.images_1k > 0)
-        bench_size(&o, base, project, "1K", 1024, o.images_1k, 1, "diffuse_std.jpg", &s);
+        bench_size(&o, base, project, "1K", 1024, o.images_1k, 1, "diffuse_std.jpg", pid);
     if (o.images_4k > 0)
-        bench_size(&o, base, project, "4K", 4096, o.images_4k, 100001, "diffuse_high.jpg", &s);
+        bench_size(&o, base, project, "4K", 4096, o.images_4k, 100001, "diffuse_high.jpg", pid);
 
     snprintf(url, sizeof url, "%s/v1/projects/%s", base, project);
     if (request("DELETE", url, o.token, NULL) != 204)
