@@ -4,7 +4,7 @@
 # authentication: it is for tests on this machine, never for data.
 #
 #   scripts/test-postgres.sh start DIR   initdb (first time) + pg_ctl start + an empty database
-#                                        idmatd; prints the URL
+#                                        idmatd; prints the URL (IDMAT_PG_DURABLE=1: with fsync)
 #   scripts/test-postgres.sh env DIR     prints `export IDMATD_DATABASE=...` for a running cluster
 #   scripts/test-postgres.sh stop DIR    stops it; does nothing when it is not running
 #
@@ -91,9 +91,12 @@ start)
       >"$PGD/initdb.log" 2>&1 || { cat "$PGD/initdb.log" >&2; exit 1; }
   fi
   # No TCP, the socket beside data/, fsync off (a test cluster: speed over durability), small
-  # memory.
-  opts="-c listen_addresses= -c unix_socket_directories=$PGD -c fsync=off"
-  opts="$opts -c synchronous_commit=off -c full_page_writes=off -c shared_buffers=32MB"
+  # memory. IDMAT_PG_DURABLE=1 keeps PostgreSQL's durable defaults (fsync, synchronous commit,
+  # full page writes), for benchmarks that compare with SQLite's synchronous=FULL.
+  opts="-c listen_addresses= -c unix_socket_directories=$PGD -c shared_buffers=32MB"
+  if [ "${IDMAT_PG_DURABLE:-0}" != 1 ]; then
+    opts="$opts -c fsync=off -c synchronous_commit=off -c full_page_writes=off"
+  fi
   if ! as_owner "$BIN/pg_ctl" -D "$DATA" -l "$LOG" -o "$opts" -w -t 30 start >/dev/null; then
     echo "test-postgres: the server did not start; its log:" >&2
     cat "$LOG" >&2 || true
