@@ -30,14 +30,20 @@ struct pg_conn {
     int changes;
     unsigned names;      /* prepared statements named so far on this session */
     unsigned generation; /* grows with every reconnect: what was prepared before is gone */
+    unsigned serials;    /* statements made so far (pg_stmt.serial) */
+    unsigned unnamed;    /* serial of the statement in the session's unnamed slot; 0: none */
 };
 
 struct pg_stmt {
     char *text;   /* with $1, $2 ... */
     bool control; /* BEGIN, COMMIT, SAVEPOINT ...: run by PQexec, never prepared */
     int nparams;
-    uint64_t used; /* bit i-1: $i appears in the text (for i <= 64) */
-    char name[24];
+    uint64_t used;       /* bit i-1: $i appears in the text (for i <= 64) */
+    char name[24];       /* "" for the unnamed statement */
+    bool one_off;        /* not kept (dbq_prepare_v2): prepared as the unnamed statement, which
+                          * the server drops by itself, where a named one would stay until the
+                          * session ends, one more for every finalized statement */
+    unsigned serial;     /* unique on its connection */
     unsigned generation; /* of the session it was prepared on; 0: not prepared */
     Oid *prepared_types;
     Oid *types;
@@ -164,6 +170,7 @@ revive(struct pg_conn *p)
     if (PQstatus(p->conn) == CONNECTION_OK) {
         PQsetNoticeProcessor(p->conn, quiet_notices, NULL);
         p->generation++;
+        p->unnamed = 0;
     }
 }
 
@@ -194,6 +201,7 @@ run_simple(struct dbc *c, const char *sql)
     struct pg_conn *p = c->pg;
     if (PQtransactionStatus(p->conn) == PQTRANS_IDLE || PQstatus(p->conn) != CONNECTION_OK)
         revive(p);
+    p->unnamed = 0; /* a simple query drops the unnamed statement */
     PGresult *res = PQexec(p->conn, sql);
     ExecStatusType st = PQresultStatus(res);
     int rc = SQLITE_OK;
@@ -315,6 +323,8 @@ pg_prepare(struct dbq *q)
         return SQLITE_NOMEM;
     q->pg = s;
     s->row = -1;
+    s->one_off = !q->kept;
+    s->serial = ++q->conn->pg->serials;
     const char *control = control_text(q->sql);
     s->control = control != NULL;
     s->text = control ? strdup(control) : translate(q->sql, &s->nparams, &s->used);
@@ -454,7 +464,7 @@ pg_bind_parameter_count(struct dbq *q)
 static bool
 needs_prepare(const struct pg_stmt *s, const struct pg_conn *p)
 {
-    if (s->generation != p->generation)
+    if (s->generation != p->generation || (s->one_off && p->unnamed != s->serial))
         return true;
     for (int i = 0; i < s->nparams; i++)
         if (s->types[i] != 0 && s->prepared_types[i] != 0 && s->types[i] != s->prepared_types[i])
@@ -467,7 +477,10 @@ prepare_on_server(struct dbq *q)
 {
     struct pg_stmt *s = q->pg;
     struct pg_conn *p = q->conn->pg;
-    snprintf(s->name, sizeof s->name, "s%u", ++p->names);
+    if (s->one_off)
+        s->name[0] = '\0';
+    else
+        snprintf(s->name, sizeof s->name, "s%u", ++p->names);
     for (int i = 0; i < s->nparams; i++) {
         s->prepared_types[i] = s->types[i];
         /* SQLite lets a statement skip a number (?3 when the filter is off): PostgreSQL
@@ -476,10 +489,14 @@ prepare_on_server(struct dbq *q)
             s->prepared_types[i] = OID_TEXT;
     }
     for (int attempt = 0; attempt < 2; attempt++) {
+        if (s->one_off)
+            p->unnamed = 0; /* whatever was there is replaced, even by a failure */
         PGresult *res = PQprepare(p->conn, s->name, s->text, s->nparams, s->prepared_types);
         if (PQresultStatus(res) == PGRES_COMMAND_OK) {
             PQclear(res);
             s->generation = p->generation;
+            if (s->one_off)
+                p->unnamed = s->serial;
             return SQLITE_OK;
         }
         /* A NULL bound where nothing tells its type ("?4 IS NULL"): text, and once more. */
@@ -510,6 +527,7 @@ execute(struct dbq *q)
     if (PQtransactionStatus(p->conn) == PQTRANS_IDLE || PQstatus(p->conn) != CONNECTION_OK)
         revive(p);
     if (s->control) {
+        p->unnamed = 0;
         s->res = PQexec(p->conn, s->text);
     } else {
         if (needs_prepare(s, p)) {
