@@ -11,12 +11,25 @@ static const char *const num_columns[DB_TAX_NUM] = {"rou", "bri", "con", "fre", 
 /* Statements that use the full-text table are prepared and finalized here, not kept on the
  * connection (db_prepare): FTS5 prepares statements of its own on the connection, which it
  * finalizes when its table is disconnected; as long as a kept statement holds the table, a
- * closing connection (db_conn_close, which finalizes whatever is left) would free them twice. */
+ * closing connection (db_conn_close, which finalizes whatever is left) would free them twice.
+ * PostgreSQL has no such table: there they are kept like any other, and not prepared again for
+ * every write (a round trip and a plan each). Ended with fts_finish(). */
 static int
 fts_prepare(struct dbc *conn, const char *sql, struct dbq **st)
 {
     *st = NULL;
+    if (dbc_dialect(conn) == DBQ_PG)
+        return db_prepare(conn, sql, st);
     return dbq_prepare_v2(conn, sql, -1, st, NULL);
+}
+
+static void
+fts_finish(struct dbq *st)
+{
+    if (st != NULL && dbc_dialect(st->conn) == DBQ_PG)
+        db_finish(st);
+    else
+        dbq_finalize(st);
 }
 
 static void
@@ -134,8 +147,8 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
             &ws.ins));
     if (r != DB_OK) {
         db_finish(st);
-        dbq_finalize(ws.del);
-        dbq_finalize(ws.ins);
+        fts_finish(ws.del);
+        fts_finish(ws.ins);
         return r;
     }
     dbq_bind_int64(st, 1, id);
@@ -157,8 +170,8 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
     if (r == DB_OK && rc != SQLITE_DONE)
         r = db_result_of(rc);
     db_finish(st);
-    dbq_finalize(ws.del);
-    dbq_finalize(ws.ins);
+    fts_finish(ws.del);
+    fts_finish(ws.ins);
     return r;
 }
 
@@ -183,7 +196,7 @@ db_search_forget(struct db *db, struct dbc *w, enum db_reindex scope, int64_t id
         dbq_bind_int64(st, 1, id);
         r = db_result_of(dbq_step(st));
     }
-    dbq_finalize(st);
+    fts_finish(st);
     return r;
 }
 
@@ -219,7 +232,7 @@ db_search_project_changed(struct db *db, struct dbc *w, int64_t project_id)
         dbq_bind_int64(st, 1, project_id);
         r = db_result_of(dbq_step(st));
     }
-    dbq_finalize(st);
+    fts_finish(st);
     return r;
 }
 
@@ -373,7 +386,7 @@ db_search(struct db *db, const struct db_search_query *q, size_t limit, db_searc
             r = DB_REFUSED; /* the full-text index did not take the expression */
     }
     if (q->match != NULL)
-        dbq_finalize(st);
+        fts_finish(st);
     else
         db_finish(st);
     db_reader_release(db, c);
