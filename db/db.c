@@ -690,33 +690,38 @@ db_write_try_begin(struct db *db, enum db_result *r)
     return w;
 }
 
-/* True while a deferred foreign key of the transaction is violated (the COMMIT would fail). */
-static bool
-deferred_fk_pending(struct dbc *w)
+/* Keeps a write that ended well in the group: releases its savepoint, unless a deferred foreign
+ * key of the transaction is violated (DB_DANGLING), which is checked here, not at the COMMIT:
+ * the COMMIT would fail the whole group for one write's dangling reference. */
+static enum db_result
+write_keep(struct dbc *w)
 {
     if (dbc_dialect(w) == DBQ_PG) {
-        /* PostgreSQL checks the deferred keys when told to; a violation fails the statement,
-         * and the write rolls back to its savepoint */
-        if (dbc_exec(w, "SET CONSTRAINTS ALL IMMEDIATE", NULL, NULL, NULL) != SQLITE_OK)
-            return true;
-        return dbc_exec(w, "SET CONSTRAINTS ALL DEFERRED", NULL, NULL, NULL) != SQLITE_OK;
+        /* PostgreSQL checks the deferred keys when told to; a violation fails that statement,
+         * the rest is not run, and the write rolls back to its savepoint. One round trip. */
+        int rc = dbc_exec(w,
+                          "SET CONSTRAINTS ALL IMMEDIATE; SET CONSTRAINTS ALL DEFERRED; "
+                          "RELEASE write",
+                          NULL, NULL, NULL);
+        if (rc == SQLITE_OK)
+            return DB_OK;
+        return (rc & 0xff) == SQLITE_CONSTRAINT ? DB_DANGLING : db_result_of(rc);
     }
     int cur = 0, high = 0;
-    return sqlite3_db_status(dbc_sqlite(w), SQLITE_DBSTATUS_DEFERRED_FKS, &cur, &high, 0) ==
-               SQLITE_OK &&
-           cur > 0;
+    if (sqlite3_db_status(dbc_sqlite(w), SQLITE_DBSTATUS_DEFERRED_FKS, &cur, &high, 0) ==
+            SQLITE_OK &&
+        cur > 0)
+        return DB_DANGLING;
+    return db_exec(w, "RELEASE write");
 }
 
 /* Ends the write's savepoint: kept in the group when r is DB_OK, rolled back otherwise.
- * Returns the write's result. A deferred foreign key is checked here, not at the COMMIT: the
- * COMMIT would fail the whole group for one write's dangling reference. */
+ * Returns the write's result. */
 static enum db_result
 write_close(struct dbc *w, enum db_result r)
 {
-    if (r == DB_OK && deferred_fk_pending(w))
-        r = DB_DANGLING;
     if (r == DB_OK)
-        r = db_exec(w, "RELEASE write");
+        r = write_keep(w);
     if (r != DB_OK && !dbc_get_autocommit(w)) {
         enum db_result undo = db_exec(w, "ROLLBACK TO write");
         if (undo == DB_OK && dbc_dialect(w) == DBQ_PG)

@@ -58,8 +58,10 @@ if(PQ_FOUND)
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations;IDMAT_PG_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations/postgres")
 
   add_executable(test_dbq_pg test_dbq_pg.c)
-  target_include_directories(test_dbq_pg PRIVATE ${PROJECT_SOURCE_DIR}/db)
-  target_link_libraries(test_dbq_pg PRIVATE idmat_flags idmat_db PkgConfig::CMOCKA)
+  target_include_directories(test_dbq_pg PRIVATE ${PROJECT_SOURCE_DIR}/db
+    ${PROJECT_SOURCE_DIR}/tests/unit/db)
+  target_link_libraries(test_dbq_pg PRIVATE idmat_flags idmat_db PkgConfig::CMOCKA
+    Threads::Threads)
   add_test(NAME test_dbq_pg COMMAND test_dbq_pg)
   set_tests_properties(test_dbq_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")

@@ -4,7 +4,9 @@
  * session: a long-running node that finalizes thousands of them (an upload's blob row, every
  * search) keeps as many server-side statements as it keeps in its cache, not one more per
  * request. Two such statements in use at once, and a plain dbc_exec between their steps, still
- * give each its own answer.
+ * give each its own answer. And a write on PostgreSQL whose reference dangles (a deferred
+ * foreign key, checked when the write ends) is refused as DB_DANGLING and leaves nothing, while
+ * the writes before and after it are kept.
  */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -12,9 +14,14 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <unistd.h>
 
 #include <cmocka.h>
 
+#include "db.h"
+#include "db_internal.h"
+#include "db_store.h"
+#include "db_test.h"
 #include "dbq.h"
 #include "env_file.h"
 
@@ -107,6 +114,57 @@ test_one_off_statements_in_turn_keep_their_own_answers(void **state)
     dbc_close(c);
 }
 
+/* A raw statement as a write of its own (db_write_begin .. db_write_end). */
+static enum db_result
+raw_write(struct db *db, const char *sql)
+{
+    enum db_result r;
+    struct dbc *w = db_write_begin(db, &r);
+    if (w == NULL)
+        return r;
+    return db_write_end(db, w, db_exec(w, sql));
+}
+
+static void
+test_dangling_reference_is_refused_and_undone(void **state)
+{
+    (void)state;
+    char dir[64], err[256] = "", name[64], sql[512];
+    assert_int_equal(dt_make_dir(dir, sizeof dir, "idmat-dbq-pg"), 0);
+    struct db_options options = {.database = getenv("IDMATD_DATABASE")};
+    struct db *db = NULL;
+    if (db_open(dir, &options, &db, err, sizeof err) != DB_OK)
+        fail_msg("db_open: %s", err);
+    snprintf(name, sizeof name, "dangling%ld", (long)getpid());
+    struct db_project p;
+    assert_int_equal(db_project_create(db, name, "", false, &p), DB_OK);
+    struct db_entity e;
+    bool created;
+    struct db_conflict c;
+    assert_int_equal(
+        db_entity_put(db, p.id, DB_MATERIAL, "Before", "{}", NULL, NULL, 0, 0, &e, &created, &c),
+        DB_OK);
+    db_entity_cleanup(&e);
+    snprintf(sql, sizeof sql,
+             "INSERT INTO refs (project_id, from_id, role, to_id) SELECT %lld, id, 'NormalMap', "
+             "999999999 FROM entities WHERE project_id = %lld AND name = 'Before'",
+             (long long)p.id, (long long)p.id);
+    assert_int_equal(raw_write(db, sql), DB_DANGLING);
+    assert_int_equal(
+        db_entity_put(db, p.id, DB_MATERIAL, "After", "{}", NULL, NULL, 0, 0, &e, &created, &c),
+        DB_OK);
+    db_entity_cleanup(&e);
+    snprintf(sql, sizeof sql, "SELECT count(*) FROM refs WHERE project_id = %lld", (long long)p.id);
+    assert_int_equal(dt_query_int(db, sql), 0); /* the dangling row is gone */
+    snprintf(sql, sizeof sql, "SELECT count(*) FROM entities WHERE project_id = %lld",
+             (long long)p.id);
+    assert_int_equal(dt_query_int(db, sql), 2); /* Before and After */
+    assert_int_equal(db_project_delete(db, name, 0), DB_OK);
+    db_project_cleanup(&p);
+    db_close(&db);
+    dt_remove_dir(dir);
+}
+
 int
 main(void)
 {
@@ -118,6 +176,7 @@ main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_finalized_statements_leave_nothing_on_the_server),
         cmocka_unit_test(test_one_off_statements_in_turn_keep_their_own_answers),
+        cmocka_unit_test(test_dangling_reference_is_refused_and_undone),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
