@@ -38,12 +38,17 @@ $$;
 
 -- Each trigger deletes the thing's old row first, then writes the new one (as in SQLite,
 -- where an UPSERT's triggers would not honour ON CONFLICT REPLACE): changes_entity_write.
+-- The functions the triggers call are PL/pgSQL, not SQL: PostgreSQL 15 parses and plans a
+-- SQL function's body anew at every call from a trigger (a fifth of the server's CPU on a
+-- PUT .../index), where PL/pgSQL keeps its plans for the session.
 CREATE FUNCTION changes_entity_write(project bigint, kind text, name text, revision bigint,
-                                     op text, at bigint) RETURNS void LANGUAGE sql AS $$
+                                     op text, at bigint) RETURNS void LANGUAGE plpgsql AS $$
+BEGIN
     DELETE FROM changes c WHERE c.project_id = $1 AND c.kind = $2
         AND lower(c.name) = lower($3) AND c.file = '';
     INSERT INTO changes (project_id, revision, kind, name, op, at)
     VALUES ($1, $4, $2, $3, $5, $6);
+END;
 $$;
 
 CREATE FUNCTION changes_entity_insert() RETURNS trigger LANGUAGE plpgsql AS $$
@@ -91,18 +96,22 @@ CREATE TRIGGER changes_entity_delete AFTER DELETE ON entities
 -- The image triggers delete the file's old row by (entity, file): the texture's project and
 -- name are those of entity_id. Nothing is written once the texture is gone.
 CREATE FUNCTION changes_image_forget(entity bigint, files text[]) RETURNS void
-LANGUAGE sql AS $$
+LANGUAGE plpgsql AS $$
+BEGIN
     DELETE FROM changes c USING entities e
     WHERE e.id = $1 AND c.project_id = e.project_id
-      AND lower(c.name) = lower(e.name) AND c.kind = 'image' AND c.file = ANY ($2)
+      AND lower(c.name) = lower(e.name) AND c.kind = 'image' AND c.file = ANY ($2);
+END;
 $$;
 
 -- A row for a file of texture entity, at its project's revision.
 CREATE FUNCTION changes_image_write(entity bigint, file text, op text, at bigint) RETURNS void
-LANGUAGE sql AS $$
+LANGUAGE plpgsql AS $$
+BEGIN
     INSERT INTO changes (project_id, revision, kind, name, file, op, at)
     SELECT e.project_id, p.revision, 'image', e.name, $2, $3, $4
-    FROM entities e JOIN projects p ON p.id = e.project_id WHERE e.id = $1
+    FROM entities e JOIN projects p ON p.id = e.project_id WHERE e.id = $1;
+END;
 $$;
 
 CREATE FUNCTION changes_image_insert() RETURNS trigger LANGUAGE plpgsql AS $$
