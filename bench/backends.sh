@@ -9,7 +9,11 @@
 # usage: bench/backends.sh [BUILD_DIR]    (default: build; needs server/idmatd and
 #                                          bench/upload_bench in it)
 # env:   DURATION=10 (s per wrk run) WRK_THREADS=2 CONNS=16 SRV_THREADS=$(nproc) NAMES=500
-#        INDEX_MATERIALS=100 (materials of the PUT index document) UPLOADS_1K=64 UPLOADS_4K=8
+#        INDEX_MATERIALS=100 (materials of the PUT index document) INDEX_CONNS=4 (connections of
+#        the PUT index run: whole-project replacements come from few clients) BACKENDS="local
+#        sqlite+s3 pg+s3" (sqlite+s3: SQLite with the blobs in S3, which tells the object store's
+#        share from the database's) ROUNDS=2 (each case on each backend in turn, this many
+#        times; the table shows each one's best round) UPLOADS_1K=64 UPLOADS_4K=8
 #        UPLOAD_CONNS=2 PG_DURABLE=1 (PostgreSQL with fsync and synchronous commit, as SQLite's
 #        synchronous=FULL; 0: the test cluster's fsync=off) WORK=/tmp/idmat-backends-bench
 set -eu
@@ -21,6 +25,9 @@ WRK_THREADS=${WRK_THREADS:-2}
 CONNS=${CONNS:-16}
 SRV_THREADS=${SRV_THREADS:-$(nproc)}
 NAMES=${NAMES:-500}
+INDEX_CONNS=${INDEX_CONNS:-4}
+BACKENDS=${BACKENDS:-local sqlite+s3 pg+s3}
+ROUNDS=${ROUNDS:-2}
 INDEX_MATERIALS=${INDEX_MATERIALS:-100}
 UPLOADS_1K=${UPLOADS_1K:-64}
 UPLOADS_4K=${UPLOADS_4K:-8}
@@ -49,7 +56,12 @@ mkdir -p "$WORK"
 # shellcheck source=bench/idmatd.sh
 . "$(dirname "$0")/idmatd.sh"
 cleanup() {
-    [ -n "$IDMATD_PID" ] && kill "$IDMATD_PID" 2>/dev/null && wait "$IDMATD_PID" 2>/dev/null
+    for f in "$WORK"/*/server; do
+        [ -f "$f" ] || continue
+        read -r _ _ pid _ <"$f"
+        kill "$pid" 2>/dev/null && wait "$pid" 2>/dev/null
+        rm -f "$f"
+    done
     IDMATD_PID=
     "$ROOT/scripts/test-s3.sh" stop "$WORK/s3" >/dev/null 2>&1 || true
     "$ROOT/scripts/test-postgres.sh" stop "$WORK/pg" >/dev/null 2>&1 || true
@@ -202,13 +214,14 @@ measure_end() {
     echo "$1|$2|$3|$4|$5|$6|$i|$((p - t_pg))|$((s - t_s3))" >>"$RESULTS"
 }
 
-# wrk_run LABEL BACKEND [wrk args...]
+# wrk_run LABEL BACKEND CONNS [wrk args...]
 wrk_run() {
-    label=$1 backend=$2
-    shift 2
+    label=$1 backend=$2 conns=$3
+    shift 3
     echo "$backend: $label ..." >&2
     measure_start
-    TOKEN=$TOKEN wrk -t"$WRK_THREADS" -c"$CONNS" -d"${DURATION}s" --latency "$@" >"$WORK/wrk.out" 2>&1 ||
+    TOKEN=$TOKEN wrk -t"$WRK_THREADS" -c"$conns" -d"${DURATION}s" --timeout 60s --latency "$@" \
+        >"$WORK/wrk.out" 2>&1 ||
         die "wrk failed: $(cat "$WORK/wrk.out")"
     figures=$(awk '
         $1 == "50%" { p50 = $2 }
@@ -246,10 +259,19 @@ EOF
     measure_end "$label" "$backend" "$n" "$rps" - - "$cpu"
 }
 
-bench() {
+# start_backend NAME [idmatd args...]: an idmatd of its own (data directory $WORK/NAME) with the
+# bench project, the material Read, the texture Hit with its master and its derivative made,
+# and the projects idx0.. of PUT index; its URL, token and pid kept in $WORK/NAME/server.
+start_backend() {
     backend=$1
     shift
+    top=$WORK
+    WORK=$top/$(echo "$backend" | tr -c 'A-Za-z0-9\n' -)
+    mkdir -p "$WORK"
     idmatd_start "$IDMATD" --threads "$SRV_THREADS" "$@"
+    dir=$WORK
+    WORK=$top
+    echo "$URL $TOKEN $IDMATD_PID $dir" >"$dir/server"
     api POST /v1/projects '{"Name":"bench","Visibility":"public"}'
     api PUT /v1/projects/bench/materials/Read '{"Diffuse":{"Red":0.5,"Green":0.5,"Blue":0.5}}'
     api PUT /v1/projects/bench/textures/Hit '{"PatchSize":{"Width":0.5,"Height":0.5}}'
@@ -261,50 +283,87 @@ bench() {
         t=$((t + 1))
     done
     # the derivative is made by the first GET and served from the cache afterwards
-    hit=/v1/projects/bench/textures/Hit/images/diffuse_std.jpg
-    curl -sf -o "$WORK/std-$backend.jpg" "$URL$hit" || die "the derivative was not made"
-    curl -sf "$URL$hit" | cmp -s - "$WORK/std-$backend.jpg" || die "the derivative changed"
-
-    wrk_run "derivative hit" "$backend" "$URL$hit"
-    wrk_run "GET material" "$backend" "$URL/v1/projects/bench/materials/Read"
-    wrk_run "PUT material" "$backend" -s "$WORK/put.lua" "$URL"
-    wrk_run "PUT index" "$backend" -s "$WORK/index.lua" "$URL"
-    upload_run "upload 1K" "$backend" --images-1k "$UPLOADS_1K" --images-4k 0
-    upload_run "upload 4K" "$backend" --images-1k 0 --images-4k "$UPLOADS_4K"
-    curl -sf -H "Authorization: Bearer $TOKEN" "$URL/metrics" >"$WORK/metrics-$backend.txt" || true
-    idmatd_stop
+    curl -sf -o "$dir/std.jpg" "$URL$HIT" || die "the derivative was not made"
+    curl -sf "$URL$HIT" | cmp -s - "$dir/std.jpg" || die "the derivative changed"
+    [ -z "${FIRST_STD:-}" ] && FIRST_STD=$dir/std.jpg
+    cmp -s "$FIRST_STD" "$dir/std.jpg" || die "$backend made another derivative than the first"
+    IDMATD_PID=
 }
+# use_backend NAME: URL, TOKEN and IDMATD_PID of its server.
+use_backend() {
+    read -r URL TOKEN IDMATD_PID _ <"$WORK/$(echo "$1" | tr -c 'A-Za-z0-9\n' -)/server"
+}
+HIT=/v1/projects/bench/textures/Hit/images/diffuse_std.jpg
 
-bench local
 # the S3 credentials from the environment only, as idmatd wants them
 IDMATD_S3_ACCESS_KEY=$(. "$WORK/s3/env" && echo "$IDMATD_S3_ACCESS_KEY")
 IDMATD_S3_SECRET_KEY=$(. "$WORK/s3/env" && echo "$IDMATD_S3_SECRET_KEY")
 export IDMATD_S3_ACCESS_KEY IDMATD_S3_SECRET_KEY
-bench pg+s3 --database "$DATABASE" --blobs "$BLOBS&prefix=bench-$(date +%s)-$$"
-cmp -s "$WORK/std-local.jpg" "$WORK/std-pg+s3.jpg" || die "the two backends made different derivatives"
+for b in $BACKENDS; do
+    echo "starting idmatd on $b ..." >&2
+    prefix=bench-$(date +%s)-$$-$(echo "$b" | tr -c "A-Za-z0-9\n" -)
+    case $b in
+    local) start_backend local ;;
+    sqlite+s3) start_backend "$b" --blobs "$BLOBS&prefix=$prefix" ;;
+    pg+s3) start_backend "$b" --database "$DATABASE" --blobs "$BLOBS&prefix=$prefix" ;;
+    *) die "unknown backend $b (local, sqlite+s3, pg+s3)" ;;
+    esac
+done
+
+# Every case on every backend in turn, ROUNDS times: the backends compared ran minutes apart at
+# most, under the same load of the machine's other users.
+r=1
+while [ "$r" -le "$ROUNDS" ]; do
+    for case in hit get put index up1k up4k; do
+        for b in $BACKENDS; do
+            use_backend "$b"
+            case $case in
+            hit) wrk_run "derivative hit" "$b" "$CONNS" "$URL$HIT" ;;
+            get) wrk_run "GET material" "$b" "$CONNS" "$URL/v1/projects/bench/materials/Read" ;;
+            put) wrk_run "PUT material" "$b" "$CONNS" -s "$WORK/put.lua" "$URL" ;;
+            index) wrk_run "PUT index" "$b" "$INDEX_CONNS" -s "$WORK/index.lua" "$URL" ;;
+            up1k) upload_run "upload 1K" "$b" --images-1k "$UPLOADS_1K" --images-4k 0 ;;
+            up4k) upload_run "upload 4K" "$b" --images-1k 0 --images-4k "$UPLOADS_4K" ;;
+            esac
+        done
+    done
+    r=$((r + 1))
+done
+for b in $BACKENDS; do
+    use_backend "$b"
+    curl -sf -H "Authorization: Bearer $TOKEN" "$URL/metrics" >"$WORK/metrics-$b.txt" || true
+    idmatd_stop
+    rm "$WORK/$(echo "$b" | tr -c 'A-Za-z0-9\n' -)/server"
+done
 
 # --- report ---------------------------------------------------------------------------------
 echo
 echo "idmatd $("$IDMATD" version) ($IDMATD), --threads $SRV_THREADS; $(nproc) CPUs;" \
-    "$(wrk -v 2>&1 | head -n 1 | cut -d' ' -f1-2) -t$WRK_THREADS -c$CONNS -d${DURATION}s;" \
+    "$(wrk -v 2>&1 | head -n 1 | cut -d' ' -f1-2) -t$WRK_THREADS -c$CONNS (PUT index -c$INDEX_CONNS) -d${DURATION}s;" \
     "upload_bench --connections $UPLOAD_CONNS"
 echo "local: SQLite (synchronous=FULL) + blobs on $(df -T "$WORK" | awk 'NR == 2 { print $2 }');" \
-    "pg+s3: PostgreSQL $(psql -V 2>/dev/null | awk '{ print $3 }') (Unix socket," \
+    "sqlite+s3: SQLite + S3; pg+s3: PostgreSQL $(psql -V 2>/dev/null | awk '{ print $3 }') (Unix socket," \
     "$([ "$PG_DURABLE" = 1 ] && echo "fsync on" || echo "fsync off")) + Ceph RGW (memstore, loopback)"
-echo "derivative: diffuse_std.jpg $(wc -c <"$WORK/std-local.jpg" | tr -d ' ') bytes of a 2048 PNG master;" \
+echo "derivative: diffuse_std.jpg $(wc -c <"$FIRST_STD" | tr -d ' ') bytes of a 2048 PNG master;" \
     "PUT index: $INDEX_MATERIALS materials, 8 textures, 4 mappings ($(wc -c <"$WORK/index0.json" | tr -d ' ') bytes)"
 echo
+# the best round of each case on each backend, in the order they ran
+awk -F'|' '!(($1, $2) in best) { order[++n] = $1 SUBSEP $2 }
+    !(($1, $2) in best) || $4 + 0 > best[$1, $2] + 0 { best[$1, $2] = $4; line[$1, $2] = $0 }
+    END { for (i = 1; i <= n; i++) print line[order[i]] }' "$RESULTS" >"$RESULTS.best"
 awk -F'|' -v hz="$HZ" '
     function us(t, n) { return n > 0 ? sprintf("%.0f", t * 1e6 / hz / n) : "-" }
-    BEGIN { printf "%-15s %-7s %9s %9s %9s %10s %10s %10s %8s\n", "case", "backend", "req/s",
-            "p50", "p99", "idmatd us", "postgres", "ceph us", "pg/local" }
+    BEGIN { printf "%-15s %-9s %9s %9s %9s %10s %10s %10s %8s\n", "case", "backend", "req/s",
+            "p50", "p99", "idmatd us", "postgres", "ceph us", "/local" }
     { local = $2 == "local"
-      printf "%-15s %-7s %9s %9s %9s %10s %10s %10s", $1, $2, $4, $5, $6, us($7, $3),
-             local ? "-" : us($8, $3), local ? "-" : us($9, $3)
-      if ($2 == "local") { mine[$1] = $4; print "" }
-      else printf " %7.0f%%\n", 100 * $4 / mine[$1] }' "$RESULTS"
+      printf "%-15s %-9s %9s %9s %9s %10s %10s %10s", $1, $2, $4, $5, $6, us($7, $3),
+             $2 == "pg+s3" ? us($8, $3) : "-", local ? "-" : us($9, $3)
+      if (local) { mine[$1] = $4; print "" }
+      else if ($1 in mine) printf " %7.0f%%\n", 100 * $4 / mine[$1]
+      else print "" }' "$RESULTS.best"
 echo
 echo "us: CPU microseconds (user + system) per request of idmatd, of the PostgreSQL server (all its"
 echo "processes) and of the Ceph daemons (radosgw, ceph-osd, ceph-mon); for uploads, per image, the"
 echo "engines' CPU over the whole upload_bench run (texture PUTs and the project's DELETE included)."
-echo "Goals: pg/local >= 50% on PUT material, PUT index and uploads; >= 80% on derivative hits."
+echo "Each the best of $ROUNDS rounds (by requests/s; all rounds in $RESULTS)."
+echo "/local: requests/s over those of local. Goals: pg+s3 >= 50% on PUT material, PUT index and uploads; >= 80% on derivative hits."
