@@ -66,6 +66,11 @@ if(PQ_FOUND)
   set_tests_properties(test_dbq_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
 
+  # a daemon on PostgreSQL outlives its server's restart (a cluster of the test's own)
+  add_test(NAME test_pg_restart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_pg_restart.sh
+    $<TARGET_FILE:idmatd> ${PROJECT_SOURCE_DIR}/scripts ${CMAKE_CURRENT_BINARY_DIR}/pg-restart)
+  set_tests_properties(test_pg_restart PROPERTIES LABELS pg TIMEOUT 180)
+
   # the leases of db/lease.c on PostgreSQL: tests/unit/db/test_lease.c with IDMAT_PG_ENV set
   add_executable(test_lease_pg ${PROJECT_SOURCE_DIR}/tests/unit/db/test_lease.c)
   target_include_directories(test_lease_pg PRIVATE ${PROJECT_SOURCE_DIR}/db
@@ -77,4 +82,20 @@ if(PQ_FOUND)
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
 else()
   message(STATUS "libpq not found: the pg tests are left out (scripts/install-deps.sh adds it)")
+endif()
+
+# `idmatd migrate`: an installation built by the SQLite daemon moved into PostgreSQL and S3, then
+# served from there (both engines; the harness for the daemons, db_migrate itself for the runs
+# killed on purpose).
+if(PQ_FOUND AND TARGET idmat_s3)
+  add_executable(test_migrate test_migrate.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
+  target_include_directories(test_migrate PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
+  target_link_libraries(test_migrate PRIVATE idmat_test_harness idmat_db idmat_imaging
+    PkgConfig::PQ PkgConfig::PNG PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
+  target_compile_options(test_migrate PRIVATE -Wno-missing-field-initializers)
+  add_dependencies(test_migrate idmatd)
+  add_test(NAME test_migrate COMMAND test_migrate)
+  set_tests_properties(test_migrate PROPERTIES LABELS "pg;s3"
+    FIXTURES_REQUIRED "pg_server;s3_server" TIMEOUT 300
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_S3_ENV=${IDMAT_S3_DIR}/env;IDMATD_BIN=$<TARGET_FILE:idmatd>")
 endif()
