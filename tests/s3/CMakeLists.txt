@@ -55,6 +55,15 @@ if(PQ_FOUND) # pkg_check_modules(PQ ...) in tests/CMakeLists.txt
   set_tests_properties(test_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
     ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env;IDMAT_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations;IDMAT_PG_MIGRATIONS=${PROJECT_SOURCE_DIR}/migrations/postgres")
 
+  add_executable(test_dbq_pg test_dbq_pg.c)
+  target_include_directories(test_dbq_pg PRIVATE ${PROJECT_SOURCE_DIR}/db
+    ${PROJECT_SOURCE_DIR}/tests/unit/db)
+  target_link_libraries(test_dbq_pg PRIVATE idmat_flags idmat_db PkgConfig::CMOCKA
+    Threads::Threads)
+  add_test(NAME test_dbq_pg COMMAND test_dbq_pg)
+  set_tests_properties(test_dbq_pg PROPERTIES LABELS pg FIXTURES_REQUIRED pg_server TIMEOUT 120
+    ENVIRONMENT "IDMAT_PG_ENV=${IDMAT_PG_DIR}/env")
+
   # a daemon on PostgreSQL outlives its server's restart (a cluster of the test's own)
   add_test(NAME test_pg_restart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_pg_restart.sh
     $<TARGET_FILE:idmatd> ${PROJECT_SOURCE_DIR}/scripts ${CMAKE_CURRENT_BINARY_DIR}/pg-restart)
