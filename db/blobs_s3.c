@@ -17,7 +17,6 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -118,20 +117,6 @@ result_of(enum db_s3_result r)
 /* ---- opening ----------------------------------------------------------------------------------
  */
 
-static void set_err(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-
-static void
-set_err(char *err, size_t errlen, const char *fmt, ...)
-{
-    if (err == NULL || errlen == 0)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(err, errlen, fmt, ap);
-    va_end(ap);
-}
-
 static bool
 prefix_char_ok(char c)
 {
@@ -148,7 +133,7 @@ split_prefix(const char *url, char *client, size_t clen, char prefix[PREFIX_MAX]
 {
     prefix[0] = '\0';
     if (strncmp(url, "s3://", 5) != 0) {
-        set_err(err, errlen, "the blob store %s is not an s3:// URL", url);
+        db_set_err(err, errlen, "the blob store %s is not an s3:// URL", url);
         return false;
     }
     const char *b = url + 5, *q = b + strcspn(b, "?/");
@@ -157,8 +142,8 @@ split_prefix(const char *url, char *client, size_t clen, char prefix[PREFIX_MAX]
     if (*q == '/') {
         size_t n = strcspn(q + 1, "?");
         if (n >= sizeof path) {
-            set_err(err, errlen, "the prefix of the blob store is longer than %d bytes",
-                    PREFIX_MAX - 2);
+            db_set_err(err, errlen, "the prefix of the blob store is longer than %d bytes",
+                       PREFIX_MAX - 2);
             return false;
         }
         memcpy(path, q + 1, n);
@@ -171,8 +156,8 @@ split_prefix(const char *url, char *client, size_t clen, char prefix[PREFIX_MAX]
             size_t n = strcspn(p, "&");
             if (n > 7 && strncmp(p, "prefix=", 7) == 0) {
                 if (n - 7 >= sizeof path) {
-                    set_err(err, errlen, "the prefix of the blob store is longer than %d bytes",
-                            PREFIX_MAX - 2);
+                    db_set_err(err, errlen, "the prefix of the blob store is longer than %d bytes",
+                               PREFIX_MAX - 2);
                     return false;
                 }
                 memcpy(path, p + 7, n - 7);
@@ -196,9 +181,10 @@ split_prefix(const char *url, char *client, size_t clen, char prefix[PREFIX_MAX]
         if (!prefix_char_ok(start[i]) ||
             (start[i] == '/' && (start[i + 1] == '/' || start[i + 1] == '.')) ||
             (start[i] == '.' && (i == 0 || start[i - 1] == '/'))) {
-            set_err(err, errlen,
-                    "the prefix of the blob store is words of A-Z a-z 0-9 - _ . separated by '/' "
-                    "(no empty or dot-led words)");
+            db_set_err(
+                err, errlen,
+                "the prefix of the blob store is words of A-Z a-z 0-9 - _ . separated by '/' "
+                "(no empty or dot-led words)");
             return false;
         }
     if (n > 0)
@@ -227,20 +213,20 @@ probe(struct db_s3store *s, const char *url, char *err, size_t errlen)
     case DB_S3_OK:
         return DB_OK;
     case DB_S3_DENIED:
-        set_err(err, errlen,
-                "the S3 store refused the credentials in IDMATD_S3_ACCESS_KEY/"
-                "IDMATD_S3_SECRET_KEY: %s",
-                e.message);
+        db_set_err(err, errlen,
+                   "the S3 store refused the credentials in IDMATD_S3_ACCESS_KEY/"
+                   "IDMATD_S3_SECRET_KEY: %s",
+                   e.message);
         break;
     case DB_S3_NOT_FOUND:
-        set_err(err, errlen, "the S3 bucket %s does not exist at %s: %s", u.bucket, u.endpoint,
-                e.message);
+        db_set_err(err, errlen, "the S3 bucket %s does not exist at %s: %s", u.bucket, u.endpoint,
+                   e.message);
         break;
     case DB_S3_UNAVAILABLE:
-        set_err(err, errlen, "the S3 endpoint %s does not answer: %s", u.endpoint, e.message);
+        db_set_err(err, errlen, "the S3 endpoint %s does not answer: %s", u.endpoint, e.message);
         break;
     default:
-        set_err(err, errlen, "the S3 store at %s cannot be used: %s", u.endpoint, e.message);
+        db_set_err(err, errlen, "the S3 store at %s cannot be used: %s", u.endpoint, e.message);
         break;
     }
     return DB_IO;
@@ -269,7 +255,7 @@ db_s3store_open(struct db_s3store **out, const char *root, const char *url, uint
     pthread_once(&curl_once, curl_init_once);
     struct db_s3store *s = calloc(1, sizeof *s);
     if (s == NULL) {
-        set_err(err, errlen, "out of memory");
+        db_set_err(err, errlen, "out of memory");
         return DB_NOMEM;
     }
     pthread_mutex_init(&s->lock, NULL);
@@ -282,18 +268,19 @@ db_s3store_open(struct db_s3store **out, const char *root, const char *url, uint
 
     char client[2048];
     if (strlen(url) >= sizeof client) {
-        set_err(err, errlen, "the blob store URL is longer than %zu bytes", sizeof client - 1);
+        db_set_err(err, errlen, "the blob store URL is longer than %zu bytes", sizeof client - 1);
         return DB_ERROR;
     }
     if (!split_prefix(url, client, sizeof client, s->prefix, err, errlen))
         return DB_ERROR;
     struct db_s3_error e;
     if (db_s3_open(client, NULL, &s->s3, &e) != DB_S3_OK) {
-        set_err(err, errlen, "the blob store %s: %s", client, e.message);
+        db_set_err(err, errlen, "the blob store %s: %s", client, e.message);
         return DB_ERROR;
     }
     if (db_make_dir(s->cache, NULL) != 0) {
-        set_err(err, errlen, "cannot create the cache directory %s: %s", s->cache, strerror(errno));
+        db_set_err(err, errlen, "cannot create the cache directory %s: %s", s->cache,
+                   strerror(errno));
         return DB_IO;
     }
     uint64_t cached = 0;

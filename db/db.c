@@ -58,11 +58,8 @@ struct db {
     struct db_blobstore blobs;
 };
 
-static void set_err(char *err, size_t errlen, const char *fmt, ...)
-    __attribute__((format(printf, 3, 4)));
-
-static void
-set_err(char *err, size_t errlen, const char *fmt, ...)
+void
+db_set_err(char *err, size_t errlen, const char *fmt, ...)
 {
     if (err == NULL || errlen == 0)
         return;
@@ -213,8 +210,8 @@ open_conn(const char *path, int busy_ms, bool create, struct dbc **out, char *er
     struct dbc *conn = NULL;
     int rc = dbc_open_sqlite(path, flags, &conn);
     if (rc != SQLITE_OK) {
-        set_err(err, errlen, "cannot open database %s: %s", path,
-                conn && conn->lite ? dbc_errmsg(conn) : sqlite3_errstr(rc));
+        db_set_err(err, errlen, "cannot open database %s: %s", path,
+                   conn && conn->lite ? dbc_errmsg(conn) : sqlite3_errstr(rc));
         dbc_close(conn);
         return db_result_of(rc);
     }
@@ -229,7 +226,8 @@ open_conn(const char *path, int busy_ms, bool create, struct dbc **out, char *er
     char *msg = NULL;
     rc = dbc_exec(conn, setup, NULL, NULL, &msg);
     if (rc != SQLITE_OK) {
-        set_err(err, errlen, "cannot set up database %s: %s", path, msg ? msg : sqlite3_errstr(rc));
+        db_set_err(err, errlen, "cannot set up database %s: %s", path,
+                   msg ? msg : sqlite3_errstr(rc));
         dbc_free(msg);
         dbc_close(conn);
         return db_result_of(rc);
@@ -259,7 +257,7 @@ open_pg(const char *url, int busy_ms, struct dbc **out, char *err, size_t errlen
             snprintf(why, sizeof why, "cannot set up the PostgreSQL session: %s", dbc_errmsg(conn));
     }
     if (rc != SQLITE_OK) {
-        set_err(err, errlen, "%s", why);
+        db_set_err(err, errlen, "%s", why);
         dbc_close(conn);
         return db_result_of(rc);
     }
@@ -314,22 +312,22 @@ migrate(struct dbc *conn, const struct db_migration *list, size_t n, int *versio
         if (rc == SQLITE_OK)
             rc = dbc_exec(conn, "COMMIT", NULL, NULL, NULL);
         if (rc != SQLITE_OK) {
-            set_err(err, errlen, "cannot make the schema version table: %s", dbc_errmsg(conn));
+            db_set_err(err, errlen, "cannot make the schema version table: %s", dbc_errmsg(conn));
             dbc_exec(conn, "ROLLBACK", NULL, NULL, NULL);
             return db_result_of(rc);
         }
     }
     rc = read_user_version(conn, &version);
     if (rc != SQLITE_OK) {
-        set_err(err, errlen, "cannot read the schema version: %s", dbc_errmsg(conn));
+        db_set_err(err, errlen, "cannot read the schema version: %s", dbc_errmsg(conn));
         return db_result_of(rc);
     }
     int newest = n > 0 ? list[n - 1].version : 0;
     if (version > newest) {
-        set_err(err, errlen,
-                "the database has schema version %d, written by a newer idmatd; this idmatd "
-                "knows versions up to %d: upgrade idmatd or restore a backup",
-                version, newest);
+        db_set_err(err, errlen,
+                   "the database has schema version %d, written by a newer idmatd; this idmatd "
+                   "knows versions up to %d: upgrade idmatd or restore a backup",
+                   version, newest);
         return DB_TOO_NEW;
     }
     for (size_t i = 0; i < n; i++) {
@@ -355,8 +353,8 @@ migrate(struct dbc *conn, const struct db_migration *list, size_t n, int *versio
         if (rc == SQLITE_OK)
             rc = dbc_exec(conn, "COMMIT", NULL, NULL, &msg);
         if (rc != SQLITE_OK) {
-            set_err(err, errlen, "migration %04d_%s failed, nothing of it was applied: %s",
-                    m->version, m->name, msg ? msg : dbc_errmsg(conn));
+            db_set_err(err, errlen, "migration %04d_%s failed, nothing of it was applied: %s",
+                       m->version, m->name, msg ? msg : dbc_errmsg(conn));
             dbc_free(msg);
             dbc_exec(conn, "ROLLBACK", NULL, NULL, NULL);
             return db_result_of(rc) == DB_OK ? DB_ERROR : db_result_of(rc);
@@ -391,7 +389,7 @@ search_open(struct db *db, char *err, size_t errlen)
         r = db_write_end(db, w, r);
     }
     if (r != DB_OK)
-        set_err(err, errlen, "cannot index the materials for search: %s", db_result_name(r));
+        db_set_err(err, errlen, "cannot index the materials for search: %s", db_result_name(r));
     return r;
 }
 
@@ -403,9 +401,9 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     struct db_options opt = options ? *options : (struct db_options){0};
     if (opt.database != NULL && opt.database[0] != '\0' && !db_is_pg_url(opt.database)) {
         /* never the URL itself in the message: it may hold a password */
-        set_err(err, errlen,
-                "--database: not a postgres:// or postgresql:// URL (leave it out for SQLite "
-                "in the data directory)");
+        db_set_err(err, errlen,
+                   "--database: not a postgres:// or postgresql:// URL (leave it out for SQLite "
+                   "in the data directory)");
         return DB_ERROR;
     }
     bool pg = db_is_pg_url(opt.database);
@@ -418,16 +416,16 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
     }
     struct stat sb;
     if (stat(data_dir, &sb) != 0) {
-        set_err(err, errlen, "data directory %s: %s", data_dir, strerror(errno));
+        db_set_err(err, errlen, "data directory %s: %s", data_dir, strerror(errno));
         return DB_IO;
     }
     if (!S_ISDIR(sb.st_mode)) {
-        set_err(err, errlen, "data directory %s: not a directory", data_dir);
+        db_set_err(err, errlen, "data directory %s: not a directory", data_dir);
         return DB_IO;
     }
     struct db *db = calloc(1, sizeof *db);
     if (db == NULL) {
-        set_err(err, errlen, "out of memory");
+        db_set_err(err, errlen, "out of memory");
         return DB_NOMEM;
     }
     size_t plen = strlen(data_dir) + sizeof "/" DB_FILE;
@@ -443,7 +441,7 @@ db_open(const char *data_dir, const struct db_options *options, struct db **out,
         db->pg_url = strdup(opt.database);
     if (db->path == NULL || db->idle == NULL || (pg && db->pg_url == NULL)) {
         db_close(&db);
-        set_err(err, errlen, "out of memory");
+        db_set_err(err, errlen, "out of memory");
         return DB_NOMEM;
     }
     snprintf(db->path, plen, "%s/%s", data_dir, DB_FILE);

@@ -24,6 +24,10 @@ void db_writer_unlock(struct db *db);
 /* For tests: how many threads wait in db_write_begin() (or db_writer_lock()) for the writer. */
 unsigned db_writers_waiting(struct db *db);
 
+/* Writes a sentence for an operator into err (NULL or errlen 0: nothing). */
+void db_set_err(char *err, size_t errlen, const char *fmt, ...)
+    __attribute__((format(printf, 3, 4)));
+
 /* The db_result for an SQLite result code (extended or primary). */
 enum db_result db_result_of(int sqlite_rc);
 
