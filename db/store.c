@@ -937,6 +937,137 @@ project_revision(struct dbc *w, int64_t project_id, int64_t *revision)
     return db_row_result(rc);
 }
 
+/*
+ * PostgreSQL: an index replacement's rows go in statements of up to PG_ROWS rows each (a
+ * statement a row was a round trip a row: most of a PUT of the index). A row is `cols` values
+ * bound by the caller; pg_rows() makes the statement head (?1, ..., ?cols), (...) ... tail for n
+ * rows and prepares it (kept: a full batch's text recurs).
+ */
+#define PG_ROWS 128
+
+static enum db_result
+pg_rows(struct dbc *w, const char *head, int cols, size_t n, const char *tail, struct dbq **st)
+{
+    size_t cap = strlen(head) + strlen(tail) + n * (size_t)cols * 8 + n * 4 + 1;
+    char *sql = malloc(cap);
+    if (sql == NULL)
+        return DB_NOMEM;
+    size_t o = (size_t)snprintf(sql, cap, "%s", head);
+    for (size_t i = 0; i < n; i++) {
+        o += (size_t)snprintf(sql + o, cap - o, "%s(", i ? "," : "");
+        for (int k = 1; k <= cols; k++)
+            o += (size_t)snprintf(sql + o, cap - o, "?%zu%s", i * (size_t)cols + (size_t)k,
+                                  k < cols ? "," : ")");
+    }
+    snprintf(sql + o, cap - o, "%s", tail);
+    enum db_result r = prepare(w, sql, st);
+    free(sql);
+    return r;
+}
+
+/* Writes n rows, PG_ROWS to a statement: head (?1, ...), (...) tail, bind() filling row `row`'s
+ * cols values from ?(base + 1) on. */
+typedef void pg_bind_fn(struct dbq *st, size_t row, int base, const void *arg);
+
+static enum db_result
+pg_batches(struct dbc *w, const char *head, int cols, size_t n, const char *tail, pg_bind_fn *bind,
+           const void *arg)
+{
+    enum db_result r = DB_OK;
+    for (size_t at = 0; r == DB_OK && at < n; at += PG_ROWS) {
+        size_t m = n - at < PG_ROWS ? n - at : PG_ROWS;
+        struct dbq *st = NULL;
+        r = pg_rows(w, head, cols, m, tail, &st);
+        for (size_t i = 0; r == DB_OK && i < m; i++)
+            bind(st, at + i, (int)(i * (size_t)cols), arg);
+        if (r == DB_OK)
+            r = db_result_of(dbq_step(st));
+        db_finish(st);
+    }
+    return r;
+}
+
+/* The rows of the steps, for pg_batches(). */
+struct pg_entity_rows {
+    const struct db_index_item *items;
+    const struct named *rows; /* fresh[] or old[] */
+    const size_t *which;      /* indexes into rows */
+    int64_t project_id, revision, now;
+};
+
+static void
+bind_update(struct dbq *st, size_t row, int base, const void *arg)
+{
+    const struct pg_entity_rows *e = arg;
+    const struct named *f = &e->rows[e->which[row]];
+    const struct db_index_item *it = &e->items[f->item];
+    dbq_bind_int64(st, base + 1, f->id);
+    dbq_bind_text(st, base + 2, it->doc, -1, SQLITE_STATIC);
+    dbq_bind_text(st, base + 3, it->warnings ? it->warnings : "[]", -1, SQLITE_STATIC);
+    dbq_bind_int64(st, base + 4, e->revision);
+    dbq_bind_int64(st, base + 5, e->now);
+}
+
+static void
+bind_delete(struct dbq *st, size_t row, int base, const void *arg)
+{
+    const struct pg_entity_rows *e = arg;
+    dbq_bind_int64(st, base + 1, e->rows[e->which[row]].id);
+}
+
+static void
+bind_insert(struct dbq *st, size_t row, int base, const void *arg)
+{
+    const struct pg_entity_rows *e = arg;
+    const struct named *f = &e->rows[e->which[row]];
+    const struct db_index_item *it = &e->items[f->item];
+    dbq_bind_int64(st, base + 1, f->id);
+    dbq_bind_int64(st, base + 2, e->project_id);
+    dbq_bind_text(st, base + 3, db_kind_name(it->kind), -1, SQLITE_STATIC);
+    dbq_bind_text(st, base + 4, it->name, -1, SQLITE_STATIC);
+    dbq_bind_text(st, base + 5, it->doc, -1, SQLITE_STATIC);
+    dbq_bind_text(st, base + 6, it->warnings ? it->warnings : "[]", -1, SQLITE_STATIC);
+    dbq_bind_int64(st, base + 7, e->revision);
+    dbq_bind_int64(st, base + 8, e->now);
+}
+
+/* A reference to insert: from, role, to. */
+struct pg_ref {
+    int64_t project_id, from, to;
+    const char *role;
+};
+
+static void
+bind_ref(struct dbq *st, size_t row, int base, const void *arg)
+{
+    const struct pg_ref *x = (const struct pg_ref *)arg + row;
+    dbq_bind_int64(st, base + 1, x->project_id);
+    dbq_bind_int64(st, base + 2, x->from);
+    dbq_bind_text(st, base + 3, x->role, -1, SQLITE_STATIC);
+    dbq_bind_int64(st, base + 4, x->to);
+}
+
+/* n ids of entities to come, from the identity's sequence, in one round trip. */
+static enum db_result
+pg_new_ids(struct dbc *w, struct named *rows, const size_t *which, size_t n)
+{
+    struct dbq *st = NULL;
+    enum db_result r = prepare(w,
+                               "SELECT nextval(pg_get_serial_sequence('entities', 'id')) "
+                               "FROM generate_series(1, ?1)",
+                               &st);
+    if (r == DB_OK)
+        dbq_bind_int64(st, 1, (int64_t)n);
+    size_t got = 0;
+    int rc = SQLITE_DONE;
+    while (r == DB_OK && got < n && (rc = dbq_step(st)) == SQLITE_ROW)
+        rows[which[got++]].id = dbq_column_int64(st, 0);
+    if (r == DB_OK && got < n)
+        r = rc == SQLITE_ROW || rc == SQLITE_DONE ? DB_ERROR : db_result_of(rc);
+    db_finish(st);
+    return r;
+}
+
 enum db_result
 db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if_revision,
                     const char *extensions, const struct db_index_item *items, size_t n_items,
@@ -950,10 +1081,19 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
     size_t n_old = 0;
     char **old_names = NULL;
     struct dbq *upd = NULL, *ins = NULL, *del = NULL, *ref = NULL;
+    /* PostgreSQL: the rows of steps 1-4 are collected and written in batches (pg_batches) */
+    bool pg = dbc_dialect(w) == DBQ_PG;
+    size_t *which = NULL; /* rows of fresh[] (steps 1, 3) or of old[] (step 2) */
+    size_t n_which = 0;
     if (fresh == NULL)
         r = DB_NOMEM;
     if (r == DB_OK)
         r = load_existing(w, project_id, &old, &n_old, &old_names);
+    if (r == DB_OK && pg) {
+        which = calloc((n_items > n_old ? n_items : n_old) + 1, sizeof *which);
+        if (which == NULL)
+            r = DB_NOMEM;
+    }
     if (r == DB_OK)
         r = exec_ids(w, "DELETE FROM refs WHERE project_id = ?1", project_id, 0);
     if (r == DB_OK)
@@ -1031,6 +1171,10 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
             continue;
         }
         ch.updated++;
+        if (pg) {
+            which[n_which++] = i;
+            continue;
+        }
         dbq_reset(upd);
         dbq_bind_int64(upd, 1, o->id);
         dbq_bind_text(upd, 2, it->doc, -1, SQLITE_STATIC);
@@ -1039,24 +1183,49 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
         dbq_bind_int64(upd, 5, rev);
         r = db_result_of(dbq_step(upd));
     }
+    struct pg_entity_rows rows = {
+        .items = items, .which = which, .project_id = project_id, .revision = rev, .now = now};
+    if (r == DB_OK && pg && n_which > 0) {
+        rows.rows = fresh;
+        r = pg_batches(w,
+                       "UPDATE entities AS e SET doc = v.doc, warnings = v.warnings, revision = "
+                       "v.revision, updated_at = v.at FROM (VALUES ",
+                       5, n_which, ") AS v (id, doc, warnings, revision, at) WHERE e.id = v.id",
+                       bind_update, &rows);
+    }
+    n_which = 0;
     /* 2. entities not kept go (their images with them) */
     for (size_t i = 0; r == DB_OK && i < n_old; i++) {
         if (old[i].keep)
             continue;
+        ch.deleted++;
+        if (pg) { /* the words go with the material (a foreign key there) */
+            which[n_which++] = i;
+            continue;
+        }
         if (old[i].kind == DB_MATERIAL &&
             (r = db_search_forget(db, w, DB_REINDEX_MATERIAL, old[i].id)) != DB_OK)
             break;
-        ch.deleted++;
         dbq_reset(del);
         dbq_bind_int64(del, 1, old[i].id);
         r = db_result_of(dbq_step(del));
     }
+    if (r == DB_OK && pg && n_which > 0) {
+        rows.rows = old;
+        r = pg_batches(w, "DELETE FROM entities WHERE id IN (VALUES ", 1, n_which, ")", bind_delete,
+                       &rows);
+    }
+    n_which = 0;
     /* 3. new entities */
     for (size_t i = 0; r == DB_OK && i < n_items; i++) {
         if (fresh[i].id != 0)
             continue;
         const struct db_index_item *it = &items[i];
         ch.created++;
+        if (pg) {
+            which[n_which++] = i;
+            continue;
+        }
         dbq_reset(ins);
         dbq_bind_int64(ins, 1, project_id);
         dbq_bind_text(ins, 2, db_kind_name(it->kind), -1, SQLITE_STATIC);
@@ -1071,7 +1240,32 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
             conflict->kind = it->kind;
         }
     }
+    if (r == DB_OK && pg && n_which > 0) {
+        rows.rows = fresh;
+        r = pg_new_ids(w, fresh, which, n_which);
+        if (r == DB_OK)
+            r = pg_batches(w,
+                           "INSERT INTO entities (id, project_id, kind, name, doc, warnings, "
+                           "revision, created_at, updated_at) SELECT id, p, k, n, d, w, r, t, t "
+                           "FROM (VALUES ",
+                           8, n_which, ") AS v (id, p, k, n, d, w, r, t)", bind_insert, &rows);
+        if (r == DB_CONFLICT) { /* the caller found no two items of one name: unexpected */
+            const struct db_index_item *it = &items[fresh[which[0]].item];
+            snprintf(conflict->name, sizeof conflict->name, "%s", it->name);
+            conflict->kind = it->kind;
+        }
+    }
     /* 4. every reference, resolved against the new set */
+    struct pg_ref *refs = NULL;
+    size_t n_refs = 0;
+    if (r == DB_OK && pg) {
+        size_t total = 0;
+        for (size_t i = 0; i < n_items; i++)
+            total += items[i].n_refs;
+        refs = calloc(total + 1, sizeof *refs);
+        if (refs == NULL)
+            r = DB_NOMEM;
+    }
     if (r == DB_OK)
         qsort(fresh, n_items, sizeof *fresh, named_cmp);
     for (size_t i = 0; r == DB_OK && i < n_items; i++) {
@@ -1087,6 +1281,13 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
                 conflict->found_kind = t ? t->kind : it->refs[k].kind;
                 break;
             }
+            if (pg) {
+                refs[n_refs++] = (struct pg_ref){.project_id = project_id,
+                                                 .from = fresh[i].id,
+                                                 .to = t->id,
+                                                 .role = it->refs[k].role};
+                continue;
+            }
             dbq_reset(ref);
             dbq_bind_int64(ref, 1, project_id);
             dbq_bind_int64(ref, 2, fresh[i].id);
@@ -1095,6 +1296,11 @@ db_index_replace_in(struct db *db, struct dbc *w, int64_t project_id, int64_t if
             r = db_result_of(dbq_step(ref));
         }
     }
+    if (r == DB_OK && n_refs > 0)
+        r = pg_batches(w, "INSERT INTO refs (project_id, from_id, role, to_id) VALUES ", 4, n_refs,
+                       "", bind_ref, refs);
+    free(refs);
+    free(which);
     if (r == DB_OK)
         r = check_quota(db, w, project_id, before);
     if (r == DB_OK)
