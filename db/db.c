@@ -163,6 +163,28 @@ db_step_returning(struct dbq *st, int64_t *value, bool *returned)
     return rc;
 }
 
+enum db_result
+db_prepare_rows(struct dbc *conn, const char *head, int cols, size_t n, const char *tail,
+                struct dbq **st)
+{
+    *st = NULL;
+    size_t cap = strlen(head) + strlen(tail) + n * (size_t)cols * 8 + n * 4 + 1;
+    char *sql = malloc(cap);
+    if (sql == NULL)
+        return DB_NOMEM;
+    size_t o = (size_t)snprintf(sql, cap, "%s", head);
+    for (size_t i = 0; i < n; i++) {
+        o += (size_t)snprintf(sql + o, cap - o, "%s(", i ? "," : "");
+        for (int k = 1; k <= cols; k++)
+            o += (size_t)snprintf(sql + o, cap - o, "?%zu%s", i * (size_t)cols + (size_t)k,
+                                  k < cols ? "," : ")");
+    }
+    snprintf(sql + o, cap - o, "%s", tail);
+    enum db_result r = db_result_of(db_prepare(conn, sql, st));
+    free(sql);
+    return r;
+}
+
 int
 db_prepare(struct dbc *conn, const char *sql, struct dbq **st)
 {

@@ -42,6 +42,12 @@ enum db_result db_row_result(int sqlite_rc);
  * same on both engines. */
 #define DB_SQL(conn, sqlite_sql, pg_sql) (dbc_dialect(conn) == DBQ_PG ? (pg_sql) : (sqlite_sql))
 
+/* Prepares (kept, as db_prepare) head "(?1, ..., ?cols), (...), ..." tail for n rows of cols
+ * values each: one statement for many rows where a statement a row would cost a round trip a
+ * row (PostgreSQL). */
+enum db_result db_prepare_rows(struct dbc *conn, const char *head, int cols, size_t n,
+                               const char *tail, struct dbq **st);
+
 /* Steps an INSERT, UPDATE or DELETE ... RETURNING of one integer to its end: the value into
  * *value and true into *returned when a row came back (both may be NULL). Returns SQLITE_DONE or
  * the statement's failure, which SQLite may report only at the step after the row. */

@@ -47,6 +47,36 @@ struct words_stmts {
     struct dbq *del, *ins; /* fts_prepare()d */
 };
 
+#define FACTS_INSERT                                                                               \
+    "INSERT INTO material_facts (entity_id, project_id, public, class, mat, coa, rou, bri, con, "  \
+    "fre, ref, profile, maps, thumbnail) VALUES "
+#define FACTS_UPSERT                                                                               \
+    " ON CONFLICT (entity_id) DO UPDATE SET project_id = excluded.project_id, public = "           \
+    "excluded.public, class = excluded.class, mat = excluded.mat, coa = excluded.coa, rou = "      \
+    "excluded.rou, bri = excluded.bri, con = excluded.con, fre = excluded.fre, ref = "             \
+    "excluded.ref, profile = excluded.profile, maps = excluded.maps, thumbnail = "                 \
+    "excluded.thumbnail"
+#define FACTS_COLUMNS 14
+
+/* Binds a facts row (FACTS_COLUMNS values) from ?(base + 1) on; an unknown number stays NULL. */
+static void
+bind_facts(struct dbq *st, int base, int64_t id, int64_t project_id, bool public,
+           const struct db_search_facts *f)
+{
+    dbq_bind_int64(st, base + 1, id);
+    dbq_bind_int64(st, base + 2, project_id);
+    dbq_bind_int(st, base + 3, public);
+    bind_text_or_null(st, base + 4, f->cls);
+    bind_text_or_null(st, base + 5, f->mat);
+    bind_text_or_null(st, base + 6, f->coa);
+    for (int k = 0; k < DB_TAX_NUM; k++)
+        if (!isnan(f->num[k]))
+            dbq_bind_double(st, base + 7 + k, f->num[k]);
+    bind_text_or_null(st, base + 12, f->profile[0] ? f->profile : "phong");
+    dbq_bind_int64(st, base + 13, (int64_t)f->maps);
+    bind_text_or_null(st, base + 14, f->thumbnail);
+}
+
 static enum db_result
 facts_write(struct dbc *w, const struct words_stmts *ws, int64_t id, int64_t project_id,
             bool public, const char *project_words, const struct db_search_facts *f)
@@ -54,27 +84,10 @@ facts_write(struct dbc *w, const struct words_stmts *ws, int64_t id, int64_t pro
     struct dbq *st = NULL;
     enum db_result r = db_result_of(db_prepare(
         w,
-        "INSERT INTO material_facts (entity_id, project_id, public, class, mat, coa, rou, bri, "
-        "con, fre, ref, profile, maps, thumbnail) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, "
-        "?10, ?11, ?12, ?13, ?14) ON CONFLICT (entity_id) DO UPDATE SET project_id = "
-        "excluded.project_id, public = excluded.public, class = excluded.class, mat = "
-        "excluded.mat, coa = excluded.coa, rou = excluded.rou, bri = excluded.bri, con = "
-        "excluded.con, fre = excluded.fre, ref = excluded.ref, profile = excluded.profile, "
-        "maps = excluded.maps, thumbnail = excluded.thumbnail",
+        FACTS_INSERT "(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)" FACTS_UPSERT,
         &st));
     if (r == DB_OK) {
-        dbq_bind_int64(st, 1, id);
-        dbq_bind_int64(st, 2, project_id);
-        dbq_bind_int(st, 3, public);
-        bind_text_or_null(st, 4, f->cls);
-        bind_text_or_null(st, 5, f->mat);
-        bind_text_or_null(st, 6, f->coa);
-        for (int k = 0; k < DB_TAX_NUM; k++)
-            if (!isnan(f->num[k]))
-                dbq_bind_double(st, 7 + k, f->num[k]);
-        bind_text_or_null(st, 12, f->profile[0] ? f->profile : "phong");
-        dbq_bind_int64(st, 13, (int64_t)f->maps);
-        bind_text_or_null(st, 14, f->thumbnail);
+        bind_facts(st, 0, id, project_id, public, f);
         r = db_result_of(dbq_step(st));
     }
     db_finish(st);
@@ -93,12 +106,19 @@ facts_write(struct dbc *w, const struct words_stmts *ws, int64_t id, int64_t pro
     return r;
 }
 
+/* The materials to index (where: a condition on m, ?1 its value) with what their facts need. */
+#define REINDEX_SELECT                                                                             \
+    "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, "                                           \
+    "CASE WHEN p.visibility = 'public' THEN 1 ELSE 0 END, "                                        \
+    "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "             \
+    "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "                            \
+    "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND "
+
 /* PostgreSQL's reindex: a page of materials at a time (its statements fetch their whole result,
  * and a project's documents may be large), each page's facts and words written by one
  * statement each. A statement per material, as on SQLite, cost a round trip each: three per
  * material of a project replaced by its index. */
 #define PG_PAGE 128
-#define FACTS_COLUMNS 14
 
 struct pg_page {
     size_t n;
@@ -111,53 +131,20 @@ struct pg_page {
 static enum db_result
 pg_page_write(struct dbc *w, struct pg_page *pg)
 {
-    char *sql = malloc(1024 + pg->n * 128);
-    if (sql == NULL)
-        return DB_NOMEM;
-    size_t o = (size_t)sprintf(sql, "INSERT INTO material_facts (entity_id, project_id, public, "
-                                    "class, mat, coa, rou, bri, con, fre, ref, profile, maps, "
-                                    "thumbnail) VALUES ");
-    for (size_t i = 0; i < pg->n; i++) {
-        o += (size_t)sprintf(sql + o, "%s(", i ? "," : "");
-        for (int k = 1; k <= FACTS_COLUMNS; k++)
-            o += (size_t)sprintf(sql + o, "?%zu%s", i * FACTS_COLUMNS + (size_t)k,
-                                 k < FACTS_COLUMNS ? "," : ")");
-    }
-    sprintf(sql + o, " ON CONFLICT (entity_id) DO UPDATE SET project_id = excluded.project_id, "
-                     "public = excluded.public, class = excluded.class, mat = excluded.mat, coa = "
-                     "excluded.coa, rou = excluded.rou, bri = excluded.bri, con = excluded.con, "
-                     "fre = excluded.fre, ref = excluded.ref, profile = excluded.profile, maps = "
-                     "excluded.maps, thumbnail = excluded.thumbnail");
     struct dbq *st = NULL;
-    enum db_result r = db_result_of(db_prepare(w, sql, &st));
-    for (size_t i = 0; r == DB_OK && i < pg->n; i++) {
-        const struct db_search_facts *f = &pg->f[i];
-        int b = (int)(i * FACTS_COLUMNS);
-        dbq_bind_int64(st, b + 1, pg->id[i]);
-        dbq_bind_int64(st, b + 2, pg->project_id[i]);
-        dbq_bind_int(st, b + 3, pg->public[i]);
-        bind_text_or_null(st, b + 4, f->cls);
-        bind_text_or_null(st, b + 5, f->mat);
-        bind_text_or_null(st, b + 6, f->coa);
-        for (int k = 0; k < DB_TAX_NUM; k++)
-            if (!isnan(f->num[k]))
-                dbq_bind_double(st, b + 7 + k, f->num[k]);
-        bind_text_or_null(st, b + 12, f->profile[0] ? f->profile : "phong");
-        dbq_bind_int64(st, b + 13, (int64_t)f->maps);
-        bind_text_or_null(st, b + 14, f->thumbnail);
-    }
+    enum db_result r = db_prepare_rows(w, FACTS_INSERT, FACTS_COLUMNS, pg->n, FACTS_UPSERT, &st);
+    for (size_t i = 0; r == DB_OK && i < pg->n; i++)
+        bind_facts(st, (int)(i * FACTS_COLUMNS), pg->id[i], pg->project_id[i], pg->public[i],
+                   &pg -> f[i]);
     if (r == DB_OK)
         r = db_result_of(dbq_step(st));
     db_finish(st);
-    st = NULL;
-    o = (size_t)sprintf(sql, "INSERT INTO material_words (entity_id, words, project) VALUES ");
-    for (size_t i = 0; i < pg->n; i++)
-        o += (size_t)sprintf(sql + o, "%s(?%zu,?%zu,?%zu)", i ? "," : "", 3 * i + 1, 3 * i + 2,
-                             3 * i + 3);
-    sprintf(sql + o, " ON CONFLICT (entity_id) DO UPDATE SET words = excluded.words, project = "
-                     "excluded.project");
     if (r == DB_OK)
-        r = db_result_of(db_prepare(w, sql, &st));
+        r = db_prepare_rows(w, "INSERT INTO material_words (entity_id, words, project) VALUES ", 3,
+                            pg->n,
+                            " ON CONFLICT (entity_id) DO UPDATE SET words = excluded.words, "
+                            "project = excluded.project",
+                            &st);
     for (size_t i = 0; r == DB_OK && i < pg->n; i++) {
         dbq_bind_int64(st, (int)(3 * i + 1), pg->id[i]);
         dbq_bind_text(st, (int)(3 * i + 2), pg->f[i].words, -1, SQLITE_STATIC);
@@ -166,7 +153,6 @@ pg_page_write(struct dbc *w, struct pg_page *pg)
     if (r == DB_OK)
         r = db_result_of(dbq_step(st));
     db_finish(st);
-    free(sql);
     return r;
 }
 
@@ -175,12 +161,8 @@ pg_reindex(struct dbc *w, db_search_facts_fn *fn, const char *where, int64_t id)
 {
     char sql[900];
     snprintf(sql, sizeof sql,
-             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, "
-             "CASE WHEN p.visibility = 'public' THEN 1 ELSE 0 END, "
-             "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "
-             "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "
-             "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND %s "
-             "AND m.id > ?2 ORDER BY m.id LIMIT %d",
+             REINDEX_SELECT "%s "
+                            "AND m.id > ?2 ORDER BY m.id LIMIT %d",
              where, PG_PAGE);
     struct pg_page *pg = calloc(1, sizeof *pg);
     if (pg == NULL)
@@ -241,13 +223,7 @@ db_search_reindex(struct db *db, struct dbc *w, enum db_reindex scope, int64_t i
         [DB_REINDEX_MISSING] = "?1 = 0 AND m.id NOT IN (SELECT entity_id FROM material_facts)",
     };
     char sql[800];
-    snprintf(sql, sizeof sql,
-             "SELECT m.id, m.name, m.doc, mm.doc, m.project_id, "
-             "CASE WHEN p.visibility = 'public' THEN 1 ELSE 0 END, "
-             "p.name || ' ' || p.title FROM entities m JOIN projects p ON p.id = m.project_id "
-             "LEFT JOIN refs r ON r.from_id = m.id AND r.role = 'Metamaterial' "
-             "LEFT JOIN entities mm ON mm.id = r.to_id WHERE m.kind = 'material' AND %s",
-             where[scope]);
+    snprintf(sql, sizeof sql, REINDEX_SELECT "%s", where[scope]);
     if (fn == NULL) {
         /* no way to compute them: drop what may be stale, so that a server with the function
          * recomputes it when it opens the database (DB_REINDEX_MISSING) */

@@ -939,31 +939,9 @@ project_revision(struct dbc *w, int64_t project_id, int64_t *revision)
 
 /*
  * PostgreSQL: an index replacement's rows go in statements of up to PG_ROWS rows each (a
- * statement a row was a round trip a row: most of a PUT of the index). A row is `cols` values
- * bound by the caller; pg_rows() makes the statement head (?1, ..., ?cols), (...) ... tail for n
- * rows and prepares it (kept: a full batch's text recurs).
+ * statement a row was a round trip a row: most of a PUT of the index), made by db_prepare_rows().
  */
 #define PG_ROWS 128
-
-static enum db_result
-pg_rows(struct dbc *w, const char *head, int cols, size_t n, const char *tail, struct dbq **st)
-{
-    size_t cap = strlen(head) + strlen(tail) + n * (size_t)cols * 8 + n * 4 + 1;
-    char *sql = malloc(cap);
-    if (sql == NULL)
-        return DB_NOMEM;
-    size_t o = (size_t)snprintf(sql, cap, "%s", head);
-    for (size_t i = 0; i < n; i++) {
-        o += (size_t)snprintf(sql + o, cap - o, "%s(", i ? "," : "");
-        for (int k = 1; k <= cols; k++)
-            o += (size_t)snprintf(sql + o, cap - o, "?%zu%s", i * (size_t)cols + (size_t)k,
-                                  k < cols ? "," : ")");
-    }
-    snprintf(sql + o, cap - o, "%s", tail);
-    enum db_result r = prepare(w, sql, st);
-    free(sql);
-    return r;
-}
 
 /* Writes n rows, PG_ROWS to a statement: head (?1, ...), (...) tail, bind() filling row `row`'s
  * cols values from ?(base + 1) on. */
@@ -977,7 +955,7 @@ pg_batches(struct dbc *w, const char *head, int cols, size_t n, const char *tail
     for (size_t at = 0; r == DB_OK && at < n; at += PG_ROWS) {
         size_t m = n - at < PG_ROWS ? n - at : PG_ROWS;
         struct dbq *st = NULL;
-        r = pg_rows(w, head, cols, m, tail, &st);
+        r = db_prepare_rows(w, head, cols, m, tail, &st);
         for (size_t i = 0; r == DB_OK && i < m; i++)
             bind(st, at + i, (int)(i * (size_t)cols), arg);
         if (r == DB_OK)
