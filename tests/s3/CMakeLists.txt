@@ -32,7 +32,7 @@ if(TARGET idmat_s3)
   # The real daemon with --blobs s3://... (tests/http/harness.h).
   add_executable(test_http_s3 test_http_s3.c ${PROJECT_SOURCE_DIR}/tests/unit/imaging/gen.c)
   target_include_directories(test_http_s3 PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit/imaging)
-  target_link_libraries(test_http_s3 PRIVATE idmat_test_harness idmat_imaging PkgConfig::PNG
+  target_link_libraries(test_http_s3 PRIVATE idmat_test_fixtures idmat_imaging PkgConfig::PNG
     PkgConfig::JPEG PkgConfig::WEBP PkgConfig::LCMS)
   target_compile_options(test_http_s3 PRIVATE -Wno-missing-field-initializers)
   add_dependencies(test_http_s3 idmatd)

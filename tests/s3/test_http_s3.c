@@ -19,30 +19,12 @@
 
 #include "env_file.h"
 #include "gen.h"
+#include "fixtures.h"
 #include "harness.h"
 
 #define TEX "/v1/projects/acme/textures/Oak"
 
 static char g_url[1400]; /* the fixture's bucket, under a prefix of this run */
-
-static void
-must(const struct th_server *s, const char *method, const char *path, const char *json, long want)
-{
-    struct th_response r;
-    assert_int_equal(th_json_request(s, method, path, json, &r), 0);
-    if (r.status != want)
-        fail_msg("%s %s: %ld, want %ld: %s", method, path, r.status, want, r.body);
-    th_response_free(&r);
-}
-
-static void
-get(const struct th_server *s, const char *path, const char *h, long status, struct th_response *r)
-{
-    const char *headers[] = {h, NULL};
-    assert_int_equal(th_request(s, "GET", path, h ? headers : NULL, NULL, 0, r), 0);
-    if (r->status != status)
-        fail_msg("GET %s: %ld, want %ld: %s", path, r->status, status, r->body);
-}
 
 static int
 remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
@@ -56,8 +38,9 @@ test_upload_restart_without_cache(void **state)
     const char *extra[] = {"--blobs", g_url, NULL};
     struct th_server s;
     th_server_start(&s, NULL, extra);
-    must(&s, "POST", "/v1/projects", "{\"Name\":\"acme\",\"Visibility\":\"public\"}", 201);
-    must(&s, "PUT", TEX, "{\"PatchSize\":{\"Width\":0.5,\"Height\":0.5}}", 201);
+    tf_call(&s, "POST", "/v1/projects", "{\"Name\":\"acme\",\"Visibility\":\"public\"}", NULL, 201,
+            NULL);
+    tf_call(&s, "PUT", TEX, "{\"PatchSize\":{\"Width\":0.5,\"Height\":0.5}}", NULL, 201, NULL);
     struct gen_buf jpg;
     struct gen_recipe recipe = {
         .format = IMG_FORMAT_JPEG, .w = 512, .h = 512, .ch = 3, .pattern = GEN_COLOUR};
@@ -70,11 +53,12 @@ test_upload_restart_without_cache(void **state)
         fail_msg("PUT: %ld %s", r.status, r.body);
     th_response_free(&r);
 
-    get(&s, TEX "/images/diffuse_std.jpg", NULL, 200, &r);
+    tf_call(&s, "GET", TEX "/images/diffuse_std.jpg", NULL, NULL, 200, &r);
     assert_int_equal(r.body_len, jpg.len);
     assert_memory_equal(r.body, jpg.data, jpg.len);
     th_response_free(&r);
-    get(&s, TEX "/images/diffuse_low.webp", NULL, 200, &r); /* computed, stored in S3 */
+    tf_call(&s, "GET", TEX "/images/diffuse_low.webp", NULL, NULL, 200,
+            &r); /* computed, stored in S3 */
     size_t webp_len = r.body_len;
     char *webp = malloc(webp_len);
     assert_non_null(webp);
@@ -94,15 +78,15 @@ test_upload_restart_without_cache(void **state)
     struct th_server again;
     th_server_start(&again, dir, extra);
     const char *range = "Range: bytes=100-1099";
-    get(&again, TEX "/images/diffuse_std.jpg", range, 206, &r);
+    tf_call(&again, "GET", TEX "/images/diffuse_std.jpg", NULL, range, 206, &r);
     assert_int_equal(r.body_len, 1000);
     assert_memory_equal(r.body, jpg.data + 100, 1000);
     th_response_free(&r);
-    get(&again, TEX "/images/diffuse_std.jpg", NULL, 200, &r);
+    tf_call(&again, "GET", TEX "/images/diffuse_std.jpg", NULL, NULL, 200, &r);
     assert_int_equal(r.body_len, jpg.len);
     assert_memory_equal(r.body, jpg.data, jpg.len);
     th_response_free(&r);
-    get(&again, TEX "/images/diffuse_low.webp", NULL, 200, &r);
+    tf_call(&again, "GET", TEX "/images/diffuse_low.webp", NULL, NULL, 200, &r);
     assert_int_equal(r.body_len, webp_len);
     assert_memory_equal(r.body, webp, webp_len);
     th_response_free(&r);
