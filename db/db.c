@@ -287,25 +287,36 @@ open_pg(const char *url, int busy_ms, struct dbc **out, char *err, size_t errlen
     return DB_OK;
 }
 
-static int
-read_user_version(struct dbc *conn, int *version)
+int
+db_query_int(struct dbc *conn, const char *sql, const char *arg, int64_t *out)
 {
     struct dbq *st = NULL;
-    int rc = dbq_prepare_v2(conn,
-                            dbc_dialect(conn) == DBQ_PG ? "SELECT version FROM schema_version"
-                                                        : "PRAGMA user_version",
-                            -1, &st, NULL);
+    int rc = dbq_prepare_v2(conn, sql, -1, &st, NULL);
+    if (rc == SQLITE_OK && arg != NULL)
+        rc = dbq_bind_text(st, 1, arg, -1, SQLITE_STATIC);
     if (rc == SQLITE_OK) {
         rc = dbq_step(st);
         if (rc == SQLITE_ROW) {
-            *version = dbq_column_int(st, 0);
+            *out = dbq_column_int64(st, 0);
             rc = SQLITE_OK;
         } else if (rc == SQLITE_DONE) {
-            *version = 0;
+            *out = 0;
             rc = SQLITE_OK;
         }
     }
     dbq_finalize(st);
+    return rc;
+}
+
+static int
+read_user_version(struct dbc *conn, int *version)
+{
+    int64_t v = 0;
+    int rc = db_query_int(conn,
+                          dbc_dialect(conn) == DBQ_PG ? "SELECT version FROM schema_version"
+                                                      : "PRAGMA user_version",
+                          NULL, &v);
+    *version = (int)v;
     return rc;
 }
 

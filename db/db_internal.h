@@ -42,6 +42,10 @@ enum db_result db_row_result(int sqlite_rc);
  * same on both engines. */
 #define DB_SQL(conn, sqlite_sql, pg_sql) (dbc_dialect(conn) == DBQ_PG ? (pg_sql) : (sqlite_sql))
 
+/* One integer from sql on conn (0 when no row), with text ?1 = arg when arg is not NULL; an
+ * SQLite result code. */
+int db_query_int(struct dbc *conn, const char *sql, const char *arg, int64_t *out);
+
 /* Prepares (kept, as db_prepare) head "(?1, ..., ?cols), (...), ..." tail for n rows of cols
  * values each: one statement for many rows where a statement a row would cost a round trip a
  * row (PostgreSQL). */

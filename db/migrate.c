@@ -122,22 +122,7 @@ say(struct migration *m, const char *fmt, ...)
 static enum db_result
 query_int(struct dbc *conn, const char *sql, const char *arg, int64_t *out)
 {
-    struct dbq *st = NULL;
-    int rc = dbq_prepare_v2(conn, sql, -1, &st, NULL);
-    if (rc == SQLITE_OK && arg != NULL)
-        rc = dbq_bind_text(st, 1, arg, -1, SQLITE_STATIC);
-    if (rc == SQLITE_OK) {
-        rc = dbq_step(st);
-        if (rc == SQLITE_ROW) {
-            *out = dbq_column_int64(st, 0);
-            rc = SQLITE_OK;
-        } else if (rc == SQLITE_DONE) {
-            *out = 0;
-            rc = SQLITE_OK;
-        }
-    }
-    dbq_finalize(st);
-    return db_result_of(rc);
+    return db_result_of(db_query_int(conn, sql, arg, out));
 }
 
 /* Refuses a source whose schema has a table or a column this list does not copy. */
